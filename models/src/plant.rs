@@ -1,0 +1,411 @@
+//! The plant: quarter car + damper (+ the REC damper's three phase currents), advanced by a
+//! fixed-step integrator with no allocation.
+//!
+//! # Integrator and step
+//! Classic RK4 with `substeps` equal sub-steps per tick; the road elevation is interpolated
+//! linearly across the tick. The mechanical modes are slow (wheel hop 11.5 Hz; the largest
+//! mechanical eigenvalue magnitude is about `c/m_us ≈ 100 s⁻¹` with `c = 4100 N·s/m`), so one
+//! 1 ms step keeps `|λ·h| ≈ 0.1`, deep inside RK4's stability region (2.78) with a local error
+//! near 1e-7: the hydraulic and linear dampers use **one sub-step per 1 ms tick**.
+//!
+//! The stiffest state is a REC phase current, `λ = −(R_i + R_L)/L`: −2200 s⁻¹ in short circuit
+//! (τ = 0.45 ms) and faster as `R_L` grows. The REC damper uses **4 sub-steps (h = 0.25 ms)**,
+//! and a phase current is integrated as a state only while its time constant is at least one
+//! sub-step (`|λ·h| ≤ 1`, `R_i + R_L ≤ L/h = 30 Ω` with the defaults). Faster phases are treated
+//! as quasi-static, `i = e/(R_i + R_L)` (singular perturbation): their lag is below 0.25 ms, which
+//! changes the damping at 10 Hz by less than `(ω·τ)² < 0.03%`. An open phase carries no current.
+//! This keeps the step cost fixed and bounded whatever load the power stage applies.
+
+use crate::damper::{DamperModel, RecParams};
+use crate::quarter_car::QuarterCarParams;
+
+/// Number of REC phases.
+pub const PHASES: usize = 3;
+
+const SQRT3_2: f64 = 0.866_025_403_784_438_6;
+
+/// Per-phase load resistances applied by the power stage. `f64::INFINITY` is open circuit,
+/// 0 is short circuit. Negative or NaN values are treated as short circuit (the safe state).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseLoads {
+    /// Load resistance per phase a, b, c, Ω.
+    pub resistance_ohm: [f64; PHASES],
+}
+
+impl PhaseLoads {
+    /// All phases shorted (maximum damping, the fail-safe state).
+    pub const SHORT: Self = Self {
+        resistance_ohm: [0.0; PHASES],
+    };
+    /// All phases open (only the back-iron damping remains).
+    pub const OPEN: Self = Self {
+        resistance_ohm: [f64::INFINITY; PHASES],
+    };
+
+    /// The same resistance on every phase.
+    pub const fn uniform(resistance_ohm: f64) -> Self {
+        Self {
+            resistance_ohm: [resistance_ohm; PHASES],
+        }
+    }
+}
+
+/// The integrated state.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlantState {
+    /// Body displacement from static equilibrium, m.
+    pub sprung_position_m: f64,
+    /// Body velocity, m/s.
+    pub sprung_velocity_mps: f64,
+    /// Wheel displacement from static equilibrium, m.
+    pub unsprung_position_m: f64,
+    /// Wheel velocity, m/s.
+    pub unsprung_velocity_mps: f64,
+    /// REC phase currents, A (positive in the direction the EMF drives them).
+    pub current_a: [f64; PHASES],
+}
+
+/// Everything observable at one instant (the end of a step).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlantSample {
+    /// Road elevation under the tyre, m.
+    pub road_m: f64,
+    /// The state.
+    pub state: PlantState,
+    /// Piston (relative) displacement `z_s − z_us`, m.
+    pub piston_position_m: f64,
+    /// Piston velocity `ż_s − ż_us`, m/s, positive in extension.
+    pub piston_velocity_mps: f64,
+    /// Body acceleration, m/s².
+    pub body_accel_mps2: f64,
+    /// Damper force opposing the piston velocity, N.
+    pub damper_force_n: f64,
+    /// Road-holding index η (eq. 11).
+    pub road_holding: f64,
+    /// Back-EMF per phase, V.
+    pub emf_v: [f64; PHASES],
+    /// Terminal voltage across the load per phase, V (equals the EMF in open circuit).
+    pub terminal_voltage_v: [f64; PHASES],
+    /// Phase current, A.
+    pub current_a: [f64; PHASES],
+    /// Power into the load resistors (harvested), W.
+    pub load_power_w: f64,
+    /// Power lost in the coil resistance, W.
+    pub coil_loss_w: f64,
+    /// Power lost in the back iron, W.
+    pub iron_loss_w: f64,
+    /// Mechanical power absorbed by the damper `F·v`, W.
+    pub damper_power_w: f64,
+}
+
+/// How one phase's current is computed during a step (see the module docs).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum PhaseMode {
+    Open,
+    QuasiStatic {
+        conductance_s: f64,
+    },
+    Dynamic {
+        resistance_ohm: f64,
+        inv_inductance: f64,
+    },
+}
+
+/// Per-phase evaluation of the REC electrical model at one instant.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct RecEval {
+    pub emf_v: [f64; PHASES],
+    pub current_a: [f64; PHASES],
+    pub di_dt: [f64; PHASES],
+    pub force_n: f64,
+}
+
+impl RecParams {
+    /// Current modes for a step of `h_s` with `loads` (NaN/negative → short circuit).
+    pub(crate) fn phase_modes(&self, loads: &PhaseLoads, h_s: f64) -> [PhaseMode; PHASES] {
+        let mut modes = [PhaseMode::Open; PHASES];
+        for (mode, &load) in modes.iter_mut().zip(loads.resistance_ohm.iter()) {
+            // `max` maps NaN to 0: an undefined load is a short circuit, the safe state.
+            let total = self.r_i_ohm + load.max(0.0);
+            *mode = if !total.is_finite() {
+                PhaseMode::Open
+            } else if self.inductance_h > 0.0 && self.inductance_h >= total * h_s {
+                PhaseMode::Dynamic {
+                    resistance_ohm: total,
+                    inv_inductance: 1.0 / self.inductance_h,
+                }
+            } else if total > 0.0 {
+                PhaseMode::QuasiStatic {
+                    conductance_s: 1.0 / total,
+                }
+            } else {
+                PhaseMode::Open
+            };
+        }
+        modes
+    }
+
+    /// EMF shape factors `sin(θ + 2πp/3)`, `θ = π·z/τ_p`, from one `sin_cos`.
+    #[inline]
+    pub(crate) fn shape(&self, piston_m: f64) -> [f64; PHASES] {
+        let theta = core::f64::consts::PI * piston_m / self.pole_pitch_m;
+        let (s, c) = theta.sin_cos();
+        [s, -0.5 * s + SQRT3_2 * c, -0.5 * s - SQRT3_2 * c]
+    }
+
+    /// EMFs, currents, current derivatives and force at piston position/velocity, with the
+    /// dynamic phases' currents taken from `state_current_a`.
+    #[inline]
+    pub(crate) fn evaluate(
+        &self,
+        piston_m: f64,
+        velocity_mps: f64,
+        state_current_a: &[f64; PHASES],
+        modes: &[PhaseMode; PHASES],
+    ) -> RecEval {
+        let shape = self.shape(piston_m);
+        let mut out = RecEval {
+            force_n: self.c_iron_ns_per_m * velocity_mps,
+            ..RecEval::default()
+        };
+        for p in 0..PHASES {
+            let k = self.k_e_vs_per_m * shape[p];
+            let emf = k * velocity_mps;
+            let current = match modes[p] {
+                PhaseMode::Open => 0.0,
+                PhaseMode::QuasiStatic { conductance_s } => emf * conductance_s,
+                PhaseMode::Dynamic {
+                    resistance_ohm,
+                    inv_inductance,
+                } => {
+                    let i = state_current_a[p];
+                    out.di_dt[p] = (emf - resistance_ohm * i) * inv_inductance;
+                    i
+                }
+            };
+            out.emf_v[p] = emf;
+            out.current_a[p] = current;
+            out.force_n += k * current;
+        }
+        out
+    }
+
+    /// Terminal voltages and power split for an evaluation with `loads`.
+    /// Returns (terminal voltages, load power, coil loss, iron loss).
+    pub(crate) fn powers(
+        &self,
+        eval: &RecEval,
+        velocity_mps: f64,
+        loads: &PhaseLoads,
+    ) -> ([f64; PHASES], f64, f64, f64) {
+        let mut terminal = [0.0; PHASES];
+        let (mut load_w, mut coil_w) = (0.0, 0.0);
+        for p in 0..PHASES {
+            let load = loads.resistance_ohm[p].max(0.0);
+            let i = eval.current_a[p];
+            // An open phase carries no current and its terminals show the EMF.
+            if load.is_finite() {
+                terminal[p] = load * i;
+                load_w += load * i * i;
+            } else {
+                terminal[p] = eval.emf_v[p];
+            }
+            coil_w += self.r_i_ohm * i * i;
+        }
+        (
+            terminal,
+            load_w,
+            coil_w,
+            self.c_iron_ns_per_m * velocity_mps * velocity_mps,
+        )
+    }
+}
+
+type Vector = [f64; 7];
+
+/// Quarter car + damper.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    qc: QuarterCarParams,
+    damper: DamperModel,
+    state: PlantState,
+    substeps: u32,
+    last_substep_s: f64,
+    inv_sprung_mass: f64,
+    inv_unsprung_mass: f64,
+}
+
+impl Plant {
+    /// A plant at rest at static equilibrium. `substeps` per tick: see the module docs
+    /// ([`Plant::default_substeps`]). Zero is taken as one.
+    pub fn new(qc: QuarterCarParams, damper: DamperModel, substeps: u32) -> Self {
+        Self {
+            qc,
+            damper,
+            state: PlantState::default(),
+            substeps: substeps.max(1),
+            last_substep_s: 1e-3 / f64::from(substeps.max(1)),
+            inv_sprung_mass: 1.0 / qc.sprung_mass_kg,
+            inv_unsprung_mass: 1.0 / qc.unsprung_mass_kg,
+        }
+    }
+
+    /// The sub-step count the module docs justify for a damper model.
+    pub fn default_substeps(damper: &DamperModel) -> u32 {
+        match damper {
+            DamperModel::Rec(_) => 4,
+            _ => 1,
+        }
+    }
+
+    /// The current state.
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+
+    /// The damper model.
+    pub fn damper(&self) -> &DamperModel {
+        &self.damper
+    }
+
+    /// The quarter-car constants.
+    pub fn quarter_car(&self) -> &QuarterCarParams {
+        &self.qc
+    }
+
+    /// Replaces the state (tests, replays).
+    pub fn set_state(&mut self, state: PlantState) {
+        self.state = state;
+    }
+
+    /// Derivative of the state vector and the damper force.
+    #[inline]
+    fn derivative(&self, x: &Vector, road_m: f64, modes: &[PhaseMode; PHASES]) -> (Vector, f64) {
+        let v = x[1] - x[3];
+        let mut dx = [0.0; 7];
+        let force = match &self.damper {
+            DamperModel::Hydraulic(h) => h.force_n(v),
+            DamperModel::Linear { damping_ns_per_m } => damping_ns_per_m * v,
+            DamperModel::Rec(rec) => {
+                let e = rec.evaluate(x[0] - x[2], v, &[x[4], x[5], x[6]], modes);
+                dx[4..7].copy_from_slice(&e.di_dt);
+                e.force_n
+            }
+        };
+        let spring = self.qc.spring_stiffness_n_per_m * (x[0] - x[2]);
+        let tyre = self.qc.tyre_stiffness_n_per_m * (x[2] - road_m);
+        dx[0] = x[1];
+        dx[1] = (-spring - force) * self.inv_sprung_mass;
+        dx[2] = x[3];
+        dx[3] = (spring + force - tyre) * self.inv_unsprung_mass;
+        (dx, force)
+    }
+
+    /// Advances the plant by `dt_s` with the road moving linearly from `road_start_m` to
+    /// `road_end_m` and the loads held constant, and returns the sample at the end of the step.
+    pub fn step(
+        &mut self,
+        dt_s: f64,
+        road_start_m: f64,
+        road_end_m: f64,
+        loads: &PhaseLoads,
+    ) -> PlantSample {
+        let n = self.substeps;
+        let h = dt_s / f64::from(n);
+        self.last_substep_s = h;
+        let modes = match &self.damper {
+            DamperModel::Rec(rec) => rec.phase_modes(loads, h),
+            _ => [PhaseMode::Open; PHASES],
+        };
+        let s = &self.state;
+        let mut x: Vector = [
+            s.sprung_position_m,
+            s.sprung_velocity_mps,
+            s.unsprung_position_m,
+            s.unsprung_velocity_mps,
+            s.current_a[0],
+            s.current_a[1],
+            s.current_a[2],
+        ];
+        let slope = (road_end_m - road_start_m) / dt_s;
+        for k in 0..n {
+            let t0 = h * f64::from(k);
+            let r0 = road_start_m + slope * t0;
+            let r_mid = r0 + slope * 0.5 * h;
+            let r1 = r0 + slope * h;
+            let (k1, _) = self.derivative(&x, r0, &modes);
+            let (k2, _) = self.derivative(&axpy(&x, 0.5 * h, &k1), r_mid, &modes);
+            let (k3, _) = self.derivative(&axpy(&x, 0.5 * h, &k2), r_mid, &modes);
+            let (k4, _) = self.derivative(&axpy(&x, h, &k3), r1, &modes);
+            for i in 0..7 {
+                x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            }
+        }
+        self.state = PlantState {
+            sprung_position_m: x[0],
+            sprung_velocity_mps: x[1],
+            unsprung_position_m: x[2],
+            unsprung_velocity_mps: x[3],
+            current_a: [x[4], x[5], x[6]],
+        };
+        let sample = self.observe(road_end_m, loads, &modes);
+        // Quasi-static and open phases: the stored current is the algebraic one, so a phase that
+        // becomes dynamic next tick starts from the current actually flowing (inductor current is
+        // continuous).
+        self.state.current_a = sample.current_a;
+        sample
+    }
+
+    /// The sample at the current state with loads `loads` (no time advance).
+    pub fn sample(&self, road_m: f64, loads: &PhaseLoads) -> PlantSample {
+        let modes = match &self.damper {
+            DamperModel::Rec(rec) => rec.phase_modes(loads, self.last_substep_s),
+            _ => [PhaseMode::Open; PHASES],
+        };
+        self.observe(road_m, loads, &modes)
+    }
+
+    fn observe(&self, road_m: f64, loads: &PhaseLoads, modes: &[PhaseMode; PHASES]) -> PlantSample {
+        let s = &self.state;
+        let piston_m = s.sprung_position_m - s.unsprung_position_m;
+        let v = s.sprung_velocity_mps - s.unsprung_velocity_mps;
+        let mut sample = PlantSample {
+            road_m,
+            state: *s,
+            piston_position_m: piston_m,
+            piston_velocity_mps: v,
+            road_holding: self.qc.road_holding(s.unsprung_position_m, road_m),
+            ..PlantSample::default()
+        };
+        let force = match &self.damper {
+            DamperModel::Hydraulic(h) => h.force_n(v),
+            DamperModel::Linear { damping_ns_per_m } => damping_ns_per_m * v,
+            DamperModel::Rec(rec) => {
+                let e = rec.evaluate(piston_m, v, &s.current_a, modes);
+                let (terminal, load_w, coil_w, iron_w) = rec.powers(&e, v, loads);
+                sample.emf_v = e.emf_v;
+                sample.current_a = e.current_a;
+                sample.terminal_voltage_v = terminal;
+                sample.load_power_w = load_w;
+                sample.coil_loss_w = coil_w;
+                sample.iron_loss_w = iron_w;
+                sample.state.current_a = e.current_a;
+                e.force_n
+            }
+        };
+        let spring = self.qc.spring_stiffness_n_per_m * piston_m;
+        sample.damper_force_n = force;
+        sample.damper_power_w = force * v;
+        sample.body_accel_mps2 = (-spring - force) * self.inv_sprung_mass;
+        sample
+    }
+}
+
+#[inline]
+fn axpy(x: &Vector, a: f64, y: &Vector) -> Vector {
+    let mut out = *x;
+    for i in 0..7 {
+        out[i] += a * y[i];
+    }
+    out
+}
