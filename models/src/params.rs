@@ -25,7 +25,7 @@ impl Default for SimParams {
 }
 
 /// Every parameter of the models.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Params {
     /// Quarter car (Table 1).
@@ -38,18 +38,6 @@ pub struct Params {
     pub rec: RecParams,
     /// Simulation.
     pub sim: SimParams,
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        Self {
-            quarter_car: QuarterCarParams::default(),
-            road: RoadParams::default(),
-            hydraulic: HydraulicParams::default(),
-            rec: RecParams::default(),
-            sim: SimParams::default(),
-        }
-    }
 }
 
 impl Default for RecParams {

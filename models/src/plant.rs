@@ -9,11 +9,16 @@
 //! near 1e-7: the hydraulic and linear dampers use **one sub-step per 1 ms tick**.
 //!
 //! The stiffest state is a REC phase current, `λ = −(R_i + R_L)/L`: −2200 s⁻¹ in short circuit
-//! (τ = 0.45 ms) and faster as `R_L` grows. The REC damper uses **4 sub-steps (h = 0.25 ms)**,
-//! and a phase current is integrated as a state only while its time constant is at least one
-//! sub-step (`|λ·h| ≤ 1`, `R_i + R_L ≤ L/h = 30 Ω` with the defaults). Faster phases are treated
-//! as quasi-static, `i = e/(R_i + R_L)` (singular perturbation): their lag is below 0.25 ms, which
-//! changes the damping at 10 Hz by less than `(ω·τ)² < 0.03%`. An open phase carries no current.
+//! (τ = 0.45 ms) and faster as `R_L` grows. A phase current is integrated as a state only while
+//! `|λ·h| ≤ 2` with **h = 0.5 ms (2 sub-steps)**, i.e. `R_i + R_L ≤ 2L/h = 30 Ω` with the
+//! defaults: inside RK4's stability bound (2.78), and accurate because the current follows a
+//! slowly varying EMF (the local error scales with the solution's smoothness, not with λ; the
+//! transient part still decays, by RK4's 0.33 per step at λh = −1.1 against the exact 0.33).
+//! Faster phases are quasi-static, `i = e/(R_i + R_L)` (singular perturbation): their lag is
+//! under 0.25 ms, which changes the damping at 10 Hz by less than `(ω·τ)² < 0.03%`. An open phase
+//! carries no current. When no phase is dynamic the force is an algebraic function of the
+//! mechanical state and **one 1 ms step** suffices, as for the passive dampers. A test compares
+//! this scheme with a 16-sub-step reference.
 //! This keeps the step cost fixed and bounded whatever load the power stage applies.
 
 use crate::damper::{DamperModel, RecParams};
@@ -111,9 +116,18 @@ pub(crate) enum PhaseMode {
     },
 }
 
+/// An electrical angle with its sine and cosine.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Angle {
+    pub theta: f64,
+    pub sin: f64,
+    pub cos: f64,
+}
+
 /// Per-phase evaluation of the REC electrical model at one instant.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct RecEval {
+    pub angle: Angle,
     pub emf_v: [f64; PHASES],
     pub current_a: [f64; PHASES],
     pub di_dt: [f64; PHASES],
@@ -129,7 +143,7 @@ impl RecParams {
             let total = self.r_i_ohm + load.max(0.0);
             *mode = if !total.is_finite() {
                 PhaseMode::Open
-            } else if self.inductance_h > 0.0 && self.inductance_h >= total * h_s {
+            } else if self.inductance_h > 0.0 && 2.0 * self.inductance_h >= total * h_s {
                 PhaseMode::Dynamic {
                     resistance_ohm: total,
                     inv_inductance: 1.0 / self.inductance_h,
@@ -145,12 +159,37 @@ impl RecParams {
         modes
     }
 
-    /// EMF shape factors `sin(θ + 2πp/3)`, `θ = π·z/τ_p`, from one `sin_cos`.
+    /// EMF shape factors `sin(θ + 2πp/3)`, `θ = π·z/τ_p`, and the angle they were taken at.
+    ///
+    /// With a nearby `reference` angle (|Δθ| < 0.3 rad; a sub-step moves θ by under 0.1 rad at
+    /// 2 m/s) the sine and cosine come from the angle-addition formulas and a Taylor series of
+    /// Δθ (truncation below 1e-13), so an RK4 sub-step needs one `sin_cos` instead of four.
     #[inline]
-    pub(crate) fn shape(&self, piston_m: f64) -> [f64; PHASES] {
+    pub(crate) fn shape(&self, piston_m: f64, reference: Option<&Angle>) -> ([f64; PHASES], Angle) {
         let theta = core::f64::consts::PI * piston_m / self.pole_pitch_m;
-        let (s, c) = theta.sin_cos();
-        [s, -0.5 * s + SQRT3_2 * c, -0.5 * s - SQRT3_2 * c]
+        let (s, c) = match reference {
+            Some(r) if (theta - r.theta).abs() < 0.3 => {
+                let d = theta - r.theta;
+                let d2 = d * d;
+                let sd = d
+                    * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
+                let cd = 1.0
+                    - d2 / 2.0
+                        * (1.0
+                            - d2 / 12.0
+                                * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
+                (r.sin * cd + r.cos * sd, r.cos * cd - r.sin * sd)
+            }
+            _ => theta.sin_cos(),
+        };
+        (
+            [s, -0.5 * s + SQRT3_2 * c, -0.5 * s - SQRT3_2 * c],
+            Angle {
+                theta,
+                sin: s,
+                cos: c,
+            },
+        )
     }
 
     /// EMFs, currents, current derivatives and force at piston position/velocity, with the
@@ -162,9 +201,11 @@ impl RecParams {
         velocity_mps: f64,
         state_current_a: &[f64; PHASES],
         modes: &[PhaseMode; PHASES],
+        reference: Option<&Angle>,
     ) -> RecEval {
-        let shape = self.shape(piston_m);
+        let (shape, angle) = self.shape(piston_m, reference);
         let mut out = RecEval {
+            angle,
             force_n: self.c_iron_ns_per_m * velocity_mps,
             ..RecEval::default()
         };
@@ -253,7 +294,7 @@ impl Plant {
     /// The sub-step count the module docs justify for a damper model.
     pub fn default_substeps(damper: &DamperModel) -> u32 {
         match damper {
-            DamperModel::Rec(_) => 4,
+            DamperModel::Rec(_) => 2,
             _ => 1,
         }
     }
@@ -280,14 +321,29 @@ impl Plant {
 
     /// Derivative of the state vector and the damper force.
     #[inline]
-    fn derivative(&self, x: &Vector, road_m: f64, modes: &[PhaseMode; PHASES]) -> (Vector, f64) {
+    fn derivative(
+        &self,
+        x: &Vector,
+        road_m: f64,
+        modes: &[PhaseMode; PHASES],
+        reference: &mut Option<Angle>,
+    ) -> (Vector, f64) {
         let v = x[1] - x[3];
         let mut dx = [0.0; 7];
         let force = match &self.damper {
             DamperModel::Hydraulic(h) => h.force_n(v),
             DamperModel::Linear { damping_ns_per_m } => damping_ns_per_m * v,
             DamperModel::Rec(rec) => {
-                let e = rec.evaluate(x[0] - x[2], v, &[x[4], x[5], x[6]], modes);
+                let e = rec.evaluate(
+                    x[0] - x[2],
+                    v,
+                    &[x[4], x[5], x[6]],
+                    modes,
+                    reference.as_ref(),
+                );
+                if reference.is_none() {
+                    *reference = Some(e.angle);
+                }
                 dx[4..7].copy_from_slice(&e.di_dt);
                 e.force_n
             }
@@ -310,13 +366,17 @@ impl Plant {
         road_end_m: f64,
         loads: &PhaseLoads,
     ) -> PlantSample {
-        let n = self.substeps;
-        let h = dt_s / f64::from(n);
-        self.last_substep_s = h;
+        let mut n = self.substeps;
         let modes = match &self.damper {
-            DamperModel::Rec(rec) => rec.phase_modes(loads, h),
+            DamperModel::Rec(rec) => rec.phase_modes(loads, dt_s / f64::from(n)),
             _ => [PhaseMode::Open; PHASES],
         };
+        // No current state to integrate: the force is algebraic, one step is enough.
+        if !modes.iter().any(|m| matches!(m, PhaseMode::Dynamic { .. })) {
+            n = 1;
+        }
+        let h = dt_s / f64::from(n);
+        self.last_substep_s = dt_s / f64::from(self.substeps);
         let s = &self.state;
         let mut x: Vector = [
             s.sprung_position_m,
@@ -333,10 +393,12 @@ impl Plant {
             let r0 = road_start_m + slope * t0;
             let r_mid = r0 + slope * 0.5 * h;
             let r1 = r0 + slope * h;
-            let (k1, _) = self.derivative(&x, r0, &modes);
-            let (k2, _) = self.derivative(&axpy(&x, 0.5 * h, &k1), r_mid, &modes);
-            let (k3, _) = self.derivative(&axpy(&x, 0.5 * h, &k2), r_mid, &modes);
-            let (k4, _) = self.derivative(&axpy(&x, h, &k3), r1, &modes);
+            // The first stage's angle is exact and serves the other three as reference.
+            let mut reference = None;
+            let (k1, _) = self.derivative(&x, r0, &modes, &mut reference);
+            let (k2, _) = self.derivative(&axpy(&x, 0.5 * h, &k1), r_mid, &modes, &mut reference);
+            let (k3, _) = self.derivative(&axpy(&x, 0.5 * h, &k2), r_mid, &modes, &mut reference);
+            let (k4, _) = self.derivative(&axpy(&x, h, &k3), r1, &modes, &mut reference);
             for i in 0..7 {
                 x[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
             }
@@ -381,7 +443,7 @@ impl Plant {
             DamperModel::Hydraulic(h) => h.force_n(v),
             DamperModel::Linear { damping_ns_per_m } => damping_ns_per_m * v,
             DamperModel::Rec(rec) => {
-                let e = rec.evaluate(piston_m, v, &s.current_a, modes);
+                let e = rec.evaluate(piston_m, v, &s.current_a, modes, None);
                 let (terminal, load_w, coil_w, iron_w) = rec.powers(&e, v, loads);
                 sample.emf_v = e.emf_v;
                 sample.current_a = e.current_a;
@@ -408,4 +470,68 @@ fn axpy(x: &Vector, a: f64, y: &Vector) -> Vector {
         out[i] += a * y[i];
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The production scheme (2 sub-steps, quasi-static fast phases) against a 16-sub-step
+    /// reference on the same road: rms piston speed, load power and coil loss within 0.5%.
+    #[test]
+    fn rec_sub_stepping_converges() {
+        use crate::road::{RoadClass, RoadGenerator, RoadParams};
+        let rec = crate::Params::default().rec;
+        for loads in [
+            PhaseLoads::SHORT,
+            PhaseLoads::uniform(5.0),
+            PhaseLoads::uniform(16.0),
+        ] {
+            let run = |substeps: u32| {
+                let mut plant =
+                    Plant::new(QuarterCarParams::default(), DamperModel::Rec(rec), substeps);
+                let mut road = RoadGenerator::new(RoadParams::default(), 5);
+                let (mut v2, mut load, mut coil) = (0.0, 0.0, 0.0);
+                let n = 60_000;
+                for _ in 0..n {
+                    let r0 = road.elevation_m();
+                    let r1 = road.advance(100.0 / 3.6 * 1e-3, RoadClass::C);
+                    let s = plant.step(1e-3, r0, r1, &loads);
+                    v2 += s.piston_velocity_mps.powi(2);
+                    load += s.load_power_w;
+                    coil += s.coil_loss_w;
+                }
+                ((v2 / n as f64).sqrt(), load / n as f64, coil / n as f64)
+            };
+            let (a, b) = (run(2), run(16));
+            assert!((a.0 / b.0 - 1.0).abs() < 0.005, "{loads:?}: {a:?} vs {b:?}");
+            assert!((a.2 / b.2 - 1.0).abs() < 0.005, "{loads:?}: {a:?} vs {b:?}");
+            if b.1 > 0.0 {
+                assert!((a.1 / b.1 - 1.0).abs() < 0.005, "{loads:?}: {a:?} vs {b:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn shape_with_reference_matches_exact_trig() {
+        let rec = RecParams {
+            k_e_vs_per_m: 180.0,
+            r_i_ohm: 16.0,
+            c_iron_ns_per_m: 500.0,
+            inductance_h: 7.5e-3,
+            pole_pitch_m: 0.018,
+        };
+        let (_, reference) = rec.shape(0.0031, None);
+        for dz in [-0.0017, -1e-4, 0.0, 2e-5, 0.0017] {
+            let (fast, _) = rec.shape(0.0031 + dz, Some(&reference));
+            let theta = core::f64::consts::PI * (0.0031 + dz) / 0.018;
+            for (p, f) in fast.iter().enumerate() {
+                let exact = (theta + 2.0 * core::f64::consts::PI * p as f64 / 3.0).sin();
+                assert!(
+                    (f - exact).abs() < 1e-12,
+                    "dz {dz} phase {p}: {f} vs {exact}"
+                );
+            }
+        }
+    }
 }

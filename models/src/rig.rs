@@ -61,7 +61,7 @@ impl KinematicRig {
             let t = t0_s + h * f64::from(k);
             let d = |t: f64, i: &[f64; PHASES]| {
                 let (z, v) = motion(t);
-                self.rec.evaluate(z, v, i, &modes).di_dt
+                self.rec.evaluate(z, v, i, &modes, None).di_dt
             };
             let add = |a: &[f64; PHASES], s: f64, b: &[f64; PHASES]| {
                 [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
@@ -75,7 +75,7 @@ impl KinematicRig {
             }
         }
         let (z, v) = motion(t0_s + dt_s);
-        let e = self.rec.evaluate(z, v, &i, &modes);
+        let e = self.rec.evaluate(z, v, &i, &modes, None);
         self.current_a = e.current_a;
         let (terminal, load_w, coil_w, iron_w) = self.rec.powers(&e, v, loads);
         RigSample {

@@ -1,0 +1,62 @@
+//! The host's typed errors and their exit statuses (SPEC §5: 1 the run failed, 2 bad input).
+
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Everything that can stop a `recd` command.
+#[derive(Debug, Error)]
+pub enum HostError {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A drive-cycle CSV is malformed.
+    #[error("{path}: {source}")]
+    Cycle {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: models::cycle::CycleError,
+    },
+    /// An FE table is malformed or cannot be fitted.
+    #[error("{path}: {source}")]
+    Calibration {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: models::calibrate::CalibrationError,
+    },
+    /// A parameter file is malformed or out of range.
+    #[error("{path}: {source}")]
+    Params {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: models::params::ParamsError,
+    },
+    /// A command-line value is out of range or malformed.
+    #[error("invalid value for {option}: {why}")]
+    BadValue {
+        /// The option, e.g. `--damper`.
+        option: &'static str,
+        /// What is wrong.
+        why: String,
+    },
+    /// The run itself failed (diverged, bus error, replay mismatch).
+    #[error("run failed: {0}")]
+    RunFailed(String),
+}
+
+impl HostError {
+    /// The process exit status for this error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            HostError::RunFailed(_) => 1,
+            _ => 2,
+        }
+    }
+}

@@ -1,0 +1,113 @@
+//! The JSON run summary of SPEC §5, and its text form.
+
+use models::metrics::RideSummary;
+use serde::Serialize;
+
+/// One fail-safe event (a fault that put the damper into short circuit).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FailsafeEvent {
+    /// When the short circuit took effect, s of simulated time.
+    pub t_s: f64,
+    /// The fault's name.
+    pub fault: String,
+    /// Time from the fault's onset to short circuit on all phases, ms.
+    pub latency_ms: f64,
+}
+
+/// Loop lateness statistics of a real-time run, µs.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Lateness {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// Summary of a `recd sim` run. Keys not meaningful for a run are present with their neutral
+/// value (0, an empty list, or null) so that scripts can rely on the schema.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SimSummary {
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the loop, s.
+    pub wall_time_s: f64,
+    /// `sim_time_s / wall_time_s`.
+    pub realtime_factor: f64,
+    /// ISO 8608 class letter (the run's class; a cycle may override it per segment).
+    pub road_class: String,
+    /// Constant speed, or the mean speed of a cycle run, km/h.
+    pub speed_kmh: f64,
+    /// Cycle name (`nedc` or the file name), or null.
+    pub cycle: Option<String>,
+    /// Damper (`hydraulic`, `passive:C`, `rec`).
+    pub damper: String,
+    /// Controller, or null for passive dampers.
+    pub controller: Option<String>,
+    /// Bus (`loopback`, an interface name), or null when no bus is involved.
+    pub bus: Option<String>,
+    /// Road seed.
+    pub seed: u64,
+    /// Distance driven, m.
+    pub distance_m: f64,
+    /// The physics metrics.
+    #[serde(flatten)]
+    pub ride: RideSummary,
+    /// CAN frames sent by the host.
+    pub frames_sent: u64,
+    /// CAN frames received by the host.
+    pub frames_received: u64,
+    /// E2E errors counted.
+    pub e2e_errors: u64,
+    /// Fail-safe events.
+    pub failsafe_events: Vec<FailsafeEvent>,
+    /// Ticks later than half a period (real-time runs).
+    pub deadline_misses: u64,
+    /// Tick lateness (real-time runs), or null.
+    pub loop_lateness_us: Option<Lateness>,
+    /// CAN bus load generated, % of the bit rate.
+    pub bus_load_pct: f64,
+}
+
+impl SimSummary {
+    /// The human-readable form.
+    pub fn to_text(&self) -> String {
+        let r = &self.ride;
+        let mut out = String::new();
+        let cycle = self.cycle.as_deref().unwrap_or("-");
+        out.push_str(&format!(
+            "road {}  speed {:.1} km/h  cycle {}  damper {}  seed {}\n",
+            self.road_class, self.speed_kmh, cycle, self.damper, self.seed
+        ));
+        out.push_str(&format!(
+            "simulated {:.1} s ({:.2} km) in {:.3} s wall: {:.0}x real time\n",
+            self.sim_time_s,
+            self.distance_m / 1000.0,
+            self.wall_time_s,
+            self.realtime_factor
+        ));
+        let rows: [(&str, f64, &str); 9] = [
+            ("rms piston speed", r.rms_piston_speed_mps, "m/s"),
+            (
+                "rms weighted body accel (ISO 2631)",
+                r.rms_weighted_body_accel_mps2,
+                "m/s²",
+            ),
+            ("rms road holding", r.rms_road_holding, ""),
+            ("max road holding", r.max_road_holding, ""),
+            ("mean damper power", r.mean_damper_power_w, "W"),
+            ("mean load power (harvested)", r.mean_load_power_w, "W"),
+            ("mean coil loss", r.mean_coil_loss_w, "W"),
+            ("mean iron loss", r.mean_iron_loss_w, "W"),
+            ("harvested energy", r.harvested_energy_j, "J"),
+        ];
+        for (name, value, unit) in rows {
+            out.push_str(&format!("  {name:<36} {value:>10.4} {unit}\n"));
+        }
+        if r.max_road_holding > 1.0 {
+            out.push_str("  note: |road holding| exceeded 1: the real tyre would leave the road there (the model's tyre is linear)\n");
+        }
+        out
+    }
+}

@@ -1,0 +1,252 @@
+//! The `recd` binary as a user runs it: exit statuses, messages, JSON schema.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn recd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(args)
+        .output()
+        .expect("recd runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn temp_file(name: &str, body: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("recd-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(name);
+    std::fs::write(&path, body).expect("write");
+    path
+}
+
+fn shipped_csv() -> String {
+    format!(
+        "{}/../models/data/rec-damper-fe-10hz.csv",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+/// Bad input: exit status 2, a message naming the problem, no panic.
+fn assert_bad_input(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` not in: {err}");
+    }
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "{err}"
+    );
+}
+
+#[test]
+fn sim_json_has_the_spec_keys() {
+    let o = recd(&["sim", "--damper", "hydraulic", "--duration", "5", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    for key in [
+        "sim_time_s",
+        "wall_time_s",
+        "realtime_factor",
+        "road_class",
+        "speed_kmh",
+        "cycle",
+        "damper",
+        "controller",
+        "bus",
+        "rms_piston_speed_mps",
+        "rms_weighted_body_accel_mps2",
+        "rms_road_holding",
+        "max_road_holding",
+        "mean_load_power_w",
+        "mean_coil_loss_w",
+        "mean_iron_loss_w",
+        "mean_damper_power_w",
+        "harvested_energy_j",
+        "frames_sent",
+        "frames_received",
+        "e2e_errors",
+        "failsafe_events",
+        "deadline_misses",
+        "loop_lateness_us",
+        "bus_load_pct",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["sim_time_s"], 5.0);
+    assert_eq!(v["road_class"], "C");
+    assert_eq!(v["speed_kmh"], 35.0);
+    assert_eq!(v["damper"], "hydraulic");
+    // Defaults (SPEC §5): ISO C at 35 km/h, 0.583 km in 60 s.
+    let o = recd(&["sim", "--damper", "passive:2000", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["sim_time_s"], 60.0);
+    assert!((v["distance_m"].as_f64().expect("number") - 35.0 / 3.6 * 60.0).abs() < 1e-6);
+}
+
+#[test]
+fn nedc_cycle_runs_its_length() {
+    let o = recd(&["sim", "--damper", "hydraulic", "--cycle", "nedc", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["sim_time_s"], 1180.0);
+    assert_eq!(v["cycle"], "nedc");
+    let km = v["distance_m"].as_f64().expect("number") / 1000.0;
+    assert!((km - 11.03).abs() < 0.02, "{km}");
+}
+
+#[test]
+fn user_cycle_csv_and_its_errors() {
+    let good = temp_file(
+        "trace.csv",
+        "time_s,speed_kmh,road_class\n0,0,B\n10,36,B\n20,36,D\n",
+    );
+    let o = recd(&["sim", "--cycle", good.to_str().expect("utf8"), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["sim_time_s"], 20.0);
+    assert_eq!(v["cycle"], "trace.csv");
+    for (body, needles) in [
+        ("time_s,speed_kmh\n0,1\n5,-2\n", vec!["line 3", "speed_kmh"]),
+        (
+            "time_s,speed_kmh\n0,1\n5,2\n4,2\n",
+            vec!["line 4", "time_s", "does not increase"],
+        ),
+        (
+            "time_s,speed_kmh\n0,1\n5,fast\n",
+            vec!["line 3", "speed_kmh", "fast"],
+        ),
+        ("t,speed_kmh\n0,1\n5,2\n", vec!["time_s"]),
+    ] {
+        let f = temp_file("bad-cycle.csv", body);
+        assert_bad_input(
+            &recd(&["sim", "--cycle", f.to_str().expect("utf8")]),
+            &needles,
+        );
+    }
+}
+
+#[test]
+fn bad_sim_arguments_exit_2() {
+    assert_bad_input(&recd(&["sim", "--road", "Z"]), &["--road", "Z"]);
+    assert_bad_input(
+        &recd(&["sim", "--damper", "passive:soft"]),
+        &["--damper", "soft"],
+    );
+    assert_bad_input(&recd(&["sim", "--damper", "passive:-5"]), &["--damper"]);
+    assert_bad_input(&recd(&["sim", "--damper", "magic"]), &["--damper", "magic"]);
+    assert_bad_input(&recd(&["sim", "--duration=-1"]), &["--duration"]);
+    assert_bad_input(&recd(&["sim", "--speed", "nan"]), &["--speed"]);
+    assert_bad_input(
+        &recd(&["sim", "--cycle", "/nonexistent/cycle.csv"]),
+        &["/nonexistent/cycle.csv"],
+    );
+    assert_bad_input(&recd(&["sim", "--frobnicate"]), &["--frobnicate"]);
+    let p = temp_file("bad.toml", "[rec]\nr_i_ohm = -3.0\n");
+    assert_bad_input(
+        &recd(&["sim", "--params", p.to_str().expect("utf8")]),
+        &["rec.r_i_ohm"],
+    );
+    let p = temp_file("garbage.toml", "[rec\n");
+    assert_bad_input(
+        &recd(&["sim", "--params", p.to_str().expect("utf8")]),
+        &["garbage.toml"],
+    );
+}
+
+#[test]
+fn calibrate_shipped_table_json_and_round_trip_into_sim() {
+    let out = std::env::temp_dir().join(format!("recd-cal-{}.toml", std::process::id()));
+    let o = recd(&[
+        "calibrate",
+        &shipped_csv(),
+        "--json",
+        "--out",
+        out.to_str().expect("utf8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    for key in [
+        "k_e_vs_per_m",
+        "c_iron_ns_per_m",
+        "r_i_ohm",
+        "inductance_h",
+        "rms_rel_error",
+        "points",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    let points = v["points"].as_array().expect("array");
+    assert_eq!(points.len(), 12);
+    for p in points {
+        assert!(
+            p.get("measured_damping_ns_per_m").is_some()
+                && p.get("fitted_damping_ns_per_m").is_some()
+        );
+    }
+    // Header values of the table: K_e = 180.67, R_i = 16.667, c_iron = 559.6.
+    let k = v["k_e_vs_per_m"].as_f64().expect("number");
+    assert!((k / 180.67 - 1.0).abs() < 0.01, "{k}");
+    let toml_text = std::fs::read_to_string(&out).expect("written");
+    assert!(toml_text.contains("[rec]") && toml_text.contains("k_e_vs_per_m"));
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "1",
+        "--params",
+        out.to_str().expect("utf8"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = recd(&["calibrate", &shipped_csv()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("K_e"));
+}
+
+#[test]
+fn malformed_fe_tables_exit_2_naming_row_and_column() {
+    let cases = [
+        (
+            "load_resistance_ohm,load_power_w\n0,1\n1,2\n2,3\n",
+            vec!["damping_ns_per_m", "line 1"],
+        ),
+        (
+            "load_resistance_ohm,damping_ns_per_m\n0,3000\n5,n/a\n10,2000\n",
+            vec!["line 3", "damping_ns_per_m", "n/a"],
+        ),
+        (
+            "load_resistance_ohm,damping_ns_per_m\n0,3000\n-5,2500\n10,2000\n",
+            vec!["line 3", "load_resistance_ohm", "negative"],
+        ),
+        (
+            "load_resistance_ohm,damping_ns_per_m\n0,3000\n5,2500\n",
+            vec!["2 data row", "3 parameters"],
+        ),
+    ];
+    for (body, needles) in cases {
+        let f = temp_file("fe.csv", body);
+        assert_bad_input(&recd(&["calibrate", f.to_str().expect("utf8")]), &needles);
+    }
+    assert_bad_input(
+        &recd(&["calibrate", "/nonexistent/fe.csv"]),
+        &["/nonexistent/fe.csv"],
+    );
+}
+
+#[test]
+fn params_prints_parseable_defaults() {
+    let o = recd(&["params"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let f = temp_file("defaults.toml", &text);
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "1",
+        "--params",
+        f.to_str().expect("utf8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
