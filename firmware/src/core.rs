@@ -294,9 +294,14 @@ impl Firmware {
             }
         }
         let thr = lim.e2e_fault_threshold;
-        if [self.ch_voltage, self.ch_current, self.ch_host, self.ch_stage]
-            .iter()
-            .any(|c| c.faulted(thr))
+        if [
+            self.ch_voltage,
+            self.ch_current,
+            self.ch_host,
+            self.ch_stage,
+        ]
+        .iter()
+        .any(|c| c.faulted(thr))
         {
             conditions.insert(Faults::E2E);
         }
@@ -342,7 +347,12 @@ impl Firmware {
         self.loads = match (self.sm.state(), self.requested_mode()) {
             (State::Active, Some(mode)) => {
                 if new_sample {
-                    schedule(&self.cfg, mode, self.estimator.velocity_mps(), &self.estimator.emf_v())
+                    schedule(
+                        &self.cfg,
+                        mode,
+                        self.estimator.velocity_mps(),
+                        &self.estimator.emf_v(),
+                    )
                 } else {
                     self.loads
                 }
@@ -365,11 +375,12 @@ impl Firmware {
         self.tx_counter_load = (self.tx_counter_load + 1) & 0x0F;
         if now_us >= self.next_status_us {
             let period = u64::from(self.cfg.limits.status_period_ms.max(1)) * 1000;
-            self.next_status_us = if self.next_status_us == 0 || now_us - self.next_status_us >= period {
-                now_us + period
-            } else {
-                self.next_status_us + period
-            };
+            self.next_status_us =
+                if self.next_status_us == 0 || now_us - self.next_status_us >= period {
+                    now_us + period
+                } else {
+                    self.next_status_us + period
+                };
             let mmps = self.estimator.velocity_mps() * 1000.0;
             let status = Message::FwStatus(FwStatus {
                 state: state.wire(),

@@ -82,7 +82,11 @@ impl Estimator {
 
         let sum_sq = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
         let k2 = 1.5 * damper.k_e_vs_per_m * damper.k_e_vs_per_m;
-        let magnitude = if k2 > 0.0 { libm::sqrtf(sum_sq / k2) } else { 0.0 };
+        let magnitude = if k2 > 0.0 {
+            libm::sqrtf(sum_sq / k2)
+        } else {
+            0.0
+        };
 
         // Clarke transform: (x, y) = (β, α) = K_e·v·(cos θ, sin θ).
         let alpha = (2.0 / 3.0) * (e[0] - 0.5 * (e[1] + e[2]));
@@ -94,7 +98,10 @@ impl Estimator {
         let norm_prev = libm::sqrtf(px * px + py * py);
         let cross = px * doubled.1 - py * doubled.0;
         let min_sq = MIN_EMF_V * MIN_EMF_V;
-        if norm_now > min_sq && norm_prev > min_sq && libm::fabsf(cross) > MIN_ROTATION_RAD * norm_now * norm_prev {
+        if norm_now > min_sq
+            && norm_prev > min_sq
+            && libm::fabsf(cross) > MIN_ROTATION_RAD * norm_now * norm_prev
+        {
             self.sign = if cross > 0.0 { 1.0 } else { -1.0 };
         }
         self.prev_doubled = doubled;
@@ -126,7 +133,11 @@ mod tests {
             let z = amp_m * libm::sinf(w * t);
             let v = amp_m * w * libm::cosf(w * t);
             let theta = core::f32::consts::PI * z / pitch_m;
-            let e = [0, 1, 2].map(|p| D.k_e_vs_per_m * v * libm::sinf(theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0));
+            let e = [0, 1, 2].map(|p| {
+                D.k_e_vs_per_m
+                    * v
+                    * libm::sinf(theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0)
+            });
             let est_v = est.update(k * 1000, e, [0.0; 3], &D);
             // Away from the reversals the sign must be right and the magnitude exact.
             if libm::fabsf(v) > 0.02 && k > 2 {

@@ -226,7 +226,7 @@ impl LoadResistance {
         if ohm == f32::INFINITY {
             return Self::OPEN;
         }
-        if !(ohm > 0.0) {
+        if ohm.is_nan() || ohm <= 0.0 {
             return Self::SHORT;
         }
         let raw = ohm * 100.0 + 0.5;
@@ -575,7 +575,11 @@ pub fn encode(message: &Message, corner: Corner, counter: u8) -> Frame {
     let id = message.kind().id(corner);
     d[6] = (high << 4) | (counter & 0x0F);
     d[7] = crc_of(id, &d[..7]);
-    Frame { id, len: 8, data: d }
+    Frame {
+        id,
+        len: 8,
+        data: d,
+    }
 }
 
 /// Decodes a frame addressed to `corner`: identifier, length, CRC, then every field's range.
@@ -597,7 +601,13 @@ pub fn decode(frame: &Frame, corner: Corner) -> Result<Decoded, DecodeError> {
             _ => Err(DecodeError::OutOfRange),
         }
     };
-    let zero = |cond: bool| if cond { Ok(()) } else { Err(DecodeError::OutOfRange) };
+    let zero = |cond: bool| {
+        if cond {
+            Ok(())
+        } else {
+            Err(DecodeError::OutOfRange)
+        }
+    };
     let i16s = |d: &[u8; 8]| [le16(d, 0) as i16, le16(d, 2) as i16, le16(d, 4) as i16];
     let message = match kind {
         Kind::LoadCommand => Message::LoadCommand(LoadCommand {
@@ -685,7 +695,10 @@ mod tests {
     #[test]
     fn load_resistance_scaling() {
         assert_eq!(LoadResistance::from_ohm(16.667).raw(), 1667);
-        assert_eq!(LoadResistance::from_ohm(f32::INFINITY), LoadResistance::OPEN);
+        assert_eq!(
+            LoadResistance::from_ohm(f32::INFINITY),
+            LoadResistance::OPEN
+        );
         assert_eq!(LoadResistance::from_ohm(1e6), LoadResistance::MAX_FINITE);
         assert_eq!(LoadResistance::from_ohm(-1.0), LoadResistance::SHORT);
         assert_eq!(LoadResistance::from_ohm(f32::NAN), LoadResistance::SHORT);
@@ -697,7 +710,10 @@ mod tests {
     fn trailer_counter_and_crc() {
         let f = encode(&Message::LoadCommand(LoadCommand::default()), C0, 0x1B);
         assert_eq!(f.data[6] & 0x0F, 0x0B);
-        assert_eq!(f.data[7], crc::crc8_sae_j1850(&[0x00, 0x01, 0, 0, 0, 0, 0, 0, 0x0B]));
+        assert_eq!(
+            f.data[7],
+            crc::crc8_sae_j1850(&[0x00, 0x01, 0, 0, 0, 0, 0, 0, 0x0B])
+        );
         let mut bad = f;
         bad.data[7] ^= 0x01;
         assert_eq!(decode(&bad, C0), Err(DecodeError::BadCrc));
@@ -710,11 +726,21 @@ mod tests {
     fn every_message_round_trips() {
         let msgs = [
             Message::LoadCommand(LoadCommand {
-                load: [LoadResistance(0), LoadResistance(2100), LoadResistance::OPEN],
+                load: [
+                    LoadResistance(0),
+                    LoadResistance(2100),
+                    LoadResistance::OPEN,
+                ],
                 state: WireState::Active,
             }),
-            Message::PhaseVoltage(PhaseVoltage { raw: [-32768, 0, 32767], saturated: true }),
-            Message::PhaseCurrent(PhaseCurrent { raw: [1, -1, 12345], saturated: false }),
+            Message::PhaseVoltage(PhaseVoltage {
+                raw: [-32768, 0, 32767],
+                saturated: true,
+            }),
+            Message::PhaseCurrent(PhaseCurrent {
+                raw: [1, -1, 12345],
+                saturated: false,
+            }),
             Message::HostControl(HostControl {
                 mode: WireMode::Skyhook,
                 blend_weight: 200,
@@ -733,8 +759,14 @@ mod tests {
                 dc_link_decivolt: 4800,
                 hardware_short: true,
             }),
-            Message::RigSetpoint(RigSetpoint { displacement_um: -4500, velocity_mmps: 424 }),
-            Message::RigFeedback(RigFeedback { force_n: -1500, displacement_um: 4500 }),
+            Message::RigSetpoint(RigSetpoint {
+                displacement_um: -4500,
+                velocity_mmps: 424,
+            }),
+            Message::RigFeedback(RigFeedback {
+                force_n: -1500,
+                displacement_um: 4500,
+            }),
         ];
         for (i, m) in msgs.iter().enumerate() {
             let f = encode(m, C0, i as u8);

@@ -150,10 +150,7 @@ pub const fn next_state(state: State, event: Event) -> Option<State> {
         (State::Standby, Event::Enable) => Some(State::Active),
         (State::Active, Event::Disable) => Some(State::Standby),
         (State::Fault, Event::Reset) => Some(State::Standby),
-        (State::Boot, _)
-        | (State::Standby, _)
-        | (State::Active, _)
-        | (State::Fault, _) => None,
+        (State::Boot, _) | (State::Standby, _) | (State::Active, _) | (State::Fault, _) => None,
     }
 }
 
@@ -235,10 +232,19 @@ mod tests {
     #[test]
     fn transitions_follow_spec() {
         let f = Event::Fault(Faults::E2E);
-        assert_eq!(next_state(State::Boot, Event::SensorsValid), Some(State::Standby));
+        assert_eq!(
+            next_state(State::Boot, Event::SensorsValid),
+            Some(State::Standby)
+        );
         assert_eq!(next_state(State::Boot, Event::Enable), None);
-        assert_eq!(next_state(State::Standby, Event::Enable), Some(State::Active));
-        assert_eq!(next_state(State::Active, Event::Disable), Some(State::Standby));
+        assert_eq!(
+            next_state(State::Standby, Event::Enable),
+            Some(State::Active)
+        );
+        assert_eq!(
+            next_state(State::Active, Event::Disable),
+            Some(State::Standby)
+        );
         for s in [State::Boot, State::Standby, State::Active] {
             assert_eq!(next_state(s, f), Some(State::Fault));
         }

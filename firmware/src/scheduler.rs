@@ -32,7 +32,7 @@ pub enum Mode {
 pub fn load_for_damping_ohm(cfg: &Config, target_ns_per_m: f32) -> f32 {
     let d = &cfg.damper;
     let excess = target_ns_per_m - d.c_iron_ns_per_m;
-    if !(excess > 0.0) {
+    if excess.is_nan() || excess <= 0.0 {
         return f32::INFINITY;
     }
     let r = 1.5 * d.k_e_vs_per_m * d.k_e_vs_per_m / excess - d.r_i_ohm;
@@ -60,7 +60,12 @@ fn blend_u(cfg: &Config, c_target: f32, weight: f32) -> f32 {
 }
 
 /// The per-phase loads for `mode` at estimated velocity `velocity_mps` with phase EMFs `emf_v`.
-pub fn schedule(cfg: &Config, mode: Mode, velocity_mps: f32, emf_v: &[f32; 3]) -> [LoadResistance; 3] {
+pub fn schedule(
+    cfg: &Config,
+    mode: Mode,
+    velocity_mps: f32,
+    emf_v: &[f32; 3],
+) -> [LoadResistance; 3] {
     let d = &cfg.damper;
     let comfort_target = || cfg.reference.secant_ns_per_m(velocity_mps);
     let ohm = match mode {
@@ -137,12 +142,18 @@ mod tests {
         let c = cfg();
         let quiet = [0.0; 3];
         // Below the blow-off C1 = 4100 exceeds the short-circuit damping: short.
-        assert_eq!(schedule(&c, Mode::Comfort, 0.1, &quiet), [LoadResistance::SHORT; 3]);
+        assert_eq!(
+            schedule(&c, Mode::Comfort, 0.1, &quiet),
+            [LoadResistance::SHORT; 3]
+        );
         // At 0.5 m/s the secant is (820 + 1860·0.3)/0.5 = 2756 N·s/m.
         let r = schedule(&c, Mode::Comfort, 0.5, &quiet)[0].ohm();
         assert!((damping(&c, r) / 2756.0 - 1.0).abs() < 1e-3, "{r}");
         // Compression 615 N·s/m needs 874 Ω, beyond the 655.34 Ω the wire can carry.
-        assert_eq!(schedule(&c, Mode::Comfort, -0.3, &quiet)[0], LoadResistance::MAX_FINITE);
+        assert_eq!(
+            schedule(&c, Mode::Comfort, -0.3, &quiet)[0],
+            LoadResistance::MAX_FINITE
+        );
     }
 
     #[test]
@@ -157,16 +168,35 @@ mod tests {
         for v in [0.05f32, 0.3, 0.8, -0.4] {
             let comfort = schedule(&c, Mode::Comfort, v, &[0.0; 3])[0];
             let w0 = schedule(&c, Mode::Blend { weight: 0.0 }, v, &[0.0; 3])[0];
-            assert!((w0.raw() as i32 - comfort.raw() as i32).abs() <= 1, "v {v}: {w0:?} vs {comfort:?}");
+            assert!(
+                (w0.raw() as i32 - comfort.raw() as i32).abs() <= 1,
+                "v {v}: {w0:?} vs {comfort:?}"
+            );
             let w1 = schedule(&c, Mode::Blend { weight: 1.0 }, v, &[0.0; 3])[0];
             assert_eq!(w1, LoadResistance::from_ohm(16.667));
             // Power fraction 4u(1−u) rises with w.
             let mut last = -1.0;
             for k in 0..=10 {
-                let r = schedule(&c, Mode::Blend { weight: k as f32 / 10.0 }, v, &[0.0; 3])[0].ohm();
-                let u = if r.is_infinite() { 0.0 } else { 16.667 / (16.667 + r) };
+                let r = schedule(
+                    &c,
+                    Mode::Blend {
+                        weight: k as f32 / 10.0,
+                    },
+                    v,
+                    &[0.0; 3],
+                )[0]
+                .ohm();
+                let u = if r.is_infinite() {
+                    0.0
+                } else {
+                    16.667 / (16.667 + r)
+                };
                 let p = 4.0 * u * (1.0 - u);
-                assert!(p >= last - 1e-4, "v {v} w {}: {p} < {last}", k as f32 / 10.0);
+                assert!(
+                    p >= last - 1e-4,
+                    "v {v} w {}: {p} < {last}",
+                    k as f32 / 10.0
+                );
                 last = p;
             }
         }
@@ -188,9 +218,24 @@ mod tests {
     fn skyhook_only_resists() {
         let c = cfg();
         // Body moving up (+) while extending (+): resist with c_sky·ż_s/v = 2500·0.2/0.4 = 1250.
-        let r = schedule(&c, Mode::Skyhook { body_velocity_mps: 0.2 }, 0.4, &[0.0; 3])[0].ohm();
+        let r = schedule(
+            &c,
+            Mode::Skyhook {
+                body_velocity_mps: 0.2,
+            },
+            0.4,
+            &[0.0; 3],
+        )[0]
+        .ohm();
         assert!((damping(&c, r) / 1250.0 - 1.0).abs() < 1e-3);
-        let r = schedule(&c, Mode::Skyhook { body_velocity_mps: -0.2 }, 0.4, &[0.0; 3])[0];
+        let r = schedule(
+            &c,
+            Mode::Skyhook {
+                body_velocity_mps: -0.2,
+            },
+            0.4,
+            &[0.0; 3],
+        )[0];
         assert_eq!(r, LoadResistance::OPEN);
     }
 }

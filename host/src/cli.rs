@@ -38,10 +38,20 @@ pub struct SimArgs {
     /// Simulated duration, s (default: 60 s, or one pass of the cycle).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Damper: `hydraulic` or `passive:C` (C in N·s/m). The REC damper (`rec`) runs with the
-    /// firmware controller, which is not part of this build yet.
-    #[arg(long, default_value = "hydraulic")]
+    /// Damper: `rec` (the REC damper under the firmware, over the loopback bus), `hydraulic`
+    /// (the paper's reference) or `passive:C` (C in N·s/m).
+    #[arg(long, default_value = "rec")]
     pub damper: String,
+    /// Controller for the REC damper: `comfort`, `harvest`, `blend:W` (0 ≤ W ≤ 1) or `skyhook`.
+    #[arg(long, default_value = "comfort")]
+    pub controller: String,
+    /// Damper corner 0–3 (offsets the CAN identifiers).
+    #[arg(long, default_value_t = 0)]
+    pub corner: u8,
+    /// Inject a fault: `KIND@SECONDS` with KIND one of firmware-silent, sensor-silent,
+    /// host-silent, crc, counter, overvoltage, overtemp, saturated, bus-off. Repeatable.
+    #[arg(long = "inject", value_name = "FAULT@SECONDS")]
+    pub inject: Vec<String>,
     /// Road seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -5,11 +5,16 @@
 //! panic or print a backtrace on bad input (every error is a [`error::HostError`] with an exit
 //! status), or allocate/block inside the per-tick loop.
 
+pub mod bus;
 pub mod calibrate_cmd;
 pub mod cli;
+pub mod closed_loop;
 pub mod error;
+pub mod inject;
+pub mod params;
 pub mod progress;
 pub mod sim_cmd;
+pub mod stage;
 pub mod summary;
 
 use cli::{Cli, Command};
@@ -36,7 +41,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
         }
         Command::Params => Ok(format!(
             "# recd default parameters (REC values: calibration of the shipped FE table)\n{}\n",
-            models::Params::default().to_toml()
+            params::RunParams::default().to_toml()
         )),
     }
 }

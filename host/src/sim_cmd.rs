@@ -1,28 +1,17 @@
 //! `recd sim`: the lockstep simulation runner.
 
 use crate::cli::SimArgs;
+use crate::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
 use crate::error::HostError;
+use crate::inject::Injection;
+use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use crate::summary::SimSummary;
+use firmware::Corner;
 use models::cycle::DriveCycle;
 use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
-
-/// Reads and validates `--params FILE`, or the defaults.
-pub fn load_params(path: Option<&Path>) -> Result<Params, HostError> {
-    let Some(path) = path else {
-        return Ok(Params::default());
-    };
-    let text = std::fs::read_to_string(path).map_err(|source| HostError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    Params::from_toml(&text).map_err(|source| HostError::Params {
-        path: path.to_path_buf(),
-        source,
-    })
-}
 
 /// Parses `--damper`.
 pub fn parse_damper(text: &str, params: &Params) -> Result<(DamperModel, String), HostError> {
@@ -32,12 +21,12 @@ pub fn parse_damper(text: &str, params: &Params) -> Result<(DamperModel, String)
     };
     match text {
         "hydraulic" => Ok((DamperModel::Hydraulic(params.hydraulic), "hydraulic".into())),
-        "rec" => Err(bad(
-            "the REC damper runs under the firmware controller, which this build does not have yet; use `hydraulic` or `passive:C`".into(),
-        )),
+        "rec" => Ok((DamperModel::Rec(params.rec), "rec".into())),
         _ => {
             let Some(c) = text.strip_prefix("passive:") else {
-                return Err(bad(format!("`{text}`: expected `hydraulic` or `passive:C` (C in N·s/m)")));
+                return Err(bad(format!(
+                    "`{text}`: expected `rec`, `hydraulic` or `passive:C` (C in N·s/m)"
+                )));
             };
             let c: f64 = c
                 .parse()
@@ -45,7 +34,12 @@ pub fn parse_damper(text: &str, params: &Params) -> Result<(DamperModel, String)
             if !(c.is_finite() && c > 0.0) {
                 return Err(bad(format!("damping {c} N·s/m must be positive")));
             }
-            Ok((DamperModel::Linear { damping_ns_per_m: c }, format!("passive:{c}")))
+            Ok((
+                DamperModel::Linear {
+                    damping_ns_per_m: c,
+                },
+                format!("passive:{c}"),
+            ))
         }
     }
 }
@@ -67,8 +61,9 @@ pub fn load_cycle(text: &str) -> Result<DriveCycle, HostError> {
 }
 
 /// Builds the run from the command line.
-pub fn config_from_args(args: &SimArgs) -> Result<(SimConfig, String), HostError> {
-    let params = load_params(args.params.as_deref())?;
+pub fn config_from_args(args: &SimArgs) -> Result<(SimConfig, String, RunParams), HostError> {
+    let run_params = RunParams::load(args.params.as_deref())?;
+    let params = run_params.models;
     let road_class = RoadClass::parse(&args.road).ok_or_else(|| HostError::BadValue {
         option: "--road",
         why: format!("`{}` is not an ISO 8608 class A..H", args.road),
@@ -108,29 +103,67 @@ pub fn config_from_args(args: &SimArgs) -> Result<(SimConfig, String), HostError
             damper,
         },
         damper_name,
+        run_params,
     ))
 }
 
 /// Runs `recd sim` and returns its summary.
 pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
-    let (config, damper_name) = config_from_args(args)?;
+    let (config, damper_name, run_params) = config_from_args(args)?;
     let cycle_name = match &config.speed {
         SpeedProfile::Cycle(c) => Some(c.name().to_string()),
         SpeedProfile::Constant { .. } => None,
     };
-    let mut sim = Simulation::new(config);
-    let mut progress = Progress::new(sim.total_ticks(), "ticks", args.json);
-    // Passive dampers have no power stage: the loads are not used.
-    let loads = PhaseLoads::SHORT;
-    let started = Instant::now();
-    while !sim.finished() {
-        sim.tick(&loads);
-        if sim.ticks_done() & CHECK_MASK == 0 {
-            progress.update(sim.ticks_done());
-        }
+    let corner = Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
+        option: "--corner",
+        why: format!("{} is not a corner 0–3", args.corner),
+    })?;
+    let injections = args
+        .inject
+        .iter()
+        .map(|t| Injection::parse(t))
+        .collect::<Result<Vec<_>, _>>()?;
+    let is_rec = matches!(config.damper, DamperModel::Rec(_));
+    if !is_rec && !injections.is_empty() {
+        return Err(HostError::BadValue {
+            option: "--inject",
+            why: "faults are injected into the firmware loop: use `--damper rec`".into(),
+        });
     }
+    let controller = Controller::parse(&args.controller)?;
+    let started = Instant::now();
+    let (sim, stats, controller_name) = if is_rec {
+        let mut run = ClosedLoop::new(ClosedLoopConfig {
+            sim: config,
+            params: run_params,
+            controller,
+            corner,
+            injections,
+        });
+        let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
+        while run.tick() {
+            if run.sim().ticks_done() & CHECK_MASK == 0 {
+                progress.update(run.sim().ticks_done());
+            }
+        }
+        progress.finish();
+        let stats = run.stats();
+        (run.sim().clone(), Some(stats), Some(controller.name()))
+    } else {
+        let mut sim = Simulation::new(config);
+        let mut progress = Progress::new(sim.total_ticks(), "ticks", args.json);
+        // Passive dampers have no power stage: the loads are not used.
+        let loads = PhaseLoads::SHORT;
+        while !sim.finished() {
+            sim.tick(&loads);
+            if sim.ticks_done() & CHECK_MASK == 0 {
+                progress.update(sim.ticks_done());
+            }
+        }
+        progress.finish();
+        (sim, None, None)
+    };
     let wall_time_s = started.elapsed().as_secs_f64();
-    progress.finish();
     let ride = sim.summary();
     if !ride.rms_piston_speed_mps.is_finite() || !ride.max_road_holding.is_finite() {
         return Err(HostError::RunFailed(
@@ -138,6 +171,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         ));
     }
     let sim_time_s = sim.time_s();
+    let stats = stats.unwrap_or_default();
     Ok(SimSummary {
         sim_time_s,
         wall_time_s,
@@ -153,17 +187,19 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         },
         cycle: cycle_name,
         damper: damper_name,
-        controller: None,
-        bus: None,
+        bus: controller_name.as_ref().map(|_| "loopback".to_string()),
+        controller: controller_name,
         seed: sim.config().seed,
         distance_m: sim.distance_m(),
         ride,
-        frames_sent: 0,
-        frames_received: 0,
-        e2e_errors: 0,
-        failsafe_events: Vec::new(),
+        frames_sent: stats.frames_sent,
+        frames_received: stats.frames_received,
+        e2e_errors: stats.e2e_errors,
+        failsafe_events: stats.failsafe_events,
         deadline_misses: 0,
         loop_lateness_us: None,
-        bus_load_pct: 0.0,
+        bus_load_pct: stats.bus_load_pct,
+        velocity_estimate_rms_error_mps: is_rec.then_some(stats.velocity_estimate_rms_error_mps),
+        dropped_frames: stats.dropped_frames,
     })
 }

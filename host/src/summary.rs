@@ -68,6 +68,11 @@ pub struct SimSummary {
     pub loop_lateness_us: Option<Lateness>,
     /// CAN bus load generated, % of the bit rate.
     pub bus_load_pct: f64,
+    /// rms error of the firmware's piston-velocity estimate at the sampling instants, m/s
+    /// (closed-loop runs), or null.
+    pub velocity_estimate_rms_error_mps: Option<f64>,
+    /// Frames dropped on a full bus queue (closed-loop runs).
+    pub dropped_frames: u64,
 }
 
 impl SimSummary {
@@ -104,6 +109,25 @@ impl SimSummary {
         ];
         for (name, value, unit) in rows {
             out.push_str(&format!("  {name:<36} {value:>10.4} {unit}\n"));
+        }
+        if let Some(c) = &self.controller {
+            out.push_str(&format!(
+                "  controller {c} over {}: {} frames sent, {} received, {} E2E errors, bus load {:.1}%\n",
+                self.bus.as_deref().unwrap_or("-"),
+                self.frames_sent,
+                self.frames_received,
+                self.e2e_errors,
+                self.bus_load_pct
+            ));
+        }
+        if let Some(e) = self.velocity_estimate_rms_error_mps {
+            out.push_str(&format!("  velocity estimate rms error {e:.4} m/s\n"));
+        }
+        for ev in &self.failsafe_events {
+            out.push_str(&format!(
+                "  fail-safe at {:.3} s: {} (short circuit {:.1} ms after onset)\n",
+                ev.t_s, ev.fault, ev.latency_ms
+            ));
         }
         if r.max_road_holding > 1.0 {
             out.push_str("  note: |road holding| exceeded 1: the real tyre would leave the road there (the model's tyre is linear)\n");

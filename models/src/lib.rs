@@ -23,6 +23,7 @@ pub mod rig;
 pub mod rng;
 pub mod road;
 pub mod sim;
+pub mod thermal;
 
 pub use damper::{DamperModel, HydraulicParams, RecParams};
 pub use params::Params;
