@@ -798,3 +798,145 @@ mod tests {
         assert!(!i.saturated);
     }
 }
+
+/// One signal of the protocol as a DBC describes it: little-endian (Intel) bit position and
+/// length, sign, and the physical scale `physical = raw · factor`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignalSpec {
+    /// Signal name (as in `rec_damper.dbc`).
+    pub name: &'static str,
+    /// Start bit (LSB, Intel numbering).
+    pub start_bit: u8,
+    /// Length, bits.
+    pub len: u8,
+    /// Two's-complement signed.
+    pub signed: bool,
+    /// Scale factor.
+    pub factor: f64,
+    /// Physical unit.
+    pub unit: &'static str,
+}
+
+const fn sig(
+    name: &'static str,
+    start_bit: u8,
+    len: u8,
+    signed: bool,
+    factor: f64,
+    unit: &'static str,
+) -> SignalSpec {
+    SignalSpec {
+        name,
+        start_bit,
+        len,
+        signed,
+        factor,
+        unit,
+    }
+}
+
+const COUNTER: SignalSpec = sig("AliveCounter", 48, 4, false, 1.0, "");
+const CRC: SignalSpec = sig("Crc", 56, 8, false, 1.0, "");
+
+const SIGNALS_LOAD_COMMAND: &[SignalSpec] = &[
+    sig("LoadA", 0, 16, false, 0.01, "Ohm"),
+    sig("LoadB", 16, 16, false, 0.01, "Ohm"),
+    sig("LoadC", 32, 16, false, 0.01, "Ohm"),
+    COUNTER,
+    sig("FwState", 52, 4, false, 1.0, ""),
+    CRC,
+];
+
+const SIGNALS_PHASE_VOLTAGE: &[SignalSpec] = &[
+    sig("VoltageA", 0, 16, true, 0.02, "V"),
+    sig("VoltageB", 16, 16, true, 0.02, "V"),
+    sig("VoltageC", 32, 16, true, 0.02, "V"),
+    COUNTER,
+    sig("AdcSaturated", 52, 1, false, 1.0, ""),
+    CRC,
+];
+
+const SIGNALS_PHASE_CURRENT: &[SignalSpec] = &[
+    sig("CurrentA", 0, 16, true, 0.001, "A"),
+    sig("CurrentB", 16, 16, true, 0.001, "A"),
+    sig("CurrentC", 32, 16, true, 0.001, "A"),
+    COUNTER,
+    sig("AdcSaturated", 52, 1, false, 1.0, ""),
+    CRC,
+];
+
+const SIGNALS_HOST_CONTROL: &[SignalSpec] = &[
+    sig("Mode", 0, 8, false, 1.0, ""),
+    sig("BlendWeight", 8, 8, false, 1.0 / 255.0, ""),
+    sig("BodyVelocity", 16, 16, true, 0.001, "m/s"),
+    sig("Enable", 32, 1, false, 1.0, ""),
+    sig("FaultReset", 33, 1, false, 1.0, ""),
+    COUNTER,
+    CRC,
+];
+
+const SIGNALS_FW_STATUS: &[SignalSpec] = &[
+    sig("State", 0, 8, false, 1.0, ""),
+    sig("FaultFlags", 8, 16, false, 1.0, ""),
+    sig("EstPistonVelocity", 24, 16, true, 0.001, "m/s"),
+    sig("EstLoadPower", 40, 8, false, 0.5, "W"),
+    COUNTER,
+    CRC,
+];
+
+const SIGNALS_STAGE_STATUS: &[SignalSpec] = &[
+    sig("CoilTemperature", 0, 16, true, 0.1, "degC"),
+    sig("DcLinkVoltage", 16, 16, false, 0.1, "V"),
+    sig("HardwareShort", 32, 1, false, 1.0, ""),
+    COUNTER,
+    CRC,
+];
+
+const SIGNALS_RIG_SETPOINT: &[SignalSpec] = &[
+    sig("Displacement", 0, 32, true, 1e-6, "m"),
+    sig("Velocity", 32, 16, true, 0.001, "m/s"),
+    COUNTER,
+    CRC,
+];
+
+const SIGNALS_RIG_FEEDBACK: &[SignalSpec] = &[
+    sig("Force", 0, 16, true, 1.0, "N"),
+    sig("Displacement", 16, 32, true, 1e-6, "m"),
+    COUNTER,
+    CRC,
+];
+
+impl Kind {
+    /// The signals of this frame, E2E trailer included (what `rec_damper.dbc` must say).
+    pub const fn signals(self) -> &'static [SignalSpec] {
+        match self {
+            Kind::LoadCommand => SIGNALS_LOAD_COMMAND,
+            Kind::PhaseVoltage => SIGNALS_PHASE_VOLTAGE,
+            Kind::PhaseCurrent => SIGNALS_PHASE_CURRENT,
+            Kind::HostControl => SIGNALS_HOST_CONTROL,
+            Kind::FwStatus => SIGNALS_FW_STATUS,
+            Kind::StageStatus => SIGNALS_STAGE_STATUS,
+            Kind::RigSetpoint => SIGNALS_RIG_SETPOINT,
+            Kind::RigFeedback => SIGNALS_RIG_FEEDBACK,
+        }
+    }
+}
+
+impl SignalSpec {
+    /// The raw value of this signal in `data` (sign-extended when signed).
+    pub fn raw(&self, data: &[u8; 8]) -> i64 {
+        let word = u64::from_le_bytes(*data);
+        let len = u32::from(self.len);
+        let mask = if len >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << len) - 1
+        };
+        let v = (word >> self.start_bit) & mask;
+        if self.signed && len < 64 && v & (1 << (len - 1)) != 0 {
+            (v | !mask) as i64
+        } else {
+            v as i64
+        }
+    }
+}
