@@ -395,3 +395,17 @@ impl Firmware {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// SPEC/issue budget: the whole firmware state, buffers included, within 4 KiB.
+    #[test]
+    fn state_fits_in_4_kib() {
+        let size = core::mem::size_of::<Firmware>();
+        extern crate std;
+        std::eprintln!("size_of::<Firmware>() = {size} bytes");
+        assert!(size <= 4096, "Firmware is {size} bytes");
+    }
+}
