@@ -2,7 +2,7 @@
 //! (`valgrind --tool=callgrind target/release/examples/tick_loop N`; the difference between
 //! N = 20000 and N = 10000, divided by 10000, is the cost of one tick without the setup).
 
-#[path = "../benches/fixture.rs"]
+#[path = "../benches/fixture/mod.rs"]
 mod fixture;
 
 fn main() {
