@@ -250,3 +250,96 @@ fn params_prints_parseable_defaults() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn rec_closed_loop_from_the_command_line() {
+    let o = recd(&["sim", "--duration", "3", "--inject", "crc@1.5", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["damper"], "rec");
+    assert_eq!(v["controller"], "comfort");
+    assert_eq!(v["bus"], "loopback");
+    let events = v["failsafe_events"].as_array().expect("list");
+    assert_eq!(events.len(), 1);
+    assert!(events[0]["fault"].as_str().expect("name").contains("e2e"));
+    assert!(events[0]["latency_ms"].as_f64().expect("number") <= 10.0);
+    assert!(v["e2e_errors"].as_u64().expect("count") > 0);
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--controller",
+        "blend:0.3",
+        "--corner",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("blend:0.3"));
+}
+
+#[test]
+fn bad_closed_loop_arguments_exit_2() {
+    assert_bad_input(
+        &recd(&["sim", "--controller", "blend:2"]),
+        &["--controller", "between 0 and 1"],
+    );
+    assert_bad_input(
+        &recd(&["sim", "--controller", "lazy"]),
+        &["--controller", "lazy"],
+    );
+    assert_bad_input(&recd(&["sim", "--inject", "melt@3"]), &["--inject", "melt"]);
+    assert_bad_input(
+        &recd(&["sim", "--inject", "crc"]),
+        &["--inject", "FAULT@SECONDS"],
+    );
+    assert_bad_input(&recd(&["sim", "--corner", "7"]), &["--corner", "7"]);
+    assert_bad_input(
+        &recd(&["sim", "--damper", "hydraulic", "--inject", "crc@1"]),
+        &["--inject", "--damper rec"],
+    );
+    let p = temp_file("fw.toml", "[firmware]\nvoltage_limit_v = 500.0\n");
+    assert_bad_input(
+        &recd(&["sim", "--params", p.to_str().expect("utf8")]),
+        &["voltage_limit_v", "overvoltage_v"],
+    );
+    let p = temp_file("fw2.toml", "[firmware]\nsensor_timeout = 5\n");
+    assert_bad_input(
+        &recd(&["sim", "--params", p.to_str().expect("utf8")]),
+        &["sensor_timeout"],
+    );
+}
+
+#[test]
+fn firmware_limits_from_params_take_effect() {
+    // A 2 ms sensor timeout trips sooner than the default 5 ms.
+    let p = temp_file("fast.toml", "[firmware]\nsensor_timeout_ms = 2\n");
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--inject",
+        "sensor-silent@1",
+        "--params",
+        p.to_str().expect("utf8"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let latency = v["failsafe_events"][0]["latency_ms"]
+        .as_f64()
+        .expect("event");
+    assert!(latency <= 4.0, "{latency}");
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--inject",
+        "sensor-silent@1",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let default_latency = v["failsafe_events"][0]["latency_ms"]
+        .as_f64()
+        .expect("event");
+    assert!(default_latency > latency);
+}
