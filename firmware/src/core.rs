@@ -44,7 +44,7 @@ pub struct Counters {
     pub frames_sent: u32,
 }
 
-/// What one tick sends (LOAD_COMMAND, and FW_STATUS every status period).
+/// What one tick sends: FW_STATUS when due (every status period), then LOAD_COMMAND.
 pub type Outbox = heapless::Vec<Frame, 2>;
 
 /// The firmware core.
@@ -366,13 +366,8 @@ impl Firmware {
         let corner = self.cfg.corner;
         let state = self.sm.state();
         let mut out = Outbox::new();
-        let cmd = Message::LoadCommand(LoadCommand {
-            load: self.loads,
-            state: state.wire(),
-        });
-        // Capacity 2 holds both frames: the pushes cannot fail.
-        let _ = out.push(encode(&cmd, corner, self.tx_counter_load));
-        self.tx_counter_load = (self.tx_counter_load + 1) & 0x0F;
+        // FW_STATUS (when due) goes first and LOAD_COMMAND last, so that a receiver that waits
+        // for the LOAD_COMMAND of a tick has the whole tick's output when it arrives.
         if now_us >= self.next_status_us {
             let period = u64::from(self.cfg.limits.status_period_ms.max(1)) * 1000;
             self.next_status_us =
@@ -388,9 +383,16 @@ impl Firmware {
                 velocity_mmps: mmps.clamp(-32768.0, 32767.0) as i16,
                 load_power_half_w: (self.load_power_w * 2.0).clamp(0.0, 255.0) as u8,
             });
+            // Capacity 2 holds both frames: the pushes cannot fail.
             let _ = out.push(encode(&status, corner, self.tx_counter_status));
             self.tx_counter_status = (self.tx_counter_status + 1) & 0x0F;
         }
+        let cmd = Message::LoadCommand(LoadCommand {
+            load: self.loads,
+            state: state.wire(),
+        });
+        let _ = out.push(encode(&cmd, corner, self.tx_counter_load));
+        self.tx_counter_load = (self.tx_counter_load + 1) & 0x0F;
         self.counters.frames_sent = self.counters.frames_sent.wrapping_add(out.len() as u32);
         out
     }

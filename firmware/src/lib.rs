@@ -13,6 +13,7 @@
 pub mod config;
 pub mod core;
 pub mod crc;
+pub mod driver;
 pub mod e2e;
 #[cfg(feature = "embedded-can")]
 pub mod embedded;

@@ -19,8 +19,31 @@ pub enum Command {
     Sim(SimArgs),
     /// Fit the REC damper model to an FE result table.
     Calibrate(CalibrateArgs),
+    /// Run the firmware core as a Linux process on a CAN interface (a virtual ECU).
+    Firmware(FirmwareArgs),
     /// Print the default parameters as TOML.
     Params,
+}
+
+/// `recd firmware`.
+#[derive(Debug, Args)]
+pub struct FirmwareArgs {
+    /// CAN interface (e.g. vcan0, can0).
+    #[arg(long)]
+    pub bus: String,
+    /// Damper corner 0–3.
+    #[arg(long, default_value_t = 0)]
+    pub corner: u8,
+    /// Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Tick on the firmware's own clock when no sample (PHASE_CURRENT) arrived for this long, ms.
+    /// Raise it for a lockstep host that may pause (the default suits a real-time stage).
+    #[arg(long, default_value_t = 2.0)]
+    pub sample_timeout_ms: f64,
+    /// Print the exit summary as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `recd sim`.
@@ -48,6 +71,16 @@ pub struct SimArgs {
     /// Damper corner 0–3 (offsets the CAN identifiers).
     #[arg(long, default_value_t = 0)]
     pub corner: u8,
+    /// Bus: `loopback` (in-process) or a SocketCAN interface such as `vcan0`.
+    #[arg(long, default_value = "loopback")]
+    pub bus: String,
+    /// With a SocketCAN bus: run the firmware in this process (`internal`) or expect a
+    /// `recd firmware` process on the bus (`external`).
+    #[arg(long, default_value = "internal")]
+    pub firmware: String,
+    /// With a SocketCAN bus: how long to wait for each tick's LOAD_COMMAND, ms.
+    #[arg(long, default_value_t = 50.0)]
+    pub command_wait_ms: f64,
     /// Inject a fault: `KIND@SECONDS` with KIND one of firmware-silent, sensor-silent,
     /// host-silent, crc, counter, overvoltage, overtemp, saturated, bus-off. Repeatable.
     #[arg(long = "inject", value_name = "FAULT@SECONDS")]

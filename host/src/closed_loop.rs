@@ -1,29 +1,41 @@
-//! The closed loop in lockstep: plant + power stage + host node + firmware over the loopback bus.
+//! The closed loop in lockstep: plant + power stage + host node + firmware, over a bus.
+//!
+//! Transports: the in-process loopback bus with the firmware core called directly, or a
+//! SocketCAN interface with the firmware either in this process (on its own socket, behind the
+//! same [`firmware::driver::Node`] a `recd firmware` process uses) or in another process.
 //!
 //! Tick `k` at `t_k = k·1 ms`, in this fixed order (replays depend on it):
 //! 1. due injections take effect;
-//! 2. the stage samples the plant state at `t_k` → PHASE_VOLTAGE, PHASE_CURRENT (+ STAGE_STATUS);
-//!    the host node adds HOST_CONTROL every 10 ms; all go on the bus;
-//! 3. the firmware steps at `t_k` on what it received → LOAD_COMMAND (+ FW_STATUS);
-//! 4. the stage and the host node receive; a valid LOAD_COMMAND becomes pending in the stage;
+//! 2. the host node sends HOST_CONTROL (every 10 ms), the stage samples the plant at `t_k` and
+//!    sends STAGE_STATUS (when due), PHASE_VOLTAGE, PHASE_CURRENT;
+//! 3. the firmware steps at `t_k` on what it received → FW_STATUS (when due), LOAD_COMMAND;
+//! 4. the stage and the host node receive (over SocketCAN: until this tick's LOAD_COMMAND, or a
+//!    timeout); a valid LOAD_COMMAND becomes pending in the stage;
 //! 5. the stage gives the loads for `[t_k, t_k+1]`: the command of tick `k−1` (one tick of delay),
 //!    or short circuit if it has had no valid command for more than 5 ms;
 //! 6. the plant integrates the interval; the stage latches the pending command.
 //!
-//! A fail-safe event is recorded when all three phases are shorted *because of a fault* (the
-//! applied command carries the Fault state, or the stage's own short engaged), with its latency
-//! from the fault's onset (the injection time for injected faults).
+//! Everything the host reports about the firmware comes from the bus (LOAD_COMMAND's state,
+//! FW_STATUS), so a run gives the same summary whichever transport carries it. A fail-safe event
+//! is recorded when all three phases are shorted *because of a fault* (the applied command
+//! carries the Fault state, or the stage's own short engaged), with its latency from the fault's
+//! onset: the injection time for injected faults, else the first tick that showed the fault.
 
 use crate::bus::LoopbackBus;
+use crate::canbus::{BusEvent, CanBus};
+use crate::error::HostError;
 use crate::inject::{FaultKind, Injection};
 use crate::params::RunParams;
 use crate::stage::{PowerStage, StageParams};
 use crate::summary::FailsafeEvent;
+use firmware::driver::Node;
 use firmware::protocol::{
-    decode, encode, Frame, HostControl, Kind, Message, WireMode, WireState, WORST_CASE_FRAME_BITS,
+    decode, encode, Frame, FwStatus, HostControl, Kind, Message, WireMode, WireState,
+    WORST_CASE_FRAME_BITS,
 };
-use firmware::{Corner, Faults, Firmware, State};
+use firmware::{Corner, Faults, Firmware};
 use models::{PhaseLoads, PlantSample, SimConfig, Simulation};
+use std::time::{Duration, Instant};
 
 /// The controller the host asks the firmware for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,8 +52,8 @@ pub enum Controller {
 
 impl Controller {
     /// Parses `comfort|harvest|blend:W|skyhook`.
-    pub fn parse(text: &str) -> Result<Self, crate::error::HostError> {
-        let bad = |why: String| crate::error::HostError::BadValue {
+    pub fn parse(text: &str) -> Result<Self, HostError> {
+        let bad = |why: String| HostError::BadValue {
             option: "--controller",
             why,
         };
@@ -86,6 +98,27 @@ impl Controller {
     }
 }
 
+/// Where the frames go and where the firmware runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BusChoice {
+    /// In-process loopback, firmware called directly.
+    Loopback,
+    /// A SocketCAN interface, firmware in this process on its own socket.
+    CanInternal(String),
+    /// A SocketCAN interface, firmware in another process (`recd firmware`).
+    CanExternal(String),
+}
+
+impl BusChoice {
+    /// The summary's `bus` value.
+    pub fn name(&self) -> &str {
+        match self {
+            BusChoice::Loopback => "loopback",
+            BusChoice::CanInternal(i) | BusChoice::CanExternal(i) => i,
+        }
+    }
+}
+
 /// Everything a closed-loop run needs.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopConfig {
@@ -99,6 +132,10 @@ pub struct ClosedLoopConfig {
     pub corner: Corner,
     /// Faults to inject.
     pub injections: Vec<Injection>,
+    /// Transport.
+    pub bus: BusChoice,
+    /// Over SocketCAN: how long to wait for a tick's LOAD_COMMAND.
+    pub command_wait: Duration,
 }
 
 /// Statistics only a closed-loop run has.
@@ -106,26 +143,44 @@ pub struct ClosedLoopConfig {
 pub struct LoopStats {
     /// Frames the host side (stage + host node) sent.
     pub frames_sent: u64,
-    /// Frames the host side received.
+    /// Frames the host side received (for its corner: LOAD_COMMAND, FW_STATUS).
     pub frames_received: u64,
-    /// E2E errors: firmware + stage + host node.
+    /// E2E errors the host side saw (stage on LOAD_COMMAND, host node on FW_STATUS), plus the
+    /// in-process firmware's own count where the firmware runs in this process.
     pub e2e_errors: u64,
     /// Fail-safe events.
     pub failsafe_events: Vec<FailsafeEvent>,
     /// Frames dropped on a full queue.
     pub dropped_frames: u64,
-    /// rms of (estimated − true) piston velocity at the sampling instants, m/s.
+    /// rms of (FW_STATUS estimated − true) piston velocity at the sampling instants, m/s.
     pub velocity_estimate_rms_error_mps: f64,
-    /// Bus load of all frames at their worst-case length, % of 1 Mbit/s.
+    /// Bus load of the run's frames at their worst-case length, % of 1 Mbit/s.
     pub bus_load_pct: f64,
+    /// Over SocketCAN: ticks whose LOAD_COMMAND did not arrive within the wait.
+    pub missed_commands: u64,
+    /// Over SocketCAN: wall time from the first frame sent to the LOAD_COMMAND received, µs
+    /// (p50, p99, max), or None.
+    pub round_trip_us: Option<(f64, f64, f64)>,
+}
+
+enum Transport {
+    Loopback {
+        bus: Box<LoopbackBus>,
+        fw: Box<Firmware>,
+    },
+    Can {
+        host: CanBus,
+        internal: Option<(CanBus, Box<Node>)>,
+        wait: Duration,
+        misses_in_row: u32,
+    },
 }
 
 /// A closed-loop run in progress.
 pub struct ClosedLoop {
     sim: Simulation,
     stage: PowerStage,
-    fw: Firmware,
-    bus: LoopbackBus,
+    transport: Transport,
     controller: Controller,
     corner: Corner,
     injections: Vec<Injection>,
@@ -136,28 +191,82 @@ pub struct ClosedLoop {
     host_counter: u8,
     host_status_e2e: firmware::e2e::E2eChannel,
     host_e2e_errors: u64,
-    last_fw_status: Option<firmware::protocol::FwStatus>,
+    last_fw_status: Option<FwStatus>,
     in_episode: bool,
+    fault_seen_us: Option<u64>,
+    unnamed_event: Option<(usize, Option<FaultKind>)>,
     stats: LoopStats,
     vel_err_sq: f64,
     vel_n: u64,
+    rtt: crate::summary::LatencyHistogram,
+    started: Instant,
     tick: u64,
 }
 
 /// HOST_CONTROL period, µs.
 const HOST_PERIOD_US: u64 = 10_000;
+/// Consecutive missed LOAD_COMMANDs after which the host stops waiting (the firmware is gone)
+/// until one arrives again.
+const MISSES_BEFORE_POLLING: u32 = 3;
+
+fn fault_names(faults: Faults) -> String {
+    let names: Vec<&str> = Faults::NAMES
+        .iter()
+        .filter(|(f, _)| faults.contains(*f) && !f.is_empty() && Faults::ALL_FAULTS.contains(*f))
+        .map(|(_, n)| *n)
+        .collect();
+    names.join("+")
+}
 
 impl ClosedLoop {
-    /// Sets up the run.
-    pub fn new(cfg: ClosedLoopConfig) -> Self {
+    /// Sets up the run (opens the CAN sockets for a SocketCAN transport).
+    pub fn new(cfg: ClosedLoopConfig) -> Result<Self, HostError> {
         let mut injections = cfg.injections;
         injections.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-        let fw = Firmware::new(cfg.params.firmware_config(cfg.corner));
-        Self {
+        let fw_cfg = cfg.params.firmware_config(cfg.corner);
+        let tick_us = (cfg.sim.params.sim.tick_s * 1e6).round() as u64;
+        let transport = match &cfg.bus {
+            BusChoice::Loopback => Transport::Loopback {
+                bus: Box::new(LoopbackBus::new()),
+                fw: Box::new(Firmware::new(fw_cfg)),
+            },
+            BusChoice::CanInternal(iface) | BusChoice::CanExternal(iface) => {
+                let external = matches!(cfg.bus, BusChoice::CanExternal(_));
+                if external {
+                    if let Some(i) = injections
+                        .iter()
+                        .find(|i| matches!(i.kind, FaultKind::FirmwareSilent | FaultKind::BusOff))
+                    {
+                        return Err(HostError::BadValue {
+                            option: "--inject",
+                            why: format!(
+                                "`{}` acts on the firmware, which runs in another process with --firmware external (stop that process instead)",
+                                i.kind.name()
+                            ),
+                        });
+                    }
+                }
+                let host = CanBus::open(iface)?;
+                let internal = if external {
+                    None
+                } else {
+                    // The in-process firmware never falls back to its own clock within a
+                    // lockstep run: the host's samples are its clock.
+                    let node = Node::new(Firmware::new(fw_cfg), tick_us, 3_600_000_000);
+                    Some((CanBus::open(iface)?, Box::new(node)))
+                };
+                Transport::Can {
+                    host,
+                    internal,
+                    wait: cfg.command_wait,
+                    misses_in_row: 0,
+                }
+            }
+        };
+        Ok(Self {
             sim: Simulation::new(cfg.sim),
             stage: PowerStage::new(StageParams::default(), cfg.corner),
-            fw,
-            bus: LoopbackBus::new(),
+            transport,
             controller: cfg.controller,
             corner: cfg.corner,
             injections,
@@ -170,11 +279,15 @@ impl ClosedLoop {
             host_e2e_errors: 0,
             last_fw_status: None,
             in_episode: false,
+            fault_seen_us: None,
+            unnamed_event: None,
             stats: LoopStats::default(),
             vel_err_sq: 0.0,
             vel_n: 0,
+            rtt: crate::summary::LatencyHistogram::new(),
+            started: Instant::now(),
             tick: 0,
-        }
+        })
     }
 
     /// The physics run.
@@ -182,9 +295,16 @@ impl ClosedLoop {
         &self.sim
     }
 
-    /// The firmware core.
-    pub fn firmware(&self) -> &Firmware {
-        &self.fw
+    /// The in-process firmware core, if the firmware runs in this process.
+    pub fn firmware(&self) -> Option<&Firmware> {
+        match &self.transport {
+            Transport::Loopback { fw, .. } => Some(fw),
+            Transport::Can {
+                internal: Some((_, node)),
+                ..
+            } => Some(node.firmware()),
+            Transport::Can { internal: None, .. } => None,
+        }
     }
 
     /// The power stage.
@@ -214,12 +334,23 @@ impl ClosedLoop {
                 FaultKind::Overvoltage => s.overvoltage = true,
                 FaultKind::Overtemp => s.overtemp = true,
                 FaultKind::Saturated => s.saturated = true,
-                FaultKind::BusOff => self.fw.on_bus_error(now_us, firmware::BusError::BusOff),
+                FaultKind::BusOff => match &mut self.transport {
+                    Transport::Loopback { fw, .. } => {
+                        fw.on_bus_error(now_us, firmware::BusError::BusOff)
+                    }
+                    Transport::Can {
+                        internal: Some((_, node)),
+                        ..
+                    } => node
+                        .firmware_mut()
+                        .on_bus_error(now_us, firmware::BusError::BusOff),
+                    Transport::Can { internal: None, .. } => {}
+                },
             }
         }
     }
 
-    fn host_node_frames(&mut self, now_us: u64, sample: &PlantSample) -> Option<Frame> {
+    fn host_node_frame(&mut self, now_us: u64, sample: &PlantSample) -> Option<Frame> {
         if self.host_silent || now_us % HOST_PERIOD_US != 0 {
             return None;
         }
@@ -239,129 +370,277 @@ impl ClosedLoop {
         Some(f)
     }
 
-    fn host_node_receive(&mut self, frame: &Frame) {
-        if Kind::from_id(frame.id, self.corner) != Some(Kind::FwStatus) {
-            return;
-        }
-        match decode(frame, self.corner) {
-            Ok(d) => {
-                let v = self.host_status_e2e.received(d.counter);
-                if !matches!(v, firmware::e2e::Verdict::Good) {
-                    self.host_e2e_errors += 1;
-                }
-                if let (true, Message::FwStatus(s)) = (v.accept(), d.message) {
-                    self.last_fw_status = Some(s);
-                }
+    /// A frame arriving at the host side; returns true for this corner's LOAD_COMMAND.
+    fn host_receive(&mut self, now_us: u64, frame: &Frame, sample: &PlantSample) -> bool {
+        let kind = Kind::from_id(frame.id, self.corner);
+        match kind {
+            Some(Kind::LoadCommand) => {
+                self.stats.frames_received += 1;
+                self.stage.on_frame(now_us, frame);
+                true
             }
-            Err(_) => {
-                self.host_status_e2e.corrupted();
-                self.host_e2e_errors += 1;
+            Some(Kind::FwStatus) => {
+                self.stats.frames_received += 1;
+                match decode(frame, self.corner) {
+                    Ok(d) => {
+                        let v = self.host_status_e2e.received(d.counter);
+                        if !matches!(v, firmware::e2e::Verdict::Good) {
+                            self.host_e2e_errors += 1;
+                        }
+                        if let (true, Message::FwStatus(s)) = (v.accept(), d.message) {
+                            self.on_fw_status(&s, sample);
+                        }
+                    }
+                    Err(_) => {
+                        self.host_status_e2e.corrupted();
+                        self.host_e2e_errors += 1;
+                    }
+                }
+                false
             }
+            _ => false,
         }
     }
 
-    fn fault_name(&self) -> String {
-        let faults = self.fw.faults().faults_only();
-        if !faults.is_empty() && self.fw.state() == State::Fault {
-            let names: Vec<&str> = Faults::NAMES
-                .iter()
-                .filter(|(f, _)| faults.contains(*f) && !f.is_empty())
-                .map(|(_, n)| *n)
-                .collect();
-            return names.join("+");
+    fn on_fw_status(&mut self, s: &FwStatus, sample: &PlantSample) {
+        self.last_fw_status = Some(*s);
+        // The status of tick k carries the estimate from the sample of tick k.
+        if s.state != WireState::Boot {
+            let err = f64::from(s.velocity_mmps) * 1e-3 - sample.piston_velocity_mps;
+            self.vel_err_sq += err * err;
+            self.vel_n += 1;
         }
-        if self.stage.hardware_short() {
-            return "stage_timeout".into();
+        let faults = Faults::from_bits(s.faults).faults_only();
+        if let Some((index, _)) = self.unnamed_event {
+            if s.state == WireState::Fault && !faults.is_empty() {
+                self.stats.failsafe_events[index].fault = fault_names(faults);
+                self.unnamed_event = None;
+            }
         }
-        "unknown".into()
     }
 
     fn detect_failsafe(&mut self, now_us: u64, loads: &PhaseLoads) {
-        let faulted = self.stage.hardware_short() && self.stage.applied_state() != WireState::Boot
-            || self.stage.applied_state() == WireState::Fault;
+        let stage_short = self.stage.hardware_short() && self.stage.ever_commanded();
+        let fw_fault = self.stage.applied_state() == WireState::Fault;
+        if (fw_fault || self.stage.pending_state() == WireState::Fault || stage_short)
+            && self.fault_seen_us.is_none()
+        {
+            self.fault_seen_us = Some(if stage_short && !fw_fault {
+                self.stage
+                    .last_valid_command_us()
+                    .map_or(now_us, |t| t + self.tick_us())
+            } else {
+                now_us
+            });
+        }
+        let faulted = stage_short || fw_fault;
         let all_short = loads.resistance_ohm.iter().all(|r| *r == 0.0);
-        match (self.in_episode, faulted && all_short) {
-            (false, true) => {
-                let (onset_us, kind) = if self.pending_onsets.is_empty() {
-                    let t = self
-                        .fw
-                        .transitions()
-                        .filter(|t| t.to == State::Fault)
-                        .last()
-                        .map_or(now_us, |t| t.time_us);
-                    (t, None)
-                } else {
-                    let (t, k) = self.pending_onsets.remove(0);
-                    (t, Some(k))
-                };
-                let mut fault = self.fault_name();
-                if fault == "unknown" {
-                    fault = kind.map_or("unknown", FaultKind::name).to_string();
+        if !self.in_episode && faulted && all_short {
+            let (onset_us, kind) = if self.pending_onsets.is_empty() {
+                (self.fault_seen_us.unwrap_or(now_us), None)
+            } else {
+                let (t, k) = self.pending_onsets.remove(0);
+                (t, Some(k))
+            };
+            let reported = self
+                .last_fw_status
+                .filter(|s| s.state == WireState::Fault)
+                .map(|s| Faults::from_bits(s.faults).faults_only())
+                .filter(|f| !f.is_empty());
+            let fault = match (reported, fw_fault, stage_short) {
+                (Some(f), true, _) => fault_names(f),
+                (_, false, true) => "stage_timeout".to_string(),
+                _ => {
+                    self.unnamed_event = Some((self.stats.failsafe_events.len(), kind));
+                    "pending".to_string()
                 }
-                self.stats.failsafe_events.push(FailsafeEvent {
-                    t_s: now_us as f64 * 1e-6,
-                    fault,
-                    latency_ms: now_us.saturating_sub(onset_us) as f64 * 1e-3,
-                });
-                self.in_episode = true;
-            }
-            (true, false) if !faulted => self.in_episode = false,
-            _ => {}
+            };
+            self.stats.failsafe_events.push(FailsafeEvent {
+                t_s: now_us as f64 * 1e-6,
+                fault,
+                latency_ms: now_us.saturating_sub(onset_us) as f64 * 1e-3,
+            });
+            self.in_episode = true;
+        } else if self.in_episode && !faulted {
+            self.in_episode = false;
+            self.fault_seen_us = None;
         }
     }
 
-    /// One tick; returns false when the run is complete.
-    pub fn tick(&mut self) -> bool {
+    /// One tick; returns `Ok(false)` when the run is complete.
+    pub fn tick(&mut self) -> Result<bool, HostError> {
         if self.sim.finished() {
-            return false;
+            return Ok(false);
         }
         let dt_us = self.tick_us();
         let now_us = self.tick * dt_us;
         self.apply_injections(now_us);
         let sample = *self.sim.last_sample();
 
+        let mut out: heapless::Vec<Frame, 4> = heapless::Vec::new();
+        if let Some(f) = self.host_node_frame(now_us, &sample) {
+            let _ = out.push(f);
+        }
         for f in self.stage.sense(now_us, &sample) {
-            self.bus.send_to_firmware(f);
-            self.stats.frames_sent += 1;
+            let _ = out.push(f);
         }
-        if let Some(f) = self.host_node_frames(now_us, &sample) {
-            self.bus.send_to_firmware(f);
-            self.stats.frames_sent += 1;
-        }
-        let mut rx: heapless::Vec<Frame, { crate::bus::LOOPBACK_DEPTH }> = heapless::Vec::new();
-        while let Some(f) = self.bus.recv_at_firmware() {
-            let _ = rx.push(f);
-        }
-        if !self.firmware_dead {
-            for f in self.fw.step(now_us, &rx) {
-                self.bus.send_to_host(f);
-            }
-            if self.tick > 0 {
-                let err = f64::from(self.fw.estimated_velocity_mps()) - sample.piston_velocity_mps;
-                self.vel_err_sq += err * err;
-                self.vel_n += 1;
-            }
-        }
-        while let Some(f) = self.bus.recv_at_host() {
-            self.stats.frames_received += 1;
-            self.stage.on_frame(now_us, &f);
-            self.host_node_receive(&f);
-        }
+        self.stats.frames_sent += out.len() as u64;
+        self.exchange(now_us, &out, &sample)?;
+
         let loads = self.stage.loads_for_interval(now_us);
         self.detect_failsafe(now_us, &loads);
         let new_sample = *self.sim.tick(&loads);
         self.stage.end_tick(self.sim.tick_s(), &new_sample);
         self.tick += 1;
-        true
+        Ok(true)
+    }
+
+    /// Steps 2–4 of the tick over the transport.
+    fn exchange(
+        &mut self,
+        now_us: u64,
+        out: &[Frame],
+        sample: &PlantSample,
+    ) -> Result<(), HostError> {
+        match &mut self.transport {
+            Transport::Loopback { bus, fw } => {
+                for f in out {
+                    bus.send_to_firmware(*f);
+                }
+                let mut rx: heapless::Vec<Frame, { crate::bus::LOOPBACK_DEPTH }> =
+                    heapless::Vec::new();
+                while let Some(f) = bus.recv_at_firmware() {
+                    let _ = rx.push(f);
+                }
+                if !self.firmware_dead {
+                    for f in fw.step(now_us, &rx) {
+                        bus.send_to_host(f);
+                    }
+                }
+                let mut received: heapless::Vec<Frame, { crate::bus::LOOPBACK_DEPTH }> =
+                    heapless::Vec::new();
+                while let Some(f) = bus.recv_at_host() {
+                    let _ = received.push(f);
+                }
+                for f in &received {
+                    self.host_receive(now_us, f, sample);
+                }
+                Ok(())
+            }
+            Transport::Can { .. } => self.exchange_can(now_us, out, sample),
+        }
+    }
+
+    fn exchange_can(
+        &mut self,
+        now_us: u64,
+        out: &[Frame],
+        sample: &PlantSample,
+    ) -> Result<(), HostError> {
+        let t0 = Instant::now();
+        let firmware_dead = self.firmware_dead;
+        let started = self.started;
+        let Transport::Can {
+            host,
+            internal,
+            wait,
+            misses_in_row,
+        } = &mut self.transport
+        else {
+            return Ok(());
+        };
+        for f in out {
+            host.send(f)?;
+        }
+        if let Some((sock, node)) = internal {
+            if !firmware_dead && !out.is_empty() {
+                // Serve the in-process firmware until it has ticked on this sample.
+                let deadline = Instant::now() + *wait;
+                loop {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        break;
+                    }
+                    let wall_us = started.elapsed().as_micros() as u64;
+                    match sock.recv(left)? {
+                        Some(BusEvent::Frame { frame, .. }) => {
+                            if let Some(outbox) = node.on_frame(wall_us, &frame) {
+                                for f in &outbox {
+                                    sock.send(f)?;
+                                }
+                                break;
+                            }
+                        }
+                        Some(BusEvent::Error(e)) => node.firmware_mut().on_bus_error(wall_us, e),
+                        Some(BusEvent::Ignored) => {}
+                        None => break,
+                    }
+                }
+            } else {
+                // A dead firmware's socket still fills up: drain it.
+                while sock.recv(Duration::from_micros(1))?.is_some() {}
+            }
+        }
+        let wait_now = if *misses_in_row >= MISSES_BEFORE_POLLING {
+            Duration::from_micros(1)
+        } else {
+            *wait
+        };
+        let deadline = Instant::now() + wait_now;
+        let mut got_command = false;
+        let mut events: heapless::Vec<Frame, 32> = heapless::Vec::new();
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let timeout = if got_command || left.is_zero() {
+                Duration::from_micros(1)
+            } else {
+                left
+            };
+            match host.recv(timeout)? {
+                Some(BusEvent::Frame { frame, .. }) => {
+                    let is_cmd = Kind::from_id(frame.id, self.corner) == Some(Kind::LoadCommand);
+                    if events.push(frame).is_err() {
+                        self.stats.dropped_frames += 1;
+                    }
+                    if is_cmd {
+                        got_command = true;
+                        break;
+                    }
+                }
+                Some(_) => {}
+                None if got_command || left.is_zero() => break,
+                None => {}
+            }
+        }
+        if got_command {
+            *misses_in_row = 0;
+            self.rtt.record(t0.elapsed());
+        } else {
+            *misses_in_row = misses_in_row.saturating_add(1);
+            self.stats.missed_commands += 1;
+        }
+        for f in &events {
+            self.host_receive(now_us, f, sample);
+        }
+        Ok(())
     }
 
     /// The statistics so far.
     pub fn stats(&self) -> LoopStats {
         let mut s = self.stats.clone();
-        s.e2e_errors = u64::from(self.fw.counters().e2e_errors)
-            + self.stage.e2e_errors()
-            + self.host_e2e_errors;
-        s.dropped_frames = self.bus.dropped();
+        let fw_errors = self
+            .firmware()
+            .map_or(0, |fw| u64::from(fw.counters().e2e_errors));
+        s.e2e_errors = fw_errors + self.stage.e2e_errors() + self.host_e2e_errors;
+        if let Transport::Loopback { bus, .. } = &self.transport {
+            s.dropped_frames += bus.dropped();
+        }
+        if let Some((index, kind)) = self.unnamed_event {
+            if s.failsafe_events[index].fault == "pending" {
+                s.failsafe_events[index].fault =
+                    kind.map_or("unknown", FaultKind::name).to_string();
+            }
+        }
         s.velocity_estimate_rms_error_mps = if self.vel_n > 0 {
             (self.vel_err_sq / self.vel_n as f64).sqrt()
         } else {
@@ -375,6 +654,7 @@ impl ClosedLoop {
         } else {
             0.0
         };
+        s.round_trip_us = self.rtt.summary().map(|l| (l.p50, l.p99, l.max));
         s
     }
 }

@@ -7,9 +7,11 @@
 
 pub mod bus;
 pub mod calibrate_cmd;
+pub mod canbus;
 pub mod cli;
 pub mod closed_loop;
 pub mod error;
+pub mod firmware_cmd;
 pub mod inject;
 pub mod params;
 pub mod progress;
@@ -37,6 +39,14 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 json(&report)
             } else {
                 calibrate_cmd::to_text(&report)
+            })
+        }
+        Command::Firmware(args) => {
+            let summary = firmware_cmd::run(&args)?;
+            Ok(if args.json {
+                json(&summary)
+            } else {
+                firmware_cmd::to_text(&summary)
             })
         }
         Command::Params => Ok(format!(

@@ -1,16 +1,18 @@
 //! `recd sim`: the lockstep simulation runner.
 
 use crate::cli::SimArgs;
-use crate::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
+use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
 use crate::error::HostError;
 use crate::inject::Injection;
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
+use crate::summary::Lateness;
 use crate::summary::SimSummary;
 use firmware::Corner;
 use models::cycle::DriveCycle;
 use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
 use std::path::PathBuf;
+use std::time::Duration;
 use std::time::Instant;
 
 /// Parses `--damper`.
@@ -131,6 +133,36 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         });
     }
     let controller = Controller::parse(&args.controller)?;
+    let bus = match (args.bus.as_str(), args.firmware.as_str()) {
+        ("loopback", "internal") => BusChoice::Loopback,
+        ("loopback", other) => {
+            return Err(HostError::BadValue {
+                option: "--firmware",
+                why: format!("`{other}`: the loopback bus carries only the in-process firmware (use --bus IFACE for `external`)"),
+            })
+        }
+        (iface, "internal") => BusChoice::CanInternal(iface.to_string()),
+        (iface, "external") => BusChoice::CanExternal(iface.to_string()),
+        (_, other) => {
+            return Err(HostError::BadValue {
+                option: "--firmware",
+                why: format!("`{other}`: expected `internal` or `external`"),
+            })
+        }
+    };
+    if !is_rec && bus != BusChoice::Loopback {
+        return Err(HostError::BadValue {
+            option: "--bus",
+            why: "only the REC damper has a firmware and a bus: use `--damper rec`".into(),
+        });
+    }
+    if !(args.command_wait_ms.is_finite() && args.command_wait_ms > 0.0) {
+        return Err(HostError::BadValue {
+            option: "--command-wait-ms",
+            why: format!("{} must be positive", args.command_wait_ms),
+        });
+    }
+    let bus_name = bus.name().to_string();
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
         let mut run = ClosedLoop::new(ClosedLoopConfig {
@@ -139,9 +171,11 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             controller,
             corner,
             injections,
-        });
+            bus,
+            command_wait: Duration::from_secs_f64(args.command_wait_ms * 1e-3),
+        })?;
         let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
-        while run.tick() {
+        while run.tick()? {
             if run.sim().ticks_done() & CHECK_MASK == 0 {
                 progress.update(run.sim().ticks_done());
             }
@@ -187,7 +221,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         },
         cycle: cycle_name,
         damper: damper_name,
-        bus: controller_name.as_ref().map(|_| "loopback".to_string()),
+        bus: controller_name.as_ref().map(|_| bus_name.clone()),
         controller: controller_name,
         seed: sim.config().seed,
         distance_m: sim.distance_m(),
@@ -201,5 +235,9 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         bus_load_pct: stats.bus_load_pct,
         velocity_estimate_rms_error_mps: is_rec.then_some(stats.velocity_estimate_rms_error_mps),
         dropped_frames: stats.dropped_frames,
+        missed_commands: stats.missed_commands,
+        round_trip_us: stats
+            .round_trip_us
+            .map(|(p50, p99, max)| Lateness { p50, p99, max }),
     })
 }

@@ -123,6 +123,21 @@ impl PowerStage {
         self.hardware_short
     }
 
+    /// Whether a valid LOAD_COMMAND was ever received (before that, the power-up short is no fault).
+    pub fn ever_commanded(&self) -> bool {
+        self.last_valid_command_us.is_some()
+    }
+
+    /// When the last valid LOAD_COMMAND arrived, µs.
+    pub fn last_valid_command_us(&self) -> Option<u64> {
+        self.last_valid_command_us
+    }
+
+    /// The firmware state carried by the last valid command received (pending or applied).
+    pub fn pending_state(&self) -> WireState {
+        self.pending_state
+    }
+
     /// The firmware state carried by the command being applied.
     pub fn applied_state(&self) -> WireState {
         self.applied_state
@@ -143,7 +158,8 @@ impl PowerStage {
         }
     }
 
-    /// Samples the plant at `now_us` into the frames to send.
+    /// Samples the plant at `now_us` into the frames to send, in bus order: STAGE_STATUS (when
+    /// due), PHASE_VOLTAGE, PHASE_CURRENT. PHASE_CURRENT closes the sample (the firmware ticks on it).
     pub fn sense(&mut self, now_us: u64, sample: &PlantSample) -> StageFrames {
         let mut out = StageFrames::new();
         let mut volts = sample.terminal_voltage_v;
@@ -161,23 +177,6 @@ impl PowerStage {
         let mut i = PhaseCurrent::from_amps(amps.map(|x| x as f32));
         v.saturated |= sat_v || self.inject.saturated;
         i.saturated |= sat_i || self.inject.saturated;
-        if !self.inject.sensor_silent {
-            for msg in [Message::PhaseVoltage(v), Message::PhaseCurrent(i)] {
-                let counter = if matches!(msg, Message::PhaseVoltage(_)) {
-                    &mut self.tx_voltage
-                } else {
-                    &mut self.tx_current
-                };
-                let mut frame = encode(&msg, self.corner, *counter);
-                if !self.inject.stuck_counter {
-                    *counter = (*counter + 1) & 0x0F;
-                }
-                if self.inject.bad_crc {
-                    frame.data[7] ^= 0x5A;
-                }
-                let _ = out.push(frame);
-            }
-        }
         let temp_c = if self.inject.overtemp {
             200.0
         } else {
@@ -199,6 +198,23 @@ impl PowerStage {
             });
             let _ = out.push(encode(&status, self.corner, self.tx_status));
             self.tx_status = (self.tx_status + 1) & 0x0F;
+        }
+        if !self.inject.sensor_silent {
+            for msg in [Message::PhaseVoltage(v), Message::PhaseCurrent(i)] {
+                let counter = if matches!(msg, Message::PhaseVoltage(_)) {
+                    &mut self.tx_voltage
+                } else {
+                    &mut self.tx_current
+                };
+                let mut frame = encode(&msg, self.corner, *counter);
+                if !self.inject.stuck_counter {
+                    *counter = (*counter + 1) & 0x0F;
+                }
+                if self.inject.bad_crc {
+                    frame.data[7] ^= 0x5A;
+                }
+                let _ = out.push(frame);
+            }
         }
         out
     }

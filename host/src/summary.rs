@@ -15,7 +15,7 @@ pub struct FailsafeEvent {
 }
 
 /// Loop lateness statistics of a real-time run, µs.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize, PartialEq)]
 pub struct Lateness {
     /// Median.
     pub p50: f64,
@@ -23,6 +23,83 @@ pub struct Lateness {
     pub p99: f64,
     /// Maximum.
     pub max: f64,
+}
+
+/// A fixed-memory latency histogram: 1 µs bins up to 20 ms, exact maximum. Recording is O(1)
+/// and never allocates (the bins are allocated once, up front).
+#[derive(Debug, Clone)]
+pub struct LatencyHistogram {
+    bins: Vec<u64>,
+    count: u64,
+    max_us: f64,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LatencyHistogram {
+    /// Bins, µs.
+    pub const BINS: usize = 20_000;
+
+    /// Empty.
+    pub fn new() -> Self {
+        Self {
+            bins: vec![0; Self::BINS + 1],
+            count: 0,
+            max_us: 0.0,
+        }
+    }
+
+    /// Adds one sample.
+    #[inline]
+    pub fn record(&mut self, d: std::time::Duration) {
+        self.record_us(d.as_secs_f64() * 1e6);
+    }
+
+    /// Adds one sample in µs (negative values count as 0).
+    #[inline]
+    pub fn record_us(&mut self, us: f64) {
+        let us = us.max(0.0);
+        let bin = (us as usize).min(Self::BINS);
+        self.bins[bin] += 1;
+        self.count += 1;
+        if us > self.max_us {
+            self.max_us = us;
+        }
+    }
+
+    /// Samples recorded.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    fn quantile(&self, q: f64) -> f64 {
+        let target = ((self.count as f64) * q).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (i, n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen >= target {
+                return if i == Self::BINS {
+                    self.max_us
+                } else {
+                    i as f64 + 0.5
+                };
+            }
+        }
+        self.max_us
+    }
+
+    /// p50, p99 (bin centres) and the exact maximum, or None with no sample.
+    pub fn summary(&self) -> Option<Lateness> {
+        (self.count > 0).then(|| Lateness {
+            p50: self.quantile(0.5),
+            p99: self.quantile(0.99),
+            max: self.max_us,
+        })
+    }
 }
 
 /// Summary of a `recd sim` run. Keys not meaningful for a run are present with their neutral
@@ -73,6 +150,10 @@ pub struct SimSummary {
     pub velocity_estimate_rms_error_mps: Option<f64>,
     /// Frames dropped on a full bus queue (closed-loop runs).
     pub dropped_frames: u64,
+    /// Over SocketCAN: ticks whose LOAD_COMMAND did not arrive in time.
+    pub missed_commands: u64,
+    /// Over SocketCAN: per-tick round trip host → firmware → host, µs, or null.
+    pub round_trip_us: Option<Lateness>,
 }
 
 impl SimSummary {
@@ -133,5 +214,24 @@ impl SimSummary {
             out.push_str("  note: |road holding| exceeded 1: the real tyre would leave the road there (the model's tyre is linear)\n");
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_quantiles() {
+        let mut h = LatencyHistogram::new();
+        assert!(h.summary().is_none());
+        for us in 1..=1000 {
+            h.record_us(f64::from(us));
+        }
+        h.record_us(50_000.0);
+        let s = h.summary().expect("samples");
+        assert!((s.p50 - 500.5).abs() <= 1.0, "{s:?}");
+        assert!((s.p99 - 990.5).abs() <= 2.0, "{s:?}");
+        assert_eq!(s.max, 50_000.0);
     }
 }

@@ -30,8 +30,11 @@ fn run(
         controller,
         corner: Corner::default(),
         injections,
-    });
-    while lp.tick() {}
+        bus: host::closed_loop::BusChoice::Loopback,
+        command_wait: std::time::Duration::from_millis(50),
+    })
+    .expect("loopback opens");
+    while lp.tick().expect("loopback never fails") {}
     (lp.sim().summary(), lp.stats())
 }
 

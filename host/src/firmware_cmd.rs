@@ -1,0 +1,184 @@
+//! `recd firmware`: the firmware core as a Linux process on a CAN interface (a virtual ECU).
+//!
+//! It ticks on the samples it receives and on its own clock when they stop
+//! ([`firmware::driver::Node`]), maps controller error frames to the bus fault, and shuts down
+//! cleanly on SIGINT/SIGTERM, printing what it saw (frame counters, state, faults, transitions).
+
+use crate::canbus::{BusEvent, CanBus};
+use crate::cli::FirmwareArgs;
+use crate::error::HostError;
+use crate::params::RunParams;
+use firmware::driver::Node;
+use firmware::{Corner, Faults, Firmware};
+use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// One state transition, as reported at exit.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TransitionReport {
+    /// Firmware time, s.
+    pub t_s: f64,
+    /// Before.
+    pub from: String,
+    /// After.
+    pub to: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// What `recd firmware` prints when it stops.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FirmwareSummary {
+    /// Interface.
+    pub bus: String,
+    /// Corner.
+    pub corner: u8,
+    /// Wall time run, s.
+    pub wall_time_s: f64,
+    /// Final state.
+    pub state: String,
+    /// Latched faults (and warnings).
+    pub faults: String,
+    /// Frames received.
+    pub frames_received: u32,
+    /// Frames whose data were used.
+    pub frames_accepted: u32,
+    /// E2E errors counted.
+    pub e2e_errors: u32,
+    /// Frames for other corners or devices.
+    pub foreign_frames: u32,
+    /// Frames sent.
+    pub frames_sent: u32,
+    /// Bus error reports received (bus-off, error-passive).
+    pub bus_errors: u32,
+    /// The recorded transitions (the last 32), oldest first.
+    pub transitions: Vec<TransitionReport>,
+}
+
+fn names(f: Faults) -> String {
+    let v: Vec<&str> = Faults::NAMES
+        .iter()
+        .filter(|(x, _)| f.contains(*x) && !x.is_empty())
+        .map(|(_, n)| *n)
+        .collect();
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.join("+")
+    }
+}
+
+fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> FirmwareSummary {
+    let fw: &Firmware = node.firmware();
+    let c = fw.counters();
+    FirmwareSummary {
+        bus: bus.to_string(),
+        corner,
+        wall_time_s: wall,
+        state: format!("{:?}", fw.state()),
+        faults: names(fw.faults()),
+        frames_received: c.frames_received,
+        frames_accepted: c.frames_accepted,
+        e2e_errors: c.e2e_errors,
+        foreign_frames: c.foreign_frames,
+        frames_sent: c.frames_sent,
+        bus_errors,
+        transitions: fw
+            .transitions()
+            .map(|t| TransitionReport {
+                t_s: t.time_us as f64 * 1e-6,
+                from: format!("{:?}", t.from),
+                to: format!("{:?}", t.to),
+                reason: match t.reason {
+                    firmware::safety::Event::Fault(f) => format!("fault: {}", names(f)),
+                    other => format!("{other:?}"),
+                },
+            })
+            .collect(),
+    }
+}
+
+/// Runs until SIGINT/SIGTERM.
+pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
+    let params = RunParams::load(args.params.as_deref())?;
+    let corner = Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
+        option: "--corner",
+        why: format!("{} is not a corner 0–3", args.corner),
+    })?;
+    if !(args.sample_timeout_ms.is_finite() && args.sample_timeout_ms > 0.0) {
+        return Err(HostError::BadValue {
+            option: "--sample-timeout-ms",
+            why: format!("{} must be positive", args.sample_timeout_ms),
+        });
+    }
+    let mut bus = CanBus::open(&args.bus)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
+    }
+    let fw = Firmware::new(params.firmware_config(corner));
+    let mut node = Node::new(fw, 1000, (args.sample_timeout_ms * 1000.0).round() as u64);
+    let started = Instant::now();
+    let mut bus_errors = 0u32;
+    eprintln!(
+        "recd firmware: corner {} on {}: ready",
+        args.corner, args.bus
+    );
+    while !stop.load(Ordering::Relaxed) {
+        let wall_us = started.elapsed().as_micros() as u64;
+        // Wake at least every 50 ms to notice a signal.
+        let timeout_us = node
+            .deadline_us()
+            .map_or(50_000, |d| d.saturating_sub(wall_us))
+            .clamp(1, 50_000);
+        match bus.recv(Duration::from_micros(timeout_us))? {
+            Some(BusEvent::Frame { frame, .. }) => {
+                let wall_us = started.elapsed().as_micros() as u64;
+                if let Some(out) = node.on_frame(wall_us, &frame) {
+                    for f in &out {
+                        bus.send(f)?;
+                    }
+                }
+            }
+            Some(BusEvent::Error(e)) => {
+                bus_errors += 1;
+                let wall_us = started.elapsed().as_micros() as u64;
+                node.firmware_mut().on_bus_error(wall_us, e);
+            }
+            Some(BusEvent::Ignored) => {}
+            None => {
+                let wall_us = started.elapsed().as_micros() as u64;
+                if let Some(out) = node.poll(wall_us) {
+                    for f in &out {
+                        bus.send(f)?;
+                    }
+                }
+            }
+        }
+    }
+    Ok(summary(
+        &node,
+        &args.bus,
+        args.corner,
+        started.elapsed().as_secs_f64(),
+        bus_errors,
+    ))
+}
+
+/// The text form.
+pub fn to_text(s: &FirmwareSummary) -> String {
+    let mut out = format!(
+        "firmware corner {} on {}: {:.1} s, state {}, faults {}\n  frames received {} (accepted {}, foreign {}), sent {}, E2E errors {}, bus errors {}\n",
+        s.corner, s.bus, s.wall_time_s, s.state, s.faults, s.frames_received, s.frames_accepted, s.foreign_frames, s.frames_sent, s.e2e_errors, s.bus_errors
+    );
+    for t in &s.transitions {
+        out.push_str(&format!(
+            "  {:>10.3} s  {} -> {}  ({})\n",
+            t.t_s, t.from, t.to, t.reason
+        ));
+    }
+    out
+}
