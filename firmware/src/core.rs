@@ -68,6 +68,7 @@ pub struct Firmware {
     reset_requested: bool,
     stage: Option<StageStatus>,
     pending_bus_error: bool,
+    e2e_tripped: bool,
     estimator: Estimator,
     loads: [LoadResistance; 3],
     load_power_w: f32,
@@ -100,6 +101,7 @@ impl Firmware {
             reset_requested: false,
             stage: None,
             pending_bus_error: false,
+            e2e_tripped: false,
             estimator: Estimator::new(),
             loads: [LoadResistance::SHORT; 3],
             load_power_w: 0.0,
@@ -169,6 +171,7 @@ impl Firmware {
             self.counters.foreign_frames = self.counters.foreign_frames.wrapping_add(1);
             return;
         };
+        let threshold = self.cfg.limits.e2e_fault_threshold;
         let Some(channel) = self.channel(kind) else {
             // Our own outbound kinds, or rig frames: not for the firmware.
             self.counters.foreign_frames = self.counters.foreign_frames.wrapping_add(1);
@@ -179,11 +182,17 @@ impl Firmware {
             Err(DecodeError::UnknownId) => return,
             Err(_) => {
                 channel.corrupted();
+                // The fault is raised when the count reaches the threshold, even if good frames
+                // bring it down again before the next tick.
+                let tripped = channel.faulted(threshold);
+                self.e2e_tripped |= tripped;
                 self.counters.e2e_errors = self.counters.e2e_errors.wrapping_add(1);
                 return;
             }
         };
         let verdict = channel.received(decoded.counter);
+        let tripped = channel.faulted(threshold);
+        self.e2e_tripped |= tripped;
         if !matches!(verdict, crate::e2e::Verdict::Good) {
             self.counters.e2e_errors = self.counters.e2e_errors.wrapping_add(1);
         }
@@ -294,17 +303,16 @@ impl Firmware {
             }
         }
         let thr = lim.e2e_fault_threshold;
-        if [
+        let channels = [
             self.ch_voltage,
             self.ch_current,
             self.ch_host,
             self.ch_stage,
-        ]
-        .iter()
-        .any(|c| c.faulted(thr))
-        {
+        ];
+        if self.e2e_tripped || channels.iter().any(|c| c.faulted(thr)) {
             conditions.insert(Faults::E2E);
         }
+        self.e2e_tripped = false;
         self.warnings = Faults::NONE;
         if let Some(stage) = self.stage {
             let temp_c = f32::from(stage.coil_temp_decidegc) * 0.1;

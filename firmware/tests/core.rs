@@ -260,3 +260,30 @@ fn status_every_10_ms_carries_state_faults_and_velocity() {
     }
     assert_eq!(statuses, 10);
 }
+
+/// The E2E count reaching the threshold between two ticks trips, even if a good frame brings it
+/// back down before the tick.
+#[test]
+fn e2e_trips_when_the_count_reaches_five_between_ticks() {
+    let mut b = active_bench();
+    let mut frames = Vec::new();
+    for _ in 0..5 {
+        let bad = Frame::new(Kind::PhaseVoltage.id(Corner::default()), &[0; 5]).expect("frame");
+        frames.push(bad);
+    }
+    let [v, i] = b.sensors(0.3, 0.2);
+    frames.push(v);
+    frames.push(i);
+    let cmd = b.step(&frames);
+    assert_eq!(cmd.load, SHORT);
+    assert!(b.fw.faults().contains(Faults::E2E));
+    // Four bad frames and a good one never reach five: no fault.
+    let mut b = active_bench();
+    let mut frames: Vec<Frame> = (0..4)
+        .map(|_| Frame::new(Kind::PhaseVoltage.id(Corner::default()), &[0; 5]).expect("frame"))
+        .collect();
+    let [v, i] = b.sensors(0.3, 0.2);
+    frames.extend([v, i]);
+    b.step(&frames);
+    assert_eq!(b.fw.state(), State::Active);
+}

@@ -12,6 +12,8 @@ use firmware::Corner;
 use models::cycle::DriveCycle;
 use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 use std::time::Instant;
 
@@ -163,6 +165,13 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         });
     }
     let bus_name = bus.name().to_string();
+    // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
+    }
+    let stopped = || stop.load(Ordering::Relaxed);
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
         let mut run = ClosedLoop::new(ClosedLoopConfig {
@@ -175,7 +184,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             command_wait: Duration::from_secs_f64(args.command_wait_ms * 1e-3),
         })?;
         let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
-        while run.tick()? {
+        while !stopped() && run.tick()? {
             if run.sim().ticks_done() & CHECK_MASK == 0 {
                 progress.update(run.sim().ticks_done());
             }
@@ -188,7 +197,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         let mut progress = Progress::new(sim.total_ticks(), "ticks", args.json);
         // Passive dampers have no power stage: the loads are not used.
         let loads = PhaseLoads::SHORT;
-        while !sim.finished() {
+        while !sim.finished() && !stopped() {
             sim.tick(&loads);
             if sim.ticks_done() & CHECK_MASK == 0 {
                 progress.update(sim.ticks_done());

@@ -1,0 +1,377 @@
+//! Whole-system tests over a real SocketCAN bus: host and firmware as separate processes.
+//!
+//! Where this kernel has no vcan, the binary re-runs itself inside the qemu guest of
+//! `hil-tests/guest-run` (vcan0 and vcan1 up) and reports the guest's result. It says which way it
+//! took. A plain harness: each test panics on failure; the last line is "N passed, N failed".
+
+use firmware::protocol::{encode, Kind, Message, PhaseVoltage};
+use firmware::Corner;
+use hil_tests::*;
+use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, StandardId};
+use std::time::{Duration, Instant};
+
+const BUS: &str = "vcan0";
+
+fn sim(extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["sim", "--json"];
+    args.extend_from_slice(extra);
+    json_of(&recd(&args))
+}
+
+/// The closed loop over vcan, firmware in this process and in another, gives the loopback run's
+/// summary number for number.
+fn lockstep_over_vcan_matches_loopback() {
+    let base = [
+        "--duration",
+        "4",
+        "--seed",
+        "11",
+        "--road",
+        "C",
+        "--speed",
+        "50",
+    ];
+    let loopback = sim(&base);
+    let internal = sim(&[&base[..], &["--bus", BUS]].concat());
+    let fw = start_firmware(BUS, 0);
+    let external = sim(&[&base[..], &["--bus", BUS, "--firmware", "external"]].concat());
+    let fw_out = terminate(fw);
+    let fw_summary = json_of(&fw_out);
+    assert_eq!(
+        physics_of(&internal),
+        physics_of(&loopback),
+        "internal firmware over vcan differs from loopback"
+    );
+    assert_eq!(
+        physics_of(&external),
+        physics_of(&loopback),
+        "external firmware over vcan differs from loopback"
+    );
+    assert_eq!(external["missed_commands"], 0);
+    assert_eq!(external["bus"], BUS);
+    assert!(external["round_trip_us"]["p50"].as_f64().expect("rtt") > 0.0);
+    assert_eq!(fw_summary["e2e_errors"], 0);
+    assert_eq!(fw_summary["state"], "Active");
+    eprintln!(
+        "  round trip over vcan (external firmware): {}; real-time factor loopback {:.0}, vcan internal {:.1}, vcan external {:.1}",
+        external["round_trip_us"], loopback["realtime_factor"].as_f64().unwrap_or(0.0),
+        internal["realtime_factor"].as_f64().unwrap_or(0.0), external["realtime_factor"].as_f64().unwrap_or(0.0)
+    );
+}
+
+/// SIGKILL the firmware mid-run: the stage shorts all phases by itself within 6 ms.
+fn killing_the_firmware_shorts_the_stage() {
+    let fw = start_firmware(BUS, 0);
+    let run = spawn_recd(&[
+        "sim",
+        "--json",
+        "--duration",
+        "30",
+        "--bus",
+        BUS,
+        "--firmware",
+        "external",
+        "--command-wait-ms",
+        "20",
+    ]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let _ = std::process::Command::new("kill")
+        .args(["-KILL", &fw.id().to_string()])
+        .status();
+    let _ = fw.wait_with_output();
+    let v = json_of(&run.wait_with_output().expect("sim exits"));
+    let events = v["failsafe_events"].as_array().expect("list");
+    assert_eq!(events.len(), 1, "{events:?}");
+    assert_eq!(events[0]["fault"], "stage_timeout");
+    let latency = events[0]["latency_ms"].as_f64().expect("latency");
+    assert!(
+        latency <= 6.0,
+        "stage shorted {latency} ms after the firmware went silent"
+    );
+    assert!(v["missed_commands"].as_u64().expect("count") > 0);
+}
+
+/// The host goes silent: the firmware process faults (host timeout) and the stage is shorted
+/// within 110 ms of the silence.
+fn host_silence_faults_the_firmware() {
+    let fw = start_firmware(BUS, 0);
+    let v = sim(&[
+        "--duration",
+        "1.5",
+        "--bus",
+        BUS,
+        "--firmware",
+        "external",
+        "--inject",
+        "host-silent@1",
+    ]);
+    let fw_summary = json_of(&terminate(fw));
+    let events = v["failsafe_events"].as_array().expect("list");
+    assert_eq!(events.len(), 1, "{events:?}");
+    assert!(
+        events[0]["fault"]
+            .as_str()
+            .expect("name")
+            .contains("host_timeout"),
+        "{events:?}"
+    );
+    assert!(events[0]["latency_ms"].as_f64().expect("latency") <= 110.0);
+    assert!(
+        fw_summary["faults"]
+            .as_str()
+            .expect("faults")
+            .contains("host_timeout"),
+        "{fw_summary}"
+    );
+    let transitions = fw_summary["transitions"].as_array().expect("transitions");
+    assert!(
+        transitions
+            .iter()
+            .any(|t| t["from"] == "Active" && t["to"] == "Fault"),
+        "{transitions:?}"
+    );
+}
+
+fn raw_socket() -> CanSocket {
+    CanSocket::open(BUS).expect("vcan0 opens")
+}
+
+fn send(sock: &CanSocket, id: u16, data: &[u8]) {
+    let f = CanFrame::new(StandardId::new(id).expect("id"), data).expect("frame");
+    let mut tries = 0;
+    while sock.write_frame(&f).is_err() {
+        tries += 1;
+        assert!(tries < 10_000, "cannot write to {BUS}");
+        std::thread::sleep(Duration::from_micros(50));
+    }
+}
+
+/// Frames corrupted on the bus are counted; isolated ones change nothing; a burst of five on
+/// one identifier trips the E2E fault; a flood of unknown identifiers at full rate is ignored.
+///
+/// "Full rate" is that of the real bus: 1 Mbit/s with worst-case 135-bit frames, one frame
+/// every 135 µs (vcan itself has no bit rate, and a writer can outrun any reader on it).
+fn corrupted_frames_are_counted_and_fail_safe_where_due() {
+    let fw = start_firmware(BUS, 0);
+    // A long run, ended by SIGTERM once the frames are in (the summary covers what ran).
+    let run = spawn_recd(&[
+        "sim",
+        "--json",
+        "--duration",
+        "3600",
+        "--bus",
+        BUS,
+        "--firmware",
+        "external",
+    ]);
+    let sock = raw_socket();
+    std::thread::sleep(Duration::from_millis(500));
+    // Unknown identifiers (and another corner's) at the bus's full rate for a second.
+    let t0 = Instant::now();
+    let mut flood = 0u32;
+    let ids = [0x7F0u16, 0x555, 0x113];
+    while t0.elapsed() < Duration::from_secs(1) {
+        let due = t0 + Duration::from_micros(135 * u64::from(flood));
+        if Instant::now() >= due {
+            send(&sock, ids[flood as usize % ids.len()], &[0xAA; 8]);
+            flood += 1;
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+    // Isolated bad frames, 100 ms apart: a wrong CRC, a wrong DLC, a replayed genuine frame.
+    let genuine = {
+        sock.set_read_timeout(Duration::from_millis(500))
+            .expect("timeout");
+        loop {
+            if let Ok(CanFrame::Data(d)) = sock.read_frame() {
+                if d.raw_id() == 0x110 {
+                    break d;
+                }
+            }
+        }
+    };
+    let mut bad_crc = encode(
+        &Message::PhaseVoltage(PhaseVoltage::default()),
+        Corner::default(),
+        3,
+    );
+    bad_crc.data[7] ^= 0xFF;
+    send(&sock, 0x110, &bad_crc.data);
+    std::thread::sleep(Duration::from_millis(100));
+    send(&sock, 0x110, &[1, 2, 3, 4]);
+    std::thread::sleep(Duration::from_millis(100));
+    send(&sock, 0x110, genuine.data());
+    std::thread::sleep(Duration::from_millis(300));
+    let isolated_end = Instant::now();
+    // A burst of five wrong-DLC frames on PHASE_VOLTAGE: E2E fault.
+    for _ in 0..5 {
+        send(
+            &sock,
+            Kind::PhaseVoltage.id(Corner::default()).raw(),
+            &[0; 5],
+        );
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let v = json_of(&terminate(run));
+    let fw_summary = json_of(&terminate(fw));
+    assert!(isolated_end.elapsed() > Duration::ZERO);
+    let e2e = fw_summary["e2e_errors"].as_u64().expect("count");
+    assert!(
+        e2e >= 3 + 5,
+        "firmware counted {e2e} E2E errors: {fw_summary}"
+    );
+    assert!(
+        fw_summary["foreign_frames"].as_u64().expect("count") >= u64::from(flood),
+        "{fw_summary}"
+    );
+    let events = v["failsafe_events"].as_array().expect("list");
+    assert_eq!(events.len(), 1, "exactly the burst trips: {events:?}");
+    assert!(
+        events[0]["fault"].as_str().expect("name").contains("e2e"),
+        "{events:?}"
+    );
+    assert!(fw_summary["faults"]
+        .as_str()
+        .expect("faults")
+        .contains("e2e"));
+}
+
+/// Two firmware processes on different corners share vcan0 with two hosts: each loop gives its
+/// loopback result, with no error.
+fn two_corners_share_a_bus() {
+    let base = ["--duration", "3", "--seed", "5"];
+    let fw0 = start_firmware(BUS, 0);
+    let fw1 = start_firmware(BUS, 1);
+    let run0 = spawn_recd(
+        &[
+            &[
+                "sim",
+                "--json",
+                "--corner",
+                "0",
+                "--bus",
+                BUS,
+                "--firmware",
+                "external",
+            ][..],
+            &base[..],
+        ]
+        .concat(),
+    );
+    let run1 = spawn_recd(
+        &[
+            &[
+                "sim",
+                "--json",
+                "--corner",
+                "1",
+                "--bus",
+                BUS,
+                "--firmware",
+                "external",
+                "--controller",
+                "harvest",
+            ][..],
+            &base[..],
+        ]
+        .concat(),
+    );
+    let v0 = json_of(&run0.wait_with_output().expect("exits"));
+    let v1 = json_of(&run1.wait_with_output().expect("exits"));
+    let s0 = json_of(&terminate(fw0));
+    let s1 = json_of(&terminate(fw1));
+    let l0 = sim(&[&["--corner", "0"][..], &base[..]].concat());
+    let l1 = sim(&[&["--corner", "1", "--controller", "harvest"][..], &base[..]].concat());
+    assert_eq!(physics_of(&v0), physics_of(&l0), "corner 0");
+    assert_eq!(physics_of(&v1), physics_of(&l1), "corner 1");
+    for s in [&s0, &s1] {
+        assert_eq!(s["e2e_errors"], 0, "{s}");
+        assert!(
+            s["foreign_frames"].as_u64().expect("count") > 1000,
+            "each firmware saw the other corner's traffic: {s}"
+        );
+    }
+}
+
+/// A missing interface is bad input (exit 2) naming it, for both processes.
+fn missing_interface_is_a_clear_error() {
+    for args in [
+        ["sim", "--bus", "vcan9"].as_slice(),
+        ["firmware", "--bus", "vcan9"].as_slice(),
+    ] {
+        let out = recd(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("vcan9"));
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if !have_iface(BUS) {
+        if std::env::var_os("RECD_IN_GUEST").is_some() {
+            eprintln!("vcan tests: inside the guest but {BUS} is missing");
+            std::process::exit(1);
+        }
+        let runner = concat!(env!("CARGO_MANIFEST_DIR"), "/guest-run");
+        eprintln!("vcan tests: this kernel has no {BUS}: running them in a qemu guest ({runner})");
+        let status = std::process::Command::new(runner)
+            .args(&args)
+            .env("RECD_IN_GUEST", "1")
+            .status()
+            .expect("guest-run starts");
+        std::process::exit(status.code().unwrap_or(1));
+    }
+    eprintln!(
+        "vcan tests: {BUS} is available: running natively{}",
+        if std::env::var_os("RECD_IN_GUEST").is_some() {
+            " (in the guest)"
+        } else {
+            ""
+        }
+    );
+    let filter = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned();
+    let tests: [(&str, fn()); 6] = [
+        (
+            "lockstep_over_vcan_matches_loopback",
+            lockstep_over_vcan_matches_loopback,
+        ),
+        (
+            "killing_the_firmware_shorts_the_stage",
+            killing_the_firmware_shorts_the_stage,
+        ),
+        (
+            "host_silence_faults_the_firmware",
+            host_silence_faults_the_firmware,
+        ),
+        (
+            "corrupted_frames_are_counted_and_fail_safe_where_due",
+            corrupted_frames_are_counted_and_fail_safe_where_due,
+        ),
+        ("two_corners_share_a_bus", two_corners_share_a_bus),
+        (
+            "missing_interface_is_a_clear_error",
+            missing_interface_is_a_clear_error,
+        ),
+    ];
+    let (mut passed, mut failed) = (0, 0);
+    for (name, f) in tests {
+        if filter.as_deref().is_some_and(|flt| !name.contains(flt)) {
+            continue;
+        }
+        let t = Instant::now();
+        let ok = std::panic::catch_unwind(f).is_ok();
+        eprintln!(
+            "test {name} ... {} ({:.1} s)",
+            if ok { "ok" } else { "FAILED" },
+            t.elapsed().as_secs_f64()
+        );
+        if ok {
+            passed += 1;
+        } else {
+            failed += 1;
+        }
+    }
+    println!("vcan: {passed} passed, {failed} failed");
+    std::process::exit(i32::from(failed > 0));
+}
