@@ -270,6 +270,31 @@ mod tests {
     }
 
     #[test]
+    fn flag_bits_are_the_wire_values() {
+        // FW_STATUS bytes 1–2 carry these bits; tools decode them by number.
+        let expected: [(Faults, u16); 10] = [
+            (Faults::SENSOR_TIMEOUT, 0x0001),
+            (Faults::HOST_TIMEOUT, 0x0002),
+            (Faults::E2E, 0x0004),
+            (Faults::IMPLAUSIBLE, 0x0008),
+            (Faults::SATURATED, 0x0010),
+            (Faults::OVERVOLTAGE, 0x0020),
+            (Faults::OVERTEMP, 0x0040),
+            (Faults::BUS, 0x0080),
+            (Faults::WATCHDOG, 0x0100),
+            (Faults::OVERTEMP_WARNING, 0x8000),
+        ];
+        for (f, bits) in expected {
+            assert_eq!(f.bits(), bits);
+            assert_eq!(Faults::from_bits(bits), f);
+        }
+        // Union is idempotent and keeps both sides.
+        assert_eq!(Faults::E2E.union(Faults::E2E), Faults::E2E);
+        assert_eq!(Faults::E2E.union(Faults::BUS).bits(), 0x0084);
+        assert_eq!(Faults::ALL_FAULTS.bits(), 0x01FF);
+    }
+
+    #[test]
     fn flags() {
         let mut f = Faults::NONE;
         f.insert(Faults::E2E);

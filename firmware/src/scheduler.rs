@@ -215,6 +215,30 @@ mod tests {
     }
 
     #[test]
+    fn targets_at_or_below_the_iron_damping_are_open_circuit() {
+        let c = cfg();
+        assert_eq!(load_for_damping_ohm(&c, 300.0), f32::INFINITY);
+        assert_eq!(load_for_damping_ohm(&c, 559.6), f32::INFINITY);
+        assert_eq!(load_for_damping_ohm(&c, f32::NAN), f32::INFINITY);
+        assert_eq!(load_for_damping_ohm(&c, 1e6), 0.0);
+    }
+
+    /// Whatever the EMF above the limit, the commanded load keeps the terminal voltage at or
+    /// below it (the 0.01 Ω rounding included).
+    #[test]
+    fn voltage_limit_holds_after_rounding() {
+        let c = cfg();
+        for k in 0..3000 {
+            let e = 300.5 + 0.1 * k as f32;
+            let r = schedule(&c, Mode::Harvest, 2.0, &[e, 0.0, 0.0])[0].ohm();
+            let v = r * e / (16.667 + r);
+            assert!(v <= 300.0 + 1e-3, "EMF {e} V: R_L {r} Ω gives {v} V");
+            let r_open = schedule(&c, Mode::Comfort, -3.0, &[e, 0.0, 0.0])[0].ohm();
+            assert!(r_open * e / (16.667 + r_open) <= 300.0 + 1e-3, "EMF {e} V: R_L {r_open} Ω");
+        }
+    }
+
+    #[test]
     fn skyhook_only_resists() {
         let c = cfg();
         // Body moving up (+) while extending (+): resist with c_sky·ż_s/v = 2500·0.2/0.4 = 1250.
