@@ -234,7 +234,10 @@ mod tests {
             let v = r * e / (16.667 + r);
             assert!(v <= 300.0 + 1e-3, "EMF {e} V: R_L {r} Ω gives {v} V");
             let r_open = schedule(&c, Mode::Comfort, -3.0, &[e, 0.0, 0.0])[0].ohm();
-            assert!(r_open * e / (16.667 + r_open) <= 300.0 + 1e-3, "EMF {e} V: R_L {r_open} Ω");
+            assert!(
+                r_open * e / (16.667 + r_open) <= 300.0 + 1e-3,
+                "EMF {e} V: R_L {r_open} Ω"
+            );
         }
     }
 

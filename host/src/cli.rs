@@ -14,11 +14,14 @@ pub struct Cli {
 
 /// Subcommands.
 #[derive(Debug, Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process
 pub enum Command {
     /// Simulate the quarter car on an ISO 8608 road or a drive cycle.
     Sim(SimArgs),
     /// Fit the REC damper model to an FE result table.
     Calibrate(CalibrateArgs),
+    /// Read a run log; with --verify, re-run the firmware on it and compare bit for bit.
+    Replay(ReplayArgs),
     /// Run the firmware core as a Linux process on a CAN interface (a virtual ECU).
     Firmware(FirmwareArgs),
     /// Print the default parameters as TOML.
@@ -91,7 +94,38 @@ pub struct SimArgs {
     /// Parameter file (TOML; any subset of `recd params`).
     #[arg(long)]
     pub params: Option<PathBuf>,
+    /// Log the run to this MCAP file (frames both ways, plant state, firmware status, parameters,
+    /// summary).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Log the CAN frames to this file in the `candump -l` format.
+    #[arg(long)]
+    pub candump: Option<PathBuf>,
     /// Print one JSON object (SPEC §5) instead of the text summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `recd replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The log: an MCAP file from `--log` (complete or cut short) or a `candump -l` file.
+    pub log: PathBuf,
+    /// Re-run the firmware core on the logged inbound frames with the logged clock and compare
+    /// its outbound frames bit for bit with the log (exit 1 on any mismatch).
+    #[arg(long)]
+    pub verify: bool,
+    /// Firmware parameters for the re-run (default: those the log carries; a candump log
+    /// carries none, so the defaults).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
+    #[arg(long)]
+    pub corner: Option<u8>,
+    /// Mismatches to print.
+    #[arg(long, default_value_t = 10)]
+    pub show: usize,
+    /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
 }

@@ -201,6 +201,8 @@ pub struct ClosedLoop {
     rtt: crate::summary::LatencyHistogram,
     started: Instant,
     tick: u64,
+    log: Option<crate::log::LogSink>,
+    logged_state: WireState,
 }
 
 /// HOST_CONTROL period, µs.
@@ -287,7 +289,19 @@ impl ClosedLoop {
             rtt: crate::summary::LatencyHistogram::new(),
             started: Instant::now(),
             tick: 0,
+            log: None,
+            logged_state: WireState::Boot,
         })
+    }
+
+    /// Logs the run into `sink` (frames both ways, plant state, firmware status and states).
+    pub fn attach_log(&mut self, sink: crate::log::LogSink) {
+        self.log = Some(sink);
+    }
+
+    /// Detaches the log (to write the summary and close it).
+    pub fn take_log(&mut self) -> Option<crate::log::LogSink> {
+        self.log.take()
     }
 
     /// The physics run.
@@ -373,6 +387,13 @@ impl ClosedLoop {
     /// A frame arriving at the host side; returns true for this corner's LOAD_COMMAND.
     fn host_receive(&mut self, now_us: u64, frame: &Frame, sample: &PlantSample) -> bool {
         let kind = Kind::from_id(frame.id, self.corner);
+        if let (Some(log), Some(Kind::LoadCommand | Kind::FwStatus)) = (&mut self.log, kind) {
+            log.push(crate::log::Record::Frame {
+                t_us: now_us,
+                dir: crate::log::Dir::FirmwareToHost,
+                frame: *frame,
+            });
+        }
         match kind {
             Some(Kind::LoadCommand) => {
                 self.stats.frames_received += 1;
@@ -404,6 +425,10 @@ impl ClosedLoop {
 
     fn on_fw_status(&mut self, s: &FwStatus, sample: &PlantSample) {
         self.last_fw_status = Some(*s);
+        let t_us = self.tick * self.tick_us();
+        if let Some(log) = &mut self.log {
+            log.push(crate::log::Record::Status { t_us, status: *s });
+        }
         // The status of tick k carries the estimate from the sample of tick k.
         if s.state != WireState::Boot {
             let err = f64::from(s.velocity_mmps) * 1e-3 - sample.piston_velocity_mps;
@@ -485,12 +510,37 @@ impl ClosedLoop {
             let _ = out.push(f);
         }
         self.stats.frames_sent += out.len() as u64;
+        if let Some(log) = &mut self.log {
+            for f in &out {
+                log.push(crate::log::Record::Frame {
+                    t_us: now_us,
+                    dir: crate::log::Dir::HostToFirmware,
+                    frame: *f,
+                });
+            }
+        }
         self.exchange(now_us, &out, &sample)?;
 
         let loads = self.stage.loads_for_interval(now_us);
         self.detect_failsafe(now_us, &loads);
         let new_sample = *self.sim.tick(&loads);
         self.stage.end_tick(self.sim.tick_s(), &new_sample);
+        if let Some(log) = &mut self.log {
+            let state = self.stage.pending_state();
+            if state != self.logged_state {
+                log.push(crate::log::Record::StateChange {
+                    t_us: now_us,
+                    from: self.logged_state as u8,
+                    to: state as u8,
+                    faults: self.last_fw_status.map_or(0, |s| s.faults),
+                });
+                self.logged_state = state;
+            }
+            log.push(crate::log::Record::Plant {
+                t_us: now_us + dt_us,
+                plant: crate::log::plant_record(&new_sample, &loads),
+            });
+        }
         self.tick += 1;
         Ok(true)
     }

@@ -46,16 +46,24 @@ pub enum HostError {
         /// What is wrong.
         why: String,
     },
-    /// The run itself failed (diverged, bus error, replay mismatch).
+    /// The run itself failed (diverged, bus error).
     #[error("run failed: {0}")]
     RunFailed(String),
+    /// `replay --verify` found mismatches: the report goes to stdout, the message to stderr.
+    #[error("{message}")]
+    ReplayMismatch {
+        /// What to print on stdout (the text or JSON report).
+        stdout: String,
+        /// One line for stderr.
+        message: String,
+    },
 }
 
 impl HostError {
     /// The process exit status for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            HostError::RunFailed(_) => 1,
+            HostError::RunFailed(_) | HostError::ReplayMismatch { .. } => 1,
             _ => 2,
         }
     }

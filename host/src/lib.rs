@@ -13,8 +13,10 @@ pub mod closed_loop;
 pub mod error;
 pub mod firmware_cmd;
 pub mod inject;
+pub mod log;
 pub mod params;
 pub mod progress;
+pub mod replay_cmd;
 pub mod sim_cmd;
 pub mod stage;
 pub mod summary;
@@ -40,6 +42,27 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
             } else {
                 calibrate_cmd::to_text(&report)
             })
+        }
+        Command::Replay(args) => {
+            let summary = replay_cmd::run(&args)?;
+            let out = if args.json {
+                json(&summary)
+            } else {
+                replay_cmd::to_text(&summary)
+            };
+            if summary.mismatches > 0 {
+                return Err(HostError::ReplayMismatch {
+                    stdout: out,
+                    message: format!(
+                        "replay --verify: {} of {} frames differ from the log (first at t = {:.3} s, id {})",
+                        summary.mismatches,
+                        summary.frames_compared,
+                        summary.first_mismatches.first().map_or(0.0, |m| m.t_s),
+                        summary.first_mismatches.first().map_or("-", |m| m.id.as_str())
+                    ),
+                });
+            }
+            Ok(out)
         }
         Command::Firmware(args) => {
             let summary = firmware_cmd::run(&args)?;

@@ -15,6 +15,11 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
+            if let host::error::HostError::ReplayMismatch { stdout, .. } = &e {
+                let mut out = std::io::stdout().lock();
+                let _ = out.write_all(stdout.as_bytes());
+                let _ = out.flush();
+            }
             eprintln!("recd: {e}");
             ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(1))
         }

@@ -4,6 +4,7 @@ use crate::cli::SimArgs;
 use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
 use crate::error::HostError;
 use crate::inject::Injection;
+use crate::log::{Backpressure, LogSink, Record};
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use crate::summary::Lateness;
@@ -172,6 +173,20 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
     }
     let stopped = || stop.load(Ordering::Relaxed);
+    let mut log = LogSink::start(
+        args.log.clone(),
+        args.candump.clone(),
+        if bus_name == "loopback" {
+            "loopback"
+        } else {
+            &bus_name
+        },
+        std::time::SystemTime::now(),
+        Backpressure::Block,
+    )?;
+    if let Some(log) = &mut log {
+        log.json("/run/params", run_params_json(args, &run_params, &bus_name));
+    }
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
         let mut run = ClosedLoop::new(ClosedLoopConfig {
@@ -183,6 +198,9 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             bus,
             command_wait: Duration::from_secs_f64(args.command_wait_ms * 1e-3),
         })?;
+        if let Some(sink) = log.take() {
+            run.attach_log(sink);
+        }
         let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
         while !stopped() && run.tick()? {
             if run.sim().ticks_done() & CHECK_MASK == 0 {
@@ -191,6 +209,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         }
         progress.finish();
         let stats = run.stats();
+        log = run.take_log();
         (run.sim().clone(), Some(stats), Some(controller.name()))
     } else {
         let mut sim = Simulation::new(config);
@@ -198,7 +217,13 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         // Passive dampers have no power stage: the loads are not used.
         let loads = PhaseLoads::SHORT;
         while !sim.finished() && !stopped() {
-            sim.tick(&loads);
+            let sample = *sim.tick(&loads);
+            if let Some(log) = &mut log {
+                log.push(Record::Plant {
+                    t_us: (sim.time_s() * 1e6).round() as u64,
+                    plant: crate::log::plant_record(&sample, &loads),
+                });
+            }
             if sim.ticks_done() & CHECK_MASK == 0 {
                 progress.update(sim.ticks_done());
             }
@@ -215,7 +240,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
     }
     let sim_time_s = sim.time_s();
     let stats = stats.unwrap_or_default();
-    Ok(SimSummary {
+    let mut summary = SimSummary {
         sim_time_s,
         wall_time_s,
         realtime_factor: if wall_time_s > 0.0 {
@@ -248,5 +273,37 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         round_trip_us: stats
             .round_trip_us
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),
+        log_dropped_records: 0,
+    };
+    if let Some(mut log) = log {
+        log.json(
+            "/run/summary",
+            serde_json::to_string(&summary).unwrap_or_default(),
+        );
+        let stats = log.finish()?;
+        summary.log_dropped_records = stats.dropped;
+    }
+    Ok(summary)
+}
+
+/// The `/run/params` document: what `replay --verify` needs to re-run the firmware.
+fn run_params_json(args: &SimArgs, params: &RunParams, bus: &str) -> String {
+    serde_json::json!({
+        "recd_version": env!("CARGO_PKG_VERSION"),
+        "command": "sim",
+        "road": args.road,
+        "speed_kmh": args.speed,
+        "cycle": args.cycle,
+        "duration_s": args.duration,
+        "damper": args.damper,
+        "controller": args.controller,
+        "corner": args.corner,
+        "seed": args.seed,
+        "bus": bus,
+        "firmware": args.firmware,
+        "inject": args.inject,
+        "tick_s": params.models.sim.tick_s,
+        "params_toml": params.to_toml(),
     })
+    .to_string()
 }

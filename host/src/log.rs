@@ -1,0 +1,615 @@
+//! Run logs: MCAP (Foxglove-readable, zstd chunks) and `candump -l` text, written by a thread of
+//! their own so that the control loop never does I/O.
+//!
+//! The loop pushes fixed-size [`Record`]s into a preallocated batch; full batches go to the
+//! writer thread over a bounded channel and come back empty through a pool, so logging allocates
+//! nothing per tick. Lockstep runs use back-pressure (a full queue waits: the log is complete);
+//! a real-time run would drop and count instead ([`Backpressure::Drop`]).
+//!
+//! Crash safety: the writer closes the current MCAP chunk and flushes both files at least once a
+//! second of wall time, so a run killed with SIGKILL leaves a file whose every message older than
+//! about a second a standard MCAP reader recovers (the summary section is missing; readers that
+//! stream from the start do not need it).
+//!
+//! Topics (schemas are `ros1msg`, so Foxglove decodes them; the run's parameters and summary are
+//! JSON): `/can/host_to_firmware`, `/can/firmware_to_host` (`recd/CanFrame`), `/plant`
+//! (`recd/PlantState`, every tick), `/firmware/status` (`recd/FwStatus`, decoded FW_STATUS),
+//! `/firmware/state` (`recd/StateChange`, each change of the state carried by LOAD_COMMAND),
+//! `/run/params`, `/run/summary`. `log_time` is simulated time; `publish_time` the wall clock.
+
+use crate::error::HostError;
+use firmware::protocol::FwStatus;
+use firmware::Frame;
+use models::{PhaseLoads, PlantSample};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Direction of a logged frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dir {
+    /// Stage and host node → firmware (what the firmware received).
+    HostToFirmware,
+    /// Firmware → stage and host node.
+    FirmwareToHost,
+}
+
+/// The plant state as logged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantRecord {
+    /// The sample.
+    pub sample: PlantSample,
+    /// Loads applied during the tick that ended at the sample, Ω.
+    pub load_ohm: [f64; 3],
+}
+
+/// One log entry (fixed size, no heap).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)] // boxing the plant variant would allocate per tick
+pub enum Record {
+    /// A CAN frame.
+    Frame {
+        /// Simulated time, µs.
+        t_us: u64,
+        /// Direction.
+        dir: Dir,
+        /// The frame.
+        frame: Frame,
+    },
+    /// The plant at the end of a tick.
+    Plant {
+        /// Simulated time, µs.
+        t_us: u64,
+        /// State.
+        plant: PlantRecord,
+    },
+    /// A decoded FW_STATUS.
+    Status {
+        /// Simulated time, µs.
+        t_us: u64,
+        /// The status.
+        status: FwStatus,
+    },
+    /// The firmware state carried by LOAD_COMMAND changed.
+    StateChange {
+        /// Simulated time, µs.
+        t_us: u64,
+        /// Before.
+        from: u8,
+        /// After.
+        to: u8,
+        /// Latched faults last reported in FW_STATUS.
+        faults: u16,
+    },
+}
+
+/// What to do when the writer falls behind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backpressure {
+    /// Wait for it (lockstep: complete logs).
+    Block,
+    /// Drop and count (real time: never block the loop).
+    Drop,
+}
+
+/// What the writer did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LogStats {
+    /// Messages written to the MCAP file.
+    pub mcap_messages: u64,
+    /// Lines written to the candump file.
+    pub candump_lines: u64,
+    /// Records dropped because the writer fell behind.
+    pub dropped: u64,
+    /// Bytes of the MCAP file.
+    pub mcap_bytes: u64,
+}
+
+/// Records per batch.
+const BATCH: usize = 1024;
+/// Batches in flight (the memory bound: about `POOL·BATCH·size_of::<Record>()`).
+const POOL: usize = 16;
+
+enum Msg {
+    Batch(Vec<Record>),
+    Json { topic: &'static str, json: String },
+}
+
+/// The loop's end of the log.
+pub struct LogSink {
+    tx: Option<SyncSender<Msg>>,
+    pool: Receiver<Vec<Record>>,
+    current: Vec<Record>,
+    dropped: u64,
+    mode: Backpressure,
+    handle: Option<JoinHandle<Result<LogStats, HostError>>>,
+}
+
+/// The ros1msg schemas.
+pub mod schema {
+    /// `recd/CanFrame`.
+    pub const CAN_FRAME: &str = "uint16 id\nuint8 dlc\nuint8[8] data\n";
+    /// `recd/PlantState`.
+    pub const PLANT_STATE: &str = "float64 road_m\nfloat64 sprung_position_m\nfloat64 sprung_velocity_mps\nfloat64 unsprung_position_m\nfloat64 unsprung_velocity_mps\nfloat64 piston_position_m\nfloat64 piston_velocity_mps\nfloat64 body_accel_mps2\nfloat64 damper_force_n\nfloat64 road_holding\nfloat64[3] load_ohm\nfloat64[3] emf_v\nfloat64[3] terminal_voltage_v\nfloat64[3] current_a\nfloat64 load_power_w\nfloat64 coil_loss_w\nfloat64 iron_loss_w\nfloat64 damper_power_w\n";
+    /// `recd/FwStatus`.
+    pub const FW_STATUS: &str =
+        "uint8 state\nuint16 faults\nfloat64 velocity_mps\nfloat64 load_power_w\n";
+    /// `recd/StateChange` (states: 0 boot, 1 standby, 2 active, 3 fault).
+    pub const STATE_CHANGE: &str = "uint8 from\nuint8 to\nuint16 faults\n";
+}
+
+fn io_err(path: &Path, source: std::io::Error) -> HostError {
+    HostError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+impl LogSink {
+    /// Opens the files (a bad path is reported now, before the run) and starts the writer.
+    /// `iface` labels candump lines; `epoch` is the wall time of simulated t = 0.
+    pub fn start(
+        mcap_path: Option<PathBuf>,
+        candump_path: Option<PathBuf>,
+        iface: &str,
+        epoch: SystemTime,
+        mode: Backpressure,
+    ) -> Result<Option<Self>, HostError> {
+        if mcap_path.is_none() && candump_path.is_none() {
+            return Ok(None);
+        }
+        let mcap_file = match &mcap_path {
+            Some(p) => Some((p.clone(), File::create(p).map_err(|e| io_err(p, e))?)),
+            None => None,
+        };
+        let candump_file = match &candump_path {
+            Some(p) => Some((p.clone(), File::create(p).map_err(|e| io_err(p, e))?)),
+            None => None,
+        };
+        let (tx, rx) = mpsc::sync_channel::<Msg>(POOL);
+        let (pool_tx, pool_rx) = mpsc::sync_channel::<Vec<Record>>(POOL + 1);
+        for _ in 0..POOL {
+            let _ = pool_tx.send(Vec::with_capacity(BATCH));
+        }
+        let iface = iface.to_string();
+        let epoch_ns = epoch
+            .duration_since(UNIX_EPOCH)
+            .unwrap_or_default()
+            .as_nanos() as u64;
+        let handle = std::thread::Builder::new()
+            .name("recd-log".into())
+            .spawn(move || writer_thread(rx, pool_tx, mcap_file, candump_file, iface, epoch_ns))
+            .map_err(|e| HostError::RunFailed(format!("cannot start the log writer: {e}")))?;
+        Ok(Some(Self {
+            tx: Some(tx),
+            pool: pool_rx,
+            current: Vec::with_capacity(BATCH),
+            dropped: 0,
+            mode,
+            handle: Some(handle),
+        }))
+    }
+
+    /// Adds one record (no allocation, no I/O).
+    #[inline]
+    pub fn push(&mut self, r: Record) {
+        if self.current.len() == self.current.capacity() {
+            self.send_batch();
+            if self.current.capacity() == 0 {
+                self.dropped += 1;
+                return;
+            }
+        }
+        self.current.push(r);
+    }
+
+    fn send_batch(&mut self) {
+        let next = match self.mode {
+            Backpressure::Block => self.pool.recv().ok(),
+            Backpressure::Drop => self.pool.try_recv().ok(),
+        };
+        let Some(next) = next else {
+            // Writer behind (or gone): drop this batch's worth, keep the buffer.
+            self.dropped += self.current.len() as u64;
+            self.current.clear();
+            return;
+        };
+        let full = std::mem::replace(&mut self.current, next);
+        if let Some(tx) = &self.tx {
+            if let Err(e) = tx.send(Msg::Batch(full)) {
+                if let Msg::Batch(b) = e.0 {
+                    self.dropped += b.len() as u64;
+                }
+            }
+        }
+    }
+
+    /// A JSON document on `topic` (run parameters, summary): not for the per-tick path.
+    pub fn json(&mut self, topic: &'static str, json: String) {
+        self.send_batch_if_any();
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(Msg::Json { topic, json });
+        }
+    }
+
+    fn send_batch_if_any(&mut self) {
+        if !self.current.is_empty() {
+            self.send_batch();
+        }
+    }
+
+    /// Records dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Flushes everything, closes the files and returns the writer's counts.
+    pub fn finish(mut self) -> Result<LogStats, HostError> {
+        self.send_batch_if_any();
+        drop(self.tx.take());
+        let stats = match self.handle.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r?,
+            _ => return Err(HostError::RunFailed("the log writer thread died".into())),
+        };
+        Ok(LogStats {
+            dropped: self.dropped,
+            ..stats
+        })
+    }
+}
+
+/// ros1 serialisation of the records (little-endian, fixed arrays without length).
+pub mod ros1 {
+    use super::*;
+
+    /// `recd/CanFrame`.
+    pub fn can_frame(out: &mut Vec<u8>, f: &Frame) {
+        out.extend_from_slice(&f.id.raw().to_le_bytes());
+        out.push(f.len);
+        out.extend_from_slice(&f.data);
+    }
+
+    /// Parses `recd/CanFrame`.
+    pub fn parse_can_frame(data: &[u8]) -> Option<Frame> {
+        if data.len() != 11 {
+            return None;
+        }
+        let id = firmware::CanId::new(u16::from_le_bytes([data[0], data[1]]))?;
+        let len = data[2].min(8);
+        Frame::new(id, &data[3..3 + usize::from(len)])
+    }
+
+    fn f64s(out: &mut Vec<u8>, xs: &[f64]) {
+        for x in xs {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+
+    /// `recd/PlantState`.
+    pub fn plant(out: &mut Vec<u8>, p: &PlantRecord) {
+        let s = &p.sample;
+        f64s(
+            out,
+            &[
+                s.road_m,
+                s.state.sprung_position_m,
+                s.state.sprung_velocity_mps,
+                s.state.unsprung_position_m,
+                s.state.unsprung_velocity_mps,
+                s.piston_position_m,
+                s.piston_velocity_mps,
+                s.body_accel_mps2,
+                s.damper_force_n,
+                s.road_holding,
+            ],
+        );
+        f64s(out, &p.load_ohm);
+        f64s(out, &s.emf_v);
+        f64s(out, &s.terminal_voltage_v);
+        f64s(out, &s.current_a);
+        f64s(
+            out,
+            &[
+                s.load_power_w,
+                s.coil_loss_w,
+                s.iron_loss_w,
+                s.damper_power_w,
+            ],
+        );
+    }
+
+    /// `recd/FwStatus`.
+    pub fn status(out: &mut Vec<u8>, s: &FwStatus) {
+        out.push(s.state as u8);
+        out.extend_from_slice(&s.faults.to_le_bytes());
+        f64s(
+            out,
+            &[
+                f64::from(s.velocity_mmps) * 1e-3,
+                f64::from(s.load_power_half_w) * 0.5,
+            ],
+        );
+    }
+}
+
+struct Mcap {
+    path: PathBuf,
+    w: mcap::Writer<BufWriter<File>>,
+    ch_tx: u16,
+    ch_rx: u16,
+    ch_plant: u16,
+    ch_status: u16,
+    ch_state: u16,
+    ch_json: BTreeMap<&'static str, u16>,
+    json_schema: u16,
+    seq: u32,
+}
+
+fn mcap_err(path: &Path, e: mcap::McapError) -> HostError {
+    HostError::RunFailed(format!("{}: MCAP write failed: {e}", path.display()))
+}
+
+impl Mcap {
+    fn open(path: PathBuf, file: File) -> Result<Self, HostError> {
+        let e = |err| mcap_err(&path, err);
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            // Message indexes cost a map insert per message; readers that stream (all of them,
+            // on a crashed file) do not need them, and chunk indexes still locate the data.
+            .emit_message_indexes(false)
+            .chunk_size(Some(4 << 20))
+            .profile("")
+            .library("recd")
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(e)?;
+        let none = BTreeMap::new();
+        let s_frame = w
+            .add_schema("recd/CanFrame", "ros1msg", schema::CAN_FRAME.as_bytes())
+            .map_err(e)?;
+        let s_plant = w
+            .add_schema("recd/PlantState", "ros1msg", schema::PLANT_STATE.as_bytes())
+            .map_err(e)?;
+        let s_status = w
+            .add_schema("recd/FwStatus", "ros1msg", schema::FW_STATUS.as_bytes())
+            .map_err(e)?;
+        let s_state = w
+            .add_schema(
+                "recd/StateChange",
+                "ros1msg",
+                schema::STATE_CHANGE.as_bytes(),
+            )
+            .map_err(e)?;
+        let json_schema = w
+            .add_schema("recd/Json", "jsonschema", br#"{"type":"object"}"#)
+            .map_err(e)?;
+        Ok(Self {
+            ch_tx: w
+                .add_channel(s_frame, "/can/host_to_firmware", "ros1", &none)
+                .map_err(e)?,
+            ch_rx: w
+                .add_channel(s_frame, "/can/firmware_to_host", "ros1", &none)
+                .map_err(e)?,
+            ch_plant: w.add_channel(s_plant, "/plant", "ros1", &none).map_err(e)?,
+            ch_status: w
+                .add_channel(s_status, "/firmware/status", "ros1", &none)
+                .map_err(e)?,
+            ch_state: w
+                .add_channel(s_state, "/firmware/state", "ros1", &none)
+                .map_err(e)?,
+            ch_json: BTreeMap::new(),
+            json_schema,
+            seq: 0,
+            w,
+            path,
+        })
+    }
+
+    fn write(
+        &mut self,
+        channel_id: u16,
+        t_us: u64,
+        wall_ns: u64,
+        data: &[u8],
+    ) -> Result<(), HostError> {
+        self.seq = self.seq.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.seq,
+            log_time: t_us * 1000,
+            publish_time: wall_ns,
+        };
+        self.w
+            .write_to_known_channel(&header, data)
+            .map_err(|e| mcap_err(&self.path, e))
+    }
+}
+
+fn writer_thread(
+    rx: Receiver<Msg>,
+    pool: SyncSender<Vec<Record>>,
+    mcap_file: Option<(PathBuf, File)>,
+    candump_file: Option<(PathBuf, File)>,
+    iface: String,
+    epoch_ns: u64,
+) -> Result<LogStats, HostError> {
+    let mut mcap = match mcap_file {
+        Some((p, f)) => Some(Mcap::open(p, f)?),
+        None => None,
+    };
+    let mut candump = candump_file.map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f)));
+    let mut stats = LogStats::default();
+    let mut buf = Vec::with_capacity(512);
+    let mut line = String::with_capacity(64);
+    let wall_now_ns = || {
+        SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap_or_default()
+            .as_nanos() as u64
+    };
+    let mut last_flush = Instant::now();
+    let mut last_state: Option<u8> = None;
+    loop {
+        let msg = match rx.recv_timeout(Duration::from_millis(250)) {
+            Ok(m) => Some(m),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        let wall_ns = wall_now_ns();
+        match msg {
+            Some(Msg::Batch(mut batch)) => {
+                for r in batch.iter() {
+                    buf.clear();
+                    match r {
+                        Record::Frame { t_us, dir, frame } => {
+                            if let Some(m) = &mut mcap {
+                                ros1::can_frame(&mut buf, frame);
+                                let ch = if *dir == Dir::HostToFirmware {
+                                    m.ch_tx
+                                } else {
+                                    m.ch_rx
+                                };
+                                m.write(ch, *t_us, wall_ns, &buf)?;
+                                stats.mcap_messages += 1;
+                            }
+                            if let Some((p, w)) = &mut candump {
+                                line.clear();
+                                candump_line(&mut line, epoch_ns + t_us * 1000, &iface, frame);
+                                w.write_all(line.as_bytes()).map_err(|e| io_err(p, e))?;
+                                stats.candump_lines += 1;
+                            }
+                        }
+                        Record::Plant { t_us, plant } => {
+                            if let Some(m) = &mut mcap {
+                                ros1::plant(&mut buf, plant);
+                                m.write(m.ch_plant, *t_us, wall_ns, &buf)?;
+                                stats.mcap_messages += 1;
+                            }
+                        }
+                        Record::Status { t_us, status } => {
+                            if let Some(m) = &mut mcap {
+                                ros1::status(&mut buf, status);
+                                m.write(m.ch_status, *t_us, wall_ns, &buf)?;
+                                stats.mcap_messages += 1;
+                            }
+                        }
+                        Record::StateChange {
+                            t_us,
+                            from,
+                            to,
+                            faults,
+                        } => {
+                            if last_state == Some(*to) {
+                                continue;
+                            }
+                            last_state = Some(*to);
+                            if let Some(m) = &mut mcap {
+                                buf.extend_from_slice(&[*from, *to]);
+                                buf.extend_from_slice(&faults.to_le_bytes());
+                                m.write(m.ch_state, *t_us, wall_ns, &buf)?;
+                                stats.mcap_messages += 1;
+                            }
+                        }
+                    }
+                }
+                batch.clear();
+                let _ = pool.try_send(batch);
+            }
+            Some(Msg::Json { topic, json }) => {
+                if let Some(m) = &mut mcap {
+                    let id = match m.ch_json.get(topic) {
+                        Some(id) => *id,
+                        None => {
+                            let id =
+                                m.w.add_channel(m.json_schema, topic, "json", &BTreeMap::new())
+                                    .map_err(|e| mcap_err(&m.path, e))?;
+                            m.ch_json.insert(topic, id);
+                            id
+                        }
+                    };
+                    m.write(id, 0, wall_ns, json.as_bytes())?;
+                    stats.mcap_messages += 1;
+                }
+            }
+            None => {}
+        }
+        if last_flush.elapsed() >= Duration::from_millis(500) {
+            flush(&mut mcap, &mut candump)?;
+            last_flush = Instant::now();
+        }
+    }
+    flush(&mut None, &mut candump)?;
+    if let Some(mut m) = mcap {
+        m.w.finish().map_err(|e| mcap_err(&m.path, e))?;
+        drop(m.w);
+        stats.mcap_bytes = std::fs::metadata(&m.path).map(|md| md.len()).unwrap_or(0);
+    }
+    Ok(stats)
+}
+
+fn flush(
+    mcap: &mut Option<Mcap>,
+    candump: &mut Option<(PathBuf, BufWriter<File>)>,
+) -> Result<(), HostError> {
+    if let Some(m) = mcap {
+        // Closes the chunk and flushes the file: everything so far survives a crash.
+        m.w.flush().map_err(|e| mcap_err(&m.path, e))?;
+    }
+    if let Some((p, w)) = candump {
+        w.flush().map_err(|e| io_err(p, e))?;
+    }
+    Ok(())
+}
+
+/// One `candump -l` line: `(SECONDS.MICROS) IFACE ID#HEX\n`.
+pub fn candump_line(out: &mut String, time_ns: u64, iface: &str, f: &Frame) {
+    const HEX: &[u8; 16] = b"0123456789ABCDEF";
+    let mut digits = itoa_buf(time_ns / 1_000_000_000);
+    out.push('(');
+    out.push_str(digits.as_str());
+    out.push('.');
+    let micros = (time_ns / 1000) % 1_000_000;
+    for p in [100_000, 10_000, 1_000, 100, 10, 1] {
+        out.push((b'0' + ((micros / p) % 10) as u8) as char);
+    }
+    out.push_str(") ");
+    out.push_str(iface);
+    out.push(' ');
+    let id = f.id.raw();
+    for shift in [8, 4, 0] {
+        out.push(HEX[usize::from((id >> shift) & 0xF)] as char);
+    }
+    out.push('#');
+    for b in f.payload() {
+        out.push(HEX[usize::from(b >> 4)] as char);
+        out.push(HEX[usize::from(b & 0xF)] as char);
+    }
+    out.push('\n');
+    digits.clear();
+}
+
+fn itoa_buf(mut v: u64) -> String {
+    let mut tmp = [0u8; 20];
+    let mut i = tmp.len();
+    loop {
+        i -= 1;
+        tmp[i] = b'0' + (v % 10) as u8;
+        v /= 10;
+        if v == 0 {
+            break;
+        }
+    }
+    String::from_utf8_lossy(&tmp[i..]).into_owned()
+}
+
+/// The plant record of a tick.
+pub fn plant_record(sample: &PlantSample, loads: &PhaseLoads) -> PlantRecord {
+    PlantRecord {
+        sample: *sample,
+        load_ohm: loads.resistance_ohm,
+    }
+}

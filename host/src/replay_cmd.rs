@@ -1,0 +1,458 @@
+//! `recd replay`: reads a run log (MCAP, complete or cut short by a crash; or `candump -l`), and
+//! with `--verify` re-runs the firmware core on the logged inbound frames with the logged clock,
+//! comparing its outbound frames bit for bit with the log: the regression check for firmware
+//! changes, and for configuration changes (`--params`).
+//!
+//! The logged clock is the tick time of each frame (`log_time` in MCAP; the candump timestamp
+//! relative to the first frame). Frames are grouped by tick; each tick is one `Firmware::step`.
+//! A candump log has no direction: frames are sorted by kind (PHASE_*, HOST_CONTROL,
+//! STAGE_STATUS in; LOAD_COMMAND, FW_STATUS out) for the log's corner, others are ignored.
+
+use crate::cli::ReplayArgs;
+use crate::error::HostError;
+use crate::log::{ros1, Dir};
+use crate::params::RunParams;
+use firmware::protocol::Kind;
+use firmware::{CanId, Corner, Firmware, Frame};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+/// One frame of a log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoggedFrame {
+    /// Tick time, µs.
+    pub t_us: u64,
+    /// Direction.
+    pub dir: Dir,
+    /// The frame.
+    pub frame: Frame,
+}
+
+/// What a log holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogContents {
+    /// `mcap` or `candump`.
+    pub format: &'static str,
+    /// Messages (MCAP) or lines (candump) read.
+    pub messages: u64,
+    /// Why reading stopped early (a truncated file), if it did.
+    pub truncated: Option<String>,
+    /// The frames, in log order.
+    pub frames: Vec<LoggedFrame>,
+    /// `/run/params`, if present.
+    pub params: Option<serde_json::Value>,
+    /// Wall clock of the last message recovered, ns since the Unix epoch (MCAP only).
+    pub last_publish_ns: Option<u64>,
+    /// Largest log time, µs.
+    pub last_log_time_us: u64,
+}
+
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+fn bad_log(path: &Path, why: String) -> HostError {
+    HostError::BadValue {
+        option: "LOG",
+        why: format!("{}: {why}", path.display()),
+    }
+}
+
+/// Parses one `candump -l` line: `(SECONDS.MICROS) IFACE ID#HEX`; returns (µs, frame).
+pub fn parse_candump_line(line: &str) -> Result<(u64, Frame), String> {
+    let mut parts = line.split_whitespace();
+    let ts = parts.next().ok_or("empty line")?;
+    let _iface = parts.next().ok_or("no interface")?;
+    let body = parts.next().ok_or("no frame")?;
+    let ts = ts
+        .strip_prefix('(')
+        .and_then(|t| t.strip_suffix(')'))
+        .ok_or_else(|| format!("timestamp `{ts}` is not `(SECONDS.MICROS)`"))?;
+    let (secs, micros) = ts
+        .split_once('.')
+        .ok_or_else(|| format!("timestamp `{ts}` has no fraction"))?;
+    let secs: u64 = secs
+        .parse()
+        .map_err(|_| format!("timestamp `{ts}`: bad seconds"))?;
+    if micros.len() != 6 || !micros.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(format!(
+            "timestamp `{ts}`: expected six digits of microseconds"
+        ));
+    }
+    let micros: u64 = micros
+        .parse()
+        .map_err(|_| format!("timestamp `{ts}`: bad microseconds"))?;
+    let (id, data) = body
+        .split_once('#')
+        .ok_or_else(|| format!("`{body}` is not ID#DATA"))?;
+    if id.len() != 3 {
+        return Err(format!(
+            "identifier `{id}`: only 11-bit (3 hex digit) identifiers are used"
+        ));
+    }
+    let id = u16::from_str_radix(id, 16).map_err(|_| format!("identifier `{id}` is not hex"))?;
+    let id = CanId::new(id).ok_or_else(|| format!("identifier {id:X} is not 11-bit"))?;
+    if data.len() % 2 != 0 || data.len() > 16 {
+        return Err(format!("data `{data}` is not 0–8 hex bytes"));
+    }
+    let mut bytes = [0u8; 8];
+    for i in 0..data.len() / 2 {
+        bytes[i] = u8::from_str_radix(&data[2 * i..2 * i + 2], 16)
+            .map_err(|_| format!("data `{data}` is not hex"))?;
+    }
+    let frame = Frame::new(id, &bytes[..data.len() / 2]).ok_or("frame too long")?;
+    Ok((secs * 1_000_000 + micros, frame))
+}
+
+fn direction(frame: &Frame, corner: Corner) -> Option<Dir> {
+    match Kind::from_id(frame.id, corner)? {
+        Kind::PhaseVoltage | Kind::PhaseCurrent | Kind::HostControl | Kind::StageStatus => {
+            Some(Dir::HostToFirmware)
+        }
+        Kind::LoadCommand | Kind::FwStatus => Some(Dir::FirmwareToHost),
+        Kind::RigSetpoint | Kind::RigFeedback => None,
+    }
+}
+
+/// Reads a candump log for `corner` (None: from the first LOAD_COMMAND identifier, else 0).
+pub fn read_candump(
+    path: &Path,
+    text: &str,
+    corner: Option<Corner>,
+) -> Result<(LogContents, Corner), HostError> {
+    let mut raw = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let (t, f) = parse_candump_line(line)
+            .map_err(|why| bad_log(path, format!("line {}: {why}", i + 1)))?;
+        raw.push((t, f));
+    }
+    let corner = corner.unwrap_or_else(|| {
+        raw.iter()
+            .find_map(|(_, f)| {
+                (0x100..=0x103)
+                    .contains(&f.id.raw())
+                    .then(|| Corner::new((f.id.raw() - 0x100) as u8))
+                    .flatten()
+            })
+            .unwrap_or_default()
+    });
+    let t0 = raw.first().map_or(0, |(t, _)| *t);
+    let messages = raw.len() as u64;
+    let frames: Vec<LoggedFrame> = raw
+        .into_iter()
+        .filter_map(|(t, frame)| {
+            direction(&frame, corner).map(|dir| LoggedFrame {
+                t_us: t.saturating_sub(t0),
+                dir,
+                frame,
+            })
+        })
+        .collect();
+    let last = frames.last().map_or(0, |f| f.t_us);
+    Ok((
+        LogContents {
+            format: "candump",
+            messages,
+            truncated: None,
+            frames,
+            params: None,
+            last_publish_ns: None,
+            last_log_time_us: last,
+        },
+        corner,
+    ))
+}
+
+/// Reads an MCAP log, stopping (and saying why) at a truncated end.
+pub fn read_mcap(bytes: &[u8]) -> Result<LogContents, String> {
+    let stream =
+        mcap::MessageStream::new(bytes).map_err(|e| format!("not a readable MCAP file: {e}"))?;
+    let mut out = LogContents {
+        format: "mcap",
+        messages: 0,
+        truncated: None,
+        frames: Vec::new(),
+        params: None,
+        last_publish_ns: None,
+        last_log_time_us: 0,
+    };
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                out.truncated = Some(e.to_string());
+                break;
+            }
+        };
+        out.messages += 1;
+        out.last_publish_ns = Some(
+            out.last_publish_ns
+                .map_or(m.publish_time, |p: u64| p.max(m.publish_time)),
+        );
+        let t_us = m.log_time / 1000;
+        out.last_log_time_us = out.last_log_time_us.max(t_us);
+        let dir = match m.channel.topic.as_str() {
+            "/can/host_to_firmware" => Some(Dir::HostToFirmware),
+            "/can/firmware_to_host" => Some(Dir::FirmwareToHost),
+            "/run/params" => {
+                out.params = serde_json::from_slice(&m.data).ok();
+                None
+            }
+            _ => None,
+        };
+        if let Some(dir) = dir {
+            if let Some(frame) = ros1::parse_can_frame(&m.data) {
+                out.frames.push(LoggedFrame { t_us, dir, frame });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// One difference between the log and the re-run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Mismatch {
+    /// Tick time, s.
+    pub t_s: f64,
+    /// Identifier (hex).
+    pub id: String,
+    /// The logged payload (hex), or null if the re-run sent a frame the log lacks.
+    pub logged: Option<String>,
+    /// The re-run's payload (hex), or null if it did not send the logged frame.
+    pub replayed: Option<String>,
+}
+
+/// The report of `recd replay`.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ReplaySummary {
+    /// The log file.
+    pub log: String,
+    /// `mcap` or `candump`.
+    pub format: String,
+    /// Messages (MCAP) or lines (candump) recovered.
+    pub messages_recovered: u64,
+    /// Why reading stopped early, or null for a complete file.
+    pub truncated: Option<String>,
+    /// Simulated time the log covers, s.
+    pub sim_time_s: f64,
+    /// Wall clock of the last recovered message, s since the Unix epoch (MCAP), or null.
+    pub last_message_wall_s: Option<f64>,
+    /// Frames into the firmware.
+    pub frames_in: u64,
+    /// Frames out of the firmware.
+    pub frames_out: u64,
+    /// Whether `--verify` ran.
+    pub verified: bool,
+    /// Ticks re-run.
+    pub ticks: u64,
+    /// Frames compared.
+    pub frames_compared: u64,
+    /// Mismatching frames.
+    pub mismatches: u64,
+    /// The first mismatches.
+    pub first_mismatches: Vec<Mismatch>,
+    /// Where the firmware configuration came from.
+    pub params_source: String,
+    /// Wall time of the re-run, s.
+    pub wall_time_s: f64,
+    /// Simulated seconds re-run per wall second.
+    pub throughput: f64,
+}
+
+fn hex(f: &Frame) -> String {
+    f.payload().iter().map(|b| format!("{b:02X}")).collect()
+}
+
+/// Runs `recd replay`.
+pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
+    let bytes = std::fs::read(&args.log).map_err(|source| HostError::Io {
+        path: args.log.clone(),
+        source,
+    })?;
+    let arg_corner = match args.corner {
+        Some(c) => Some(Corner::new(c).ok_or_else(|| HostError::BadValue {
+            option: "--corner",
+            why: format!("{c} is not a corner 0–3"),
+        })?),
+        None => None,
+    };
+    let (contents, mut corner) = if bytes.starts_with(MCAP_MAGIC) {
+        let c = read_mcap(&bytes).map_err(|why| bad_log(&args.log, why))?;
+        let corner = arg_corner
+            .or_else(|| {
+                c.params
+                    .as_ref()
+                    .and_then(|p| p["corner"].as_u64())
+                    .and_then(|c| Corner::new(c as u8))
+            })
+            .unwrap_or_default();
+        (c, corner)
+    } else {
+        let text = String::from_utf8(bytes)
+            .map_err(|_| bad_log(&args.log, "neither MCAP nor candump text".into()))?;
+        read_candump(&args.log, &text, arg_corner)?
+    };
+    if let Some(c) = arg_corner {
+        corner = c;
+    }
+    let (params, params_source) = match (
+        &args.params,
+        contents
+            .params
+            .as_ref()
+            .and_then(|p| p["params_toml"].as_str()),
+    ) {
+        (Some(p), _) => (RunParams::load(Some(p))?, p.display().to_string()),
+        (None, Some(toml)) => (
+            RunParams::from_toml(&args.log, toml)?,
+            "the log's /run/params".to_string(),
+        ),
+        (None, None) => (
+            RunParams::default(),
+            "defaults (the log carries no parameters)".to_string(),
+        ),
+    };
+    let frames_in = contents
+        .frames
+        .iter()
+        .filter(|f| f.dir == Dir::HostToFirmware)
+        .count() as u64;
+    let frames_out = contents.frames.len() as u64 - frames_in;
+    let mut summary = ReplaySummary {
+        log: args.log.display().to_string(),
+        format: contents.format.to_string(),
+        messages_recovered: contents.messages,
+        truncated: contents.truncated.clone(),
+        sim_time_s: contents.last_log_time_us as f64 * 1e-6,
+        last_message_wall_s: contents.last_publish_ns.map(|n| n as f64 * 1e-9),
+        frames_in,
+        frames_out,
+        verified: args.verify,
+        ticks: 0,
+        frames_compared: 0,
+        mismatches: 0,
+        first_mismatches: Vec::new(),
+        params_source,
+        wall_time_s: 0.0,
+        throughput: 0.0,
+    };
+    if !args.verify {
+        return Ok(summary);
+    }
+    // Group by tick.
+    let mut ticks: BTreeMap<u64, (Vec<Frame>, Vec<Frame>)> = BTreeMap::new();
+    for f in &contents.frames {
+        let e = ticks.entry(f.t_us).or_default();
+        match f.dir {
+            Dir::HostToFirmware => e.0.push(f.frame),
+            Dir::FirmwareToHost => e.1.push(f.frame),
+        }
+    }
+    // A truncated log ends mid-tick: the last tick is compared only if it is complete.
+    if contents.truncated.is_some() {
+        ticks.pop_last();
+    }
+    let started = Instant::now();
+    let mut fw = Firmware::new(params.firmware_config(corner));
+    for (t_us, (inbound, logged)) in &ticks {
+        let got = fw.step(*t_us, inbound);
+        summary.ticks += 1;
+        let n = got.len().max(logged.len());
+        for i in 0..n {
+            let (l, r) = (logged.get(i), got.get(i));
+            summary.frames_compared += 1;
+            if l != r {
+                summary.mismatches += 1;
+                if summary.first_mismatches.len() < args.show {
+                    summary.first_mismatches.push(Mismatch {
+                        t_s: *t_us as f64 * 1e-6,
+                        id: format!("{:03X}", l.or(r).map_or(0, |f| f.id.raw())),
+                        logged: l.map(hex),
+                        replayed: r.map(hex),
+                    });
+                }
+            }
+        }
+    }
+    summary.wall_time_s = started.elapsed().as_secs_f64();
+    summary.throughput = if summary.wall_time_s > 0.0 {
+        summary.sim_time_s / summary.wall_time_s
+    } else {
+        f64::INFINITY
+    };
+    Ok(summary)
+}
+
+/// The text report.
+pub fn to_text(s: &ReplaySummary) -> String {
+    let mut out = format!(
+        "{} ({}): {} messages recovered{}, {:.3} s simulated; {} frames in, {} out\n",
+        s.log,
+        s.format,
+        s.messages_recovered,
+        s.truncated
+            .as_ref()
+            .map_or(String::new(), |t| format!(" (truncated: {t})")),
+        s.sim_time_s,
+        s.frames_in,
+        s.frames_out
+    );
+    if s.verified {
+        out.push_str(&format!(
+            "verify with {}: {} ticks, {} frames compared, {} mismatches ({:.0}x real time)\n",
+            s.params_source, s.ticks, s.frames_compared, s.mismatches, s.throughput
+        ));
+        for m in &s.first_mismatches {
+            out.push_str(&format!(
+                "  t = {:.3} s  id {}  logged {}  replayed {}\n",
+                m.t_s,
+                m.id,
+                m.logged.as_deref().unwrap_or("(none)"),
+                m.replayed.as_deref().unwrap_or("(none)")
+            ));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candump_lines_parse_and_reject_garbage() {
+        let (t, f) =
+            parse_candump_line("(1700000000.000123) vcan0 110#0102030405060708").expect("valid");
+        assert_eq!(t, 1_700_000_000_000_123);
+        assert_eq!(f.id.raw(), 0x110);
+        assert_eq!(f.payload(), &[1, 2, 3, 4, 5, 6, 7, 8]);
+        for bad in [
+            "1700000000.000123 vcan0 110#01",
+            "(1700000000.123) vcan0 110#01",
+            "(1700000000.000123) vcan0 110-01",
+            "(1700000000.000123) vcan0 1100#01",
+            "(1700000000.000123) vcan0 110#0",
+            "(1700000000.000123) vcan0 110#zz",
+            "(1700000000.000123) vcan0 110#010203040506070809",
+            "(1700000000.000123)",
+        ] {
+            assert!(parse_candump_line(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn candump_line_round_trips_the_writer() {
+        let f = Frame::new(CanId::new(0x21F).expect("id"), &[0xDE, 0xAD]).expect("frame");
+        let mut line = String::new();
+        crate::log::candump_line(&mut line, 1_700_000_000_123_456_000, "vcan0", &f);
+        assert_eq!(line, "(1700000000.123456) vcan0 21F#DEAD\n");
+        assert_eq!(
+            parse_candump_line(line.trim()),
+            Ok((1_700_000_000_123_456, f))
+        );
+    }
+}

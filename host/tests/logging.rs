@@ -1,0 +1,262 @@
+//! Logs and replay (issue 5): MCAP and candump written during a run, read back by independent
+//! readers (the `mcap` Python package, python-can), and `replay --verify` as a regression check.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+fn recd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(args)
+        .output()
+        .expect("recd runs")
+}
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("recd-log-test-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("dir");
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf8")
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
+}
+
+fn python(code: &str, arg: &Path) -> String {
+    let out = Command::new("python3")
+        .args(["-c", code, s(arg)])
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "python failed (are the `mcap` and `python-can` packages installed? .ci/run installs them): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A 10-minute NEDC run, logged both ways, replays with zero mismatches; a flipped bit in one
+/// outbound payload is caught and named; both files read back by independent readers.
+#[test]
+fn ten_minute_nedc_log_replays_and_is_readable_by_others() {
+    let d = dir();
+    let (mcap, candump) = (d.join("nedc.mcap"), d.join("nedc.log"));
+    let o = recd(&[
+        "sim",
+        "--cycle",
+        "nedc",
+        "--duration",
+        "600",
+        "--log",
+        s(&mcap),
+        "--candump",
+        s(&candump),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = json(&o);
+    assert_eq!(run["log_dropped_records"], 0);
+
+    for log in [&mcap, &candump] {
+        let o = recd(&["replay", s(log), "--verify", "--json"]);
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            log.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let r = json(&o);
+        assert_eq!(r["mismatches"], 0, "{r}");
+        assert_eq!(r["ticks"], 600_000);
+        // Every frame the host sent and received is in the log.
+        let frames =
+            run["frames_sent"].as_u64().expect("n") + run["frames_received"].as_u64().expect("n");
+        assert_eq!(
+            r["frames_in"].as_u64().expect("n") + r["frames_out"].as_u64().expect("n"),
+            frames
+        );
+    }
+
+    // Independent MCAP reader: every message readable, the same count recd recovers.
+    let n_py: u64 = python(
+        "import sys\nfrom mcap.reader import make_reader\nr = make_reader(open(sys.argv[1], 'rb'))\nprint(sum(1 for _ in r.iter_messages()))",
+        &mcap,
+    )
+    .trim()
+    .parse()
+    .expect("count");
+    let ours = json(&recd(&["replay", s(&mcap), "--json"]));
+    assert_eq!(n_py, ours["messages_recovered"].as_u64().expect("n"));
+    // Topics and schemas a viewer needs.
+    let topics = python(
+        "import sys\nfrom mcap.reader import make_reader\nr = make_reader(open(sys.argv[1], 'rb'))\ns = r.get_summary()\nprint(sorted((c.topic, s.schemas[c.schema_id].encoding) for c in s.channels.values()))",
+        &mcap,
+    );
+    for t in [
+        "/can/host_to_firmware",
+        "/can/firmware_to_host",
+        "/plant",
+        "/firmware/status",
+        "/run/params",
+        "/run/summary",
+    ] {
+        assert!(topics.contains(t), "{t} missing: {topics}");
+    }
+
+    // python-can reads the candump file as recd does: same frames, same times.
+    let py = python(
+        "import sys, can\nfor m in can.LogReader(sys.argv[1]):\n    print('%d %03X %s' % (round(m.timestamp * 1e6), m.arbitration_id, m.data.hex().upper()))",
+        &candump,
+    );
+    let text = std::fs::read_to_string(&candump).expect("read");
+    let mut n = 0;
+    for (line, py_line) in text.lines().zip(py.lines()) {
+        let (t, f) = host::replay_cmd::parse_candump_line(line).expect("recd parses");
+        let ours = format!(
+            "{t} {:03X} {}",
+            f.id.raw(),
+            f.payload()
+                .iter()
+                .map(|b| format!("{b:02X}"))
+                .collect::<String>()
+        );
+        assert_eq!(ours, py_line);
+        n += 1;
+    }
+    assert_eq!(n, text.lines().count());
+    assert_eq!(n, py.lines().count());
+
+    // One bit flipped in one outbound payload (a LOAD_COMMAND in the middle): caught, named.
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let k = lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.contains(" 100#"))
+        .nth(300_000)
+        .map(|(i, _)| i)
+        .expect("a LOAD_COMMAND");
+    let hash = lines[k].find('#').expect("#");
+    let digit = lines[k].as_bytes()[hash + 1];
+    let flipped = if digit == b'0' { '1' } else { '0' };
+    lines[k].replace_range(hash + 1..hash + 2, &flipped.to_string());
+    let bad = d.join("flipped.log");
+    std::fs::write(&bad, lines.join("\n") + "\n").expect("write");
+    let o = recd(&["replay", s(&bad), "--verify"]);
+    assert_eq!(o.status.code(), Some(1));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("id 100") && out.contains("1 mismatches"),
+        "{out}"
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("id 100"), "{err}");
+}
+
+/// The log carries its configuration: replaying with another voltage limit or status period
+/// reports the mismatches it causes; the logged one reports none.
+#[test]
+fn replay_with_changed_parameters_reports_mismatches() {
+    let d = dir();
+    let mcap = d.join("params.mcap");
+    // A harvest run on a rough road: terminal voltages reach tens of volts.
+    let o = recd(&[
+        "sim",
+        "--road",
+        "D",
+        "--speed",
+        "80",
+        "--controller",
+        "harvest",
+        "--duration",
+        "20",
+        "--log",
+        s(&mcap),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = recd(&["replay", s(&mcap), "--verify", "--json"]);
+    assert!(o.status.success());
+    assert_eq!(json(&o)["mismatches"], 0);
+    for (name, toml) in [
+        ("limit.toml", "[firmware]\nvoltage_limit_v = 20.0\n"),
+        ("status.toml", "[firmware]\nstatus_period_ms = 20\n"),
+    ] {
+        let p = d.join(name);
+        std::fs::write(&p, toml).expect("write");
+        let o = recd(&["replay", s(&mcap), "--verify", "--params", s(&p), "--json"]);
+        assert_eq!(o.status.code(), Some(1), "{name}");
+        let r = json(&o);
+        assert!(r["mismatches"].as_u64().expect("n") > 0, "{name}: {r}");
+        assert!(!r["first_mismatches"].as_array().expect("list").is_empty());
+    }
+}
+
+/// A run killed with SIGKILL leaves a log from which a standard reader, and `recd replay`,
+/// recover every message older than about one second.
+#[test]
+fn sigkilled_run_loses_at_most_the_last_second() {
+    let d = dir();
+    let mcap = d.join("killed.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(["sim", "--duration", "1000000", "--log", s(&mcap), "--json"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("starts");
+    let started = Instant::now();
+    std::thread::sleep(Duration::from_millis(3000));
+    let kill_wall = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .expect("clock")
+        .as_secs_f64();
+    child.kill().expect("SIGKILL");
+    let _ = child.wait();
+    assert!(started.elapsed() >= Duration::from_secs(3));
+    let r = json(&recd(&["replay", s(&mcap), "--json"]));
+    assert!(
+        r["truncated"].is_string(),
+        "a killed run has no footer: {r}"
+    );
+    let last = r["last_message_wall_s"].as_f64().expect("wall time");
+    assert!(
+        kill_wall - last <= 1.2,
+        "the last recovered message is {:.2} s older than the kill",
+        kill_wall - last
+    );
+    assert!(r["messages_recovered"].as_u64().expect("n") > 10_000);
+    // The standard reader agrees (streaming, without the missing summary).
+    let n_py: u64 = python(
+        "import sys\nfrom mcap.stream_reader import StreamReader\nfrom mcap.records import Message\nn = 0\ntry:\n    for rec in StreamReader(open(sys.argv[1], 'rb'), skip_magic=False).records:\n        n += isinstance(rec, Message)\nexcept Exception:\n    pass\nprint(n)",
+        &mcap,
+    )
+    .trim()
+    .parse()
+    .expect("count");
+    assert_eq!(n_py, r["messages_recovered"].as_u64().expect("n"));
+    // And replay --verify works on what was recovered.
+    let o = recd(&["replay", s(&mcap), "--verify", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&o)["mismatches"], 0);
+}
+
+#[test]
+fn bad_logs_are_bad_input() {
+    let d = dir();
+    let p = d.join("garbage.log");
+    std::fs::write(
+        &p,
+        "(1700000000.000000) vcan0 110#0102\nthis is not candump\n",
+    )
+    .expect("write");
+    let o = recd(&["replay", s(&p), "--verify"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("line 2"));
+    let o = recd(&["replay", "/nonexistent/x.mcap"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = recd(&["sim", "--duration", "1", "--log", "/nonexistent/dir/x.mcap"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/x.mcap"));
+}
