@@ -81,9 +81,14 @@ pub struct SimArgs {
     /// `recd firmware` process on the bus (`external`).
     #[arg(long, default_value = "internal")]
     pub firmware: String,
-    /// With a SocketCAN bus: how long to wait for each tick's LOAD_COMMAND, ms.
+    /// With a SocketCAN bus: how long to wait for each tick's LOAD_COMMAND, ms (lockstep).
     #[arg(long, default_value_t = 50.0)]
     pub command_wait_ms: f64,
+    /// Pace the loop at the tick rate on the wall clock (absolute deadlines) instead of running
+    /// as fast as possible; over SocketCAN the host then never waits for a LOAD_COMMAND past the
+    /// end of its tick.
+    #[arg(long)]
+    pub realtime: bool,
     /// Inject a fault: `KIND@SECONDS` with KIND one of firmware-silent, sensor-silent,
     /// host-silent, crc, counter, overvoltage, overtemp, saturated, bus-off. Repeatable.
     #[arg(long = "inject", value_name = "FAULT@SECONDS")]

@@ -134,8 +134,50 @@ pub struct ClosedLoopConfig {
     pub injections: Vec<Injection>,
     /// Transport.
     pub bus: BusChoice,
-    /// Over SocketCAN: how long to wait for a tick's LOAD_COMMAND.
+    /// Over SocketCAN: how long to wait for a tick's LOAD_COMMAND (lockstep).
     pub command_wait: Duration,
+    /// Pace ticks on the wall clock with absolute deadlines.
+    pub realtime: bool,
+}
+
+/// Wall-clock pacing of a real-time run.
+struct Pacing {
+    start: Instant,
+    lateness: crate::summary::LatencyHistogram,
+    misses: u64,
+}
+
+/// The last stretch before a deadline is spun, not slept: sleeps wake late on a loaded VM.
+const SPIN: Duration = Duration::from_micros(200);
+
+impl Pacing {
+    fn deadline(&self, tick: u64, dt_us: u64) -> Instant {
+        self.start + Duration::from_micros(tick * dt_us)
+    }
+
+    /// Waits for tick `tick`'s deadline and records how late it is.
+    fn wait(&mut self, tick: u64, dt_us: u64) {
+        let deadline = self.deadline(tick, dt_us);
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            let left = deadline - now;
+            if left > SPIN {
+                std::thread::sleep(left - SPIN);
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        let late = Instant::now().saturating_duration_since(deadline);
+        self.lateness.record(late);
+        // Late by more than half a period: the hardware sees a late sample. The tick still
+        // covers its own 1 ms of plant time (time is never stretched).
+        if late.as_micros() as u64 * 2 > dt_us {
+            self.misses += 1;
+        }
+    }
 }
 
 /// Statistics only a closed-loop run has.
@@ -161,6 +203,10 @@ pub struct LoopStats {
     /// Over SocketCAN: wall time from the first frame sent to the LOAD_COMMAND received, µs
     /// (p50, p99, max), or None.
     pub round_trip_us: Option<(f64, f64, f64)>,
+    /// Real-time runs: lateness of each tick's start against its deadline, µs.
+    pub loop_lateness_us: Option<(f64, f64, f64)>,
+    /// Real-time runs: ticks later than half a period.
+    pub deadline_misses: u64,
 }
 
 enum Transport {
@@ -203,6 +249,7 @@ pub struct ClosedLoop {
     tick: u64,
     log: Option<crate::log::LogSink>,
     logged_state: WireState,
+    pacing: Option<Pacing>,
 }
 
 /// HOST_CONTROL period, µs.
@@ -291,6 +338,11 @@ impl ClosedLoop {
             tick: 0,
             log: None,
             logged_state: WireState::Boot,
+            pacing: cfg.realtime.then(|| Pacing {
+                start: Instant::now() + Duration::from_millis(5),
+                lateness: crate::summary::LatencyHistogram::new(),
+                misses: 0,
+            }),
         })
     }
 
@@ -499,6 +551,9 @@ impl ClosedLoop {
         }
         let dt_us = self.tick_us();
         let now_us = self.tick * dt_us;
+        if let Some(p) = &mut self.pacing {
+            p.wait(self.tick, dt_us);
+        }
         self.apply_injections(now_us);
         let sample = *self.sim.last_sample();
 
@@ -588,6 +643,7 @@ impl ClosedLoop {
         sample: &PlantSample,
     ) -> Result<(), HostError> {
         let t0 = Instant::now();
+        let tick_end = self.pacing.as_ref().map(|p| p.deadline(self.tick + 1, self.tick_us()));
         let firmware_dead = self.firmware_dead;
         let started = self.started;
         let Transport::Can {
@@ -633,6 +689,9 @@ impl ClosedLoop {
         }
         let wait_now = if *misses_in_row >= MISSES_BEFORE_POLLING {
             Duration::from_micros(1)
+        } else if let Some(end) = tick_end {
+            // Real time: never wait past the end of this tick (less a margin to integrate).
+            end.saturating_duration_since(Instant::now() + Duration::from_micros(100))
         } else {
             *wait
         };
@@ -705,6 +764,10 @@ impl ClosedLoop {
             0.0
         };
         s.round_trip_us = self.rtt.summary().map(|l| (l.p50, l.p99, l.max));
+        if let Some(p) = &self.pacing {
+            s.loop_lateness_us = p.lateness.summary().map(|l| (l.p50, l.p99, l.max));
+            s.deadline_misses = p.misses;
+        }
         s
     }
 }

@@ -129,6 +129,12 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         .map(|t| Injection::parse(t))
         .collect::<Result<Vec<_>, _>>()?;
     let is_rec = matches!(config.damper, DamperModel::Rec(_));
+    if args.realtime && !is_rec {
+        return Err(HostError::BadValue {
+            option: "--realtime",
+            why: "the real-time loop paces the firmware closed loop: use `--damper rec`".into(),
+        });
+    }
     if !is_rec && !injections.is_empty() {
         return Err(HostError::BadValue {
             option: "--inject",
@@ -182,7 +188,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             &bus_name
         },
         std::time::SystemTime::now(),
-        Backpressure::Block,
+        if args.realtime { Backpressure::Drop } else { Backpressure::Block },
     )?;
     if let Some(log) = &mut log {
         log.json("/run/params", run_params_json(args, &run_params, &bus_name));
@@ -197,6 +203,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             injections,
             bus,
             command_wait: Duration::from_secs_f64(args.command_wait_ms * 1e-3),
+            realtime: args.realtime,
         })?;
         if let Some(sink) = log.take() {
             run.attach_log(sink);
@@ -264,8 +271,8 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         frames_received: stats.frames_received,
         e2e_errors: stats.e2e_errors,
         failsafe_events: stats.failsafe_events,
-        deadline_misses: 0,
-        loop_lateness_us: None,
+        deadline_misses: stats.deadline_misses,
+        loop_lateness_us: stats.loop_lateness_us.map(|(p50, p99, max)| Lateness { p50, p99, max }),
         bus_load_pct: stats.bus_load_pct,
         velocity_estimate_rms_error_mps: is_rec.then_some(stats.velocity_estimate_rms_error_mps),
         dropped_frames: stats.dropped_frames,

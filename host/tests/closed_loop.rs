@@ -32,6 +32,7 @@ fn run(
         injections,
         bus: host::closed_loop::BusChoice::Loopback,
         command_wait: std::time::Duration::from_millis(50),
+        realtime: false,
     })
     .expect("loopback opens");
     while lp.tick().expect("loopback never fails") {}
