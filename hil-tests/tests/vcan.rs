@@ -296,12 +296,19 @@ fn two_corners_share_a_bus() {
 
 /// A missing or down interface is bad input (exit 2) naming it, for both processes.
 fn missing_interface_is_a_clear_error() {
-    for args in [["sim", "--bus", "vcan9"].as_slice(), ["firmware", "--bus", "vcan9"].as_slice()] {
+    for args in [
+        ["sim", "--bus", "vcan9"].as_slice(),
+        ["firmware", "--bus", "vcan9"].as_slice(),
+    ] {
         let out = recd(args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("vcan9"));
     }
-    let ip = |state: &str| std::process::Command::new("ip").args(["link", "set", state, "vcan1"]).status();
+    let ip = |state: &str| {
+        std::process::Command::new("ip")
+            .args(["link", "set", state, "vcan1"])
+            .status()
+    };
     assert!(ip("down").expect("ip runs").success());
     let out = recd(&["sim", "--bus", "vcan1"]);
     let _ = ip("up");
@@ -315,15 +322,33 @@ fn missing_interface_is_a_clear_error() {
 fn realtime_over_vcan_holds_the_loop() {
     let fw = spawn_recd(&["firmware", "--bus", BUS, "--json"]);
     std::thread::sleep(Duration::from_millis(300));
-    let v = sim(&["--duration", "3", "--bus", BUS, "--firmware", "external", "--realtime"]);
+    let v = sim(&[
+        "--duration",
+        "3",
+        "--bus",
+        BUS,
+        "--firmware",
+        "external",
+        "--realtime",
+    ]);
     let _ = terminate(fw);
     let lockstep = sim(&["--duration", "3"]);
     assert!(v["loop_lateness_us"]["p50"].as_f64().expect("lateness") >= 0.0);
     let rt = v["realtime_factor"].as_f64().expect("rtf");
     assert!((0.9..1.1).contains(&rt), "real-time factor {rt}");
-    assert!(v["failsafe_events"].as_array().expect("list").is_empty(), "{}", v["failsafe_events"]);
-    let (a, b) = (v["rms_piston_speed_mps"].as_f64().expect("n"), lockstep["rms_piston_speed_mps"].as_f64().expect("n"));
-    assert!((a / b - 1.0).abs() < 0.05, "rms piston speed {a} (real time) vs {b} (lockstep)");
+    assert!(
+        v["failsafe_events"].as_array().expect("list").is_empty(),
+        "{}",
+        v["failsafe_events"]
+    );
+    let (a, b) = (
+        v["rms_piston_speed_mps"].as_f64().expect("n"),
+        lockstep["rms_piston_speed_mps"].as_f64().expect("n"),
+    );
+    assert!(
+        (a / b - 1.0).abs() < 0.05,
+        "rms piston speed {a} (real time) vs {b} (lockstep)"
+    );
     eprintln!(
         "  real time over vcan: lateness {} us, {} deadline misses, {} missed commands, round trip {}",
         v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"]
@@ -377,7 +402,10 @@ fn main() {
             "missing_interface_is_a_clear_error",
             missing_interface_is_a_clear_error,
         ),
-        ("realtime_over_vcan_holds_the_loop", realtime_over_vcan_holds_the_loop),
+        (
+            "realtime_over_vcan_holds_the_loop",
+            realtime_over_vcan_holds_the_loop,
+        ),
     ];
     let (mut passed, mut failed) = (0, 0);
     for (name, f) in tests {

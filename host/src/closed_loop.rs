@@ -643,7 +643,10 @@ impl ClosedLoop {
         sample: &PlantSample,
     ) -> Result<(), HostError> {
         let t0 = Instant::now();
-        let tick_end = self.pacing.as_ref().map(|p| p.deadline(self.tick + 1, self.tick_us()));
+        let tick_end = self
+            .pacing
+            .as_ref()
+            .map(|p| p.deadline(self.tick + 1, self.tick_us()));
         let firmware_dead = self.firmware_dead;
         let started = self.started;
         let Transport::Can {

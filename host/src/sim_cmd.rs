@@ -188,7 +188,11 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             &bus_name
         },
         std::time::SystemTime::now(),
-        if args.realtime { Backpressure::Drop } else { Backpressure::Block },
+        if args.realtime {
+            Backpressure::Drop
+        } else {
+            Backpressure::Block
+        },
     )?;
     if let Some(log) = &mut log {
         log.json("/run/params", run_params_json(args, &run_params, &bus_name));
@@ -272,7 +276,9 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         e2e_errors: stats.e2e_errors,
         failsafe_events: stats.failsafe_events,
         deadline_misses: stats.deadline_misses,
-        loop_lateness_us: stats.loop_lateness_us.map(|(p50, p99, max)| Lateness { p50, p99, max }),
+        loop_lateness_us: stats
+            .loop_lateness_us
+            .map(|(p50, p99, max)| Lateness { p50, p99, max }),
         bus_load_pct: stats.bus_load_pct,
         velocity_estimate_rms_error_mps: is_rec.then_some(stats.velocity_estimate_rms_error_mps),
         dropped_frames: stats.dropped_frames,
