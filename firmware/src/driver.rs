@@ -49,6 +49,16 @@ impl Node {
         &mut self.fw
     }
 
+    /// Firmware time at which the frames received now will be processed (the next tick), µs.
+    pub fn next_now_us(&self) -> u64 {
+        self.next_now()
+    }
+
+    /// Firmware time of the last tick, µs (None before the first).
+    pub fn last_tick_us(&self) -> Option<u64> {
+        self.last.map(|(now, _)| now)
+    }
+
     /// Firmware time of the next sample tick, µs.
     fn next_now(&self) -> u64 {
         self.last.map_or(0, |(now, _)| now + self.tick_us)

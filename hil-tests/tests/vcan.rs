@@ -355,6 +355,65 @@ fn realtime_over_vcan_holds_the_loop() {
     );
 }
 
+/// Logs replayed onto the bus: a loopback run's log played to a `recd firmware` on vcan0 gives
+/// back the logged frames bit for bit (lockstep), and keeps its timing with --realtime; a log the
+/// firmware process wrote itself verifies offline.
+fn logs_replay_onto_the_bus() {
+    let dir = std::env::temp_dir().join(format!("recd-vcan-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let log = dir.join("run.mcap");
+    let log_s = log.to_str().expect("utf8");
+    sim(&["--duration", "2", "--log", log_s]);
+    let fw_log = dir.join("fw.mcap");
+    let fw = spawn_recd(&[
+        "firmware",
+        "--bus",
+        BUS,
+        "--sample-timeout-ms",
+        "1000",
+        "--json",
+        "--log",
+        fw_log.to_str().expect("utf8"),
+    ]);
+    std::thread::sleep(Duration::from_millis(300));
+    let r = json_of(&recd(&["replay", log_s, "--bus", BUS, "--json"]));
+    let _ = terminate(fw);
+    assert_eq!(r["mismatches"], 0, "{r}");
+    assert_eq!(r["ticks"], 2000);
+    // The firmware process's own log re-runs offline with zero mismatches.
+    let r = json_of(&recd(&[
+        "replay",
+        fw_log.to_str().expect("utf8"),
+        "--verify",
+        "--json",
+    ]));
+    assert_eq!(r["mismatches"], 0, "{r}");
+    assert!(r["frames_compared"].as_u64().expect("n") >= 2000);
+    // Real time: the original timing (2 s of log take about 2 s).
+    let fw = spawn_recd(&[
+        "firmware",
+        "--bus",
+        BUS,
+        "--sample-timeout-ms",
+        "1000",
+        "--json",
+    ]);
+    std::thread::sleep(Duration::from_millis(300));
+    let t = Instant::now();
+    let out = recd(&["replay", log_s, "--bus", BUS, "--realtime", "--json"]);
+    let wall = t.elapsed().as_secs_f64();
+    let _ = terminate(fw);
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert!(wall >= 1.95, "real-time replay of 2 s took {wall:.2} s");
+    let (bad, all) = (
+        r["mismatches"].as_u64().expect("n"),
+        r["frames_compared"].as_u64().expect("n"),
+    );
+    eprintln!("  real-time replay over vcan: {bad} of {all} frames differ ({wall:.2} s wall)");
+    // Emulated (TCG) timing makes some replies miss their 1 ms window; natively this is 0.
+    assert!(bad * 10 <= all, "{bad} of {all} frames differ");
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if !have_iface(BUS) {
@@ -380,7 +439,7 @@ fn main() {
         }
     );
     let filter = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned();
-    let tests: [(&str, fn()); 7] = [
+    let tests: [(&str, fn()); 8] = [
         (
             "lockstep_over_vcan_matches_loopback",
             lockstep_over_vcan_matches_loopback,
@@ -406,6 +465,7 @@ fn main() {
             "realtime_over_vcan_holds_the_loop",
             realtime_over_vcan_holds_the_loop,
         ),
+        ("logs_replay_onto_the_bus", logs_replay_onto_the_bus),
     ];
     let (mut passed, mut failed) = (0, 0);
     for (name, f) in tests {

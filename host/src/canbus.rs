@@ -36,7 +36,6 @@ pub enum BusEvent {
 pub struct CanBus {
     socket: CanSocket,
     iface: String,
-    read_timeout: Option<Duration>,
 }
 
 /// Checks that `iface` exists and is up (sysfs), before any socket is opened.
@@ -101,7 +100,6 @@ impl CanBus {
         Ok(Self {
             socket,
             iface: iface.to_string(),
-            read_timeout: None,
         })
     }
 
@@ -150,14 +148,24 @@ impl CanBus {
         }
     }
 
-    /// Waits up to `timeout` for one event; `None` when the time ran out.
+    /// Waits up to `timeout` for one event; `None` when the time ran out. The wait is a
+    /// `ppoll` with nanosecond timeout (an `SO_RCVTIMEO` would round it up to a scheduler tick,
+    /// 4 ms here); a zero timeout only looks.
     pub fn recv(&mut self, timeout: Duration) -> Result<Option<BusEvent>, HostError> {
-        let timeout = timeout.max(Duration::from_micros(1));
-        if self.read_timeout != Some(timeout) {
-            self.socket.set_read_timeout(timeout).map_err(|e| {
-                HostError::RunFailed(format!("CAN interface `{}`: {e}", self.iface))
-            })?;
-            self.read_timeout = Some(timeout);
+        use nix::poll::{ppoll, PollFd, PollFlags};
+        use nix::sys::time::TimeSpec;
+        use std::os::fd::AsFd;
+        let mut fds = [PollFd::new(self.socket.as_fd(), PollFlags::POLLIN)];
+        match ppoll(&mut fds, Some(TimeSpec::from_duration(timeout)), None) {
+            Ok(0) => return Ok(None),
+            Ok(_) => {}
+            Err(nix::errno::Errno::EINTR) => return Ok(None),
+            Err(e) => {
+                return Err(HostError::RunFailed(format!(
+                    "CAN interface `{}`: poll: {e}",
+                    self.iface
+                )))
+            }
         }
         match self.socket.read_frame_with_timestamp() {
             Ok((CanFrame::Data(d), received)) => Ok(Some(match Frame::from_embedded(&d) {

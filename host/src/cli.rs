@@ -44,6 +44,13 @@ pub struct FirmwareArgs {
     /// Raise it for a lockstep host that may pause (the default suits a real-time stage).
     #[arg(long, default_value_t = 2.0)]
     pub sample_timeout_ms: f64,
+    /// Log frames in and out (with the firmware's clock), state transitions with their reasons,
+    /// the parameters and the exit summary to this MCAP file (`recd replay --verify` re-runs it).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Log the frames in and out to this file in the `candump -l` format.
+    #[arg(long)]
+    pub candump: Option<PathBuf>,
     /// Print the exit summary as JSON.
     #[arg(long)]
     pub json: bool,
@@ -124,6 +131,16 @@ pub struct ReplayArgs {
     /// carries none, so the defaults).
     #[arg(long)]
     pub params: Option<PathBuf>,
+    /// Play the logged inbound frames onto this CAN interface (to a `recd firmware` there),
+    /// record what comes back and compare it like --verify.
+    #[arg(long)]
+    pub bus: Option<String>,
+    /// With --bus: keep the log's original timing (absolute deadlines) instead of lockstep.
+    #[arg(long)]
+    pub realtime: bool,
+    /// With --bus, lockstep: how long to wait for a tick's frames, ms.
+    #[arg(long, default_value_t = 50.0)]
+    pub wait_ms: f64,
     /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
     #[arg(long)]
     pub corner: Option<u8>,

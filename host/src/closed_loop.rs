@@ -687,11 +687,11 @@ impl ClosedLoop {
                 }
             } else {
                 // A dead firmware's socket still fills up: drain it.
-                while sock.recv(Duration::from_micros(1))?.is_some() {}
+                while sock.recv(Duration::ZERO)?.is_some() {}
             }
         }
         let wait_now = if *misses_in_row >= MISSES_BEFORE_POLLING {
-            Duration::from_micros(1)
+            Duration::ZERO
         } else if let Some(end) = tick_end {
             // Real time: never wait past the end of this tick (less a margin to integrate).
             end.saturating_duration_since(Instant::now() + Duration::from_micros(100))
@@ -704,7 +704,7 @@ impl ClosedLoop {
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             let timeout = if got_command || left.is_zero() {
-                Duration::from_micros(1)
+                Duration::ZERO
             } else {
                 left
             };

@@ -7,8 +7,10 @@
 use crate::canbus::{BusEvent, CanBus};
 use crate::cli::FirmwareArgs;
 use crate::error::HostError;
+use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
 use firmware::driver::Node;
+use firmware::protocol::Kind;
 use firmware::{Corner, Faults, Firmware};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -114,6 +116,26 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         });
     }
     let mut bus = CanBus::open(&args.bus)?;
+    // A real-time process: the log drops (and counts) rather than block the loop.
+    let mut log = LogSink::start(
+        args.log.clone(),
+        args.candump.clone(),
+        &args.bus,
+        std::time::SystemTime::now(),
+        Backpressure::Drop,
+    )?;
+    if let Some(log) = &mut log {
+        let doc = serde_json::json!({
+            "recd_version": env!("CARGO_PKG_VERSION"),
+            "command": "firmware",
+            "bus": args.bus,
+            "corner": args.corner,
+            "sample_timeout_ms": args.sample_timeout_ms,
+            "params_toml": params.to_toml(),
+        });
+        log.json("/run/params", doc.to_string());
+    }
+    let mut logged_transitions = 0u32;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, Arc::clone(&stop))
@@ -137,9 +159,30 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         match bus.recv(Duration::from_micros(timeout_us))? {
             Some(BusEvent::Frame { frame, .. }) => {
                 let wall_us = started.elapsed().as_micros() as u64;
-                if let Some(out) = node.on_frame(wall_us, &frame) {
+                let t_us = node.next_now_us();
+                let out = node.on_frame(wall_us, &frame);
+                if let Some(log) = &mut log {
+                    // Only what the firmware takes in: its own kinds for its corner.
+                    if Kind::from_id(frame.id, corner)
+                        .is_some_and(|k| !matches!(k, Kind::LoadCommand | Kind::FwStatus))
+                    {
+                        log.push(Record::Frame {
+                            t_us,
+                            dir: Dir::HostToFirmware,
+                            frame,
+                        });
+                    }
+                }
+                if let Some(out) = out {
                     for f in &out {
                         bus.send(f)?;
+                        if let Some(log) = &mut log {
+                            log.push(Record::Frame {
+                                t_us,
+                                dir: Dir::FirmwareToHost,
+                                frame: *f,
+                            });
+                        }
                     }
                 }
             }
@@ -152,10 +195,39 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             None => {
                 let wall_us = started.elapsed().as_micros() as u64;
                 if let Some(out) = node.poll(wall_us) {
+                    let t_us = node.last_tick_us().unwrap_or(0);
                     for f in &out {
                         bus.send(f)?;
+                        if let Some(log) = &mut log {
+                            log.push(Record::Frame {
+                                t_us,
+                                dir: Dir::FirmwareToHost,
+                                frame: *f,
+                            });
+                        }
                     }
                 }
+            }
+        }
+        if let Some(log) = &mut log {
+            let fw = node.firmware();
+            let total = fw.total_transitions();
+            if total != logged_transitions {
+                let new = (total - logged_transitions) as usize;
+                let trace: Vec<_> = fw.transitions().copied().collect();
+                for t in trace.iter().skip(trace.len().saturating_sub(new)) {
+                    let faults = match t.reason {
+                        firmware::safety::Event::Fault(f) => f.bits(),
+                        _ => 0,
+                    };
+                    log.push(Record::StateChange {
+                        t_us: t.time_us,
+                        from: t.from as u8,
+                        to: t.to as u8,
+                        faults,
+                    });
+                }
+                logged_transitions = total;
             }
         }
     }

@@ -8,16 +8,34 @@
 //! A candump log has no direction: frames are sorted by kind (PHASE_*, HOST_CONTROL,
 //! STAGE_STATUS in; LOAD_COMMAND, FW_STATUS out) for the log's corner, others are ignored.
 
+use crate::canbus::{BusEvent, CanBus};
 use crate::cli::ReplayArgs;
 use crate::error::HostError;
 use crate::log::{ros1, Dir};
 use crate::params::RunParams;
+use crate::progress::{Progress, CHECK_MASK};
 use firmware::protocol::Kind;
 use firmware::{CanId, Corner, Firmware, Frame};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::Instant;
+use std::time::{Duration, Instant};
+
+/// Sleeps, then spins the last 200 µs, until `deadline` (an absolute deadline: no drift).
+fn wait_until(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > Duration::from_micros(200) {
+            std::thread::sleep(left - Duration::from_micros(200));
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
 
 /// One frame of a log.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -340,9 +358,10 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         wall_time_s: 0.0,
         throughput: 0.0,
     };
-    if !args.verify {
+    if !args.verify && args.bus.is_none() {
         return Ok(summary);
     }
+    summary.verified = true;
     // Group by tick.
     let mut ticks: BTreeMap<u64, (Vec<Frame>, Vec<Frame>)> = BTreeMap::new();
     for f in &contents.frames {
@@ -357,9 +376,8 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         ticks.pop_last();
     }
     let started = Instant::now();
-    let mut fw = Firmware::new(params.firmware_config(corner));
-    for (t_us, (inbound, logged)) in &ticks {
-        let got = fw.step(*t_us, inbound);
+    let mut progress = Progress::new(ticks.len() as u64, "ticks", args.json);
+    let mut compare = |summary: &mut ReplaySummary, t_us: u64, logged: &[Frame], got: &[Frame]| {
         summary.ticks += 1;
         let n = got.len().max(logged.len());
         for i in 0..n {
@@ -369,7 +387,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                 summary.mismatches += 1;
                 if summary.first_mismatches.len() < args.show {
                     summary.first_mismatches.push(Mismatch {
-                        t_s: *t_us as f64 * 1e-6,
+                        t_s: t_us as f64 * 1e-6,
                         id: format!("{:03X}", l.or(r).map_or(0, |f| f.id.raw())),
                         logged: l.map(hex),
                         replayed: r.map(hex),
@@ -377,7 +395,114 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                 }
             }
         }
+        if summary.ticks & CHECK_MASK == 0 {
+            progress.update(summary.ticks);
+        }
+    };
+    match &args.bus {
+        None => {
+            let mut fw = Firmware::new(params.firmware_config(corner));
+            for (t_us, (inbound, logged)) in &ticks {
+                let got = fw.step(*t_us, inbound);
+                compare(&mut summary, *t_us, logged, &got);
+            }
+        }
+        Some(iface) => {
+            if !(args.wait_ms.is_finite() && args.wait_ms > 0.0) {
+                return Err(HostError::BadValue {
+                    option: "--wait-ms",
+                    why: format!("{} must be positive", args.wait_ms),
+                });
+            }
+            summary.params_source = format!("the firmware on {iface}");
+            let mut bus = CanBus::open(iface)?;
+            let t0 = Instant::now() + Duration::from_millis(5);
+            if args.realtime {
+                // Original timing: inbound frames at their absolute deadlines; what comes back is
+                // collected as a stream and compared in order with the logged outbound stream
+                // (a reply may cross a tick boundary on the wall clock).
+                let mut got: Vec<Frame> = Vec::new();
+                let collect = |bus: &mut CanBus,
+                               until: Instant,
+                               got: &mut Vec<Frame>|
+                 -> Result<(), HostError> {
+                    loop {
+                        let left = until.saturating_duration_since(Instant::now());
+                        match bus.recv(left)? {
+                            Some(BusEvent::Frame { frame, .. }) => {
+                                if direction(&frame, corner) == Some(Dir::FirmwareToHost) {
+                                    got.push(frame);
+                                }
+                            }
+                            Some(_) => {}
+                            None => return Ok(()),
+                        }
+                        if left.is_zero() {
+                            return Ok(());
+                        }
+                    }
+                };
+                for (t_us, (inbound, _)) in &ticks {
+                    collect(&mut bus, t0 + Duration::from_micros(*t_us), &mut got)?;
+                    wait_until(t0 + Duration::from_micros(*t_us));
+                    for f in inbound {
+                        bus.send(f)?;
+                    }
+                }
+                let end = t0
+                    + Duration::from_micros(ticks.keys().last().copied().unwrap_or(0))
+                    + Duration::from_millis(100);
+                collect(&mut bus, end, &mut got)?;
+                let mut k = 0;
+                for (t_us, (_, logged)) in &ticks {
+                    let n = logged.len().min(got.len().saturating_sub(k));
+                    let slice: Vec<Frame> = got[k..k + n].to_vec();
+                    k += n;
+                    compare(&mut summary, *t_us, logged, &slice);
+                }
+                // Frames beyond the log's are mismatches too.
+                for extra in &got[k.min(got.len())..] {
+                    summary.frames_compared += 1;
+                    summary.mismatches += 1;
+                    if summary.first_mismatches.len() < args.show {
+                        summary.first_mismatches.push(Mismatch {
+                            t_s: summary.sim_time_s,
+                            id: format!("{:03X}", extra.id.raw()),
+                            logged: None,
+                            replayed: Some(hex(extra)),
+                        });
+                    }
+                }
+            } else {
+                for (t_us, (inbound, logged)) in &ticks {
+                    for f in inbound {
+                        bus.send(f)?;
+                    }
+                    // Collect this corner's outbound frames until the tick's count is in, or the
+                    // wait is over.
+                    let deadline = Instant::now() + Duration::from_secs_f64(args.wait_ms * 1e-3);
+                    let mut got: Vec<Frame> = Vec::with_capacity(logged.len());
+                    while got.len() < logged.len() {
+                        let left = deadline.saturating_duration_since(Instant::now());
+                        if left.is_zero() {
+                            break;
+                        }
+                        match bus.recv(left)? {
+                            Some(BusEvent::Frame { frame, .. }) => {
+                                if direction(&frame, corner) == Some(Dir::FirmwareToHost) {
+                                    got.push(frame);
+                                }
+                            }
+                            Some(_) => {}
+                            None => break,
+                        }
+                    }
+                    compare(&mut summary, *t_us, logged, &got);
+                }
+            }
+        }
     }
+    progress.finish();
     summary.wall_time_s = started.elapsed().as_secs_f64();
     summary.throughput = if summary.wall_time_s > 0.0 {
         summary.sim_time_s / summary.wall_time_s
