@@ -30,6 +30,8 @@ fn lockstep_over_vcan_matches_loopback() {
         "C",
         "--speed",
         "50",
+        "--command-wait-ms",
+        "2000",
     ];
     let loopback = sim(&base);
     let internal = sim(&[&base[..], &["--bus", BUS]].concat());
@@ -163,6 +165,8 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
         BUS,
         "--firmware",
         "external",
+        "--command-wait-ms",
+        "2000",
     ]);
     let sock = raw_socket();
     std::thread::sleep(Duration::from_millis(500));
@@ -212,7 +216,8 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
             &[0; 5],
         );
     }
-    std::thread::sleep(Duration::from_millis(500));
+    // Let the lockstep loop (slow in the emulated guest) get past the burst before stopping it.
+    std::thread::sleep(Duration::from_millis(1500));
     let v = json_of(&terminate(run));
     let fw_summary = json_of(&terminate(fw));
     assert!(isolated_end.elapsed() > Duration::ZERO);
@@ -240,7 +245,16 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
 /// Two firmware processes on different corners share vcan0 with two hosts: each loop gives its
 /// loopback result, with no error.
 fn two_corners_share_a_bus() {
-    let base = ["--duration", "3", "--seed", "5"];
+    // Lockstep hosts wait long for each command: a stall of the emulated guest must not turn
+    // into a missed command (which would change the physics).
+    let base = [
+        "--duration",
+        "3",
+        "--seed",
+        "5",
+        "--command-wait-ms",
+        "2000",
+    ];
     let fw0 = start_firmware(BUS, 0);
     let fw1 = start_firmware(BUS, 1);
     let run0 = spawn_recd(
@@ -320,8 +334,10 @@ fn missing_interface_is_a_clear_error() {
 /// Real time over vcan with the firmware in another process: the host never waits past its
 /// tick, the loop holds its deadlines, and the physics is that of the lockstep run within noise.
 fn realtime_over_vcan_holds_the_loop() {
-    let fw = spawn_recd(&["firmware", "--bus", BUS, "--json"]);
-    std::thread::sleep(Duration::from_millis(300));
+    // The firmware on its sample clock only (a long own-clock fallback): a stall of the emulated
+    // guest then delays samples instead of tripping the sensor timeout, which is what a real
+    // 1 kHz stage would not do. The host paces at 1 kHz on the wall clock.
+    let fw = start_firmware(BUS, 0);
     let v = sim(&[
         "--duration",
         "3",
@@ -376,7 +392,15 @@ fn logs_replay_onto_the_bus() {
         fw_log.to_str().expect("utf8"),
     ]);
     std::thread::sleep(Duration::from_millis(300));
-    let r = json_of(&recd(&["replay", log_s, "--bus", BUS, "--json"]));
+    let r = json_of(&recd(&[
+        "replay",
+        log_s,
+        "--bus",
+        BUS,
+        "--wait-ms",
+        "2000",
+        "--json",
+    ]));
     let _ = terminate(fw);
     assert_eq!(r["mismatches"], 0, "{r}");
     assert_eq!(r["ticks"], 2000);
@@ -414,6 +438,88 @@ fn logs_replay_onto_the_bus() {
     assert!(bad * 10 <= all, "{bad} of {all} frames differ");
 }
 
+/// The bench path as three processes: `rig-sim` (rig + REC damper + stage, damper on vcan0, rig
+/// on vcan1), `firmware`, `bench`. The paper's thermal test (4.5 mm at 15 Hz) gives an rms piston
+/// speed of 4.5 mm·2π·15/√2 = 0.300 m/s; with the firmware dead the stage shorts the phases and
+/// the measured damping is the short-circuit damping C1' = 0.853·C1 = 3497 N·s/m (paper); losing
+/// RIG_FEEDBACK stops the rig.
+fn bench_over_vcan() {
+    let fw = start_firmware(BUS, 0);
+    let rig = spawn_recd(&["rig-sim", "--bus", BUS, "--rig-bus", "vcan1"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let bench = |extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "--bus",
+            BUS,
+            "--rig-bus",
+            "vcan1",
+            "--profile",
+            "sine:4.5:15",
+            "--json",
+            "--feedback-timeout-ms",
+            "50",
+        ];
+        args.extend_from_slice(extra);
+        recd(&args)
+    };
+    let expected_rms = 0.0045 * 2.0 * std::f64::consts::PI * 15.0 / 2f64.sqrt();
+    let v = json_of(&bench(&["--duration", "3"]));
+    let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
+    assert!(
+        (rms / expected_rms - 1.0).abs() < 0.03,
+        "rms piston speed {rms} vs {expected_rms}"
+    );
+    assert!(
+        v["firmware_states"]
+            .as_array()
+            .expect("states")
+            .iter()
+            .any(|s| s == "Active"),
+        "{v}"
+    );
+    // The firmware dies: the stage shorts; the loop is the short-circuit damping.
+    let _ = std::process::Command::new("kill")
+        .args(["-KILL", &fw.id().to_string()])
+        .status();
+    let _ = fw.wait_with_output();
+    std::thread::sleep(Duration::from_millis(100));
+    let v = json_of(&bench(&["--duration", "3"]));
+    let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
+    assert!(
+        (rms / expected_rms - 1.0).abs() < 0.03,
+        "rms piston speed {rms} vs {expected_rms}"
+    );
+    let c = v["equivalent_damping_ns_per_m"].as_f64().expect("damping");
+    assert!(
+        (c / (0.853 * 4100.0) - 1.0).abs() < 0.02,
+        "short-circuit damping measured {c} N·s/m"
+    );
+    // RIG_FEEDBACK stops (the rig simulator dies): the bench holds the rig and exits 1.
+    let killer = {
+        let pid = rig.id();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(1500));
+            let _ = std::process::Command::new("kill")
+                .args(["-KILL", &pid.to_string()])
+                .status();
+        })
+    };
+    let out = bench(&["--duration", "5"]);
+    let _ = killer.join();
+    let _ = rig.wait_with_output();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("RIG_FEEDBACK lost"));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("report");
+    let ms = v["stopped_after_feedback_loss_ms"]
+        .as_f64()
+        .expect("stop time");
+    assert!(
+        ms <= 50.0 + 10.0,
+        "held {ms} ms after the last feedback (timeout 50 ms)"
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if !have_iface(BUS) {
@@ -439,7 +545,7 @@ fn main() {
         }
     );
     let filter = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned();
-    let tests: [(&str, fn()); 8] = [
+    let tests: [(&str, fn()); 9] = [
         (
             "lockstep_over_vcan_matches_loopback",
             lockstep_over_vcan_matches_loopback,
@@ -466,6 +572,7 @@ fn main() {
             realtime_over_vcan_holds_the_loop,
         ),
         ("logs_replay_onto_the_bus", logs_replay_onto_the_bus),
+        ("bench_over_vcan", bench_over_vcan),
     ];
     let (mut passed, mut failed) = (0, 0);
     for (name, f) in tests {

@@ -24,8 +24,58 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Run the firmware core as a Linux process on a CAN interface (a virtual ECU).
     Firmware(FirmwareArgs),
+    /// Drive the damper test rig in real time (RIG_SETPOINT) and measure it (RIG_FEEDBACK).
+    Bench(BenchArgs),
+    /// A simulated rig, REC damper and power stage on the buses (to test the bench over vcan).
+    RigSim(RigSimArgs),
     /// Print the default parameters as TOML.
     Params,
+}
+
+/// `recd bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// The damper's CAN interface (HOST_CONTROL out, FW_STATUS in).
+    #[arg(long)]
+    pub bus: String,
+    /// The rig's CAN interface (default: the damper's).
+    #[arg(long)]
+    pub rig_bus: Option<String>,
+    /// `sine:AMP_MM:FREQ_HZ` or `triangle:AMP_MM:FREQ_HZ` (e.g. the paper's sine:4.5:15).
+    #[arg(long)]
+    pub profile: String,
+    /// Duration including the 0.5 s ramps in and out, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub duration: f64,
+    /// Controller the firmware is asked for: comfort, harvest, blend:W or skyhook.
+    #[arg(long, default_value = "comfort")]
+    pub controller: String,
+    /// Damper corner 0–3.
+    #[arg(long, default_value_t = 0)]
+    pub corner: u8,
+    /// Stop the rig when no RIG_FEEDBACK arrived for this long, ms.
+    #[arg(long, default_value_t = 10.0)]
+    pub feedback_timeout_ms: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `recd rig-sim`.
+#[derive(Debug, Args)]
+pub struct RigSimArgs {
+    /// The damper's CAN interface (the simulated power stage talks to the firmware there).
+    #[arg(long)]
+    pub bus: String,
+    /// The rig's CAN interface (default: the damper's).
+    #[arg(long)]
+    pub rig_bus: Option<String>,
+    /// Damper corner 0–3.
+    #[arg(long, default_value_t = 0)]
+    pub corner: u8,
+    /// Parameter file (the `[rec]` section sets the simulated damper).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
 }
 
 /// `recd firmware`.
@@ -88,8 +138,9 @@ pub struct SimArgs {
     /// `recd firmware` process on the bus (`external`).
     #[arg(long, default_value = "internal")]
     pub firmware: String,
-    /// With a SocketCAN bus: how long to wait for each tick's LOAD_COMMAND, ms (lockstep).
-    #[arg(long, default_value_t = 50.0)]
+    /// With a SocketCAN bus: how long to wait for each tick's LOAD_COMMAND, ms (lockstep; after
+    /// three misses in a row the host stops waiting until a command arrives again).
+    #[arg(long, default_value_t = 200.0)]
     pub command_wait_ms: f64,
     /// Pace the loop at the tick rate on the wall clock (absolute deadlines) instead of running
     /// as fast as possible; over SocketCAN the host then never waits for a LOAD_COMMAND past the
@@ -139,7 +190,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub realtime: bool,
     /// With --bus, lockstep: how long to wait for a tick's frames, ms.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 200.0)]
     pub wait_ms: f64,
     /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
     #[arg(long)]

@@ -140,46 +140,6 @@ pub struct ClosedLoopConfig {
     pub realtime: bool,
 }
 
-/// Wall-clock pacing of a real-time run.
-struct Pacing {
-    start: Instant,
-    lateness: crate::summary::LatencyHistogram,
-    misses: u64,
-}
-
-/// The last stretch before a deadline is spun, not slept: sleeps wake late on a loaded VM.
-const SPIN: Duration = Duration::from_micros(200);
-
-impl Pacing {
-    fn deadline(&self, tick: u64, dt_us: u64) -> Instant {
-        self.start + Duration::from_micros(tick * dt_us)
-    }
-
-    /// Waits for tick `tick`'s deadline and records how late it is.
-    fn wait(&mut self, tick: u64, dt_us: u64) {
-        let deadline = self.deadline(tick, dt_us);
-        loop {
-            let now = Instant::now();
-            if now >= deadline {
-                break;
-            }
-            let left = deadline - now;
-            if left > SPIN {
-                std::thread::sleep(left - SPIN);
-            } else {
-                std::hint::spin_loop();
-            }
-        }
-        let late = Instant::now().saturating_duration_since(deadline);
-        self.lateness.record(late);
-        // Late by more than half a period: the hardware sees a late sample. The tick still
-        // covers its own 1 ms of plant time (time is never stretched).
-        if late.as_micros() as u64 * 2 > dt_us {
-            self.misses += 1;
-        }
-    }
-}
-
 /// Statistics only a closed-loop run has.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoopStats {
@@ -249,7 +209,7 @@ pub struct ClosedLoop {
     tick: u64,
     log: Option<crate::log::LogSink>,
     logged_state: WireState,
-    pacing: Option<Pacing>,
+    pacing: Option<crate::pacing::Pacing>,
 }
 
 /// HOST_CONTROL period, µs.
@@ -338,11 +298,7 @@ impl ClosedLoop {
             tick: 0,
             log: None,
             logged_state: WireState::Boot,
-            pacing: cfg.realtime.then(|| Pacing {
-                start: Instant::now() + Duration::from_millis(5),
-                lateness: crate::summary::LatencyHistogram::new(),
-                misses: 0,
-            }),
+            pacing: cfg.realtime.then(crate::pacing::Pacing::new),
         })
     }
 
@@ -710,7 +666,13 @@ impl ClosedLoop {
             };
             match host.recv(timeout)? {
                 Some(BusEvent::Frame { frame, .. }) => {
-                    let is_cmd = Kind::from_id(frame.id, self.corner) == Some(Kind::LoadCommand);
+                    // Only this corner's firmware output concerns the host side; other corners'
+                    // traffic and other hosts' frames are not kept.
+                    let kind = Kind::from_id(frame.id, self.corner);
+                    if !matches!(kind, Some(Kind::LoadCommand | Kind::FwStatus)) {
+                        continue;
+                    }
+                    let is_cmd = kind == Some(Kind::LoadCommand);
                     if events.push(frame).is_err() {
                         self.stats.dropped_frames += 1;
                     }
@@ -768,8 +730,8 @@ impl ClosedLoop {
         };
         s.round_trip_us = self.rtt.summary().map(|l| (l.p50, l.p99, l.max));
         if let Some(p) = &self.pacing {
-            s.loop_lateness_us = p.lateness.summary().map(|l| (l.p50, l.p99, l.max));
-            s.deadline_misses = p.misses;
+            s.loop_lateness_us = p.lateness().map(|l| (l.p50, l.p99, l.max));
+            s.deadline_misses = p.misses();
         }
         s
     }

@@ -49,9 +49,10 @@ pub enum HostError {
     /// The run itself failed (diverged, bus error).
     #[error("run failed: {0}")]
     RunFailed(String),
-    /// `replay --verify` found mismatches: the report goes to stdout, the message to stderr.
+    /// The run failed but has a report (replay mismatches, a bench stopped on lost feedback):
+    /// the report goes to stdout, the message to stderr.
     #[error("{message}")]
-    ReplayMismatch {
+    FailedWithReport {
         /// What to print on stdout (the text or JSON report).
         stdout: String,
         /// One line for stderr.
@@ -63,7 +64,7 @@ impl HostError {
     /// The process exit status for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            HostError::RunFailed(_) | HostError::ReplayMismatch { .. } => 1,
+            HostError::RunFailed(_) | HostError::FailedWithReport { .. } => 1,
             _ => 2,
         }
     }

@@ -231,13 +231,27 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             }
         }
     }
-    Ok(summary(
+    let summary = summary(
         &node,
         &args.bus,
         args.corner,
         started.elapsed().as_secs_f64(),
         bus_errors,
-    ))
+    );
+    if let Some(mut log) = log {
+        log.json(
+            "/run/summary",
+            serde_json::to_string(&summary).unwrap_or_default(),
+        );
+        let stats = log.finish()?;
+        if stats.dropped > 0 {
+            eprintln!(
+                "recd firmware: the log writer fell behind: {} records dropped",
+                stats.dropped
+            );
+        }
+    }
+    Ok(summary)
 }
 
 /// The text form.

@@ -14,9 +14,11 @@ pub mod error;
 pub mod firmware_cmd;
 pub mod inject;
 pub mod log;
+pub mod pacing;
 pub mod params;
 pub mod progress;
 pub mod replay_cmd;
+pub mod rig_cmd;
 pub mod sim_cmd;
 pub mod stage;
 pub mod summary;
@@ -51,7 +53,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 replay_cmd::to_text(&summary)
             };
             if summary.mismatches > 0 {
-                return Err(HostError::ReplayMismatch {
+                return Err(HostError::FailedWithReport {
                     stdout: out,
                     message: format!(
                         "replay --verify: {} of {} frames differ from the log (first at t = {:.3} s, id {})",
@@ -71,6 +73,56 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
             } else {
                 firmware_cmd::to_text(&summary)
             })
+        }
+        Command::Bench(args) => {
+            let corner = firmware::Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
+                option: "--corner",
+                why: format!("{} is not a corner 0–3", args.corner),
+            })?;
+            let controller = match closed_loop::Controller::parse(&args.controller)? {
+                closed_loop::Controller::Comfort => firmware::protocol::WireMode::Comfort,
+                closed_loop::Controller::Harvest => firmware::protocol::WireMode::Harvest,
+                closed_loop::Controller::Blend(_) => firmware::protocol::WireMode::Blend,
+                closed_loop::Controller::Skyhook => firmware::protocol::WireMode::Skyhook,
+            };
+            if !(args.feedback_timeout_ms.is_finite() && args.feedback_timeout_ms > 0.0) {
+                return Err(HostError::BadValue {
+                    option: "--feedback-timeout-ms",
+                    why: format!("{} must be positive", args.feedback_timeout_ms),
+                });
+            }
+            let s = rig_cmd::bench(
+                &args.bus,
+                args.rig_bus.as_deref(),
+                &args.profile,
+                args.duration,
+                controller,
+                corner,
+                args.feedback_timeout_ms,
+            )?;
+            let out = if args.json {
+                json(&s)
+            } else {
+                format!(
+                    "{}: rms piston speed {:.4} m/s, equivalent damping {:.0} N·s/m, harvested {:.2} W, firmware {:?}\n",
+                    s.profile, s.rms_piston_speed_mps, s.equivalent_damping_ns_per_m, s.mean_harvested_power_w, s.firmware_states
+                )
+            };
+            if let Some(ms) = s.stopped_after_feedback_loss_ms {
+                return Err(HostError::FailedWithReport {
+                    stdout: out,
+                    message: format!("RIG_FEEDBACK lost: the rig was told to hold {ms:.1} ms after the last feedback"),
+                });
+            }
+            Ok(out)
+        }
+        Command::RigSim(args) => {
+            let corner = firmware::Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
+                option: "--corner",
+                why: format!("{} is not a corner 0–3", args.corner),
+            })?;
+            let params = params::RunParams::load(args.params.as_deref())?;
+            rig_cmd::rig_sim(&args.bus, args.rig_bus.as_deref(), corner, &params)
         }
         Command::Params => Ok(format!(
             "# recd default parameters (REC values: calibration of the shipped FE table)\n{}\n",

@@ -112,7 +112,7 @@ pub struct LogStats {
 /// Records per batch.
 const BATCH: usize = 1024;
 /// Batches in flight (the memory bound: about `POOL·BATCH·size_of::<Record>()`).
-const POOL: usize = 16;
+const POOL: usize = 64;
 
 enum Msg {
     Batch(Vec<Record>),
@@ -259,6 +259,20 @@ impl LogSink {
             dropped: self.dropped,
             ..stats
         })
+    }
+}
+
+impl Drop for LogSink {
+    /// A sink dropped without [`LogSink::finish`] (an error path) still hands over what it holds
+    /// and waits for the writer to close the files: nothing already logged is lost.
+    fn drop(&mut self) {
+        if self.handle.is_some() {
+            self.send_batch_if_any();
+            drop(self.tx.take());
+            if let Some(h) = self.handle.take() {
+                let _ = h.join();
+            }
+        }
     }
 }
 
@@ -611,5 +625,62 @@ pub fn plant_record(sample: &PlantSample, loads: &PhaseLoads) -> PlantRecord {
     PlantRecord {
         sample: *sample,
         load_ohm: loads.resistance_ohm,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firmware::CanId;
+
+    fn count_mcap(path: &Path) -> (u64, bool) {
+        let bytes = std::fs::read(path).expect("read");
+        let mut n = 0;
+        let mut complete = true;
+        for m in mcap::MessageStream::new(&bytes).expect("mcap") {
+            match m {
+                Ok(_) => n += 1,
+                Err(_) => {
+                    complete = false;
+                    break;
+                }
+            }
+        }
+        (n, complete)
+    }
+
+    /// Every record pushed reaches the file, in both back-pressure modes, tail included.
+    #[test]
+    fn every_record_reaches_the_file() {
+        for mode in [Backpressure::Block, Backpressure::Drop] {
+            let path = std::env::temp_dir().join(format!(
+                "recd-log-unit-{}-{mode:?}.mcap",
+                std::process::id()
+            ));
+            let mut sink =
+                LogSink::start(Some(path.clone()), None, "vcan0", SystemTime::now(), mode)
+                    .expect("opens")
+                    .expect("a sink");
+            let frame = Frame::new(CanId::new(0x110).expect("id"), &[1, 2, 3, 4, 5, 6, 7, 8])
+                .expect("frame");
+            let n = 5 * BATCH as u64 + 290;
+            for k in 0..n {
+                sink.push(Record::Frame {
+                    t_us: k * 1000,
+                    dir: Dir::HostToFirmware,
+                    frame,
+                });
+                if k % 1000 == 0 {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
+            sink.json("/run/summary", "{}".into());
+            let stats = sink.finish().expect("finishes");
+            assert_eq!(stats.dropped, 0, "{mode:?}");
+            let (count, complete) = count_mcap(&path);
+            assert!(complete, "{mode:?}");
+            assert_eq!(count, n + 1, "{mode:?}");
+            let _ = std::fs::remove_file(&path);
+        }
     }
 }

@@ -15,7 +15,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            if let host::error::HostError::ReplayMismatch { stdout, .. } = &e {
+            if let host::error::HostError::FailedWithReport { stdout, .. } = &e {
                 let mut out = std::io::stdout().lock();
                 let _ = out.write_all(stdout.as_bytes());
                 let _ = out.flush();

@@ -21,21 +21,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Sleeps, then spins the last 200 µs, until `deadline` (an absolute deadline: no drift).
-fn wait_until(deadline: Instant) {
-    loop {
-        let now = Instant::now();
-        if now >= deadline {
-            return;
-        }
-        let left = deadline - now;
-        if left > Duration::from_micros(200) {
-            std::thread::sleep(left - Duration::from_micros(200));
-        } else {
-            std::hint::spin_loop();
-        }
-    }
-}
+use crate::pacing::wait_until;
 
 /// One frame of a log.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,78 @@
+//! Wall-clock pacing for real-time loops: absolute deadlines (no drift), a sleep then a short
+//! spin, and the lateness of every tick measured. A late tick is run late, never skipped or
+//! stretched: the hardware sees a late sample, and plant time still advances by one tick.
+
+use crate::summary::{LatencyHistogram, Lateness};
+use std::time::{Duration, Instant};
+
+/// The last stretch before a deadline is spun, not slept: sleeps wake late on a loaded VM.
+const SPIN: Duration = Duration::from_micros(200);
+
+/// A real-time tick clock.
+pub struct Pacing {
+    start: Instant,
+    lateness: LatencyHistogram,
+    misses: u64,
+}
+
+impl Default for Pacing {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Pacing {
+    /// Tick 0 is 5 ms from now.
+    pub fn new() -> Self {
+        Self {
+            start: Instant::now() + Duration::from_millis(5),
+            lateness: LatencyHistogram::new(),
+            misses: 0,
+        }
+    }
+
+    /// The deadline of tick `tick`.
+    pub fn deadline(&self, tick: u64, dt_us: u64) -> Instant {
+        self.start + Duration::from_micros(tick * dt_us)
+    }
+
+    /// Waits for tick `tick`'s deadline and records how late it is; true if more than half a
+    /// period late (a deadline miss).
+    pub fn wait(&mut self, tick: u64, dt_us: u64) -> bool {
+        let deadline = self.deadline(tick, dt_us);
+        wait_until(deadline);
+        let late = Instant::now().saturating_duration_since(deadline);
+        self.lateness.record(late);
+        let missed = late.as_micros() as u64 * 2 > dt_us;
+        if missed {
+            self.misses += 1;
+        }
+        missed
+    }
+
+    /// Lateness statistics, µs.
+    pub fn lateness(&self) -> Option<Lateness> {
+        self.lateness.summary()
+    }
+
+    /// Ticks more than half a period late.
+    pub fn misses(&self) -> u64 {
+        self.misses
+    }
+}
+
+/// Sleeps, then spins the last 200 µs, until `deadline`.
+pub fn wait_until(deadline: Instant) {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return;
+        }
+        let left = deadline - now;
+        if left > SPIN {
+            std::thread::sleep(left - SPIN);
+        } else {
+            std::hint::spin_loop();
+        }
+    }
+}
