@@ -464,7 +464,15 @@ fn bench_over_vcan() {
         recd(&args)
     };
     let expected_rms = 0.0045 * 2.0 * std::f64::consts::PI * 15.0 / 2f64.sqrt();
-    let v = json_of(&bench(&["--duration", "3"]));
+    let log = std::env::temp_dir().join(format!("recd-bench-{}.mcap", std::process::id()));
+    let log_s = log.to_str().expect("utf8").to_string();
+    let v = json_of(&bench(&["--duration", "3", "--log", &log_s]));
+    // The bench log holds the setpoints and the feedback (about one of each per tick).
+    let r = json_of(&recd(&["replay", &log_s, "--json"]));
+    assert!(
+        r["messages_recovered"].as_u64().expect("n") > 2 * 2900,
+        "{r}"
+    );
     let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
     assert!(
         (rms / expected_rms - 1.0).abs() < 0.03,

@@ -56,6 +56,10 @@ pub struct BenchArgs {
     /// Stop the rig when no RIG_FEEDBACK arrived for this long, ms.
     #[arg(long, default_value_t = 10.0)]
     pub feedback_timeout_ms: f64,
+    /// Log the bench frames (setpoints and host control out; feedback and firmware status in,
+    /// with their receive times) and the summary to this MCAP file.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -195,12 +199,23 @@ pub struct ReplayArgs {
     /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
     #[arg(long)]
     pub corner: Option<u8>,
+    /// Log the re-run (frames in and out, parameters, report) to this MCAP file; it replays
+    /// like any other log.
+    #[arg(long = "log", id = "out_log", value_name = "FILE.mcap")]
+    pub out_log: Option<PathBuf>,
     /// Mismatches to print.
     #[arg(long, default_value_t = 10)]
     pub show: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+impl ReplayArgs {
+    /// The source log's name, for the re-run's own log.
+    pub fn log_source_name(&self) -> String {
+        self.log.display().to_string()
+    }
 }
 
 /// `recd calibrate`.

@@ -393,13 +393,20 @@ impl ClosedLoop {
     }
 
     /// A frame arriving at the host side; returns true for this corner's LOAD_COMMAND.
-    fn host_receive(&mut self, now_us: u64, frame: &Frame, sample: &PlantSample) -> bool {
+    fn host_receive(
+        &mut self,
+        now_us: u64,
+        frame: &Frame,
+        sample: &PlantSample,
+        rx_ns: u64,
+    ) -> bool {
         let kind = Kind::from_id(frame.id, self.corner);
         if let (Some(log), Some(Kind::LoadCommand | Kind::FwStatus)) = (&mut self.log, kind) {
             log.push(crate::log::Record::Frame {
                 t_us: now_us,
                 dir: crate::log::Dir::FirmwareToHost,
                 frame: *frame,
+                rx_ns,
             });
         }
         match kind {
@@ -527,6 +534,7 @@ impl ClosedLoop {
                     t_us: now_us,
                     dir: crate::log::Dir::HostToFirmware,
                     frame: *f,
+                    rx_ns: 0,
                 });
             }
         }
@@ -584,7 +592,7 @@ impl ClosedLoop {
                     let _ = received.push(f);
                 }
                 for f in &received {
-                    self.host_receive(now_us, f, sample);
+                    self.host_receive(now_us, f, sample, 0);
                 }
                 Ok(())
             }
@@ -656,7 +664,7 @@ impl ClosedLoop {
         };
         let deadline = Instant::now() + wait_now;
         let mut got_command = false;
-        let mut events: heapless::Vec<Frame, 32> = heapless::Vec::new();
+        let mut events: heapless::Vec<(Frame, u64), 32> = heapless::Vec::new();
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             let timeout = if got_command || left.is_zero() {
@@ -665,7 +673,7 @@ impl ClosedLoop {
                 left
             };
             match host.recv(timeout)? {
-                Some(BusEvent::Frame { frame, .. }) => {
+                Some(BusEvent::Frame { frame, received }) => {
                     // Only this corner's firmware output concerns the host side; other corners'
                     // traffic and other hosts' frames are not kept.
                     let kind = Kind::from_id(frame.id, self.corner);
@@ -673,7 +681,10 @@ impl ClosedLoop {
                         continue;
                     }
                     let is_cmd = kind == Some(Kind::LoadCommand);
-                    if events.push(frame).is_err() {
+                    let rx_ns = received
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_nanos() as u64);
+                    if events.push((frame, rx_ns)).is_err() {
                         self.stats.dropped_frames += 1;
                     }
                     if is_cmd {
@@ -693,8 +704,8 @@ impl ClosedLoop {
             *misses_in_row = misses_in_row.saturating_add(1);
             self.stats.missed_commands += 1;
         }
-        for f in &events {
-            self.host_receive(now_us, f, sample);
+        for (f, rx_ns) in &events {
+            self.host_receive(now_us, f, sample, *rx_ns);
         }
         Ok(())
     }

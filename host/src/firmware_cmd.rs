@@ -157,9 +157,12 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             .map_or(50_000, |d| d.saturating_sub(wall_us))
             .clamp(1, 50_000);
         match bus.recv(Duration::from_micros(timeout_us))? {
-            Some(BusEvent::Frame { frame, .. }) => {
+            Some(BusEvent::Frame { frame, received }) => {
                 let wall_us = started.elapsed().as_micros() as u64;
                 let t_us = node.next_now_us();
+                let rx_ns = received
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos() as u64);
                 let out = node.on_frame(wall_us, &frame);
                 if let Some(log) = &mut log {
                     // Only what the firmware takes in: its own kinds for its corner.
@@ -170,6 +173,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
                             t_us,
                             dir: Dir::HostToFirmware,
                             frame,
+                            rx_ns,
                         });
                     }
                 }
@@ -181,6 +185,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
                                 t_us,
                                 dir: Dir::FirmwareToHost,
                                 frame: *f,
+                                rx_ns: 0,
                             });
                         }
                     }
@@ -203,6 +208,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
                                 t_us,
                                 dir: Dir::FirmwareToHost,
                                 frame: *f,
+                                rx_ns: 0,
                             });
                         }
                     }

@@ -99,6 +99,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 controller,
                 corner,
                 args.feedback_timeout_ms,
+                args.log.clone(),
             )?;
             let out = if args.json {
                 json(&s)

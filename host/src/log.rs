@@ -15,7 +15,9 @@
 //! JSON): `/can/host_to_firmware`, `/can/firmware_to_host` (`recd/CanFrame`), `/plant`
 //! (`recd/PlantState`, every tick), `/firmware/status` (`recd/FwStatus`, decoded FW_STATUS),
 //! `/firmware/state` (`recd/StateChange`, each change of the state carried by LOAD_COMMAND),
-//! `/run/params`, `/run/summary`. `log_time` is simulated time; `publish_time` the wall clock.
+//! `/run/params`, `/run/summary`. `log_time` is simulated (or firmware) time; `publish_time` is
+//! the kernel's receive timestamp for frames read from SocketCAN, else the wall clock when the
+//! record was written.
 
 use crate::error::HostError;
 use firmware::protocol::FwStatus;
@@ -59,6 +61,9 @@ pub enum Record {
         dir: Dir,
         /// The frame.
         frame: Frame,
+        /// Kernel receive time (ns since the Unix epoch) of a frame read from SocketCAN, 0 if
+        /// none (sent frames, the loopback bus).
+        rx_ns: u64,
     },
     /// The plant at the end of a tick.
     Plant {
@@ -479,7 +484,12 @@ fn writer_thread(
                 for r in batch.iter() {
                     buf.clear();
                     match r {
-                        Record::Frame { t_us, dir, frame } => {
+                        Record::Frame {
+                            t_us,
+                            dir,
+                            frame,
+                            rx_ns,
+                        } => {
                             if let Some(m) = &mut mcap {
                                 ros1::can_frame(&mut buf, frame);
                                 let ch = if *dir == Dir::HostToFirmware {
@@ -487,7 +497,8 @@ fn writer_thread(
                                 } else {
                                     m.ch_rx
                                 };
-                                m.write(ch, *t_us, wall_ns, &buf)?;
+                                let publish = if *rx_ns != 0 { *rx_ns } else { wall_ns };
+                                m.write(ch, *t_us, publish, &buf)?;
                                 stats.mcap_messages += 1;
                             }
                             if let Some((p, w)) = &mut candump {
@@ -669,6 +680,7 @@ mod tests {
                     t_us: k * 1000,
                     dir: Dir::HostToFirmware,
                     frame,
+                    rx_ns: 0,
                 });
                 if k % 1000 == 0 {
                     std::thread::sleep(Duration::from_millis(1));

@@ -11,7 +11,7 @@
 use crate::canbus::{BusEvent, CanBus};
 use crate::cli::ReplayArgs;
 use crate::error::HostError;
-use crate::log::{ros1, Dir};
+use crate::log::{ros1, Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use firmware::protocol::Kind;
@@ -363,7 +363,45 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
     }
     let started = Instant::now();
     let mut progress = Progress::new(ticks.len() as u64, "ticks", args.json);
+    let mut log = LogSink::start(
+        args.out_log.clone(),
+        None,
+        args.bus.as_deref().unwrap_or("replay"),
+        std::time::SystemTime::now(),
+        Backpressure::Block,
+    )?;
+    if let Some(log) = &mut log {
+        let doc = serde_json::json!({
+            "recd_version": env!("CARGO_PKG_VERSION"),
+            "command": "replay",
+            "source": args.log_source_name(),
+            "corner": corner.raw(),
+            "bus": args.bus,
+            "params_toml": params.to_toml(),
+        });
+        log.json("/run/params", doc.to_string());
+    }
+    let inbound_of: BTreeMap<u64, Vec<Frame>> =
+        ticks.iter().map(|(t, (i, _))| (*t, i.clone())).collect();
     let mut compare = |summary: &mut ReplaySummary, t_us: u64, logged: &[Frame], got: &[Frame]| {
+        if let Some(log) = &mut log {
+            for f in inbound_of.get(&t_us).into_iter().flatten() {
+                log.push(Record::Frame {
+                    t_us,
+                    dir: Dir::HostToFirmware,
+                    frame: *f,
+                    rx_ns: 0,
+                });
+            }
+            for f in got {
+                log.push(Record::Frame {
+                    t_us,
+                    dir: Dir::FirmwareToHost,
+                    frame: *f,
+                    rx_ns: 0,
+                });
+            }
+        }
         summary.ticks += 1;
         let n = got.len().max(logged.len());
         for i in 0..n {
@@ -489,6 +527,13 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         }
     }
     progress.finish();
+    if let Some(mut log) = log {
+        log.json(
+            "/run/summary",
+            serde_json::to_string(&summary).unwrap_or_default(),
+        );
+        log.finish()?;
+    }
     summary.wall_time_s = started.elapsed().as_secs_f64();
     summary.throughput = if summary.wall_time_s > 0.0 {
         summary.sim_time_s / summary.wall_time_s

@@ -10,6 +10,7 @@
 
 use crate::canbus::{BusEvent, CanBus};
 use crate::error::HostError;
+use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::pacing::Pacing;
 use crate::params::RunParams;
 use crate::stage::{PowerStage, StageParams};
@@ -242,6 +243,7 @@ pub fn bench(
     controller: WireMode,
     corner: Corner,
     feedback_timeout_ms: f64,
+    log_path: Option<std::path::PathBuf>,
 ) -> Result<BenchSummary, HostError> {
     let profile = Profile::parse(profile_text, &RigLimits::default())?;
     if !(duration_s.is_finite() && duration_s > 2.0 * RAMP_S) {
@@ -252,6 +254,26 @@ pub fn bench(
     }
     let (mut damper, mut rig) = open_buses(bus, rig_bus)?;
     let stop = signal_flag()?;
+    // A real-time loop: the log drops (and counts) rather than block.
+    let mut log = LogSink::start(
+        log_path,
+        None,
+        bus,
+        std::time::SystemTime::now(),
+        Backpressure::Drop,
+    )?;
+    if let Some(log) = &mut log {
+        let doc = serde_json::json!({
+            "recd_version": env!("CARGO_PKG_VERSION"),
+            "command": "bench",
+            "bus": bus,
+            "rig_bus": rig_bus,
+            "profile": profile_text,
+            "duration_s": duration_s,
+            "corner": corner.raw(),
+        });
+        log.json("/run/params", doc.to_string());
+    }
     let mut pacing = Pacing::new();
     let ticks = (duration_s * 1000.0).round() as u64;
     let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
@@ -270,6 +292,7 @@ pub fn bench(
         }
         pacing.wait(k, 1000);
         let t = k as f64 * 1e-3;
+        let t_us = k * 1000;
         // Feedback watchdog (after a start-up grace of 100 ms).
         let lost = match last_feedback {
             Some((_, at)) => at.elapsed().as_secs_f64() * 1e3 > feedback_timeout_ms,
@@ -293,10 +316,17 @@ pub fn bench(
             displacement_um: (z * 1e6).round() as i32,
             velocity_mmps: (v * 1e3).round().clamp(-32768.0, 32767.0) as i16,
         });
-        rig.as_ref()
-            .unwrap_or(&damper)
-            .send(&encode(&sp, corner, ctr_sp))?;
+        let sp_frame = encode(&sp, corner, ctr_sp);
+        rig.as_ref().unwrap_or(&damper).send(&sp_frame)?;
         ctr_sp = (ctr_sp + 1) & 0x0F;
+        if let Some(log) = &mut log {
+            log.push(Record::Frame {
+                t_us,
+                dir: Dir::HostToFirmware,
+                frame: sp_frame,
+                rx_ns: 0,
+            });
+        }
         if k % 10 == 0 {
             let hc = Message::HostControl(HostControl {
                 mode: controller,
@@ -305,14 +335,36 @@ pub fn bench(
                 enable: true,
                 fault_reset: false,
             });
-            damper.send(&encode(&hc, corner, ctr_hc))?;
+            let hc_frame = encode(&hc, corner, ctr_hc);
+            damper.send(&hc_frame)?;
             ctr_hc = (ctr_hc + 1) & 0x0F;
+            if let Some(log) = &mut log {
+                log.push(Record::Frame {
+                    t_us,
+                    dir: Dir::HostToFirmware,
+                    frame: hc_frame,
+                    rx_ns: 0,
+                });
+            }
         }
         // Take in what arrived (never waiting).
         let mut inbox: Vec<Frame> = Vec::new();
         for b in [Some(&mut damper), rig.as_mut()].into_iter().flatten() {
             while let Some(ev) = b.recv(Duration::ZERO)? {
-                if let BusEvent::Frame { frame, .. } = ev {
+                if let BusEvent::Frame { frame, received } = ev {
+                    if let (Some(log), Some(Kind::RigFeedback | Kind::FwStatus)) =
+                        (&mut log, Kind::from_id(frame.id, corner))
+                    {
+                        let rx_ns = received
+                            .duration_since(std::time::UNIX_EPOCH)
+                            .map_or(0, |d| d.as_nanos() as u64);
+                        log.push(Record::Frame {
+                            t_us,
+                            dir: Dir::FirmwareToHost,
+                            frame,
+                            rx_ns,
+                        });
+                    }
                     inbox.push(frame);
                 }
             }
@@ -384,6 +436,13 @@ pub fn bench(
         deadline_misses: pacing.misses(),
         stopped_after_feedback_loss_ms: stopped,
     };
+    if let Some(mut log) = log {
+        log.json(
+            "/run/summary",
+            serde_json::to_string(&summary).unwrap_or_default(),
+        );
+        log.finish()?;
+    }
     Ok(summary)
 }
 

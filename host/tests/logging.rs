@@ -178,9 +178,16 @@ fn replay_with_changed_parameters_reports_mismatches() {
         s(&mcap),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = recd(&["replay", s(&mcap), "--verify", "--json"]);
+    let again = d.join("again.mcap");
+    let o = recd(&["replay", s(&mcap), "--verify", "--json", "--log", s(&again)]);
     assert!(o.status.success());
     assert_eq!(json(&o)["mismatches"], 0);
+    // The re-run's own log replays too, with the same frames.
+    let o = recd(&["replay", s(&again), "--verify", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = json(&o);
+    assert_eq!(r["mismatches"], 0);
+    assert_eq!(r["ticks"], 20_000);
     for (name, toml) in [
         ("limit.toml", "[firmware]\nvoltage_limit_v = 20.0\n"),
         ("status.toml", "[firmware]\nstatus_period_ms = 20\n"),
