@@ -76,3 +76,34 @@ pub fn wait_until(deadline: Instant) {
         }
     }
 }
+
+/// Asks for what a real-time loop wants from Linux: all memory locked (no page faults on the
+/// loop) and SCHED_FIFO for the calling thread. Returns what it got, one line each; where the
+/// system refuses (no CAP_SYS_NICE / CAP_IPC_LOCK, a container), it says so and the loop runs
+/// anyway, on the normal scheduler.
+pub fn enter_realtime() -> Vec<String> {
+    use nix::sys::mman::{mlockall, MlockAllFlags};
+    use thread_priority::{
+        set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
+        ThreadPriority, ThreadSchedulePolicy,
+    };
+    let mut notes = Vec::new();
+    match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
+        Ok(()) => notes.push("mlockall: memory locked".to_string()),
+        Err(e) => notes.push(format!(
+            "warning: mlockall refused ({e}): pages may fault during the loop"
+        )),
+    }
+    let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+    let priority = match 80u8.try_into() {
+        Ok(v) => ThreadPriority::Crossplatform(v),
+        Err(_) => ThreadPriority::Max,
+    };
+    match set_thread_priority_and_policy(thread_native_id(), priority, policy) {
+        Ok(()) => notes.push("SCHED_FIFO: priority 80".to_string()),
+        Err(e) => notes.push(format!(
+            "warning: SCHED_FIFO refused ({e:?}): the loop runs on the normal scheduler"
+        )),
+    }
+    notes
+}

@@ -274,6 +274,12 @@ pub fn bench(
         });
         log.json("/run/params", doc.to_string());
     }
+    for n in crate::pacing::enter_realtime()
+        .iter()
+        .filter(|n| n.starts_with("warning"))
+    {
+        eprintln!("recd bench: {n}");
+    }
     let mut pacing = Pacing::new();
     let ticks = (duration_s * 1000.0).round() as u64;
     let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);

@@ -197,6 +197,15 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
     if let Some(log) = &mut log {
         log.json("/run/params", run_params_json(args, &run_params, &bus_name));
     }
+    let realtime_setup = if args.realtime {
+        let notes = crate::pacing::enter_realtime();
+        for n in notes.iter().filter(|n| n.starts_with("warning")) {
+            eprintln!("recd: {n}");
+        }
+        notes
+    } else {
+        Vec::new()
+    };
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
         let mut run = ClosedLoop::new(ClosedLoopConfig {
@@ -287,6 +296,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             .round_trip_us
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),
         log_dropped_records: 0,
+        realtime_setup,
     };
     if let Some(mut log) = log {
         log.json(

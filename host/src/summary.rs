@@ -154,6 +154,9 @@ pub struct SimSummary {
     pub missed_commands: u64,
     /// Over SocketCAN: per-tick round trip host → firmware → host, µs, or null.
     pub round_trip_us: Option<Lateness>,
+    /// Real-time runs: what the process got from Linux (mlockall, SCHED_FIFO), with a warning
+    /// where it was refused; empty otherwise.
+    pub realtime_setup: Vec<String>,
     /// Log records dropped because the writer fell behind (0 without a log, and in lockstep,
     /// where the loop waits for the writer instead).
     pub log_dropped_records: u64,
