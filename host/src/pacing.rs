@@ -59,6 +59,11 @@ impl Pacing {
     pub fn misses(&self) -> u64 {
         self.misses
     }
+
+    /// The full lateness histogram.
+    pub fn histogram(&self) -> &LatencyHistogram {
+        &self.lateness
+    }
 }
 
 /// Sleeps, then spins the last 200 µs, until `deadline`.

@@ -1,0 +1,104 @@
+//! Tick lateness of a 1 kHz loop doing one closed-loop tick of work: recd's absolute-deadline
+//! pacing with and without SCHED_FIFO/mlockall, side by side with a tokio `interval` loop doing
+//! the same work. `cargo run --release -p host --example lateness -- 60` (seconds per loop).
+
+use host::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
+use host::pacing::Pacing;
+use host::params::RunParams;
+use host::summary::LatencyHistogram;
+use models::{DamperModel, RoadClass, SimConfig, SpeedProfile};
+use std::time::Duration;
+
+fn closed_loop(seconds: f64) -> ClosedLoop {
+    let params = RunParams::default();
+    ClosedLoop::new(ClosedLoopConfig {
+        sim: SimConfig {
+            params: params.models,
+            road_class: RoadClass::C,
+            speed: SpeedProfile::Constant { speed_kmh: 35.0 },
+            duration_s: seconds,
+            seed: 1,
+            damper: DamperModel::Rec(params.models.rec),
+        },
+        params,
+        controller: Controller::Comfort,
+        corner: firmware::Corner::default(),
+        injections: vec![],
+        bus: BusChoice::Loopback,
+        command_wait: Duration::from_millis(50),
+        realtime: false,
+    })
+    .expect("loopback")
+}
+
+fn print(name: &str, h: &LatencyHistogram, misses: u64) {
+    if let Some(l) = h.summary() {
+        println!(
+            "{name:<34} p50 {:>8.1} us  p99 {:>8.1} us  max {:>9.1} us  misses {:>5} of {}",
+            l.p50,
+            l.p99,
+            l.max,
+            misses,
+            h.count()
+        );
+    }
+}
+
+fn paced(seconds: f64) -> (LatencyHistogram, u64) {
+    let mut lp = closed_loop(seconds);
+    let mut pacing = Pacing::new();
+    let mut k = 0;
+    loop {
+        pacing.wait(k, 1000);
+        if !lp.tick().expect("tick") {
+            break;
+        }
+        k += 1;
+    }
+    (pacing.histogram().clone(), pacing.misses())
+}
+
+fn main() {
+    let seconds: f64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(10.0);
+    // 1. Absolute deadlines on the normal scheduler.
+    let (h, m) = paced(seconds);
+    print("recd pacing, normal scheduler", &h, m);
+    // 2. tokio interval (current-thread runtime), the same work per tick.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .build()
+        .expect("runtime");
+    let (h, m) = rt.block_on(async {
+        let mut lp = closed_loop(seconds);
+        let mut interval = tokio::time::interval(Duration::from_millis(1));
+        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
+        let start = tokio::time::Instant::now();
+        let mut h = LatencyHistogram::new();
+        let mut misses = 0;
+        let mut k: u32 = 0;
+        loop {
+            interval.tick().await;
+            let deadline = start + Duration::from_millis(u64::from(k));
+            let late = tokio::time::Instant::now().saturating_duration_since(deadline);
+            h.record(late);
+            if late > Duration::from_micros(500) {
+                misses += 1;
+            }
+            if !lp.tick().expect("tick") {
+                break;
+            }
+            k += 1;
+        }
+        (h, misses)
+    });
+    print("tokio interval", &h, m);
+    // 3. Absolute deadlines with mlockall + SCHED_FIFO (where permitted).
+    for note in host::pacing::enter_realtime() {
+        println!("  {note}");
+    }
+    let (h, m) = paced(seconds);
+    print("recd pacing, SCHED_FIFO + mlockall", &h, m);
+}
