@@ -346,6 +346,8 @@ fn realtime_over_vcan_holds_the_loop() {
         "--firmware",
         "external",
         "--realtime",
+        // The firmware shares the guest's two emulated CPUs: a SCHED_FIFO host would starve it.
+        "--no-rt-priority",
     ]);
     let _ = terminate(fw);
     let lockstep = sim(&["--duration", "3"]);
@@ -458,6 +460,7 @@ fn bench_over_vcan() {
             "--profile",
             "sine:4.5:15",
             "--json",
+            "--no-rt-priority",
             "--feedback-timeout-ms",
             "50",
         ];

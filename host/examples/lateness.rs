@@ -96,7 +96,7 @@ fn main() {
     });
     print("tokio interval", &h, m);
     // 3. Absolute deadlines with mlockall + SCHED_FIFO (where permitted).
-    for note in host::pacing::enter_realtime() {
+    for note in host::pacing::enter_realtime(true) {
         println!("  {note}");
     }
     let (h, m) = paced(seconds);

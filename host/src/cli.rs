@@ -56,6 +56,9 @@ pub struct BenchArgs {
     /// Stop the rig when no RIG_FEEDBACK arrived for this long, ms.
     #[arg(long, default_value_t = 10.0)]
     pub feedback_timeout_ms: f64,
+    /// Do not ask for SCHED_FIFO (when the rig simulator or firmware share the CPUs).
+    #[arg(long)]
+    pub no_rt_priority: bool,
     /// Log the bench frames (setpoints and host control out; feedback and firmware status in,
     /// with their receive times) and the summary to this MCAP file.
     #[arg(long)]
@@ -151,6 +154,10 @@ pub struct SimArgs {
     /// end of its tick.
     #[arg(long)]
     pub realtime: bool,
+    /// With --realtime: do not ask for SCHED_FIFO (e.g. when the firmware process shares the
+    /// CPUs and must not be starved); memory is still locked.
+    #[arg(long)]
+    pub no_rt_priority: bool,
     /// Inject a fault: `KIND@SECONDS` with KIND one of firmware-silent, sensor-silent,
     /// host-silent, crc, counter, overvoltage, overtemp, saturated, bus-off. Repeatable.
     #[arg(long = "inject", value_name = "FAULT@SECONDS")]

@@ -100,6 +100,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 corner,
                 args.feedback_timeout_ms,
                 args.log.clone(),
+                !args.no_rt_priority,
             )?;
             let out = if args.json {
                 json(&s)

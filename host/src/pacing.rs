@@ -86,7 +86,7 @@ pub fn wait_until(deadline: Instant) {
 /// loop) and SCHED_FIFO for the calling thread. Returns what it got, one line each; where the
 /// system refuses (no CAP_SYS_NICE / CAP_IPC_LOCK, a container), it says so and the loop runs
 /// anyway, on the normal scheduler.
-pub fn enter_realtime() -> Vec<String> {
+pub fn enter_realtime(fifo: bool) -> Vec<String> {
     use nix::sys::mman::{mlockall, MlockAllFlags};
     use thread_priority::{
         set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
@@ -98,6 +98,10 @@ pub fn enter_realtime() -> Vec<String> {
         Err(e) => notes.push(format!(
             "warning: mlockall refused ({e}): pages may fault during the loop"
         )),
+    }
+    if !fifo {
+        notes.push("SCHED_FIFO: not requested (--no-rt-priority)".to_string());
+        return notes;
     }
     let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
     let priority = match 80u8.try_into() {

@@ -244,6 +244,7 @@ pub fn bench(
     corner: Corner,
     feedback_timeout_ms: f64,
     log_path: Option<std::path::PathBuf>,
+    rt_priority: bool,
 ) -> Result<BenchSummary, HostError> {
     let profile = Profile::parse(profile_text, &RigLimits::default())?;
     if !(duration_s.is_finite() && duration_s > 2.0 * RAMP_S) {
@@ -274,7 +275,7 @@ pub fn bench(
         });
         log.json("/run/params", doc.to_string());
     }
-    for n in crate::pacing::enter_realtime()
+    for n in crate::pacing::enter_realtime(rt_priority)
         .iter()
         .filter(|n| n.starts_with("warning"))
     {

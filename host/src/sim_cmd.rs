@@ -198,7 +198,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         log.json("/run/params", run_params_json(args, &run_params, &bus_name));
     }
     let realtime_setup = if args.realtime {
-        let notes = crate::pacing::enter_realtime();
+        let notes = crate::pacing::enter_realtime(!args.no_rt_priority);
         for n in notes.iter().filter(|n| n.starts_with("warning")) {
             eprintln!("recd: {n}");
         }
