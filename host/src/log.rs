@@ -593,9 +593,8 @@ fn flush(
 /// One `candump -l` line: `(SECONDS.MICROS) IFACE ID#HEX\n`.
 pub fn candump_line(out: &mut String, time_ns: u64, iface: &str, f: &Frame) {
     const HEX: &[u8; 16] = b"0123456789ABCDEF";
-    let mut digits = itoa_buf(time_ns / 1_000_000_000);
     out.push('(');
-    out.push_str(digits.as_str());
+    push_decimal(out, time_ns / 1_000_000_000);
     out.push('.');
     let micros = (time_ns / 1000) % 1_000_000;
     for p in [100_000, 10_000, 1_000, 100, 10, 1] {
@@ -614,10 +613,10 @@ pub fn candump_line(out: &mut String, time_ns: u64, iface: &str, f: &Frame) {
         out.push(HEX[usize::from(b & 0xF)] as char);
     }
     out.push('\n');
-    digits.clear();
 }
 
-fn itoa_buf(mut v: u64) -> String {
+/// Appends the decimal digits of `v` (no allocation beyond `out`'s own growth).
+fn push_decimal(out: &mut String, mut v: u64) {
     let mut tmp = [0u8; 20];
     let mut i = tmp.len();
     loop {
@@ -628,7 +627,9 @@ fn itoa_buf(mut v: u64) -> String {
             break;
         }
     }
-    String::from_utf8_lossy(&tmp[i..]).into_owned()
+    for &d in &tmp[i..] {
+        out.push(d as char);
+    }
 }
 
 /// The plant record of a tick.
