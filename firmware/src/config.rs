@@ -119,3 +119,28 @@ pub struct Config {
     /// This firmware's corner.
     pub corner: Corner,
 }
+
+impl Config {
+    /// A complete configuration with the values of the shipped FE stand-in table's header
+    /// (K_e 180.67 V·s/m, R_i 16.667 Ω, c_iron 559.6 N·s/m, L 7.5 mH), SPEC §2.4's reference
+    /// curve and the default limits, for corner 0. For tests, benches and examples: a real
+    /// firmware is configured from the host's calibration (`recd params`).
+    pub fn example() -> Self {
+        Self {
+            damper: DamperConstants {
+                k_e_vs_per_m: 180.67,
+                r_i_ohm: 16.667,
+                c_iron_ns_per_m: 559.6,
+                inductance_h: 7.5e-3,
+            },
+            reference: ReferenceCurve {
+                c1_ns_per_m: 4100.0,
+                blow_off_mps: 0.2,
+                c2_ns_per_m: 1860.0,
+                c3_ns_per_m: 615.0,
+            },
+            limits: Limits::default(),
+            corner: Corner::new(0).unwrap_or_default(),
+        }
+    }
+}

@@ -103,25 +103,10 @@ impl Node {
 mod tests {
     use super::*;
     use crate::protocol::{encode, Message, PhaseCurrent, PhaseVoltage};
-    use crate::{Config, Corner, DamperConstants, Limits, ReferenceCurve, State};
+    use crate::{Config, Corner, State};
 
     fn node(fallback_us: u64) -> Node {
-        let cfg = Config {
-            damper: DamperConstants {
-                k_e_vs_per_m: 180.0,
-                r_i_ohm: 16.7,
-                c_iron_ns_per_m: 560.0,
-                inductance_h: 7.5e-3,
-            },
-            reference: ReferenceCurve {
-                c1_ns_per_m: 4100.0,
-                blow_off_mps: 0.2,
-                c2_ns_per_m: 1860.0,
-                c3_ns_per_m: 615.0,
-            },
-            limits: Limits::default(),
-            corner: Corner::default(),
-        };
+        let cfg = Config::example();
         Node::new(Firmware::new(cfg), 1000, fallback_us)
     }
 

@@ -69,3 +69,11 @@ impl HostError {
         }
     }
 }
+
+/// Parses `--corner` (0–3).
+pub fn parse_corner(corner: u8) -> Result<firmware::Corner, HostError> {
+    firmware::Corner::new(corner).ok_or_else(|| HostError::BadValue {
+        option: "--corner",
+        why: format!("{corner} is not a corner 0–3"),
+    })
+}

@@ -11,7 +11,7 @@ use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
 use firmware::driver::Node;
 use firmware::protocol::Kind;
-use firmware::{Corner, Faults, Firmware};
+use firmware::{Faults, Firmware};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -105,10 +105,7 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
 /// Runs until SIGINT/SIGTERM.
 pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let params = RunParams::load(args.params.as_deref())?;
-    let corner = Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
-        option: "--corner",
-        why: format!("{} is not a corner 0–3", args.corner),
-    })?;
+    let corner = crate::error::parse_corner(args.corner)?;
     if !(args.sample_timeout_ms.is_finite() && args.sample_timeout_ms > 0.0) {
         return Err(HostError::BadValue {
             option: "--sample-timeout-ms",

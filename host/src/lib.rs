@@ -75,10 +75,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
             })
         }
         Command::Bench(args) => {
-            let corner = firmware::Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
-                option: "--corner",
-                why: format!("{} is not a corner 0–3", args.corner),
-            })?;
+            let corner = crate::error::parse_corner(args.corner)?;
             let controller = match closed_loop::Controller::parse(&args.controller)? {
                 closed_loop::Controller::Comfort => firmware::protocol::WireMode::Comfort,
                 closed_loop::Controller::Harvest => firmware::protocol::WireMode::Harvest,
@@ -119,10 +116,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
             Ok(out)
         }
         Command::RigSim(args) => {
-            let corner = firmware::Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
-                option: "--corner",
-                why: format!("{} is not a corner 0–3", args.corner),
-            })?;
+            let corner = crate::error::parse_corner(args.corner)?;
             let params = params::RunParams::load(args.params.as_deref())?;
             rig_cmd::rig_sim(&args.bus, args.rig_bus.as_deref(), corner, &params)
         }

@@ -9,7 +9,6 @@ use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use crate::summary::Lateness;
 use crate::summary::SimSummary;
-use firmware::Corner;
 use models::cycle::DriveCycle;
 use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
 use std::path::PathBuf;
@@ -119,10 +118,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         SpeedProfile::Cycle(c) => Some(c.name().to_string()),
         SpeedProfile::Constant { .. } => None,
     };
-    let corner = Corner::new(args.corner).ok_or_else(|| HostError::BadValue {
-        option: "--corner",
-        why: format!("{} is not a corner 0–3", args.corner),
-    })?;
+    let corner = crate::error::parse_corner(args.corner)?;
     let injections = args
         .inject
         .iter()

@@ -2,25 +2,10 @@
 #![allow(dead_code)]
 
 use firmware::protocol::*;
-use firmware::{Config, Corner, DamperConstants, Firmware, Limits, ReferenceCurve};
+use firmware::{Config, Corner, Firmware};
 
 pub fn config() -> Config {
-    Config {
-        damper: DamperConstants {
-            k_e_vs_per_m: 180.67,
-            r_i_ohm: 16.667,
-            c_iron_ns_per_m: 559.6,
-            inductance_h: 7.5e-3,
-        },
-        reference: ReferenceCurve {
-            c1_ns_per_m: 4100.0,
-            blow_off_mps: 0.2,
-            c2_ns_per_m: 1860.0,
-            c3_ns_per_m: 615.0,
-        },
-        limits: Limits::default(),
-        corner: Corner::default(),
-    }
+    Config::example()
 }
 
 pub struct Bench {
