@@ -14,6 +14,7 @@ pub mod error;
 pub mod firmware_cmd;
 pub mod inject;
 pub mod log;
+pub mod mcap_stream;
 pub mod pacing;
 pub mod params;
 pub mod progress;

@@ -11,8 +11,10 @@
 //! about a second a standard MCAP reader recovers (the summary section is missing; readers that
 //! stream from the start do not need it).
 //!
-//! Topics (schemas are `ros1msg`, so Foxglove decodes them; the run's parameters and summary are
-//! JSON): `/can/host_to_firmware`, `/can/firmware_to_host` (`recd/CanFrame`), `/plant`
+//! The MCAP file is written by [`crate::mcap_stream`] (zstd chunks of 1 MiB, level −1).
+//!
+//! Topics (schemas are `ros1msg`, so Foxglove decodes them; plant signals are `float32`; the
+//! run's parameters and summary are JSON): `/can/host_to_firmware`, `/can/firmware_to_host` (`recd/CanFrame`), `/plant`
 //! (`recd/PlantState`, every tick), `/firmware/status` (`recd/FwStatus`, decoded FW_STATUS),
 //! `/firmware/state` (`recd/StateChange`, each change of the state carried by LOAD_COMMAND),
 //! `/run/params`, `/run/summary`. `log_time` is simulated (or firmware) time; `publish_time` is
@@ -20,6 +22,7 @@
 //! record was written.
 
 use crate::error::HostError;
+use crate::mcap_stream::{McapStream, McapWriteError};
 use firmware::protocol::FwStatus;
 use firmware::Frame;
 use models::{PhaseLoads, PlantSample};
@@ -139,7 +142,7 @@ pub mod schema {
     /// `recd/CanFrame`.
     pub const CAN_FRAME: &str = "uint16 id\nuint8 dlc\nuint8[8] data\n";
     /// `recd/PlantState`.
-    pub const PLANT_STATE: &str = "float64 road_m\nfloat64 sprung_position_m\nfloat64 sprung_velocity_mps\nfloat64 unsprung_position_m\nfloat64 unsprung_velocity_mps\nfloat64 piston_position_m\nfloat64 piston_velocity_mps\nfloat64 body_accel_mps2\nfloat64 damper_force_n\nfloat64 road_holding\nfloat64[3] load_ohm\nfloat64[3] emf_v\nfloat64[3] terminal_voltage_v\nfloat64[3] current_a\nfloat64 load_power_w\nfloat64 coil_loss_w\nfloat64 iron_loss_w\nfloat64 damper_power_w\n";
+    pub const PLANT_STATE: &str = "float32 road_m\nfloat32 sprung_position_m\nfloat32 sprung_velocity_mps\nfloat32 unsprung_position_m\nfloat32 unsprung_velocity_mps\nfloat32 piston_position_m\nfloat32 piston_velocity_mps\nfloat32 body_accel_mps2\nfloat32 damper_force_n\nfloat32 road_holding\nfloat32[3] load_ohm\nfloat32[3] emf_v\nfloat32[3] terminal_voltage_v\nfloat32[3] current_a\nfloat32 load_power_w\nfloat32 coil_loss_w\nfloat32 iron_loss_w\nfloat32 damper_power_w\n";
     /// `recd/FwStatus`.
     pub const FW_STATUS: &str =
         "uint8 state\nuint16 faults\nfloat64 velocity_mps\nfloat64 load_power_w\n";
@@ -308,10 +311,19 @@ pub mod ros1 {
         }
     }
 
+    /// Plant signals go out as `float32`: seven significant digits are far below any sensor's
+    /// resolution on the bench, and they halve the log (the run itself is reproducible exactly
+    /// from its logged parameters and seed).
+    fn f32s(out: &mut Vec<u8>, xs: &[f64]) {
+        for x in xs {
+            out.extend_from_slice(&(*x as f32).to_le_bytes());
+        }
+    }
+
     /// `recd/PlantState`.
     pub fn plant(out: &mut Vec<u8>, p: &PlantRecord) {
         let s = &p.sample;
-        f64s(
+        f32s(
             out,
             &[
                 s.road_m,
@@ -326,11 +338,11 @@ pub mod ros1 {
                 s.road_holding,
             ],
         );
-        f64s(out, &p.load_ohm);
-        f64s(out, &s.emf_v);
-        f64s(out, &s.terminal_voltage_v);
-        f64s(out, &s.current_a);
-        f64s(
+        f32s(out, &p.load_ohm);
+        f32s(out, &s.emf_v);
+        f32s(out, &s.terminal_voltage_v);
+        f32s(out, &s.current_a);
+        f32s(
             out,
             &[
                 s.load_power_w,
@@ -357,7 +369,7 @@ pub mod ros1 {
 
 struct Mcap {
     path: PathBuf,
-    w: mcap::Writer<BufWriter<File>>,
+    w: McapStream<BufWriter<File>>,
     ch_tx: u16,
     ch_rx: u16,
     ch_plant: u16,
@@ -368,25 +380,18 @@ struct Mcap {
     seq: u32,
 }
 
-fn mcap_err(path: &Path, e: mcap::McapError) -> HostError {
+fn mcap_err(path: &Path, e: McapWriteError) -> HostError {
     HostError::RunFailed(format!("{}: MCAP write failed: {e}", path.display()))
 }
+
+/// Uncompressed size at which a chunk closes (it also closes at every crash-safety flush).
+const CHUNK_BYTES: usize = 1 << 20;
 
 impl Mcap {
     fn open(path: PathBuf, file: File) -> Result<Self, HostError> {
         let e = |err| mcap_err(&path, err);
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(1)
-            // Message indexes cost a map insert per message; readers that stream (all of them,
-            // on a crashed file) do not need them, and chunk indexes still locate the data.
-            .emit_message_indexes(false)
-            .chunk_size(Some(4 << 20))
-            .profile("")
-            .library("recd")
-            .create(BufWriter::with_capacity(1 << 20, file))
+        let mut w = McapStream::new(BufWriter::with_capacity(1 << 20, file), "recd", CHUNK_BYTES)
             .map_err(e)?;
-        let none = BTreeMap::new();
         let s_frame = w
             .add_schema("recd/CanFrame", "ros1msg", schema::CAN_FRAME.as_bytes())
             .map_err(e)?;
@@ -408,17 +413,17 @@ impl Mcap {
             .map_err(e)?;
         Ok(Self {
             ch_tx: w
-                .add_channel(s_frame, "/can/host_to_firmware", "ros1", &none)
+                .add_channel(s_frame, "/can/host_to_firmware", "ros1")
                 .map_err(e)?,
             ch_rx: w
-                .add_channel(s_frame, "/can/firmware_to_host", "ros1", &none)
+                .add_channel(s_frame, "/can/firmware_to_host", "ros1")
                 .map_err(e)?,
-            ch_plant: w.add_channel(s_plant, "/plant", "ros1", &none).map_err(e)?,
+            ch_plant: w.add_channel(s_plant, "/plant", "ros1").map_err(e)?,
             ch_status: w
-                .add_channel(s_status, "/firmware/status", "ros1", &none)
+                .add_channel(s_status, "/firmware/status", "ros1")
                 .map_err(e)?,
             ch_state: w
-                .add_channel(s_state, "/firmware/state", "ros1", &none)
+                .add_channel(s_state, "/firmware/state", "ros1")
                 .map_err(e)?,
             ch_json: BTreeMap::new(),
             json_schema,
@@ -433,17 +438,11 @@ impl Mcap {
         channel_id: u16,
         t_us: u64,
         wall_ns: u64,
-        data: &[u8],
+        data: impl FnOnce(&mut Vec<u8>),
     ) -> Result<(), HostError> {
         self.seq = self.seq.wrapping_add(1);
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: self.seq,
-            log_time: t_us * 1000,
-            publish_time: wall_ns,
-        };
         self.w
-            .write_to_known_channel(&header, data)
+            .message(channel_id, self.seq, t_us * 1000, wall_ns, data)
             .map_err(|e| mcap_err(&self.path, e))
     }
 }
@@ -462,7 +461,6 @@ fn writer_thread(
     };
     let mut candump = candump_file.map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f)));
     let mut stats = LogStats::default();
-    let mut buf = Vec::with_capacity(512);
     let mut line = String::with_capacity(64);
     let wall_now_ns = || {
         SystemTime::now()
@@ -482,7 +480,6 @@ fn writer_thread(
         match msg {
             Some(Msg::Batch(mut batch)) => {
                 for r in batch.iter() {
-                    buf.clear();
                     match r {
                         Record::Frame {
                             t_us,
@@ -491,14 +488,13 @@ fn writer_thread(
                             rx_ns,
                         } => {
                             if let Some(m) = &mut mcap {
-                                ros1::can_frame(&mut buf, frame);
                                 let ch = if *dir == Dir::HostToFirmware {
                                     m.ch_tx
                                 } else {
                                     m.ch_rx
                                 };
                                 let publish = if *rx_ns != 0 { *rx_ns } else { wall_ns };
-                                m.write(ch, *t_us, publish, &buf)?;
+                                m.write(ch, *t_us, publish, |b| ros1::can_frame(b, frame))?;
                                 stats.mcap_messages += 1;
                             }
                             if let Some((p, w)) = &mut candump {
@@ -510,15 +506,13 @@ fn writer_thread(
                         }
                         Record::Plant { t_us, plant } => {
                             if let Some(m) = &mut mcap {
-                                ros1::plant(&mut buf, plant);
-                                m.write(m.ch_plant, *t_us, wall_ns, &buf)?;
+                                m.write(m.ch_plant, *t_us, wall_ns, |b| ros1::plant(b, plant))?;
                                 stats.mcap_messages += 1;
                             }
                         }
                         Record::Status { t_us, status } => {
                             if let Some(m) = &mut mcap {
-                                ros1::status(&mut buf, status);
-                                m.write(m.ch_status, *t_us, wall_ns, &buf)?;
+                                m.write(m.ch_status, *t_us, wall_ns, |b| ros1::status(b, status))?;
                                 stats.mcap_messages += 1;
                             }
                         }
@@ -533,9 +527,10 @@ fn writer_thread(
                             }
                             last_state = Some(*to);
                             if let Some(m) = &mut mcap {
-                                buf.extend_from_slice(&[*from, *to]);
-                                buf.extend_from_slice(&faults.to_le_bytes());
-                                m.write(m.ch_state, *t_us, wall_ns, &buf)?;
+                                m.write(m.ch_state, *t_us, wall_ns, |b| {
+                                    b.extend_from_slice(&[*from, *to]);
+                                    b.extend_from_slice(&faults.to_le_bytes());
+                                })?;
                                 stats.mcap_messages += 1;
                             }
                         }
@@ -550,13 +545,13 @@ fn writer_thread(
                         Some(id) => *id,
                         None => {
                             let id =
-                                m.w.add_channel(m.json_schema, topic, "json", &BTreeMap::new())
+                                m.w.add_channel(m.json_schema, topic, "json")
                                     .map_err(|e| mcap_err(&m.path, e))?;
                             m.ch_json.insert(topic, id);
                             id
                         }
                     };
-                    m.write(id, 0, wall_ns, json.as_bytes())?;
+                    m.write(id, 0, wall_ns, |b| b.extend_from_slice(json.as_bytes()))?;
                     stats.mcap_messages += 1;
                 }
             }
@@ -568,9 +563,9 @@ fn writer_thread(
         }
     }
     flush(&mut None, &mut candump)?;
-    if let Some(mut m) = mcap {
-        m.w.finish().map_err(|e| mcap_err(&m.path, e))?;
-        drop(m.w);
+    if let Some(m) = mcap {
+        let file = m.w.finish().map_err(|e| mcap_err(&m.path, e))?;
+        drop(file);
         stats.mcap_bytes = std::fs::metadata(&m.path).map(|md| md.len()).unwrap_or(0);
     }
     Ok(stats)

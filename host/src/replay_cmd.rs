@@ -12,27 +12,16 @@ use crate::canbus::{BusEvent, CanBus};
 use crate::cli::ReplayArgs;
 use crate::error::HostError;
 use crate::log::{ros1, Backpressure, Dir, LogSink, Record};
+use crate::mcap_stream::Event;
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use firmware::protocol::Kind;
 use firmware::{CanId, Corner, Firmware, Frame};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use crate::pacing::wait_until;
-
-/// One frame of a log.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LoggedFrame {
-    /// Tick time, µs.
-    pub t_us: u64,
-    /// Direction.
-    pub dir: Dir,
-    /// The frame.
-    pub frame: Frame,
-}
 
 /// What a log holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,8 +32,8 @@ pub struct LogContents {
     pub messages: u64,
     /// Why reading stopped early (a truncated file), if it did.
     pub truncated: Option<String>,
-    /// The frames, in log order.
-    pub frames: Vec<LoggedFrame>,
+    /// The frames, grouped by tick.
+    pub ticks: Ticks,
     /// `/run/params`, if present.
     pub params: Option<serde_json::Value>,
     /// Wall clock of the last message recovered, ns since the Unix epoch (MCAP only).
@@ -146,23 +135,21 @@ pub fn read_candump(
     });
     let t0 = raw.first().map_or(0, |(t, _)| *t);
     let messages = raw.len() as u64;
-    let frames: Vec<LoggedFrame> = raw
-        .into_iter()
-        .filter_map(|(t, frame)| {
-            direction(&frame, corner).map(|dir| LoggedFrame {
-                t_us: t.saturating_sub(t0),
-                dir,
-                frame,
-            })
-        })
-        .collect();
-    let last = frames.last().map_or(0, |f| f.t_us);
+    let mut ticks = Ticks::default();
+    let mut last = 0;
+    for (t, frame) in raw {
+        if let Some(dir) = direction(&frame, corner) {
+            last = t.saturating_sub(t0);
+            ticks.push(last, dir, frame);
+        }
+    }
+    ticks.finish();
     Ok((
         LogContents {
             format: "candump",
             messages,
             truncated: None,
-            frames,
+            ticks,
             params: None,
             last_publish_ns: None,
             last_log_time_us: last,
@@ -171,19 +158,108 @@ pub fn read_candump(
     ))
 }
 
-/// Reads an MCAP log, stopping (and saying why) at a truncated end.
-pub fn read_mcap(bytes: &[u8]) -> Result<LogContents, String> {
-    let stream =
-        mcap::MessageStream::new(bytes).map_err(|e| format!("not a readable MCAP file: {e}"))?;
-    let mut out = LogContents {
+/// What a channel of a log carries, for the replay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ChannelUse {
+    Frames(Dir),
+    Params,
+    Other,
+}
+
+fn channel_use(topic: &str) -> ChannelUse {
+    match topic {
+        "/can/host_to_firmware" => ChannelUse::Frames(Dir::HostToFirmware),
+        "/can/firmware_to_host" => ChannelUse::Frames(Dir::FirmwareToHost),
+        "/run/params" => ChannelUse::Params,
+        _ => ChannelUse::Other,
+    }
+}
+
+fn empty_mcap_contents() -> LogContents {
+    LogContents {
         format: "mcap",
         messages: 0,
         truncated: None,
-        frames: Vec::new(),
+        ticks: Ticks::default(),
         params: None,
         last_publish_ns: None,
         last_log_time_us: 0,
-    };
+    }
+}
+
+impl LogContents {
+    fn take_message(&mut self, usage: ChannelUse, log_time_ns: u64, publish_ns: u64, data: &[u8]) {
+        self.messages += 1;
+        self.last_publish_ns = Some(
+            self.last_publish_ns
+                .map_or(publish_ns, |p| p.max(publish_ns)),
+        );
+        let t_us = log_time_ns / 1000;
+        self.last_log_time_us = self.last_log_time_us.max(t_us);
+        match usage {
+            ChannelUse::Frames(dir) => {
+                if let Some(frame) = ros1::parse_can_frame(data) {
+                    self.ticks.push(t_us, dir, frame);
+                }
+            }
+            ChannelUse::Params => self.params = serde_json::from_slice(data).ok(),
+            ChannelUse::Other => {}
+        }
+    }
+}
+
+/// Why an MCAP log could not be read.
+#[derive(Debug)]
+pub enum ReadFailure {
+    /// The file could not be read.
+    Io(std::io::Error),
+    /// Not MCAP, or unreadable.
+    Bad(String),
+}
+
+/// Reads an MCAP log, stopping (and saying why) at a truncated end. zstd and uncompressed
+/// chunks (what `recd` writes) go through the streaming reader of [`crate::mcap_stream`]
+/// (the file is never held whole); any other file through the `mcap` crate.
+pub fn read_mcap(path: &Path) -> Result<LogContents, ReadFailure> {
+    let file = std::fs::File::open(path).map_err(ReadFailure::Io)?;
+    let mut out = empty_mcap_contents();
+    let mut uses: Vec<ChannelUse> = Vec::new();
+    let src = std::io::BufReader::with_capacity(1 << 20, file);
+    let fast = crate::mcap_stream::read_messages_from(src, |e| match e {
+        Event::Channel { id, topic } => {
+            let id = usize::from(id);
+            if uses.len() <= id {
+                uses.resize(id + 1, ChannelUse::Other);
+            }
+            uses[id] = channel_use(topic);
+        }
+        Event::Message(m) => {
+            let usage = uses
+                .get(usize::from(m.channel_id))
+                .copied()
+                .unwrap_or(ChannelUse::Other);
+            out.take_message(usage, m.log_time_ns, m.publish_time_ns, m.data);
+        }
+    });
+    match fast {
+        Ok(truncated) => {
+            out.truncated = truncated;
+            out.ticks.finish();
+            Ok(out)
+        }
+        Err(crate::mcap_stream::McapReadError::Unsupported(_)) => {
+            let bytes = std::fs::read(path).map_err(ReadFailure::Io)?;
+            read_mcap_with_crate(&bytes).map_err(ReadFailure::Bad)
+        }
+        Err(e) => Err(ReadFailure::Bad(format!("not a readable MCAP file: {e}"))),
+    }
+}
+
+/// [`read_mcap`] through the `mcap` crate (any compression it supports).
+fn read_mcap_with_crate(bytes: &[u8]) -> Result<LogContents, String> {
+    let stream =
+        mcap::MessageStream::new(bytes).map_err(|e| format!("not a readable MCAP file: {e}"))?;
+    let mut out = empty_mcap_contents();
     for m in stream {
         let m = match m {
             Ok(m) => m,
@@ -192,29 +268,113 @@ pub fn read_mcap(bytes: &[u8]) -> Result<LogContents, String> {
                 break;
             }
         };
-        out.messages += 1;
-        out.last_publish_ns = Some(
-            out.last_publish_ns
-                .map_or(m.publish_time, |p: u64| p.max(m.publish_time)),
+        out.take_message(
+            channel_use(&m.channel.topic),
+            m.log_time,
+            m.publish_time,
+            &m.data,
         );
-        let t_us = m.log_time / 1000;
-        out.last_log_time_us = out.last_log_time_us.max(t_us);
-        let dir = match m.channel.topic.as_str() {
-            "/can/host_to_firmware" => Some(Dir::HostToFirmware),
-            "/can/firmware_to_host" => Some(Dir::FirmwareToHost),
-            "/run/params" => {
-                out.params = serde_json::from_slice(&m.data).ok();
-                None
+    }
+    out.ticks.finish();
+    Ok(out)
+}
+
+/// A log's frames grouped by tick time, in time order: three vectors for the whole log, no
+/// allocation per tick.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Ticks {
+    spans: Vec<TickSpan>,
+    inbound: Vec<Frame>,
+    outbound: Vec<Frame>,
+    unsorted: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct TickSpan {
+    t_us: u64,
+    inbound: std::ops::Range<usize>,
+    outbound: std::ops::Range<usize>,
+}
+
+impl Ticks {
+    /// Adds a frame read at tick `t_us` (frames of one tick arrive together in a log written by
+    /// `recd`; anything else is sorted by [`Ticks::finish`]).
+    pub fn push(&mut self, t_us: u64, dir: Dir, frame: Frame) {
+        match self.spans.last() {
+            Some(last) if last.t_us == t_us => {}
+            last => {
+                if last.is_some_and(|l| l.t_us > t_us) {
+                    self.unsorted = true;
+                }
+                let (i, o) = (self.inbound.len(), self.outbound.len());
+                self.spans.push(TickSpan {
+                    t_us,
+                    inbound: i..i,
+                    outbound: o..o,
+                });
             }
-            _ => None,
+        }
+        let Some(span) = self.spans.last_mut() else {
+            return;
         };
-        if let Some(dir) = dir {
-            if let Some(frame) = ros1::parse_can_frame(&m.data) {
-                out.frames.push(LoggedFrame { t_us, dir, frame });
+        match dir {
+            Dir::HostToFirmware => {
+                self.inbound.push(frame);
+                span.inbound.end = self.inbound.len();
+            }
+            Dir::FirmwareToHost => {
+                self.outbound.push(frame);
+                span.outbound.end = self.outbound.len();
             }
         }
     }
-    Ok(out)
+
+    /// Puts out-of-order ticks in time order (a stable sort: the frames of a tick keep their
+    /// order) and merges ticks that share a time.
+    pub fn finish(&mut self) {
+        if !self.unsorted {
+            return;
+        }
+        let mut all: Vec<(u64, Dir, Frame)> = Vec::new();
+        for (t, i, o) in self.iter() {
+            all.extend(i.iter().map(|f| (t, Dir::HostToFirmware, *f)));
+            all.extend(o.iter().map(|f| (t, Dir::FirmwareToHost, *f)));
+        }
+        all.sort_by_key(|(t, _, _)| *t);
+        *self = Ticks::default();
+        for (t, d, f) in all {
+            self.push(t, d, f);
+        }
+    }
+
+    /// A truncated log ends mid-tick: its last tick is left out of a comparison.
+    fn drop_last(&mut self) {
+        if let Some(s) = self.spans.pop() {
+            self.inbound.truncate(s.inbound.start);
+            self.outbound.truncate(s.outbound.start);
+        }
+    }
+
+    /// Frames into the firmware.
+    pub fn inbound_count(&self) -> usize {
+        self.inbound.len()
+    }
+
+    /// Frames out of the firmware.
+    pub fn outbound_count(&self) -> usize {
+        self.outbound.len()
+    }
+
+    /// (time, inbound frames, logged outbound frames) of each tick.
+    fn iter(&self) -> impl Iterator<Item = (u64, &[Frame], &[Frame])> + '_ {
+        self.spans.iter().map(|s| {
+            (
+                s.t_us,
+                &self.inbound[s.inbound.clone()],
+                &self.outbound[s.outbound.clone()],
+            )
+        })
+    }
 }
 
 /// One difference between the log and the re-run.
@@ -261,9 +421,11 @@ pub struct ReplaySummary {
     pub first_mismatches: Vec<Mismatch>,
     /// Where the firmware configuration came from.
     pub params_source: String,
-    /// Wall time of the re-run, s.
+    /// Wall time of the whole command (reading the log included), s.
     pub wall_time_s: f64,
-    /// Simulated seconds re-run per wall second.
+    /// Of which reading and grouping the log, s.
+    pub read_time_s: f64,
+    /// Simulated seconds re-run per wall second of the whole command.
     pub throughput: f64,
 }
 
@@ -273,10 +435,24 @@ fn hex(f: &Frame) -> String {
 
 /// Runs `recd replay`.
 pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
-    let bytes = std::fs::read(&args.log).map_err(|source| HostError::Io {
+    let started = Instant::now();
+    let io = |source| HostError::Io {
         path: args.log.clone(),
         source,
-    })?;
+    };
+    let mut head = [0u8; 8];
+    let head_len = {
+        use std::io::Read;
+        let mut f = std::fs::File::open(&args.log).map_err(io)?;
+        let mut n = 0;
+        while n < head.len() {
+            match f.read(&mut head[n..]).map_err(io)? {
+                0 => break,
+                k => n += k,
+            }
+        }
+        n
+    };
     let arg_corner = match args.corner {
         Some(c) => Some(Corner::new(c).ok_or_else(|| HostError::BadValue {
             option: "--corner",
@@ -284,8 +460,11 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         })?),
         None => None,
     };
-    let (contents, mut corner) = if bytes.starts_with(MCAP_MAGIC) {
-        let c = read_mcap(&bytes).map_err(|why| bad_log(&args.log, why))?;
+    let (contents, mut corner) = if head[..head_len].starts_with(MCAP_MAGIC) {
+        let c = read_mcap(&args.log).map_err(|e| match e {
+            ReadFailure::Io(source) => io(source),
+            ReadFailure::Bad(why) => bad_log(&args.log, why),
+        })?;
         let corner = arg_corner
             .or_else(|| {
                 c.params
@@ -296,6 +475,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
             .unwrap_or_default();
         (c, corner)
     } else {
+        let bytes = std::fs::read(&args.log).map_err(io)?;
         let text = String::from_utf8(bytes)
             .map_err(|_| bad_log(&args.log, "neither MCAP nor candump text".into()))?;
         read_candump(&args.log, &text, arg_corner)?
@@ -320,12 +500,8 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
             "defaults (the log carries no parameters)".to_string(),
         ),
     };
-    let frames_in = contents
-        .frames
-        .iter()
-        .filter(|f| f.dir == Dir::HostToFirmware)
-        .count() as u64;
-    let frames_out = contents.frames.len() as u64 - frames_in;
+    let frames_in = contents.ticks.inbound_count() as u64;
+    let frames_out = contents.ticks.outbound_count() as u64;
     let mut summary = ReplaySummary {
         log: args.log.display().to_string(),
         format: contents.format.to_string(),
@@ -342,27 +518,20 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         first_mismatches: Vec::new(),
         params_source,
         wall_time_s: 0.0,
+        read_time_s: 0.0,
         throughput: 0.0,
     };
     if !args.verify && args.bus.is_none() {
         return Ok(summary);
     }
     summary.verified = true;
-    // Group by tick.
-    let mut ticks: BTreeMap<u64, (Vec<Frame>, Vec<Frame>)> = BTreeMap::new();
-    for f in &contents.frames {
-        let e = ticks.entry(f.t_us).or_default();
-        match f.dir {
-            Dir::HostToFirmware => e.0.push(f.frame),
-            Dir::FirmwareToHost => e.1.push(f.frame),
-        }
-    }
-    // A truncated log ends mid-tick: the last tick is compared only if it is complete.
+    let mut ticks = contents.ticks;
     if contents.truncated.is_some() {
-        ticks.pop_last();
+        ticks.drop_last();
     }
-    let started = Instant::now();
-    let mut progress = Progress::new(ticks.len() as u64, "ticks", args.json);
+    let read_time_s = started.elapsed().as_secs_f64();
+    summary.read_time_s = read_time_s;
+    let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", args.json);
     let mut log = LogSink::start(
         args.out_log.clone(),
         None,
@@ -381,11 +550,13 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         });
         log.json("/run/params", doc.to_string());
     }
-    let inbound_of: BTreeMap<u64, Vec<Frame>> =
-        ticks.iter().map(|(t, (i, _))| (*t, i.clone())).collect();
-    let mut compare = |summary: &mut ReplaySummary, t_us: u64, logged: &[Frame], got: &[Frame]| {
+    let mut compare = |summary: &mut ReplaySummary,
+                       t_us: u64,
+                       inbound: &[Frame],
+                       logged: &[Frame],
+                       got: &[Frame]| {
         if let Some(log) = &mut log {
-            for f in inbound_of.get(&t_us).into_iter().flatten() {
+            for f in inbound {
                 log.push(Record::Frame {
                     t_us,
                     dir: Dir::HostToFirmware,
@@ -426,9 +597,9 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
     match &args.bus {
         None => {
             let mut fw = Firmware::new(params.firmware_config(corner));
-            for (t_us, (inbound, logged)) in &ticks {
-                let got = fw.step(*t_us, inbound);
-                compare(&mut summary, *t_us, logged, &got);
+            for (t_us, inbound, logged) in ticks.iter() {
+                let got = fw.step(t_us, inbound);
+                compare(&mut summary, t_us, inbound, logged, &got);
             }
         }
         Some(iface) => {
@@ -466,23 +637,22 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                         }
                     }
                 };
-                for (t_us, (inbound, _)) in &ticks {
-                    collect(&mut bus, t0 + Duration::from_micros(*t_us), &mut got)?;
-                    wait_until(t0 + Duration::from_micros(*t_us));
+                for (t_us, inbound, _) in ticks.iter() {
+                    collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
+                    wait_until(t0 + Duration::from_micros(t_us));
                     for f in inbound {
                         bus.send(f)?;
                     }
                 }
                 let end = t0
-                    + Duration::from_micros(ticks.keys().last().copied().unwrap_or(0))
+                    + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
                     + Duration::from_millis(100);
                 collect(&mut bus, end, &mut got)?;
                 let mut k = 0;
-                for (t_us, (_, logged)) in &ticks {
+                for (t_us, inbound, logged) in ticks.iter() {
                     let n = logged.len().min(got.len().saturating_sub(k));
-                    let slice: Vec<Frame> = got[k..k + n].to_vec();
+                    compare(&mut summary, t_us, inbound, logged, &got[k..k + n]);
                     k += n;
-                    compare(&mut summary, *t_us, logged, &slice);
                 }
                 // Frames beyond the log's are mismatches too.
                 for extra in &got[k.min(got.len())..] {
@@ -498,7 +668,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                     }
                 }
             } else {
-                for (t_us, (inbound, logged)) in &ticks {
+                for (t_us, inbound, logged) in ticks.iter() {
                     for f in inbound {
                         bus.send(f)?;
                     }
@@ -521,7 +691,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                             None => break,
                         }
                     }
-                    compare(&mut summary, *t_us, logged, &got);
+                    compare(&mut summary, t_us, inbound, logged, &got);
                 }
             }
         }

@@ -1,0 +1,853 @@
+//! A streaming MCAP writer made for the 1 kHz log: records are serialised straight into an
+//! uncompressed chunk buffer, and each chunk is compressed with one zstd call when it closes.
+//!
+//! Why not the `mcap` crate's writer (which `recd` still uses to *read* logs): it feeds every
+//! record through a streaming compressor, three small writes per message, and at four messages
+//! per simulated millisecond that per-call overhead, not the compression, was most of the
+//! logging cost. Here a message costs a `memcpy` into the chunk buffer.
+//!
+//! The file follows the MCAP spec (<https://mcap.dev/spec>): magic, Header, the Schema and
+//! Channel records in the data section (before the first message that uses them, outside
+//! chunks, so a reader streaming a crashed file has them), zstd Chunks with their uncompressed
+//! CRC, DataEnd, then a summary section (schemas, channels, statistics, chunk indexes) and the
+//! Footer. Message indexes are not written: every reader streams or walks the chunk indexes,
+//! and a crashed file has no summary anyway. Data- and summary-section CRCs are 0 ("not
+//! computed", as the spec allows); chunk CRCs are computed.
+//!
+//! The compression level is zstd's fastest regular level's faster neighbour, `-1` (`--fast=1`):
+//! measured on a NEDC log it compresses at 770 MB/s against 470 MB/s for level 1, for a 2%
+//! larger file.
+
+use std::collections::BTreeMap;
+use std::io::{self, Read, Write};
+
+/// MCAP magic (start and end of the file).
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+const OP_HEADER: u8 = 0x01;
+const OP_FOOTER: u8 = 0x02;
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+const OP_CHUNK: u8 = 0x06;
+const OP_CHUNK_INDEX: u8 = 0x08;
+const OP_STATISTICS: u8 = 0x0B;
+const OP_DATA_END: u8 = 0x0F;
+
+/// zstd level of the chunks (see the module docs).
+pub const ZSTD_LEVEL: i32 = -1;
+
+/// Errors of the writer (I/O, or a message on a channel that was never added).
+#[derive(Debug, thiserror::Error)]
+pub enum McapWriteError {
+    /// The file could not be written.
+    #[error("{0}")]
+    Io(#[from] io::Error),
+    /// A message names a channel id that `add_channel` did not return.
+    #[error("message on unknown channel {0}")]
+    UnknownChannel(u16),
+    /// A schema or channel id ran out (more than 65535).
+    #[error("too many schemas or channels")]
+    TooMany,
+}
+
+struct ChunkIndex {
+    start_ns: u64,
+    end_ns: u64,
+    offset: u64,
+    length: u64,
+    compressed: u64,
+    uncompressed: u64,
+}
+
+/// The writer. `W` is written sequentially (no seeking): a pipe would do.
+pub struct McapStream<W: Write> {
+    out: W,
+    pos: u64,
+    chunk: Vec<u8>,
+    chunk_target: usize,
+    chunk_times: Option<(u64, u64)>,
+    compressed: Vec<u8>,
+    zstd: zstd::bulk::Compressor<'static>,
+    schemas: Vec<Vec<u8>>,
+    channels: Vec<Vec<u8>>,
+    channel_counts: Vec<u64>,
+    chunk_indexes: Vec<ChunkIndex>,
+    times: Option<(u64, u64)>,
+    messages: u64,
+}
+
+fn put_str(buf: &mut Vec<u8>, s: &str) {
+    buf.extend_from_slice(&(s.len() as u32).to_le_bytes());
+    buf.extend_from_slice(s.as_bytes());
+}
+
+/// Appends `op`, a length placeholder, lets `body` fill the record and patches the length.
+fn record(buf: &mut Vec<u8>, op: u8, body: impl FnOnce(&mut Vec<u8>)) {
+    buf.push(op);
+    let at = buf.len();
+    buf.extend_from_slice(&[0; 8]);
+    body(buf);
+    let len = (buf.len() - at - 8) as u64;
+    buf[at..at + 8].copy_from_slice(&len.to_le_bytes());
+}
+
+impl<W: Write> McapStream<W> {
+    /// Writes the magic and the Header record. `chunk_target` is the uncompressed size at which a
+    /// chunk closes.
+    pub fn new(mut out: W, library: &str, chunk_target: usize) -> Result<Self, McapWriteError> {
+        let mut head = Vec::with_capacity(64);
+        head.extend_from_slice(MAGIC);
+        record(&mut head, OP_HEADER, |b| {
+            put_str(b, "");
+            put_str(b, library);
+        });
+        out.write_all(&head)?;
+        Ok(Self {
+            out,
+            pos: head.len() as u64,
+            chunk: Vec::with_capacity(chunk_target + (64 << 10)),
+            chunk_target,
+            chunk_times: None,
+            compressed: Vec::with_capacity(zstd::zstd_safe::compress_bound(
+                chunk_target + (64 << 10),
+            )),
+            zstd: zstd::bulk::Compressor::new(ZSTD_LEVEL)?,
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            channel_counts: Vec::new(),
+            chunk_indexes: Vec::new(),
+            times: None,
+            messages: 0,
+        })
+    }
+
+    fn write_out(&mut self, bytes: &[u8]) -> Result<(), McapWriteError> {
+        self.out.write_all(bytes)?;
+        self.pos += bytes.len() as u64;
+        Ok(())
+    }
+
+    /// Adds a schema (written now, outside any chunk); returns its id (from 1).
+    pub fn add_schema(
+        &mut self,
+        name: &str,
+        encoding: &str,
+        data: &[u8],
+    ) -> Result<u16, McapWriteError> {
+        let id = u16::try_from(self.schemas.len() + 1).map_err(|_| McapWriteError::TooMany)?;
+        let mut rec = Vec::new();
+        record(&mut rec, OP_SCHEMA, |b| {
+            b.extend_from_slice(&id.to_le_bytes());
+            put_str(b, name);
+            put_str(b, encoding);
+            b.extend_from_slice(&(data.len() as u32).to_le_bytes());
+            b.extend_from_slice(data);
+        });
+        self.close_chunk()?;
+        self.write_out(&rec)?;
+        self.schemas.push(rec);
+        Ok(id)
+    }
+
+    /// Adds a channel (no metadata; written now, outside any chunk); returns its id (from 0).
+    pub fn add_channel(
+        &mut self,
+        schema_id: u16,
+        topic: &str,
+        message_encoding: &str,
+    ) -> Result<u16, McapWriteError> {
+        let id = u16::try_from(self.channels.len()).map_err(|_| McapWriteError::TooMany)?;
+        let mut rec = Vec::new();
+        record(&mut rec, OP_CHANNEL, |b| {
+            b.extend_from_slice(&id.to_le_bytes());
+            b.extend_from_slice(&schema_id.to_le_bytes());
+            put_str(b, topic);
+            put_str(b, message_encoding);
+            b.extend_from_slice(&0u32.to_le_bytes()); // empty metadata map
+        });
+        self.close_chunk()?;
+        self.write_out(&rec)?;
+        self.channels.push(rec);
+        self.channel_counts.push(0);
+        Ok(id)
+    }
+
+    /// Appends one message; `data` serialises its payload into the chunk buffer (no copy, no
+    /// allocation once the buffer has grown to the chunk size).
+    pub fn message(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        data: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), McapWriteError> {
+        let Some(count) = self.channel_counts.get_mut(usize::from(channel_id)) else {
+            return Err(McapWriteError::UnknownChannel(channel_id));
+        };
+        *count += 1;
+        self.messages += 1;
+        record(&mut self.chunk, OP_MESSAGE, |b| {
+            b.extend_from_slice(&channel_id.to_le_bytes());
+            b.extend_from_slice(&sequence.to_le_bytes());
+            b.extend_from_slice(&log_time_ns.to_le_bytes());
+            b.extend_from_slice(&publish_time_ns.to_le_bytes());
+            data(b);
+        });
+        let widen = |t: Option<(u64, u64)>| match t {
+            None => Some((log_time_ns, log_time_ns)),
+            Some((a, b)) => Some((a.min(log_time_ns), b.max(log_time_ns))),
+        };
+        self.chunk_times = widen(self.chunk_times);
+        self.times = widen(self.times);
+        if self.chunk.len() >= self.chunk_target {
+            self.close_chunk()?;
+        }
+        Ok(())
+    }
+
+    /// Compresses and writes the open chunk, if any.
+    fn close_chunk(&mut self) -> Result<(), McapWriteError> {
+        let Some((start_ns, end_ns)) = self.chunk_times.take() else {
+            return Ok(());
+        };
+        let crc = crc32fast::hash(&self.chunk);
+        self.compressed.clear();
+        let bound = zstd::zstd_safe::compress_bound(self.chunk.len());
+        if self.compressed.capacity() < bound {
+            self.compressed.reserve(bound);
+        }
+        self.zstd
+            .compress_to_buffer(&self.chunk, &mut self.compressed)?;
+        let mut head = Vec::with_capacity(64);
+        record(&mut head, OP_CHUNK, |b| {
+            b.extend_from_slice(&start_ns.to_le_bytes());
+            b.extend_from_slice(&end_ns.to_le_bytes());
+            b.extend_from_slice(&(self.chunk.len() as u64).to_le_bytes());
+            b.extend_from_slice(&crc.to_le_bytes());
+            put_str(b, "zstd");
+            b.extend_from_slice(&(self.compressed.len() as u64).to_le_bytes());
+        });
+        // The record's length covers the compressed bytes that follow the head.
+        let len = (head.len() - 9 + self.compressed.len()) as u64;
+        head[1..9].copy_from_slice(&len.to_le_bytes());
+        let offset = self.pos;
+        self.out.write_all(&head)?;
+        self.out.write_all(&self.compressed)?;
+        let length = (head.len() + self.compressed.len()) as u64;
+        self.pos += length;
+        self.chunk_indexes.push(ChunkIndex {
+            start_ns,
+            end_ns,
+            offset,
+            length,
+            compressed: self.compressed.len() as u64,
+            uncompressed: self.chunk.len() as u64,
+        });
+        self.chunk.clear();
+        Ok(())
+    }
+
+    /// Closes the open chunk and flushes the sink: everything so far survives a crash.
+    pub fn flush(&mut self) -> Result<(), McapWriteError> {
+        self.close_chunk()?;
+        self.out.flush()?;
+        Ok(())
+    }
+
+    /// Writes DataEnd, the summary section and the Footer; returns the sink.
+    pub fn finish(mut self) -> Result<W, McapWriteError> {
+        self.close_chunk()?;
+        let mut tail = Vec::new();
+        record(&mut tail, OP_DATA_END, |b| {
+            b.extend_from_slice(&0u32.to_le_bytes())
+        });
+        let summary_start = self.pos + tail.len() as u64;
+        for s in &self.schemas {
+            tail.extend_from_slice(s);
+        }
+        for c in &self.channels {
+            tail.extend_from_slice(c);
+        }
+        let (t0, t1) = self.times.unwrap_or((0, 0));
+        record(&mut tail, OP_STATISTICS, |b| {
+            b.extend_from_slice(&self.messages.to_le_bytes());
+            b.extend_from_slice(&(self.schemas.len() as u16).to_le_bytes());
+            b.extend_from_slice(&(self.channels.len() as u32).to_le_bytes());
+            b.extend_from_slice(&0u32.to_le_bytes()); // attachments
+            b.extend_from_slice(&0u32.to_le_bytes()); // metadata
+            b.extend_from_slice(&(self.chunk_indexes.len() as u32).to_le_bytes());
+            b.extend_from_slice(&t0.to_le_bytes());
+            b.extend_from_slice(&t1.to_le_bytes());
+            let counts: BTreeMap<u16, u64> = self
+                .channel_counts
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| **n > 0)
+                .map(|(id, n)| (id as u16, *n))
+                .collect();
+            b.extend_from_slice(&((counts.len() * 10) as u32).to_le_bytes());
+            for (id, n) in counts {
+                b.extend_from_slice(&id.to_le_bytes());
+                b.extend_from_slice(&n.to_le_bytes());
+            }
+        });
+        for c in &self.chunk_indexes {
+            record(&mut tail, OP_CHUNK_INDEX, |b| {
+                b.extend_from_slice(&c.start_ns.to_le_bytes());
+                b.extend_from_slice(&c.end_ns.to_le_bytes());
+                b.extend_from_slice(&c.offset.to_le_bytes());
+                b.extend_from_slice(&c.length.to_le_bytes());
+                b.extend_from_slice(&0u32.to_le_bytes()); // no message indexes
+                b.extend_from_slice(&0u64.to_le_bytes()); // message index length
+                put_str(b, "zstd");
+                b.extend_from_slice(&c.compressed.to_le_bytes());
+                b.extend_from_slice(&c.uncompressed.to_le_bytes());
+            });
+        }
+        record(&mut tail, OP_FOOTER, |b| {
+            b.extend_from_slice(&summary_start.to_le_bytes());
+            b.extend_from_slice(&0u64.to_le_bytes()); // no summary offsets
+            b.extend_from_slice(&0u32.to_le_bytes()); // summary CRC not computed
+        });
+        tail.extend_from_slice(MAGIC);
+        self.write_out(&tail)?;
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// One message as the fast reader hands it over (borrowed from the file or the chunk buffer).
+#[derive(Debug, Clone, Copy)]
+pub struct RawMessage<'a> {
+    /// Channel id.
+    pub channel_id: u16,
+    /// `log_time`, ns.
+    pub log_time_ns: u64,
+    /// `publish_time`, ns.
+    pub publish_time_ns: u64,
+    /// Payload.
+    pub data: &'a [u8],
+}
+
+/// What the fast reader hands over.
+#[derive(Debug, Clone, Copy)]
+pub enum Event<'a> {
+    /// A Channel record.
+    Channel {
+        /// Its id.
+        id: u16,
+        /// Its topic.
+        topic: &'a str,
+    },
+    /// A Message record.
+    Message(RawMessage<'a>),
+}
+
+/// Why the fast reader stopped without reading the whole file.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum McapReadError {
+    /// A chunk compression this reader does not do (the caller falls back to the `mcap` crate).
+    #[error("chunk compression {0:?} is not supported by the fast reader")]
+    Unsupported(String),
+    /// Not an MCAP file.
+    #[error("no MCAP magic")]
+    NotMcap,
+}
+
+/// Streams every Channel and Message record of an MCAP file (held in memory) to `on`; see
+/// [`read_messages_from`].
+pub fn read_messages(
+    bytes: &[u8],
+    on: impl FnMut(Event<'_>),
+) -> Result<Option<String>, McapReadError> {
+    read_messages_from(bytes, on)
+}
+
+/// What the reading threads hand to the parsing one.
+enum Item {
+    /// The records of a chunk (decompressed).
+    Records(Vec<u8>),
+    /// A chunk body still to decompress (between the reading thread and a worker), at a byte
+    /// offset of the file.
+    Chunk(u64, Vec<u8>),
+    /// A record outside chunks.
+    Record(u8, Vec<u8>),
+    /// The end: `None` for a complete data section, else why reading stopped.
+    End(Option<String>),
+    /// A chunk compression the fast reader does not do.
+    Unsupported(String),
+}
+
+/// Reads exactly `buf.len()` bytes; `Ok(false)` at a clean end of input before the first byte.
+fn read_full(src: &mut impl Read, buf: &mut [u8]) -> io::Result<bool> {
+    let mut got = 0;
+    while got < buf.len() {
+        match src.read(&mut buf[got..]) {
+            Ok(0) => {
+                return if got == 0 {
+                    Ok(false)
+                } else {
+                    Err(io::ErrorKind::UnexpectedEof.into())
+                }
+            }
+            Ok(n) => got += n,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(true)
+}
+
+/// Largest record the reader accepts (a hostile length field cannot make it allocate more).
+const MAX_RECORD: u64 = 1 << 32;
+
+/// Streams every Channel and Message record of an MCAP file to `on`, in file order, inside zstd
+/// or uncompressed chunks or not. The file is read sequentially and never held whole: a
+/// helper thread reads and decompresses the next chunk while this one hands over the last.
+///
+/// Returns `None` for a complete file, or why it stopped early (a file cut by a crash, a chunk
+/// that fails its CRC): everything before that point has been handed over. Stops at DataEnd
+/// (the summary section repeats what the data section had).
+///
+/// This is the replay's reader: the `mcap` crate's `MessageStream` allocates per message and
+/// needs the whole file in memory.
+pub fn read_messages_from(
+    mut src: impl Read + Send,
+    mut on: impl FnMut(Event<'_>),
+) -> Result<Option<String>, McapReadError> {
+    let mut magic = [0u8; 8];
+    if !matches!(read_full(&mut src, &mut magic), Ok(true)) || &magic != MAGIC {
+        return Err(McapReadError::NotMcap);
+    }
+    // Item k of the file goes through decompression worker k % 2 and comes back in order; one
+    // item in flight per queue: bounded memory.
+    use std::sync::mpsc::{channel, sync_channel};
+    let (raw_tx, raw_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
+    let (done_tx, done_rx): (Vec<_>, Vec<_>) =
+        (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
+    let (back_tx, back_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| channel::<Vec<u8>>()).unzip();
+    std::thread::scope(|scope| {
+        scope.spawn(move || read_items(src, &raw_tx));
+        for ((raw, done), back) in raw_rx.into_iter().zip(done_tx).zip(back_rx) {
+            scope.spawn(move || decompress_items(&raw, &done, &back));
+        }
+        let mut end = Ok(Some("the reader stopped".to_string()));
+        'items: for k in 0.. {
+            let Ok(item) = done_rx[k % WORKERS].recv() else {
+                break;
+            };
+            match item {
+                Item::Records(buf) => {
+                    let mut at = 0;
+                    loop {
+                        match next_record(&buf, at) {
+                            Ok(Some((op, body, next))) => {
+                                dispatch(op, body, &mut on);
+                                at = next;
+                            }
+                            Ok(None) => break,
+                            Err(why) => {
+                                end = Ok(Some(format!("in a chunk: {why}")));
+                                break 'items;
+                            }
+                        }
+                    }
+                    let _ = back_tx[k % WORKERS].send(buf);
+                }
+                Item::Record(op, body) => dispatch(op, &body, &mut on),
+                Item::Chunk(..) => {}
+                Item::End(why) => {
+                    end = Ok(why);
+                    break;
+                }
+                Item::Unsupported(c) => {
+                    end = Err(McapReadError::Unsupported(c));
+                    break;
+                }
+            }
+        }
+        // Dropping the receivers stops the other threads at their next send.
+        drop(done_rx);
+        end
+    })
+}
+
+/// Decompression threads (the parsing thread is the third; two cores here).
+const WORKERS: usize = 2;
+
+/// The reading thread: records in file order, item k to worker k % WORKERS.
+fn read_items(mut src: impl Read, to: &[std::sync::mpsc::SyncSender<Item>]) {
+    let mut pos = MAGIC.len() as u64;
+    let mut k = 0;
+    let end = loop {
+        let mut head = [0u8; 9];
+        match read_full(&mut src, &mut head) {
+            Ok(true) => {}
+            Ok(false) => {
+                break Item::End(Some(format!(
+                    "the file is cut at byte {pos}, before its footer"
+                )))
+            }
+            Err(_) => {
+                break Item::End(Some(format!(
+                    "the file is cut inside a record header at byte {pos}"
+                )))
+            }
+        }
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
+        if len > MAX_RECORD {
+            break Item::End(Some(format!("the record at byte {pos} claims {len} bytes")));
+        }
+        let mut body = vec![0u8; len as usize];
+        if !matches!(read_full(&mut src, &mut body), Ok(true)) && len > 0 {
+            break Item::End(Some(format!(
+                "the file is cut inside a record at byte {pos}"
+            )));
+        }
+        let item = match head[0] {
+            OP_CHUNK => Item::Chunk(pos, body),
+            OP_DATA_END | OP_FOOTER => break Item::End(None),
+            OP_CHANNEL | OP_MESSAGE => Item::Record(head[0], body),
+            _ => {
+                pos += 9 + len;
+                continue;
+            }
+        };
+        pos += 9 + len;
+        if to[k % to.len()].send(item).is_err() {
+            return;
+        }
+        k += 1;
+    };
+    let _ = to[k % to.len()].send(end);
+}
+
+/// A decompression worker: chunks become records, the rest passes through.
+fn decompress_items(
+    from: &std::sync::mpsc::Receiver<Item>,
+    to: &std::sync::mpsc::SyncSender<Item>,
+    back: &std::sync::mpsc::Receiver<Vec<u8>>,
+) {
+    let mut zstd = zstd::bulk::Decompressor::new().ok();
+    for item in from.iter() {
+        let item = match item {
+            Item::Chunk(pos, body) => {
+                let mut out = back.try_recv().unwrap_or_default();
+                match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
+                    Some(Ok(true)) => Item::Records(out),
+                    Some(Ok(false)) => Item::End(Some(format!(
+                        "the chunk at byte {pos} is malformed or fails its CRC"
+                    ))),
+                    Some(Err(c)) => Item::Unsupported(c),
+                    None => Item::Unsupported("zstd (no decompressor)".into()),
+                }
+            }
+            other => other,
+        };
+        if to.send(item).is_err() {
+            return;
+        }
+    }
+}
+
+/// A record in a buffer: opcode, body, offset of the next record.
+type RecordAt<'a> = (u8, &'a [u8], usize);
+
+/// The record at `pos`: `Ok(None)` at the end of `bytes`, `Err` for a record cut short.
+fn next_record(bytes: &[u8], pos: usize) -> Result<Option<RecordAt<'_>>, String> {
+    if pos >= bytes.len() {
+        return Ok(None);
+    }
+    let head = bytes
+        .get(pos..pos + 9)
+        .ok_or_else(|| format!("the file is cut inside a record header at byte {pos}"))?;
+    let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
+    let end = usize::try_from(len)
+        .ok()
+        .and_then(|l| (pos + 9).checked_add(l))
+        .filter(|e| *e <= bytes.len())
+        .ok_or_else(|| format!("the file is cut inside a record at byte {pos}"))?;
+    Ok(Some((head[0], &bytes[pos + 9..end], end)))
+}
+
+fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+fn u32_at(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
+}
+fn u16_at(b: &[u8], at: usize) -> Option<u16> {
+    Some(u16::from_le_bytes(b.get(at..at + 2)?.try_into().ok()?))
+}
+fn str_at(b: &[u8], at: usize) -> Option<(&str, usize)> {
+    let n = u32_at(b, at)? as usize;
+    let s = std::str::from_utf8(b.get(at + 4..at + 4 + n)?).ok()?;
+    Some((s, at + 4 + n))
+}
+
+/// Puts the records of a chunk body into `out` (decompressed if needed): `Ok(false)` if
+/// malformed or failing its CRC, `Err(compression)` for one this reader does not do.
+fn chunk_records(
+    body: &[u8],
+    out: &mut Vec<u8>,
+    zstd: &mut zstd::bulk::Decompressor<'static>,
+) -> Result<bool, String> {
+    let parse = || -> Option<(u64, u32, &str, &[u8])> {
+        let size = u64_at(body, 16)?;
+        let crc = u32_at(body, 24)?;
+        let (compression, at) = str_at(body, 28)?;
+        let n = usize::try_from(u64_at(body, at)?).ok()?;
+        Some((size, crc, compression, body.get(at + 8..at + 8 + n)?))
+    };
+    let Some((size, crc, compression, data)) = parse() else {
+        return Ok(false);
+    };
+    out.clear();
+    match compression {
+        "" => out.extend_from_slice(data),
+        "zstd" => {
+            // A hostile header cannot make us allocate without bound.
+            let Ok(size) = usize::try_from(size) else {
+                return Ok(false);
+            };
+            if size > data.len().saturating_mul(1024).max(1 << 20) {
+                return Ok(false);
+            }
+            out.reserve(size);
+            match zstd.decompress_to_buffer(data, out) {
+                Ok(n) if n == size => {}
+                _ => return Ok(false),
+            }
+        }
+        other => return Err(other.to_string()),
+    }
+    Ok(crc == 0 || crc32fast::hash(out) == crc)
+}
+
+fn dispatch(op: u8, body: &[u8], on: &mut impl FnMut(Event<'_>)) {
+    match op {
+        OP_CHANNEL => {
+            if let (Some(id), Some((topic, _))) = (u16_at(body, 0), str_at(body, 4)) {
+                on(Event::Channel { id, topic });
+            }
+        }
+        OP_MESSAGE => {
+            if let (Some(channel_id), Some(log_time_ns), Some(publish_time_ns)) =
+                (u16_at(body, 0), u64_at(body, 6), u64_at(body, 14))
+            {
+                on(Event::Message(RawMessage {
+                    channel_id,
+                    log_time_ns,
+                    publish_time_ns,
+                    data: &body[22..],
+                }));
+            }
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A file written here is read back by the `mcap` crate (an independent implementation of
+    /// the spec): every message in order with its fields, the summary's statistics and chunk
+    /// indexes, and each chunk through its index (which checks the chunk CRC).
+    #[test]
+    fn the_mcap_crate_reads_back_what_was_written() {
+        let mut w = McapStream::new(Vec::new(), "test", 4096).expect("new");
+        let s = w
+            .add_schema("t/A", "ros1msg", b"uint32 x\n")
+            .expect("schema");
+        let a = w.add_channel(s, "/a", "ros1").expect("channel");
+        let b = w.add_channel(s, "/b", "ros1").expect("channel");
+        let n = 2000u32;
+        for k in 0..n {
+            let ch = if k % 3 == 0 { b } else { a };
+            w.message(ch, k, u64::from(k) * 1000 + 5, 7, |buf| {
+                buf.extend_from_slice(&k.to_le_bytes())
+            })
+            .expect("message");
+            if k == 777 {
+                w.flush().expect("flush");
+            }
+        }
+        let late = w.add_channel(s, "/late", "json").expect("channel");
+        w.message(late, n, 1, 2, |buf| buf.extend_from_slice(b"{}"))
+            .expect("message");
+        assert!(matches!(
+            w.message(9, 0, 0, 0, |_| {}),
+            Err(McapWriteError::UnknownChannel(9))
+        ));
+        let bytes = w.finish().expect("finish");
+
+        let mut k = 0u32;
+        for m in mcap::MessageStream::new(&bytes).expect("stream") {
+            let m = m.expect("message");
+            if k < n {
+                assert_eq!(m.sequence, k);
+                assert_eq!(m.log_time, u64::from(k) * 1000 + 5);
+                assert_eq!(m.publish_time, 7);
+                assert_eq!(&m.data[..], &k.to_le_bytes());
+                assert_eq!(m.channel.topic, if k % 3 == 0 { "/b" } else { "/a" });
+                assert_eq!(m.channel.schema.as_ref().expect("schema").name, "t/A");
+            } else {
+                assert_eq!(m.channel.topic, "/late");
+            }
+            k += 1;
+        }
+        assert_eq!(k, n + 1);
+
+        let summary = mcap::Summary::read(&bytes)
+            .expect("summary")
+            .expect("present");
+        let stats = summary.stats.as_ref().expect("statistics");
+        assert_eq!(stats.message_count, u64::from(n) + 1);
+        assert_eq!(stats.channel_count, 3);
+        assert_eq!(stats.schema_count, 1);
+        assert_eq!(stats.channel_message_counts[&a], 1333);
+        assert_eq!(stats.channel_message_counts[&b], 667);
+        assert_eq!(stats.message_start_time, 1);
+        assert_eq!(stats.message_end_time, u64::from(n - 1) * 1000 + 5);
+        assert!(summary.chunk_indexes.len() > 5);
+        let mut via_index = 0;
+        for idx in &summary.chunk_indexes {
+            for rec in summary.stream_chunk(&bytes, idx).expect("chunk") {
+                rec.expect("record");
+                via_index += 1;
+            }
+        }
+        assert_eq!(via_index, n + 1);
+    }
+
+    /// A file cut anywhere (a crash) still streams every message of its complete chunks.
+    #[test]
+    fn a_truncated_file_streams_its_complete_chunks() {
+        let mut w = McapStream::new(Vec::new(), "test", 1 << 20).expect("new");
+        let s = w
+            .add_schema("t/A", "ros1msg", b"uint32 x\n")
+            .expect("schema");
+        let a = w.add_channel(s, "/a", "ros1").expect("channel");
+        for k in 0..100u32 {
+            w.message(a, k, u64::from(k), 0, |b| {
+                b.extend_from_slice(&k.to_le_bytes())
+            })
+            .expect("message");
+            if k % 10 == 9 {
+                w.flush().expect("flush");
+            }
+        }
+        let bytes = w.finish().expect("finish");
+        let cut = &bytes[..bytes.len() / 2];
+        let got = mcap::MessageStream::new(cut)
+            .expect("stream")
+            .take_while(Result::is_ok)
+            .count();
+        assert!(got > 0 && got < 100 && got % 10 == 0, "{got}");
+    }
+
+    /// The fast reader against the `mcap` crate's writer (an independent implementation), zstd
+    /// and uncompressed chunks and unchunked: the same messages as the crate's own reader.
+    #[test]
+    fn the_fast_reader_reads_what_the_mcap_crate_writes() {
+        for (compression, chunks) in [
+            (Some(mcap::Compression::Zstd), true),
+            (None, true),
+            (None, false),
+        ] {
+            let mut w = mcap::WriteOptions::new()
+                .compression(compression)
+                .use_chunks(chunks)
+                .chunk_size(Some(3000))
+                .create(std::io::Cursor::new(Vec::new()))
+                .expect("writer");
+            let s = w
+                .add_schema("t/A", "ros1msg", b"uint32 x\n")
+                .expect("schema");
+            let a = w
+                .add_channel(s, "/a", "ros1", &BTreeMap::new())
+                .expect("channel");
+            for k in 0..500u32 {
+                let h = mcap::records::MessageHeader {
+                    channel_id: a,
+                    sequence: k,
+                    log_time: u64::from(k) * 10,
+                    publish_time: u64::from(k) * 10 + 1,
+                };
+                w.write_to_known_channel(&h, &k.to_le_bytes())
+                    .expect("write");
+            }
+            w.finish().expect("finish");
+            let bytes = w.into_inner().into_inner();
+            let mut topics = Vec::new();
+            let mut got = Vec::new();
+            let end = read_messages(&bytes, |e| match e {
+                Event::Channel { id, topic } => topics.push((id, topic.to_string())),
+                Event::Message(m) => got.push((
+                    m.channel_id,
+                    m.log_time_ns,
+                    m.publish_time_ns,
+                    m.data.to_vec(),
+                )),
+            })
+            .expect("reads");
+            assert_eq!(end, None, "{compression:?} {chunks}");
+            assert_eq!(topics[0], (a, "/a".to_string()));
+            let theirs: Vec<_> = mcap::MessageStream::new(&bytes)
+                .expect("stream")
+                .map(|m| {
+                    let m = m.expect("message");
+                    (m.channel.id, m.log_time, m.publish_time, m.data.to_vec())
+                })
+                .collect();
+            assert_eq!(got.len(), 500);
+            assert_eq!(got, theirs, "{compression:?} {chunks}");
+        }
+    }
+
+    /// A cut file hands over its complete chunks and says where it stopped; a corrupted chunk
+    /// fails its CRC; something else is not MCAP.
+    #[test]
+    fn the_fast_reader_stops_cleanly_on_bad_files() {
+        let mut w = McapStream::new(Vec::new(), "test", 1 << 20).expect("new");
+        let s = w
+            .add_schema("t/A", "ros1msg", b"uint32 x\n")
+            .expect("schema");
+        let a = w.add_channel(s, "/a", "ros1").expect("channel");
+        for k in 0..100u32 {
+            w.message(a, k, u64::from(k), 0, |b| {
+                b.extend_from_slice(&k.to_le_bytes())
+            })
+            .expect("message");
+            if k % 10 == 9 {
+                w.flush().expect("flush");
+            }
+        }
+        let bytes = w.finish().expect("finish");
+        let count = |b: &[u8]| {
+            let mut n = 0;
+            let end =
+                read_messages(b, |e| n += matches!(e, Event::Message(_)) as u32).expect("mcap");
+            (n, end)
+        };
+        assert_eq!(count(&bytes), (100, None));
+        for cut in [bytes.len() / 3, bytes.len() / 2] {
+            let (n, end) = count(&bytes[..cut]);
+            assert!(n % 10 == 0 && n < 100, "{n}");
+            let why = end.expect("says why");
+            assert!(why.contains("cut"), "{why}");
+        }
+        // Cut in the summary section: every message is there.
+        assert_eq!(count(&bytes[..bytes.len() - 40]), (100, None));
+        let mut bad = bytes.clone();
+        let mid = bad.len() / 2;
+        bad[mid] ^= 0x55;
+        let (n, end) = count(&bad);
+        assert!(n < 100);
+        assert!(end.is_some());
+        assert_eq!(read_messages(b"hello", |_| {}), Err(McapReadError::NotMcap));
+    }
+}
