@@ -710,7 +710,14 @@ impl ClosedLoop {
         Ok(())
     }
 
-    /// The statistics so far.
+    /// Deadline misses so far (cheap: for status reports from the real-time loop).
+    pub fn deadline_misses(&self) -> u64 {
+        self.pacing
+            .as_ref()
+            .map_or(0, crate::pacing::Pacing::misses)
+    }
+
+    /// The statistics so far (allocates: not for the per-tick path).
     pub fn stats(&self) -> LoopStats {
         let mut s = self.stats.clone();
         let fw_errors = self

@@ -20,6 +20,7 @@ pub mod params;
 pub mod progress;
 pub mod replay_cmd;
 pub mod rig_cmd;
+pub mod rt;
 pub mod sim_cmd;
 pub mod stage;
 pub mod summary;

@@ -1,10 +1,12 @@
 //! Run logs: MCAP (Foxglove-readable, zstd chunks) and `candump -l` text, written by a thread of
 //! their own so that the control loop never does I/O.
 //!
-//! The loop pushes fixed-size [`Record`]s into a preallocated batch; full batches go to the
-//! writer thread over a bounded channel and come back empty through a pool, so logging allocates
-//! nothing per tick. Lockstep runs use back-pressure (a full queue waits: the log is complete);
-//! a real-time run would drop and count instead ([`Backpressure::Drop`]).
+//! The loop pushes fixed-size [`Record`]s into a bounded, lock-free single-producer ring
+//! (`rtrb`, preallocated: a push is a copy and an atomic store, no allocation, no syscall, never a
+//! lock); the writer thread polls it (every millisecond when it is empty). Lockstep runs use
+//! back-pressure (a full ring waits: the log is complete); real-time runs drop and count instead
+//! ([`Backpressure::Drop`]). The JSON documents (parameters, summary) travel on a side channel
+//! tagged with the number of records pushed before them, and are written at that position.
 //!
 //! Crash safety: the writer closes the current MCAP chunk and flushes both files at least once a
 //! second of wall time, so a run killed with SIGKILL leaves a file whose every message older than
@@ -30,7 +32,9 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -117,21 +121,22 @@ pub struct LogStats {
     pub mcap_bytes: u64,
 }
 
-/// Records per batch.
-const BATCH: usize = 1024;
-/// Batches in flight (the memory bound: about `POOL·BATCH·size_of::<Record>()`).
-const POOL: usize = 64;
+/// Records the ring holds: at four records per tick, about 8 s of a 1 kHz run.
+const RING: usize = 1 << 15;
 
-enum Msg {
-    Batch(Vec<Record>),
-    Json { topic: &'static str, json: String },
+/// A JSON document and the number of records pushed before it.
+struct JsonDoc {
+    position: u64,
+    topic: &'static str,
+    json: String,
 }
 
 /// The loop's end of the log.
 pub struct LogSink {
-    tx: Option<SyncSender<Msg>>,
-    pool: Receiver<Vec<Record>>,
-    current: Vec<Record>,
+    ring: rtrb::Producer<Record>,
+    json_tx: Option<mpsc::Sender<JsonDoc>>,
+    done: Arc<AtomicBool>,
+    pushed: u64,
     dropped: u64,
     mode: Backpressure,
     handle: Option<JoinHandle<Result<LogStats, HostError>>>,
@@ -178,76 +183,83 @@ impl LogSink {
             Some(p) => Some((p.clone(), File::create(p).map_err(|e| io_err(p, e))?)),
             None => None,
         };
-        let (tx, rx) = mpsc::sync_channel::<Msg>(POOL);
-        let (pool_tx, pool_rx) = mpsc::sync_channel::<Vec<Record>>(POOL + 1);
-        for _ in 0..POOL {
-            let _ = pool_tx.send(Vec::with_capacity(BATCH));
-        }
+        let (ring, records) = rtrb::RingBuffer::<Record>::new(RING);
+        let (json_tx, json_rx) = mpsc::channel::<JsonDoc>();
+        let done = Arc::new(AtomicBool::new(false));
         let iface = iface.to_string();
         let epoch_ns = epoch
             .duration_since(UNIX_EPOCH)
             .unwrap_or_default()
             .as_nanos() as u64;
+        let writer_done = Arc::clone(&done);
         let handle = std::thread::Builder::new()
             .name("recd-log".into())
-            .spawn(move || writer_thread(rx, pool_tx, mcap_file, candump_file, iface, epoch_ns))
+            .spawn(move || {
+                writer_thread(
+                    records,
+                    json_rx,
+                    &writer_done,
+                    mcap_file,
+                    candump_file,
+                    iface,
+                    epoch_ns,
+                )
+            })
             .map_err(|e| HostError::RunFailed(format!("cannot start the log writer: {e}")))?;
         Ok(Some(Self {
-            tx: Some(tx),
-            pool: pool_rx,
-            current: Vec::with_capacity(BATCH),
+            ring,
+            json_tx: Some(json_tx),
+            done,
+            pushed: 0,
             dropped: 0,
             mode,
             handle: Some(handle),
         }))
     }
 
-    /// Adds one record (no allocation, no I/O).
+    /// Adds one record: no allocation, no I/O, no lock. With [`Backpressure::Drop`] a full ring
+    /// drops the record (counted); with [`Backpressure::Block`] it waits for the writer.
     #[inline]
     pub fn push(&mut self, r: Record) {
-        if self.current.len() == self.current.capacity() {
-            self.send_batch();
-            if self.current.capacity() == 0 {
-                self.dropped += 1;
-                return;
-            }
-        }
-        self.current.push(r);
-    }
-
-    fn send_batch(&mut self) {
-        let next = match self.mode {
-            Backpressure::Block => self.pool.recv().ok(),
-            Backpressure::Drop => self.pool.try_recv().ok(),
-        };
-        let Some(next) = next else {
-            // Writer behind (or gone): drop this batch's worth, keep the buffer.
-            self.dropped += self.current.len() as u64;
-            self.current.clear();
-            return;
-        };
-        let full = std::mem::replace(&mut self.current, next);
-        if let Some(tx) = &self.tx {
-            if let Err(e) = tx.send(Msg::Batch(full)) {
-                if let Msg::Batch(b) = e.0 {
-                    self.dropped += b.len() as u64;
+        let mut r = r;
+        loop {
+            match self.ring.push(r) {
+                Ok(()) => {
+                    self.pushed += 1;
+                    return;
+                }
+                Err(rtrb::PushError::Full(back)) => {
+                    let writer_gone = self.handle.as_ref().is_none_or(JoinHandle::is_finished);
+                    if self.mode == Backpressure::Drop || writer_gone {
+                        self.dropped += 1;
+                        return;
+                    }
+                    r = back;
+                    std::thread::yield_now();
                 }
             }
         }
     }
 
-    /// A JSON document on `topic` (run parameters, summary): not for the per-tick path.
+    /// A JSON document on `topic` (run parameters, summary): not for the per-tick path. It is
+    /// written after every record pushed before it.
     pub fn json(&mut self, topic: &'static str, json: String) {
-        self.send_batch_if_any();
-        if let Some(tx) = &self.tx {
-            let _ = tx.send(Msg::Json { topic, json });
+        if let Some(tx) = &self.json_tx {
+            let _ = tx.send(JsonDoc {
+                position: self.pushed,
+                topic,
+                json,
+            });
         }
     }
 
-    fn send_batch_if_any(&mut self) {
-        if !self.current.is_empty() {
-            self.send_batch();
-        }
+    fn close(&mut self) -> Option<Result<LogStats, HostError>> {
+        drop(self.json_tx.take());
+        self.done.store(true, Ordering::Release);
+        self.handle.take().map(|h| match h.join() {
+            Ok(r) => r,
+            Err(_) => Err(HostError::RunFailed("the log writer thread died".into())),
+        })
     }
 
     /// Records dropped so far.
@@ -257,11 +269,9 @@ impl LogSink {
 
     /// Flushes everything, closes the files and returns the writer's counts.
     pub fn finish(mut self) -> Result<LogStats, HostError> {
-        self.send_batch_if_any();
-        drop(self.tx.take());
-        let stats = match self.handle.take().map(JoinHandle::join) {
-            Some(Ok(r)) => r?,
-            _ => return Err(HostError::RunFailed("the log writer thread died".into())),
+        let stats = match self.close() {
+            Some(r) => r?,
+            None => return Err(HostError::RunFailed("the log writer thread died".into())),
         };
         Ok(LogStats {
             dropped: self.dropped,
@@ -271,16 +281,10 @@ impl LogSink {
 }
 
 impl Drop for LogSink {
-    /// A sink dropped without [`LogSink::finish`] (an error path) still hands over what it holds
-    /// and waits for the writer to close the files: nothing already logged is lost.
+    /// A sink dropped without [`LogSink::finish`] (an error path) still lets the writer write
+    /// what it holds and close the files: nothing already logged is lost.
     fn drop(&mut self) {
-        if self.handle.is_some() {
-            self.send_batch_if_any();
-            drop(self.tx.take());
-            if let Some(h) = self.handle.take() {
-                let _ = h.join();
-            }
-        }
+        let _ = self.close();
     }
 }
 
@@ -447,123 +451,179 @@ impl Mcap {
     }
 }
 
+struct Sinks {
+    mcap: Option<Mcap>,
+    candump: Option<(PathBuf, BufWriter<File>)>,
+    stats: LogStats,
+    line: String,
+    last_state: Option<u8>,
+    iface: String,
+    epoch_ns: u64,
+}
+
+impl Sinks {
+    fn record(&mut self, r: &Record, wall_ns: u64) -> Result<(), HostError> {
+        let (mcap, candump, stats, line, last_state, iface, epoch_ns) = (
+            &mut self.mcap,
+            &mut self.candump,
+            &mut self.stats,
+            &mut self.line,
+            &mut self.last_state,
+            &self.iface,
+            self.epoch_ns,
+        );
+        match r {
+            Record::Frame {
+                t_us,
+                dir,
+                frame,
+                rx_ns,
+            } => {
+                if let Some(m) = mcap.as_mut() {
+                    let ch = if *dir == Dir::HostToFirmware {
+                        m.ch_tx
+                    } else {
+                        m.ch_rx
+                    };
+                    let publish = if *rx_ns != 0 { *rx_ns } else { wall_ns };
+                    m.write(ch, *t_us, publish, |b| ros1::can_frame(b, frame))?;
+                    stats.mcap_messages += 1;
+                }
+                if let Some((p, w)) = candump.as_mut() {
+                    line.clear();
+                    candump_line(line, epoch_ns + t_us * 1000, iface, frame);
+                    w.write_all(line.as_bytes()).map_err(|e| io_err(p, e))?;
+                    stats.candump_lines += 1;
+                }
+            }
+            Record::Plant { t_us, plant } => {
+                if let Some(m) = mcap.as_mut() {
+                    m.write(m.ch_plant, *t_us, wall_ns, |b| ros1::plant(b, plant))?;
+                    stats.mcap_messages += 1;
+                }
+            }
+            Record::Status { t_us, status } => {
+                if let Some(m) = mcap.as_mut() {
+                    m.write(m.ch_status, *t_us, wall_ns, |b| ros1::status(b, status))?;
+                    stats.mcap_messages += 1;
+                }
+            }
+            Record::StateChange {
+                t_us,
+                from,
+                to,
+                faults,
+            } => {
+                if *last_state == Some(*to) {
+                    return Ok(());
+                }
+                *last_state = Some(*to);
+                if let Some(m) = mcap.as_mut() {
+                    m.write(m.ch_state, *t_us, wall_ns, |b| {
+                        b.extend_from_slice(&[*from, *to]);
+                        b.extend_from_slice(&faults.to_le_bytes());
+                    })?;
+                    stats.mcap_messages += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn json(&mut self, doc: &JsonDoc, wall_ns: u64) -> Result<(), HostError> {
+        let (mcap, stats, topic, json) = (&mut self.mcap, &mut self.stats, doc.topic, &doc.json);
+        if let Some(m) = mcap.as_mut() {
+            let id = match m.ch_json.get(topic) {
+                Some(id) => *id,
+                None => {
+                    let id =
+                        m.w.add_channel(m.json_schema, topic, "json")
+                            .map_err(|e| mcap_err(&m.path, e))?;
+                    m.ch_json.insert(topic, id);
+                    id
+                }
+            };
+            m.write(id, 0, wall_ns, |b| b.extend_from_slice(json.as_bytes()))?;
+            stats.mcap_messages += 1;
+        }
+        Ok(())
+    }
+}
+
+fn wall_now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default()
+        .as_nanos() as u64
+}
+
 fn writer_thread(
-    rx: Receiver<Msg>,
-    pool: SyncSender<Vec<Record>>,
+    mut records: rtrb::Consumer<Record>,
+    json_rx: Receiver<JsonDoc>,
+    done: &AtomicBool,
     mcap_file: Option<(PathBuf, File)>,
     candump_file: Option<(PathBuf, File)>,
     iface: String,
     epoch_ns: u64,
 ) -> Result<LogStats, HostError> {
-    let mut mcap = match mcap_file {
-        Some((p, f)) => Some(Mcap::open(p, f)?),
-        None => None,
+    let mut sinks = Sinks {
+        mcap: match mcap_file {
+            Some((p, f)) => Some(Mcap::open(p, f)?),
+            None => None,
+        },
+        candump: candump_file.map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f))),
+        stats: LogStats::default(),
+        line: String::with_capacity(64),
+        last_state: None,
+        iface,
+        epoch_ns,
     };
-    let mut candump = candump_file.map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f)));
-    let mut stats = LogStats::default();
-    let mut line = String::with_capacity(64);
-    let wall_now_ns = || {
-        SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .unwrap_or_default()
-            .as_nanos() as u64
-    };
+    let mut docs: std::collections::VecDeque<JsonDoc> = std::collections::VecDeque::new();
+    let mut consumed = 0u64;
     let mut last_flush = Instant::now();
-    let mut last_state: Option<u8> = None;
     loop {
-        let msg = match rx.recv_timeout(Duration::from_millis(250)) {
-            Ok(m) => Some(m),
-            Err(RecvTimeoutError::Timeout) => None,
-            Err(RecvTimeoutError::Disconnected) => break,
-        };
+        // Seen before looking at the ring: if set, every push happened before this load.
+        let finishing = done.load(Ordering::Acquire);
+        docs.extend(json_rx.try_iter());
         let wall_ns = wall_now_ns();
-        match msg {
-            Some(Msg::Batch(mut batch)) => {
-                for r in batch.iter() {
-                    match r {
-                        Record::Frame {
-                            t_us,
-                            dir,
-                            frame,
-                            rx_ns,
-                        } => {
-                            if let Some(m) = &mut mcap {
-                                let ch = if *dir == Dir::HostToFirmware {
-                                    m.ch_tx
-                                } else {
-                                    m.ch_rx
-                                };
-                                let publish = if *rx_ns != 0 { *rx_ns } else { wall_ns };
-                                m.write(ch, *t_us, publish, |b| ros1::can_frame(b, frame))?;
-                                stats.mcap_messages += 1;
-                            }
-                            if let Some((p, w)) = &mut candump {
-                                line.clear();
-                                candump_line(&mut line, epoch_ns + t_us * 1000, &iface, frame);
-                                w.write_all(line.as_bytes()).map_err(|e| io_err(p, e))?;
-                                stats.candump_lines += 1;
-                            }
-                        }
-                        Record::Plant { t_us, plant } => {
-                            if let Some(m) = &mut mcap {
-                                m.write(m.ch_plant, *t_us, wall_ns, |b| ros1::plant(b, plant))?;
-                                stats.mcap_messages += 1;
-                            }
-                        }
-                        Record::Status { t_us, status } => {
-                            if let Some(m) = &mut mcap {
-                                m.write(m.ch_status, *t_us, wall_ns, |b| ros1::status(b, status))?;
-                                stats.mcap_messages += 1;
-                            }
-                        }
-                        Record::StateChange {
-                            t_us,
-                            from,
-                            to,
-                            faults,
-                        } => {
-                            if last_state == Some(*to) {
-                                continue;
-                            }
-                            last_state = Some(*to);
-                            if let Some(m) = &mut mcap {
-                                m.write(m.ch_state, *t_us, wall_ns, |b| {
-                                    b.extend_from_slice(&[*from, *to]);
-                                    b.extend_from_slice(&faults.to_le_bytes());
-                                })?;
-                                stats.mcap_messages += 1;
-                            }
-                        }
-                    }
-                }
-                batch.clear();
-                let _ = pool.try_send(batch);
+        while docs.front().is_some_and(|d| d.position <= consumed) {
+            if let Some(d) = docs.pop_front() {
+                sinks.json(&d, wall_ns)?;
             }
-            Some(Msg::Json { topic, json }) => {
-                if let Some(m) = &mut mcap {
-                    let id = match m.ch_json.get(topic) {
-                        Some(id) => *id,
-                        None => {
-                            let id =
-                                m.w.add_channel(m.json_schema, topic, "json")
-                                    .map_err(|e| mcap_err(&m.path, e))?;
-                            m.ch_json.insert(topic, id);
-                            id
-                        }
-                    };
-                    m.write(id, 0, wall_ns, |b| b.extend_from_slice(json.as_bytes()))?;
-                    stats.mcap_messages += 1;
+        }
+        let available = records.slots() as u64;
+        let take = match docs.front() {
+            Some(d) => available.min(d.position - consumed),
+            None => available,
+        };
+        if take > 0 {
+            if let Ok(chunk) = records.read_chunk(take as usize) {
+                let (a, b) = chunk.as_slices();
+                for r in a.iter().chain(b) {
+                    sinks.record(r, wall_ns)?;
                 }
+                chunk.commit_all();
+                consumed += take;
             }
-            None => {}
+        } else if finishing {
+            break;
+        } else {
+            std::thread::sleep(Duration::from_millis(1));
         }
         if last_flush.elapsed() >= Duration::from_millis(500) {
-            flush(&mut mcap, &mut candump)?;
+            flush(&mut sinks.mcap, &mut sinks.candump)?;
             last_flush = Instant::now();
         }
     }
-    flush(&mut None, &mut candump)?;
-    if let Some(m) = mcap {
+    // Documents sent after the last record (the summary).
+    docs.extend(json_rx.try_iter());
+    let wall_ns = wall_now_ns();
+    for d in docs {
+        sinks.json(&d, wall_ns)?;
+    }
+    let mut stats = sinks.stats;
+    flush(&mut None, &mut sinks.candump)?;
+    if let Some(m) = sinks.mcap {
         let file = m.w.finish().map_err(|e| mcap_err(&m.path, e))?;
         drop(file);
         stats.mcap_bytes = std::fs::metadata(&m.path).map(|md| md.len()).unwrap_or(0);
@@ -656,7 +716,8 @@ mod tests {
         (n, complete)
     }
 
-    /// Every record pushed reaches the file, in both back-pressure modes, tail included.
+    /// Every record pushed reaches the file, in both back-pressure modes, tail included, and
+    /// each JSON document lands exactly where it was sent among the records.
     #[test]
     fn every_record_reaches_the_file() {
         for mode in [Backpressure::Block, Backpressure::Drop] {
@@ -670,8 +731,12 @@ mod tests {
                     .expect("a sink");
             let frame = Frame::new(CanId::new(0x110).expect("id"), &[1, 2, 3, 4, 5, 6, 7, 8])
                 .expect("frame");
-            let n = 5 * BATCH as u64 + 290;
+            let n = 3 * RING as u64 + 290;
+            sink.json("/run/params", "{}".into());
             for k in 0..n {
+                if k == 1234 {
+                    sink.json("/run/mid", "{}".into());
+                }
                 sink.push(Record::Frame {
                     t_us: k * 1000,
                     dir: Dir::HostToFirmware,
@@ -687,7 +752,16 @@ mod tests {
             assert_eq!(stats.dropped, 0, "{mode:?}");
             let (count, complete) = count_mcap(&path);
             assert!(complete, "{mode:?}");
-            assert_eq!(count, n + 1, "{mode:?}");
+            assert_eq!(count, n + 3, "{mode:?}");
+            let bytes = std::fs::read(&path).expect("read");
+            let topics: Vec<String> = mcap::MessageStream::new(&bytes)
+                .expect("mcap")
+                .map(|m| m.expect("message").channel.topic.clone())
+                .collect();
+            assert_eq!(topics[0], "/run/params");
+            assert_eq!(topics[1 + 1234], "/run/mid");
+            assert_eq!(topics[topics.len() - 1], "/run/summary");
+            assert_eq!(topics.iter().filter(|t| t.starts_with("/run")).count(), 3);
             let _ = std::fs::remove_file(&path);
         }
     }

@@ -193,15 +193,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
     if let Some(log) = &mut log {
         log.json("/run/params", run_params_json(args, &run_params, &bus_name));
     }
-    let realtime_setup = if args.realtime {
-        let notes = crate::pacing::enter_realtime(!args.no_rt_priority);
-        for n in notes.iter().filter(|n| n.starts_with("warning")) {
-            eprintln!("recd: {n}");
-        }
-        notes
-    } else {
-        Vec::new()
-    };
+    let mut realtime_setup = Vec::new();
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
         let mut run = ClosedLoop::new(ClosedLoopConfig {
@@ -217,13 +209,36 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         if let Some(sink) = log.take() {
             run.attach_log(sink);
         }
-        let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
-        while !stopped() && run.tick()? {
-            if run.sim().ticks_done() & CHECK_MASK == 0 {
-                progress.update(run.sim().ticks_done());
+        if args.realtime {
+            // The loop on the real-time thread; signals and the progress bar on tokio's side.
+            let options = crate::rt::RtOptions {
+                fifo: !args.no_rt_priority,
+                total_ticks: run.sim().total_ticks(),
+                quiet: args.json,
+            };
+            let (result, notes) = crate::rt::run(options, |ctx| -> Result<(), HostError> {
+                while !stopped() && !ctx.stop_requested() && run.tick()? {
+                    let done = run.sim().ticks_done();
+                    if done % 100 == 0 {
+                        ctx.report(crate::rt::Status {
+                            ticks: done,
+                            deadline_misses: run.deadline_misses(),
+                        });
+                    }
+                }
+                Ok(())
+            })?;
+            realtime_setup = notes;
+            result?;
+        } else {
+            let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
+            while !stopped() && run.tick()? {
+                if run.sim().ticks_done() & CHECK_MASK == 0 {
+                    progress.update(run.sim().ticks_done());
+                }
             }
+            progress.finish();
         }
-        progress.finish();
         let stats = run.stats();
         log = run.take_log();
         (run.sim().clone(), Some(stats), Some(controller.name()))

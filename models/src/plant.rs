@@ -418,6 +418,77 @@ impl Plant {
         sample
     }
 
+    /// Advances the quarter car by `dt_s` with a damper force given from outside (a HIL bench:
+    /// the real damper's measured force), held constant over the step (zero-order hold, as a
+    /// sampled measurement is), instead of the damper model. RK4 on the four mechanical states;
+    /// the phase currents are left alone. The sample carries that force; its electrical fields
+    /// are zero (the real damper's are on the bench).
+    pub fn step_with_force(
+        &mut self,
+        dt_s: f64,
+        road_start_m: f64,
+        road_end_m: f64,
+        force_n: f64,
+    ) -> PlantSample {
+        let (ks, kt) = (
+            self.qc.spring_stiffness_n_per_m,
+            self.qc.tyre_stiffness_n_per_m,
+        );
+        let slope = (road_end_m - road_start_m) / dt_s;
+        let d = |x: &[f64; 4], road: f64| {
+            let spring = ks * (x[0] - x[2]);
+            let tyre = kt * (x[2] - road);
+            [
+                x[1],
+                (-spring - force_n) * self.inv_sprung_mass,
+                x[3],
+                (spring + force_n - tyre) * self.inv_unsprung_mass,
+            ]
+        };
+        let add = |x: &[f64; 4], a: f64, y: &[f64; 4]| {
+            [
+                x[0] + a * y[0],
+                x[1] + a * y[1],
+                x[2] + a * y[2],
+                x[3] + a * y[3],
+            ]
+        };
+        let s = &self.state;
+        let x = [
+            s.sprung_position_m,
+            s.sprung_velocity_mps,
+            s.unsprung_position_m,
+            s.unsprung_velocity_mps,
+        ];
+        let h = dt_s;
+        let r_mid = road_start_m + slope * 0.5 * h;
+        let k1 = d(&x, road_start_m);
+        let k2 = d(&add(&x, 0.5 * h, &k1), r_mid);
+        let k3 = d(&add(&x, 0.5 * h, &k2), r_mid);
+        let k4 = d(&add(&x, h, &k3), road_end_m);
+        let mut y = x;
+        for i in 0..4 {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+        }
+        self.state.sprung_position_m = y[0];
+        self.state.sprung_velocity_mps = y[1];
+        self.state.unsprung_position_m = y[2];
+        self.state.unsprung_velocity_mps = y[3];
+        let piston_m = y[0] - y[2];
+        let v = y[1] - y[3];
+        PlantSample {
+            road_m: road_end_m,
+            state: self.state,
+            piston_position_m: piston_m,
+            piston_velocity_mps: v,
+            body_accel_mps2: (-ks * piston_m - force_n) * self.inv_sprung_mass,
+            damper_force_n: force_n,
+            road_holding: self.qc.road_holding(y[2], road_end_m),
+            damper_power_w: force_n * v,
+            ..PlantSample::default()
+        }
+    }
+
     /// The sample at the current state with loads `loads` (no time advance).
     pub fn sample(&self, road_m: f64, loads: &PhaseLoads) -> PlantSample {
         let modes = match &self.damper {
@@ -474,6 +545,62 @@ fn axpy(x: &Vector, a: f64, y: &Vector) -> Vector {
 
 #[cfg(test)]
 mod tests {
+
+    /// With no damper force and a level road the quarter car is conservative: its energy after
+    /// 20 s of free vibration (20,000 RK4 steps) equals the initial energy within 1e-4 (RK4's
+    /// own dissipation is about (hω)⁶/144 per step: 2e-5 at the 11.5 Hz wheel hop).
+    #[test]
+    fn step_with_force_conserves_energy_without_damping() {
+        let qc = QuarterCarParams::default();
+        let mut p = Plant::new(
+            qc,
+            DamperModel::Linear {
+                damping_ns_per_m: 0.0,
+            },
+            1,
+        );
+        p.set_state(PlantState {
+            sprung_position_m: 0.02,
+            unsprung_position_m: -0.01,
+            ..PlantState::default()
+        });
+        let energy = |s: &PlantState| {
+            0.5 * qc.sprung_mass_kg * s.sprung_velocity_mps.powi(2)
+                + 0.5 * qc.unsprung_mass_kg * s.unsprung_velocity_mps.powi(2)
+                + 0.5
+                    * qc.spring_stiffness_n_per_m
+                    * (s.sprung_position_m - s.unsprung_position_m).powi(2)
+                + 0.5 * qc.tyre_stiffness_n_per_m * s.unsprung_position_m.powi(2)
+        };
+        let e0 = energy(p.state());
+        for _ in 0..20_000 {
+            p.step_with_force(1e-3, 0.0, 0.0, 0.0);
+        }
+        let e1 = energy(p.state());
+        assert!(((e1 - e0) / e0).abs() < 1e-4, "{e0} -> {e1}");
+        // A constant force shifts the equilibrium by F/k_s (piston) and 0 at the tyre: the mean
+        // piston position over whole periods approaches −F/k_s.
+        let mut q = Plant::new(
+            qc,
+            DamperModel::Linear {
+                damping_ns_per_m: 0.0,
+            },
+            1,
+        );
+        let f = 216.0;
+        let mut sum = 0.0;
+        let n = 200_000;
+        for _ in 0..n {
+            sum += q.step_with_force(1e-3, 0.0, 0.0, f).piston_position_m;
+        }
+        let mean = sum / f64::from(n);
+        let expect = -f / qc.spring_stiffness_n_per_m;
+        assert!(
+            ((mean - expect) / expect).abs() < 0.01,
+            "{mean} vs {expect}"
+        );
+    }
+
     use super::*;
 
     /// The production scheme (2 sub-steps, quasi-static fast phases) against a 16-sub-step

@@ -161,6 +161,24 @@ impl Simulation {
         &self.last
     }
 
+    /// Advances one tick with the damper force given from outside (a HIL bench, see
+    /// [`Plant::step_with_force`]) and returns the sample at its end; road, comfort filter and
+    /// metrics as in [`Simulation::tick`].
+    #[inline]
+    pub fn tick_with_force(&mut self, force_n: f64) -> &PlantSample {
+        let t_mid = (self.tick as f64 + 0.5) * self.dt_s;
+        let (speed_kmh, class) = self.conditions(t_mid);
+        let road_start = self.road.elevation_m();
+        let road_end = self.road.advance(speed_kmh / 3.6 * self.dt_s, class);
+        self.last = self
+            .plant
+            .step_with_force(self.dt_s, road_start, road_end, force_n);
+        let weighted = self.comfort.step(self.dt_s, self.last.body_accel_mps2);
+        self.metrics.push(&self.last, weighted, self.dt_s);
+        self.tick += 1;
+        &self.last
+    }
+
     /// The metrics so far.
     pub fn summary(&self) -> RideSummary {
         self.metrics.summary()

@@ -250,3 +250,54 @@ fn hydraulic_is_stable_everywhere_and_holds_the_road_on_b_and_c() {
         }
     }
 }
+
+/// The HIL quarter car (`Simulation::tick_with_force`): fed the force of a linear damper
+/// measured one tick late, as a bench delivers it (RIG_FEEDBACK of the last rig tick), the ride
+/// stays within 3% of the exact stationary solution for that damper. The one-tick delay is the
+/// only difference from the model-in-the-loop run.
+#[test]
+fn hil_quarter_car_with_a_sampled_linear_force_matches_lyapunov() {
+    let params = Params::default();
+    for (c, class, speed, seed) in [
+        (1500.0, RoadClass::C, 35.0, 5),
+        (3000.0, RoadClass::B, 100.0, 6),
+    ] {
+        let (piston, weighted, holding, _) = lyapunov(&params, c, class, speed);
+        let mut sim = Simulation::new(SimConfig {
+            params,
+            road_class: class,
+            speed: SpeedProfile::Constant { speed_kmh: speed },
+            duration_s: 4000.0,
+            seed,
+            // Not used by tick_with_force.
+            damper: DamperModel::Linear {
+                damping_ns_per_m: 0.0,
+            },
+        });
+        let mut measured_n = 0.0;
+        while !sim.finished() {
+            let v = sim.tick_with_force(measured_n).piston_velocity_mps;
+            measured_n = c * v;
+        }
+        let s = sim.summary();
+        let tag = format!("HIL c={c} class {class} {speed} km/h");
+        assert_close(
+            &format!("{tag} piston speed"),
+            s.rms_piston_speed_mps,
+            piston,
+            0.03,
+        );
+        assert_close(
+            &format!("{tag} weighted accel"),
+            s.rms_weighted_body_accel_mps2,
+            weighted,
+            0.03,
+        );
+        assert_close(
+            &format!("{tag} road holding"),
+            s.rms_road_holding,
+            holding,
+            0.03,
+        );
+    }
+}
