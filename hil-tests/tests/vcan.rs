@@ -532,6 +532,83 @@ fn bench_over_vcan() {
     );
 }
 
+/// True HIL over vcan: `bench --profile quarter-car` integrates the quarter car with the force
+/// that `rig-sim` measures on its REC damper (under `firmware`), and commands the rig with the
+/// piston displacement. On the same road (class C, 35 km/h, seed 1) the ride equals the
+/// model-in-the-loop run of `recd sim` (the same REC damper and firmware, integrated inside the
+/// plant) within 10%: the only differences are the force arriving one or two rig ticks late and
+/// the emulated CPU's jitter.
+fn quarter_car_hil_over_vcan() {
+    let fw = start_firmware(BUS, 0);
+    let rig = spawn_recd(&["rig-sim", "--bus", BUS, "--rig-bus", "vcan1"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let out = recd(&[
+        "bench",
+        "--bus",
+        BUS,
+        "--rig-bus",
+        "vcan1",
+        "--profile",
+        "quarter-car:C:35",
+        "--duration",
+        "10.5",
+        "--json",
+        "--no-rt-priority",
+        "--feedback-timeout-ms",
+        "50",
+    ]);
+    for p in [&fw, &rig] {
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &p.id().to_string()])
+            .status();
+    }
+    let _ = fw.wait_with_output();
+    let _ = rig.wait_with_output();
+    let v = json_of(&out);
+    let q = &v["quarter_car"];
+    assert!(q.is_object(), "{v}");
+    assert!(
+        (q["hil_time_s"].as_f64().expect("t") - 10.0).abs() < 0.01,
+        "{q}"
+    );
+    let mil = sim(&[
+        "--road",
+        "C",
+        "--speed",
+        "35",
+        "--duration",
+        "10",
+        "--seed",
+        "1",
+    ]);
+    for key in ["rms_piston_speed_mps", "rms_weighted_body_accel_mps2"] {
+        let (hil, reference) = (
+            q[key].as_f64().expect("hil"),
+            mil[key].as_f64().expect("mil"),
+        );
+        assert!(
+            (hil / reference - 1.0).abs() < 0.10,
+            "{key}: HIL {hil} vs model in the loop {reference}"
+        );
+    }
+    // The rig followed: its measured piston speed is the quarter car's (the last 0.5 s ramp back
+    // to centre is outside the measuring window).
+    let measured = v["rms_piston_speed_mps"].as_f64().expect("rms");
+    let modelled = q["rms_piston_speed_mps"].as_f64().expect("rms");
+    assert!(
+        (measured / modelled - 1.0).abs() < 0.10,
+        "rig {measured} vs quarter car {modelled}"
+    );
+    assert!(
+        v["firmware_states"]
+            .as_array()
+            .expect("states")
+            .iter()
+            .any(|s| s == "Active"),
+        "{v}"
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if !have_iface(BUS) {
@@ -557,7 +634,7 @@ fn main() {
         }
     );
     let filter = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned();
-    let tests: [(&str, fn()); 9] = [
+    let tests: [(&str, fn()); 10] = [
         (
             "lockstep_over_vcan_matches_loopback",
             lockstep_over_vcan_matches_loopback,
@@ -585,6 +662,7 @@ fn main() {
         ),
         ("logs_replay_onto_the_bus", logs_replay_onto_the_bus),
         ("bench_over_vcan", bench_over_vcan),
+        ("quarter_car_hil_over_vcan", quarter_car_hil_over_vcan),
     ];
     let (mut passed, mut failed) = (0, 0);
     for (name, f) in tests {

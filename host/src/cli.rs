@@ -41,9 +41,17 @@ pub struct BenchArgs {
     /// The rig's CAN interface (default: the damper's).
     #[arg(long)]
     pub rig_bus: Option<String>,
-    /// `sine:AMP_MM:FREQ_HZ` or `triangle:AMP_MM:FREQ_HZ` (e.g. the paper's sine:4.5:15).
+    /// `sine:AMP_MM:FREQ_HZ`, `triangle:AMP_MM:FREQ_HZ` (e.g. the paper's sine:4.5:15), or
+    /// `quarter-car[:CLASS[:KMH]]` (true HIL: the quarter car on an ISO 8608 road, default C at
+    /// 35 km/h, integrated with the measured damper force; the rig follows its piston).
     #[arg(long)]
     pub profile: String,
+    /// Parameter file for the quarter car and the road (TOML; any subset of `recd params`).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Road seed (quarter-car).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Duration including the 0.5 s ramps in and out, s.
     #[arg(long, default_value_t = 5.0)]
     pub duration: f64,

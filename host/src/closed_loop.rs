@@ -201,6 +201,10 @@ pub struct ClosedLoop {
     in_episode: bool,
     fault_seen_us: Option<u64>,
     unnamed_event: Option<(usize, Option<FaultKind>)>,
+    /// Fail-safe events as the loop records them (fixed size: no allocation when a fault
+    /// comes); named in [`ClosedLoop::stats`].
+    events: heapless::Vec<RawEvent, MAX_EVENTS>,
+    events_overflow: u64,
     stats: LoopStats,
     vel_err_sq: f64,
     vel_n: u64,
@@ -210,6 +214,28 @@ pub struct ClosedLoop {
     log: Option<crate::log::LogSink>,
     logged_state: WireState,
     pacing: Option<crate::pacing::Pacing>,
+}
+
+/// Fail-safe events a run keeps (later ones are counted, not kept).
+const MAX_EVENTS: usize = 256;
+
+/// What is known of an event's fault when it happens.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum EventFault {
+    /// The firmware's latched faults.
+    Faults(Faults),
+    /// The stage shorted on its own (no valid LOAD_COMMAND in time).
+    StageTimeout,
+    /// Not yet reported: named by the next FW_STATUS in Fault, else by the injection.
+    Pending,
+}
+
+/// A fail-safe event as recorded in the loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RawEvent {
+    t_us: u64,
+    fault: EventFault,
+    latency_us: u64,
 }
 
 /// HOST_CONTROL period, µs.
@@ -278,9 +304,10 @@ impl ClosedLoop {
             transport,
             controller: cfg.controller,
             corner: cfg.corner,
+            // One onset per injection at most: never grows in the loop.
+            pending_onsets: Vec::with_capacity(injections.len()),
             injections,
             next_injection: 0,
-            pending_onsets: Vec::new(),
             firmware_dead: false,
             host_silent: false,
             host_counter: 0,
@@ -290,6 +317,8 @@ impl ClosedLoop {
             in_episode: false,
             fault_seen_us: None,
             unnamed_event: None,
+            events: heapless::Vec::new(),
+            events_overflow: 0,
             stats: LoopStats::default(),
             vel_err_sq: 0.0,
             vel_n: 0,
@@ -453,7 +482,9 @@ impl ClosedLoop {
         let faults = Faults::from_bits(s.faults).faults_only();
         if let Some((index, _)) = self.unnamed_event {
             if s.state == WireState::Fault && !faults.is_empty() {
-                self.stats.failsafe_events[index].fault = fault_names(faults);
+                if let Some(e) = self.events.get_mut(index) {
+                    e.fault = EventFault::Faults(faults);
+                }
                 self.unnamed_event = None;
             }
         }
@@ -488,18 +519,21 @@ impl ClosedLoop {
                 .map(|s| Faults::from_bits(s.faults).faults_only())
                 .filter(|f| !f.is_empty());
             let fault = match (reported, fw_fault, stage_short) {
-                (Some(f), true, _) => fault_names(f),
-                (_, false, true) => "stage_timeout".to_string(),
+                (Some(f), true, _) => EventFault::Faults(f),
+                (_, false, true) => EventFault::StageTimeout,
                 _ => {
-                    self.unnamed_event = Some((self.stats.failsafe_events.len(), kind));
-                    "pending".to_string()
+                    self.unnamed_event = Some((self.events.len(), kind));
+                    EventFault::Pending
                 }
             };
-            self.stats.failsafe_events.push(FailsafeEvent {
-                t_s: now_us as f64 * 1e-6,
+            let event = RawEvent {
+                t_us: now_us,
                 fault,
-                latency_ms: now_us.saturating_sub(onset_us) as f64 * 1e-3,
-            });
+                latency_us: now_us.saturating_sub(onset_us),
+            };
+            if self.events.push(event).is_err() {
+                self.events_overflow += 1;
+            }
             self.in_episode = true;
         } else if self.in_episode && !faulted {
             self.in_episode = false;
@@ -727,11 +761,29 @@ impl ClosedLoop {
         if let Transport::Loopback { bus, .. } = &self.transport {
             s.dropped_frames += bus.dropped();
         }
-        if let Some((index, kind)) = self.unnamed_event {
-            if s.failsafe_events[index].fault == "pending" {
-                s.failsafe_events[index].fault =
-                    kind.map_or("unknown", FaultKind::name).to_string();
-            }
+        let pending_kind = self.unnamed_event.map(|(_, kind)| kind);
+        s.failsafe_events = self
+            .events
+            .iter()
+            .map(|e| FailsafeEvent {
+                t_s: e.t_us as f64 * 1e-6,
+                fault: match e.fault {
+                    EventFault::Faults(f) => fault_names(f),
+                    EventFault::StageTimeout => "stage_timeout".to_string(),
+                    EventFault::Pending => pending_kind
+                        .flatten()
+                        .map_or("unknown", FaultKind::name)
+                        .to_string(),
+                },
+                latency_ms: e.latency_us as f64 * 1e-3,
+            })
+            .collect();
+        if self.events_overflow > 0 {
+            s.failsafe_events.push(FailsafeEvent {
+                t_s: self.sim.time_s(),
+                fault: format!("{} more events not kept", self.events_overflow),
+                latency_ms: 0.0,
+            });
         }
         s.velocity_estimate_rms_error_mps = if self.vel_n > 0 {
             (self.vel_err_sq / self.vel_n as f64).sqrt()

@@ -90,25 +90,43 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                     why: format!("{} must be positive", args.feedback_timeout_ms),
                 });
             }
-            let s = rig_cmd::bench(
-                &args.bus,
-                args.rig_bus.as_deref(),
-                &args.profile,
-                args.duration,
+            let s = rig_cmd::bench(&rig_cmd::BenchOptions {
+                bus: args.bus.clone(),
+                rig_bus: args.rig_bus.clone(),
+                profile: args.profile.clone(),
+                duration_s: args.duration,
                 controller,
                 corner,
-                args.feedback_timeout_ms,
-                args.log.clone(),
-                !args.no_rt_priority,
-            )?;
+                feedback_timeout_ms: args.feedback_timeout_ms,
+                log: args.log.clone(),
+                rt_priority: !args.no_rt_priority,
+                params: params::RunParams::load(args.params.as_deref())?,
+                seed: args.seed,
+                quiet: args.json,
+            })?;
             let out = if args.json {
                 json(&s)
             } else {
-                format!(
+                let mut text = format!(
                     "{}: rms piston speed {:.4} m/s, equivalent damping {:.0} N·s/m, harvested {:.2} W, firmware {:?}\n",
                     s.profile, s.rms_piston_speed_mps, s.equivalent_damping_ns_per_m, s.mean_harvested_power_w, s.firmware_states
-                )
+                );
+                if let Some(q) = &s.quarter_car {
+                    text.push_str(&format!(
+                        "quarter car (class {} at {} km/h, {:.1} s in the loop): rms piston speed {:.4} m/s, rms weighted body accel {:.3} m/s², rms road holding {:.3}, max {:.3}\n",
+                        q.road_class, q.speed_kmh, q.hil_time_s, q.rms_piston_speed_mps, q.rms_weighted_body_accel_mps2, q.rms_road_holding, q.max_road_holding
+                    ));
+                }
+                text
             };
+            if let Some(why) = &s.stopped_on_rig_limit {
+                return Err(HostError::FailedWithReport {
+                    stdout: out,
+                    message: format!(
+                        "rig limit: the rig was told to hold before a command with {why}"
+                    ),
+                });
+            }
             if let Some(ms) = s.stopped_after_feedback_loss_ms {
                 return Err(HostError::FailedWithReport {
                     stdout: out,

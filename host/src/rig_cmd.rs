@@ -19,7 +19,9 @@ use firmware::protocol::{
 };
 use firmware::{Corner, Frame};
 use models::rig::KinematicRig;
-use models::{PhaseLoads, PlantSample};
+use models::{
+    DamperModel, PhaseLoads, PlantSample, RoadClass, SimConfig, Simulation, SpeedProfile,
+};
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -41,6 +43,15 @@ pub enum Profile {
         amplitude_m: f64,
         /// Frequency, Hz.
         frequency_hz: f64,
+    },
+    /// True HIL: the host integrates the quarter car (paper Table 1) on an ISO 8608 road with
+    /// the damper force measured by the rig, and commands the rig with the resulting piston
+    /// displacement. The limits are checked every tick (the motion is not known in advance).
+    QuarterCar {
+        /// Road class.
+        road: RoadClass,
+        /// Vehicle speed, km/h.
+        speed_kmh: f64,
     },
 }
 
@@ -77,9 +88,24 @@ impl Profile {
         };
         let parts: Vec<&str> = text.split(':').collect();
         let (kind, amp, freq) = match parts.as_slice() {
+            ["quarter-car", rest @ ..] if rest.len() <= 2 => {
+                let road = match rest.first() {
+                    None => RoadClass::C,
+                    Some(c) => RoadClass::parse(c)
+                        .ok_or_else(|| bad(format!("road class `{c}` is not A..H")))?,
+                };
+                let speed_kmh = match rest.get(1) {
+                    None => 35.0,
+                    Some(v) => v
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|v| v.is_finite() && *v > 0.0 && *v <= 250.0)
+                        .ok_or_else(|| bad(format!("speed `{v}` km/h is not in (0, 250]")))?,
+                };
+                return Ok(Profile::QuarterCar { road, speed_kmh });
+            }
             [k, a, f] => (*k, *a, *f),
-            ["quarter-car"] => return Err(bad("`quarter-car` (true HIL) is not in this build yet: use sine:AMP_MM:FREQ_HZ or triangle:AMP_MM:FREQ_HZ".into())),
-            _ => return Err(bad(format!("`{text}`: expected sine:AMP_MM:FREQ_HZ or triangle:AMP_MM:FREQ_HZ"))),
+            _ => return Err(bad(format!("`{text}`: expected sine:AMP_MM:FREQ_HZ, triangle:AMP_MM:FREQ_HZ or quarter-car[:CLASS[:KMH]]"))),
         };
         let num = |s: &str, what: &str| -> Result<f64, HostError> {
             let v: f64 = s
@@ -135,9 +161,11 @@ impl Profile {
         Ok(profile)
     }
 
-    /// Position and velocity at `t_s` of a run of `duration_s` (ramped in and out).
+    /// Position and velocity at `t_s` of a run of `duration_s` (ramped in and out); at rest for
+    /// [`Profile::QuarterCar`], whose motion comes from the quarter car.
     pub fn motion(&self, t_s: f64, duration_s: f64) -> (f64, f64) {
         let (z, v) = match *self {
+            Profile::QuarterCar { .. } => (0.0, 0.0),
             Profile::Sine {
                 amplitude_m,
                 frequency_hz,
@@ -164,6 +192,35 @@ impl Profile {
         // Smooth envelope e(t) (cosine ramps): z·e, and v·e + z·de/dt.
         let (e, de) = envelope(t_s, duration_s);
         (z * e, v * e + z * de)
+    }
+}
+
+impl RigLimits {
+    /// The first limit a commanded motion breaks, if any (`accel` from the last two commands).
+    pub fn violation(&self, z_m: f64, v_mps: f64, accel_mps2: f64) -> Option<String> {
+        if !(z_m.is_finite() && v_mps.is_finite() && accel_mps2.is_finite()) {
+            return Some("non-finite command".into());
+        }
+        if z_m.abs() > self.displacement_m {
+            return Some(format!(
+                "displacement {:.1} mm beyond the rig stroke ±{:.0} mm",
+                z_m * 1e3,
+                self.displacement_m * 1e3
+            ));
+        }
+        if v_mps.abs() > self.velocity_mps {
+            return Some(format!(
+                "velocity {v_mps:.2} m/s beyond the rig limit {} m/s",
+                self.velocity_mps
+            ));
+        }
+        if accel_mps2.abs() > self.acceleration_mps2 {
+            return Some(format!(
+                "acceleration {accel_mps2:.0} m/s² beyond the rig limit {} m/s²",
+                self.acceleration_mps2
+            ));
+        }
+        None
     }
 }
 
@@ -213,6 +270,126 @@ pub struct BenchSummary {
     pub deadline_misses: u64,
     /// Set when the run stopped on lost feedback: ms from the last feedback to the hold command.
     pub stopped_after_feedback_loss_ms: Option<f64>,
+    /// Set when the run stopped because a command would break a rig limit (quarter-car).
+    pub stopped_on_rig_limit: Option<String>,
+    /// The quarter car's ride (profile `quarter-car`), from the HIL integration.
+    pub quarter_car: Option<QuarterCarReport>,
+}
+
+/// The ride of a `quarter-car` bench run (the quarter car integrated with the measured force).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct QuarterCarReport {
+    /// Road class.
+    pub road_class: String,
+    /// Speed, km/h.
+    pub speed_kmh: f64,
+    /// Road seed.
+    pub seed: u64,
+    /// Simulated time in the loop (the final ramp back to centre excluded), s.
+    pub hil_time_s: f64,
+    /// rms piston speed of the quarter car, m/s.
+    pub rms_piston_speed_mps: f64,
+    /// rms ISO 2631 weighted body acceleration, m/s².
+    pub rms_weighted_body_accel_mps2: f64,
+    /// rms road-holding index.
+    pub rms_road_holding: f64,
+    /// Largest |road-holding index|.
+    pub max_road_holding: f64,
+}
+
+/// What `recd bench` runs.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// The damper's bus.
+    pub bus: String,
+    /// The rig's bus (None: the damper's).
+    pub rig_bus: Option<String>,
+    /// The profile as given.
+    pub profile: String,
+    /// Duration with the ramps, s.
+    pub duration_s: f64,
+    /// Controller asked of the firmware.
+    pub controller: WireMode,
+    /// Corner.
+    pub corner: Corner,
+    /// Hold the rig after this long without RIG_FEEDBACK, ms.
+    pub feedback_timeout_ms: f64,
+    /// MCAP log.
+    pub log: Option<std::path::PathBuf>,
+    /// Ask for SCHED_FIFO.
+    pub rt_priority: bool,
+    /// Quarter car and road (profile `quarter-car`).
+    pub params: RunParams,
+    /// Road seed (profile `quarter-car`).
+    pub seed: u64,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// Force–velocity bins of 0.05 m/s over ±2.5 m/s (the rig's velocity limit).
+const BIN_MPS: f64 = 0.05;
+const BINS: usize = 101;
+
+/// What the real-time loop accumulates (fixed size: nothing allocates per tick).
+struct BenchAcc {
+    v2_sum: f64,
+    work: f64,
+    n_v: u64,
+    bins: [(f64, u64); BINS],
+    power_sum: f64,
+    power_n: u64,
+    states: heapless::Vec<firmware::protocol::WireState, 8>,
+    feedback_frames: u64,
+    stopped_feedback: Option<f64>,
+    stopped_limit: Option<String>,
+    /// Displacement of the last feedback, m.
+    prev_fb: Option<f64>,
+    /// The last measured force (the HIL input), N.
+    force_n: f64,
+    /// When the last feedback arrived.
+    last_feedback: Option<Instant>,
+}
+
+impl BenchAcc {
+    /// Takes in one RIG_FEEDBACK or FW_STATUS frame.
+    fn take(&mut self, frame: &Frame, corner: Corner, in_window: bool) {
+        match decode(frame, corner).map(|d| d.message) {
+            Ok(Message::RigFeedback(RigFeedback {
+                force_n: measured,
+                displacement_um,
+            })) => {
+                self.feedback_frames += 1;
+                self.last_feedback = Some(Instant::now());
+                self.force_n = f64::from(measured);
+                let zf = f64::from(displacement_um) * 1e-6;
+                if let Some(zp) = self.prev_fb {
+                    // The rig reports once per rig tick of 1 ms: its own time base, whatever the
+                    // delivery jitter of the frames.
+                    let vf = (zf - zp) / 1e-3;
+                    if in_window {
+                        self.v2_sum += vf * vf;
+                        self.n_v += 1;
+                        self.work += self.force_n * (zf - zp);
+                        let b = ((vf / BIN_MPS).round() + (BINS / 2) as f64)
+                            .clamp(0.0, (BINS - 1) as f64) as usize;
+                        self.bins[b].0 += self.force_n;
+                        self.bins[b].1 += 1;
+                    }
+                }
+                self.prev_fb = Some(zf);
+            }
+            Ok(Message::FwStatus(st)) => {
+                if !self.states.contains(&st.state) {
+                    let _ = self.states.push(st.state);
+                }
+                if in_window {
+                    self.power_sum += f64::from(st.load_power_half_w) * 0.5;
+                    self.power_n += 1;
+                }
+            }
+            _ => {}
+        }
+    }
 }
 
 fn open_buses(bus: &str, rig_bus: Option<&str>) -> Result<(CanBus, Option<CanBus>), HostError> {
@@ -233,33 +410,25 @@ fn signal_flag() -> Result<Arc<AtomicBool>, HostError> {
     Ok(stop)
 }
 
-/// Runs `recd bench`.
-#[allow(clippy::too_many_arguments)]
-pub fn bench(
-    bus: &str,
-    rig_bus: Option<&str>,
-    profile_text: &str,
-    duration_s: f64,
-    controller: WireMode,
-    corner: Corner,
-    feedback_timeout_ms: f64,
-    log_path: Option<std::path::PathBuf>,
-    rt_priority: bool,
-) -> Result<BenchSummary, HostError> {
-    let profile = Profile::parse(profile_text, &RigLimits::default())?;
+/// Runs `recd bench`: the loop runs on the real-time thread ([`crate::rt`]).
+pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
+    let limits = RigLimits::default();
+    let profile = Profile::parse(&o.profile, &limits)?;
+    let duration_s = o.duration_s;
     if !(duration_s.is_finite() && duration_s > 2.0 * RAMP_S) {
         return Err(HostError::BadValue {
             option: "--duration",
             why: format!("{duration_s} s must exceed the two {RAMP_S} s ramps"),
         });
     }
-    let (mut damper, mut rig) = open_buses(bus, rig_bus)?;
+    let corner = o.corner;
+    let (mut damper, mut rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
     let stop = signal_flag()?;
     // A real-time loop: the log drops (and counts) rather than block.
     let mut log = LogSink::start(
-        log_path,
+        o.log.clone(),
         None,
-        bus,
+        &o.bus,
         std::time::SystemTime::now(),
         Backpressure::Drop,
     )?;
@@ -267,101 +436,85 @@ pub fn bench(
         let doc = serde_json::json!({
             "recd_version": env!("CARGO_PKG_VERSION"),
             "command": "bench",
-            "bus": bus,
-            "rig_bus": rig_bus,
-            "profile": profile_text,
+            "bus": o.bus,
+            "rig_bus": o.rig_bus,
+            "profile": o.profile,
             "duration_s": duration_s,
             "corner": corner.raw(),
+            "seed": o.seed,
+            "params_toml": o.params.to_toml(),
         });
         log.json("/run/params", doc.to_string());
     }
-    for n in crate::pacing::enter_realtime(rt_priority)
-        .iter()
-        .filter(|n| n.starts_with("warning"))
-    {
-        eprintln!("recd bench: {n}");
-    }
-    let mut pacing = Pacing::new();
+    // The quarter car of a HIL run: in the loop until the last ramp, which brings the rig back
+    // to centre on its own.
+    let hil_end_s = duration_s - RAMP_S;
+    let mut car = match profile {
+        Profile::QuarterCar { road, speed_kmh } => Some(Simulation::new(SimConfig {
+            params: o.params.models,
+            road_class: road,
+            speed: SpeedProfile::Constant { speed_kmh },
+            duration_s: hil_end_s,
+            seed: o.seed,
+            // Not used: the force comes from the rig.
+            damper: DamperModel::Linear {
+                damping_ns_per_m: 0.0,
+            },
+        })),
+        _ => None,
+    };
     let ticks = (duration_s * 1000.0).round() as u64;
-    let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
-    let mut last_feedback: Option<(u64, Instant)> = None;
-    let mut prev_fb: Option<(f64, f64)> = None; // (t, displacement)
-    let (mut v2_sum, mut work, mut n_v) = (0.0, 0.0, 0u64);
-    let mut bins: std::collections::BTreeMap<i64, (f64, u64)> = std::collections::BTreeMap::new();
-    let (mut power_sum, mut power_n) = (0.0, 0u64);
-    let mut states: Vec<String> = Vec::new();
-    let mut feedback_frames = 0u64;
-    let mut stopped = None;
-    let mut last_sent = (0.0f64, 0.0f64);
-    for k in 0..ticks {
-        if stop.load(Ordering::Relaxed) {
-            break;
-        }
-        pacing.wait(k, 1000);
-        let t = k as f64 * 1e-3;
-        let t_us = k * 1000;
-        // Feedback watchdog (after a start-up grace of 100 ms).
-        let lost = match last_feedback {
-            Some((_, at)) => at.elapsed().as_secs_f64() * 1e3 > feedback_timeout_ms,
-            None => k > 100,
-        };
-        if lost {
-            let hold = Message::RigSetpoint(RigSetpoint {
-                displacement_um: (last_sent.0 * 1e6).round() as i32,
-                velocity_mmps: 0,
-            });
-            let f = encode(&hold, corner, ctr_sp);
-            rig.as_ref().unwrap_or(&damper).send(&f)?;
-            stopped = Some(
-                last_feedback.map_or(f64::INFINITY, |(_, at)| at.elapsed().as_secs_f64() * 1e3),
-            );
-            break;
-        }
-        let (z, v) = profile.motion(t, duration_s);
-        last_sent = (z, v);
-        let sp = Message::RigSetpoint(RigSetpoint {
-            displacement_um: (z * 1e6).round() as i32,
-            velocity_mmps: (v * 1e3).round().clamp(-32768.0, 32767.0) as i16,
-        });
-        let sp_frame = encode(&sp, corner, ctr_sp);
-        rig.as_ref().unwrap_or(&damper).send(&sp_frame)?;
-        ctr_sp = (ctr_sp + 1) & 0x0F;
-        if let Some(log) = &mut log {
-            log.push(Record::Frame {
-                t_us,
-                dir: Dir::HostToFirmware,
-                frame: sp_frame,
-                rx_ns: 0,
-            });
-        }
-        if k % 10 == 0 {
-            let hc = Message::HostControl(HostControl {
-                mode: controller,
-                blend_weight: 0,
-                body_velocity_mmps: 0,
-                enable: true,
-                fault_reset: false,
-            });
-            let hc_frame = encode(&hc, corner, ctr_hc);
-            damper.send(&hc_frame)?;
-            ctr_hc = (ctr_hc + 1) & 0x0F;
-            if let Some(log) = &mut log {
-                log.push(Record::Frame {
-                    t_us,
-                    dir: Dir::HostToFirmware,
-                    frame: hc_frame,
-                    rx_ns: 0,
+    let mut acc = BenchAcc {
+        v2_sum: 0.0,
+        work: 0.0,
+        n_v: 0,
+        bins: [(0.0, 0); BINS],
+        power_sum: 0.0,
+        power_n: 0,
+        states: heapless::Vec::new(),
+        feedback_frames: 0,
+        stopped_feedback: None,
+        stopped_limit: None,
+        prev_fb: None,
+        force_n: 0.0,
+        last_feedback: None,
+    };
+    let options = crate::rt::RtOptions {
+        fifo: o.rt_priority,
+        total_ticks: ticks,
+        quiet: o.quiet,
+    };
+    let (result, _notes) = crate::rt::run(options, |ctx| -> Result<Pacing, HostError> {
+        let mut pacing = Pacing::new();
+        let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
+        let mut last_sent = (0.0f64, 0.0f64);
+        let mut hil_end: Option<(f64, f64)> = None; // (t, z) where the quarter car let go
+        for k in 0..ticks {
+            if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
+                break;
+            }
+            pacing.wait(k, 1000);
+            let t = k as f64 * 1e-3;
+            let t_us = k * 1000;
+            if k % 100 == 0 {
+                ctx.report(crate::rt::Status {
+                    ticks: k,
+                    deadline_misses: pacing.misses(),
                 });
             }
-        }
-        // Take in what arrived (never waiting).
-        let mut inbox: Vec<Frame> = Vec::new();
-        for b in [Some(&mut damper), rig.as_mut()].into_iter().flatten() {
-            while let Some(ev) = b.recv(Duration::ZERO)? {
-                if let BusEvent::Frame { frame, received } = ev {
-                    if let (Some(log), Some(Kind::RigFeedback | Kind::FwStatus)) =
-                        (&mut log, Kind::from_id(frame.id, corner))
-                    {
+            // Take in what arrived since the last tick (never waiting), frame by frame: the
+            // feedback to the last setpoint is this tick's HIL force.
+            let in_window = t > RAMP_S && t < duration_s - RAMP_S;
+            for b in [Some(&mut damper), rig.as_mut()].into_iter().flatten() {
+                while let Some(ev) = b.recv(Duration::ZERO)? {
+                    let BusEvent::Frame { frame, received } = ev else {
+                        continue;
+                    };
+                    let kind = Kind::from_id(frame.id, corner);
+                    if !matches!(kind, Some(Kind::RigFeedback | Kind::FwStatus)) {
+                        continue;
+                    }
+                    if let Some(log) = &mut log {
                         let rx_ns = received
                             .duration_since(std::time::UNIX_EPOCH)
                             .map_or(0, |d| d.as_nanos() as u64);
@@ -372,76 +525,152 @@ pub fn bench(
                             rx_ns,
                         });
                     }
-                    inbox.push(frame);
+                    acc.take(&frame, corner, in_window);
+                }
+            }
+            // Feedback watchdog (after a start-up grace of 100 ms).
+            let lost = match acc.last_feedback {
+                Some(at) => at.elapsed().as_secs_f64() * 1e3 > o.feedback_timeout_ms,
+                None => k > 100,
+            };
+            // The command: the profile, or the quarter car driven by the measured force.
+            let (z, v) = match (&mut car, hil_end) {
+                (Some(car), None) if t < hil_end_s => {
+                    let sample = car.tick_with_force(acc.force_n);
+                    if let Some(log) = &mut log {
+                        log.push(Record::Plant {
+                            t_us,
+                            plant: crate::log::plant_record(sample, &PhaseLoads::SHORT),
+                        });
+                    }
+                    (sample.piston_position_m, sample.piston_velocity_mps)
+                }
+                (Some(_), None) => {
+                    hil_end = Some((t, last_sent.0));
+                    (last_sent.0, 0.0)
+                }
+                (Some(_), Some((t0, z0))) => {
+                    // Back to centre: a cosine ramp over RAMP_S.
+                    let pi = core::f64::consts::PI;
+                    let u = ((t - t0) / RAMP_S).clamp(0.0, 1.0);
+                    (
+                        z0 * 0.5 * (1.0 + (pi * u).cos()),
+                        -z0 * 0.5 * pi / RAMP_S * (pi * u).sin(),
+                    )
+                }
+                (None, _) => profile.motion(t, duration_s),
+            };
+            let accel = (v - last_sent.1) / 1e-3;
+            let violation = if car.is_some() {
+                limits.violation(z, v, accel)
+            } else {
+                None
+            };
+            if lost || violation.is_some() {
+                let hold = Message::RigSetpoint(RigSetpoint {
+                    displacement_um: (last_sent.0 * 1e6).round() as i32,
+                    velocity_mmps: 0,
+                });
+                let f = encode(&hold, corner, ctr_sp);
+                rig.as_ref().unwrap_or(&damper).send(&f)?;
+                if lost {
+                    acc.stopped_feedback = Some(
+                        acc.last_feedback
+                            .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
+                    );
+                }
+                acc.stopped_limit = violation;
+                break;
+            }
+            last_sent = (z, v);
+            let sp = Message::RigSetpoint(RigSetpoint {
+                displacement_um: (z * 1e6).round() as i32,
+                velocity_mmps: (v * 1e3).round().clamp(-32768.0, 32767.0) as i16,
+            });
+            let sp_frame = encode(&sp, corner, ctr_sp);
+            rig.as_ref().unwrap_or(&damper).send(&sp_frame)?;
+            ctr_sp = (ctr_sp + 1) & 0x0F;
+            if let Some(log) = &mut log {
+                log.push(Record::Frame {
+                    t_us,
+                    dir: Dir::HostToFirmware,
+                    frame: sp_frame,
+                    rx_ns: 0,
+                });
+            }
+            if k % 10 == 0 {
+                let hc = Message::HostControl(HostControl {
+                    mode: o.controller,
+                    blend_weight: 0,
+                    body_velocity_mmps: 0,
+                    enable: true,
+                    fault_reset: false,
+                });
+                let hc_frame = encode(&hc, corner, ctr_hc);
+                damper.send(&hc_frame)?;
+                ctr_hc = (ctr_hc + 1) & 0x0F;
+                if let Some(log) = &mut log {
+                    log.push(Record::Frame {
+                        t_us,
+                        dir: Dir::HostToFirmware,
+                        frame: hc_frame,
+                        rx_ns: 0,
+                    });
                 }
             }
         }
-        for f in inbox {
-            match decode(&f, corner).map(|d| d.message) {
-                Ok(Message::RigFeedback(RigFeedback {
-                    force_n,
-                    displacement_um,
-                })) => {
-                    feedback_frames += 1;
-                    last_feedback = Some((k, Instant::now()));
-                    let zf = f64::from(displacement_um) * 1e-6;
-                    if let Some((_, zp)) = prev_fb {
-                        // The rig reports once per rig tick of 1 ms: its own time base, whatever
-                        // the delivery jitter of the frames.
-                        let vf = (zf - zp) / 1e-3;
-                        if t > RAMP_S && t < duration_s - RAMP_S {
-                            v2_sum += vf * vf;
-                            n_v += 1;
-                            work += f64::from(force_n) * (zf - zp);
-                            let e = bins.entry((vf / 0.05).round() as i64).or_default();
-                            e.0 += f64::from(force_n);
-                            e.1 += 1;
-                        }
-                    }
-                    prev_fb = Some((t, zf));
-                }
-                Ok(Message::FwStatus(s)) => {
-                    let name = format!("{:?}", s.state);
-                    if !states.contains(&name) {
-                        states.push(name);
-                    }
-                    if t > RAMP_S && t < duration_s - RAMP_S {
-                        power_sum += f64::from(s.load_power_half_w) * 0.5;
-                        power_n += 1;
-                    }
-                }
-                _ => {}
-            }
-        }
-    }
-    let rms = if n_v > 0 {
-        (v2_sum / n_v as f64).sqrt()
+        Ok(pacing)
+    })?;
+    let pacing = result?;
+    let rms = if acc.n_v > 0 {
+        (acc.v2_sum / acc.n_v as f64).sqrt()
     } else {
         0.0
     };
+    let quarter_car = match (profile, &car) {
+        (Profile::QuarterCar { road, speed_kmh }, Some(car)) => {
+            let ride = car.summary();
+            Some(QuarterCarReport {
+                road_class: road.letter().to_string(),
+                speed_kmh,
+                seed: o.seed,
+                hil_time_s: car.time_s(),
+                rms_piston_speed_mps: ride.rms_piston_speed_mps,
+                rms_weighted_body_accel_mps2: ride.rms_weighted_body_accel_mps2,
+                rms_road_holding: ride.rms_road_holding,
+                max_road_holding: ride.max_road_holding,
+            })
+        }
+        _ => None,
+    };
     let summary = BenchSummary {
-        profile: profile_text.to_string(),
+        profile: o.profile.clone(),
         duration_s,
         rms_piston_speed_mps: rms,
-        equivalent_damping_ns_per_m: if v2_sum > 0.0 {
-            work / (v2_sum * 1e-3)
+        equivalent_damping_ns_per_m: if acc.v2_sum > 0.0 {
+            acc.work / (acc.v2_sum * 1e-3)
         } else {
             0.0
         },
-        mean_harvested_power_w: if power_n > 0 {
-            power_sum / power_n as f64
+        mean_harvested_power_w: if acc.power_n > 0 {
+            acc.power_sum / acc.power_n as f64
         } else {
             0.0
         },
-        force_velocity: bins
-            .into_iter()
-            .map(|(b, (f, n))| (b as f64 * 0.05, f / n as f64))
+        force_velocity: acc
+            .bins
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, n))| *n > 0)
+            .map(|(b, (f, n))| ((b as f64 - (BINS / 2) as f64) * BIN_MPS, f / *n as f64))
             .collect(),
-        feedback_frames,
-        firmware_states: states,
+        feedback_frames: acc.feedback_frames,
+        firmware_states: acc.states.iter().map(|s| format!("{s:?}")).collect(),
         loop_lateness_us: pacing.lateness(),
         deadline_misses: pacing.misses(),
-        stopped_after_feedback_loss_ms: stopped,
+        stopped_after_feedback_loss_ms: acc.stopped_feedback,
+        stopped_on_rig_limit: acc.stopped_limit,
+        quarter_car,
     };
     if let Some(mut log) = log {
         log.json(
@@ -599,9 +828,46 @@ mod tests {
             "square:1:1",
             "sine:x:1",
             "sine:-1:2",
-            "quarter-car",
+            "quarter-car:X",
+            "quarter-car:C:0",
+            "quarter-car:C:fast",
+            "quarter-car:C:35:1",
         ] {
             assert!(Profile::parse(bad, &l).is_err(), "{bad}");
         }
+        assert_eq!(
+            Profile::parse("quarter-car", &l).expect("defaults"),
+            Profile::QuarterCar {
+                road: RoadClass::C,
+                speed_kmh: 35.0
+            }
+        );
+        assert_eq!(
+            Profile::parse("quarter-car:B:100", &l).expect("given"),
+            Profile::QuarterCar {
+                road: RoadClass::B,
+                speed_kmh: 100.0
+            }
+        );
+    }
+
+    /// Each rig limit is enforced on its own, at its value.
+    #[test]
+    fn rig_limits_name_the_limit_broken() {
+        let l = RigLimits::default();
+        assert_eq!(l.violation(0.049, 2.4, 399.0), None);
+        assert!(l
+            .violation(0.051, 0.0, 0.0)
+            .expect("stroke")
+            .contains("stroke"));
+        assert!(l
+            .violation(0.0, -2.6, 0.0)
+            .expect("velocity")
+            .contains("velocity"));
+        assert!(l
+            .violation(0.0, 0.0, 401.0)
+            .expect("accel")
+            .contains("acceleration"));
+        assert!(l.violation(f64::NAN, 0.0, 0.0).is_some());
     }
 }
