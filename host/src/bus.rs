@@ -53,3 +53,44 @@ impl LoopbackBus {
         self.dropped
     }
 }
+
+/// One end of an in-process two-node bus over channels: what one end sends the other receives,
+/// stamped with the wall clock. For tests of the bench loop without SocketCAN (a channel send
+/// may allocate: not a model of a controller's mailbox, and not used in a production loop).
+pub struct ChannelBus {
+    tx: std::sync::mpsc::Sender<Frame>,
+    rx: std::sync::mpsc::Receiver<Frame>,
+}
+
+impl ChannelBus {
+    /// Two connected ends.
+    pub fn pair() -> (Self, Self) {
+        let (a_tx, b_rx) = std::sync::mpsc::channel();
+        let (b_tx, a_rx) = std::sync::mpsc::channel();
+        (Self { tx: a_tx, rx: a_rx }, Self { tx: b_tx, rx: b_rx })
+    }
+
+    /// Waits up to `timeout` for a frame.
+    pub fn recv_timeout(&self, timeout: std::time::Duration) -> Option<Frame> {
+        self.rx.recv_timeout(timeout).ok()
+    }
+}
+
+impl crate::canbus::FrameBus for ChannelBus {
+    fn send_frame(&self, frame: &Frame) -> Result<(), crate::error::HostError> {
+        // The other end gone is a bus without listeners: the frame is lost, as on CAN.
+        let _ = self.tx.send(*frame);
+        Ok(())
+    }
+
+    fn try_recv(&mut self) -> Result<Option<crate::canbus::BusEvent>, crate::error::HostError> {
+        Ok(self
+            .rx
+            .try_recv()
+            .ok()
+            .map(|frame| crate::canbus::BusEvent::Frame {
+                frame,
+                received: std::time::SystemTime::now(),
+            }))
+    }
+}

@@ -61,7 +61,8 @@ pub struct BenchArgs {
     /// Damper corner 0–3.
     #[arg(long, default_value_t = 0)]
     pub corner: u8,
-    /// Stop the rig when no RIG_FEEDBACK arrived for this long, ms.
+    /// The longest the rig may move without RIG_FEEDBACK, ms: the bench commands a hold on the
+    /// last 1 ms tick before this (and exits 1).
     #[arg(long, default_value_t = 10.0)]
     pub feedback_timeout_ms: f64,
     /// Do not ask for SCHED_FIFO (when the rig simulator or firmware share the CPUs).

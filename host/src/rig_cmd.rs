@@ -8,7 +8,7 @@
 //! RIG_FEEDBACK stops for longer than the feedback timeout, the bench commands the rig to hold
 //! where it is (zero velocity) and exits with status 1, reporting how quickly it stopped.
 
-use crate::canbus::{BusEvent, CanBus};
+use crate::canbus::{BusEvent, CanBus, FrameBus};
 use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::pacing::Pacing;
@@ -312,7 +312,8 @@ pub struct BenchOptions {
     pub controller: WireMode,
     /// Corner.
     pub corner: Corner,
-    /// Hold the rig after this long without RIG_FEEDBACK, ms.
+    /// The longest the rig may move without RIG_FEEDBACK, ms: the hold goes out on the last tick
+    /// before that.
     pub feedback_timeout_ms: f64,
     /// MCAP log.
     pub log: Option<std::path::PathBuf>,
@@ -412,6 +413,24 @@ fn signal_flag() -> Result<Arc<AtomicBool>, HostError> {
 
 /// Runs `recd bench`: the loop runs on the real-time thread ([`crate::rt`]).
 pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
+    // Bad input is reported before any bus is opened.
+    Profile::parse(&o.profile, &RigLimits::default())?;
+    if !(o.duration_s.is_finite() && o.duration_s > 2.0 * RAMP_S) {
+        return Err(HostError::BadValue {
+            option: "--duration",
+            why: format!("{} s must exceed the two {RAMP_S} s ramps", o.duration_s),
+        });
+    }
+    let (mut damper, mut rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
+    bench_on(o, &mut damper, rig.as_mut().map(|r| r as &mut dyn FrameBus))
+}
+
+/// [`bench`] on given buses (the rig's `None`: the damper's carries it too).
+pub fn bench_on<'a>(
+    o: &BenchOptions,
+    damper: &'a mut dyn FrameBus,
+    mut rig: Option<&'a mut dyn FrameBus>,
+) -> Result<BenchSummary, HostError> {
     let limits = RigLimits::default();
     let profile = Profile::parse(&o.profile, &limits)?;
     let duration_s = o.duration_s;
@@ -422,7 +441,6 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
         });
     }
     let corner = o.corner;
-    let (mut damper, mut rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
     let stop = signal_flag()?;
     // A real-time loop: the log drops (and counts) rather than block.
     let mut log = LogSink::start(
@@ -505,8 +523,11 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
             // Take in what arrived since the last tick (never waiting), frame by frame: the
             // feedback to the last setpoint is this tick's HIL force.
             let in_window = t > RAMP_S && t < duration_s - RAMP_S;
-            for b in [Some(&mut damper), rig.as_mut()].into_iter().flatten() {
-                while let Some(ev) = b.recv(Duration::ZERO)? {
+            for b in [Some(&mut *damper), rig.as_deref_mut()]
+                .into_iter()
+                .flatten()
+            {
+                while let Some(ev) = b.try_recv()? {
                     let BusEvent::Frame { frame, received } = ev else {
                         continue;
                     };
@@ -528,9 +549,11 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
                     acc.take(&frame, corner, in_window);
                 }
             }
-            // Feedback watchdog (after a start-up grace of 100 ms).
+            // Feedback watchdog (after a start-up grace of 100 ms): the timeout is the longest the
+            // rig may move without feedback, so the hold goes out on the last tick before it
+            // would be exceeded (the next tick is one period away).
             let lost = match acc.last_feedback {
-                Some(at) => at.elapsed().as_secs_f64() * 1e3 > o.feedback_timeout_ms,
+                Some(at) => at.elapsed().as_secs_f64() * 1e3 + 1.0 > o.feedback_timeout_ms,
                 None => k > 100,
             };
             // The command: the profile, or the quarter car driven by the measured force.
@@ -572,7 +595,7 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
                     velocity_mmps: 0,
                 });
                 let f = encode(&hold, corner, ctr_sp);
-                rig.as_ref().unwrap_or(&damper).send(&f)?;
+                rig.as_deref().unwrap_or(&*damper).send_frame(&f)?;
                 if lost {
                     acc.stopped_feedback = Some(
                         acc.last_feedback
@@ -588,7 +611,7 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
                 velocity_mmps: (v * 1e3).round().clamp(-32768.0, 32767.0) as i16,
             });
             let sp_frame = encode(&sp, corner, ctr_sp);
-            rig.as_ref().unwrap_or(&damper).send(&sp_frame)?;
+            rig.as_deref().unwrap_or(&*damper).send_frame(&sp_frame)?;
             ctr_sp = (ctr_sp + 1) & 0x0F;
             if let Some(log) = &mut log {
                 log.push(Record::Frame {
@@ -607,7 +630,7 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
                     fault_reset: false,
                 });
                 let hc_frame = encode(&hc, corner, ctr_hc);
-                damper.send(&hc_frame)?;
+                damper.send_frame(&hc_frame)?;
                 ctr_hc = (ctr_hc + 1) & 0x0F;
                 if let Some(log) = &mut log {
                     log.push(Record::Frame {
