@@ -193,6 +193,25 @@ impl CanBus {
     }
 }
 
+/// What the bench loop needs of a bus: send a frame; take what has arrived, never waiting.
+/// [`CanBus`] on the bench and over vcan; [`crate::bus::ChannelBus`] in process (tests).
+pub trait FrameBus: Send {
+    /// Sends one frame.
+    fn send_frame(&self, frame: &Frame) -> Result<(), HostError>;
+    /// The next event already received, if any.
+    fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError>;
+}
+
+impl FrameBus for CanBus {
+    fn send_frame(&self, frame: &Frame) -> Result<(), HostError> {
+        self.send(frame)
+    }
+
+    fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError> {
+        self.recv(Duration::ZERO)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,24 +242,5 @@ mod tests {
             let e = CanBus::open("lo").err().expect("lo is not CAN");
             assert!(e.to_string().contains("lo"), "{e}");
         }
-    }
-}
-
-/// What the bench loop needs of a bus: send a frame; take what has arrived, never waiting.
-/// [`CanBus`] on the bench and over vcan; [`crate::bus::ChannelBus`] in process (tests).
-pub trait FrameBus: Send {
-    /// Sends one frame.
-    fn send_frame(&self, frame: &Frame) -> Result<(), HostError>;
-    /// The next event already received, if any.
-    fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError>;
-}
-
-impl FrameBus for CanBus {
-    fn send_frame(&self, frame: &Frame) -> Result<(), HostError> {
-        self.send(frame)
-    }
-
-    fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError> {
-        self.recv(Duration::ZERO)
     }
 }
