@@ -139,24 +139,9 @@ impl Profile {
             ),
             other => return Err(bad(format!("unknown profile `{other}`"))),
         };
-        if amplitude_m > limits.displacement_m {
-            return Err(bad(format!(
-                "amplitude {:.1} mm exceeds the rig stroke ±{:.0} mm",
-                amplitude_m * 1e3,
-                limits.displacement_m * 1e3
-            )));
-        }
-        if v_peak > limits.velocity_mps {
-            return Err(bad(format!(
-                "peak velocity {v_peak:.2} m/s exceeds the rig limit {} m/s",
-                limits.velocity_mps
-            )));
-        }
-        if a_peak > limits.acceleration_mps2 {
-            return Err(bad(format!(
-                "peak acceleration {a_peak:.0} m/s² exceeds the rig limit {} m/s²",
-                limits.acceleration_mps2
-            )));
+        // The peaks of the whole profile, checked before anything moves.
+        if let Some(why) = limits.violation(amplitude_m, v_peak, a_peak) {
+            return Err(bad(format!("the profile's peak {why}")));
         }
         Ok(profile)
     }
