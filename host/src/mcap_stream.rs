@@ -723,9 +723,8 @@ mod tests {
         assert_eq!(via_index, n + 1);
     }
 
-    /// A file cut anywhere (a crash) still streams every message of its complete chunks.
-    #[test]
-    fn a_truncated_file_streams_its_complete_chunks() {
+    /// 100 messages in ten chunks (a flush every ten, as the crash-safety flush does).
+    fn ten_chunks_of_ten() -> Vec<u8> {
         let mut w = McapStream::new(Vec::new(), "test", 1 << 20).expect("new");
         let s = w
             .add_schema("t/A", "ros1msg", b"uint32 x\n")
@@ -740,7 +739,13 @@ mod tests {
                 w.flush().expect("flush");
             }
         }
-        let bytes = w.finish().expect("finish");
+        w.finish().expect("finish")
+    }
+
+    /// A file cut anywhere (a crash) still streams every message of its complete chunks.
+    #[test]
+    fn a_truncated_file_streams_its_complete_chunks() {
+        let bytes = ten_chunks_of_ten();
         let cut = &bytes[..bytes.len() / 2];
         let got = mcap::MessageStream::new(cut)
             .expect("stream")
@@ -812,21 +817,7 @@ mod tests {
     /// fails its CRC; something else is not MCAP.
     #[test]
     fn the_fast_reader_stops_cleanly_on_bad_files() {
-        let mut w = McapStream::new(Vec::new(), "test", 1 << 20).expect("new");
-        let s = w
-            .add_schema("t/A", "ros1msg", b"uint32 x\n")
-            .expect("schema");
-        let a = w.add_channel(s, "/a", "ros1").expect("channel");
-        for k in 0..100u32 {
-            w.message(a, k, u64::from(k), 0, |b| {
-                b.extend_from_slice(&k.to_le_bytes())
-            })
-            .expect("message");
-            if k % 10 == 9 {
-                w.flush().expect("flush");
-            }
-        }
-        let bytes = w.finish().expect("finish");
+        let bytes = ten_chunks_of_ten();
         let count = |b: &[u8]| {
             let mut n = 0;
             let end =
