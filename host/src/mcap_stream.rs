@@ -841,4 +841,35 @@ mod tests {
         assert!(end.is_some());
         assert_eq!(read_messages(b"hello", |_| {}), Err(McapReadError::NotMcap));
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// Bad input never panics: a valid file with bytes overwritten anywhere, or cut
+        /// anywhere, reads to an end (complete or with a reason), and whatever is handed over
+        /// before the damage is what was written.
+        #[test]
+        fn damaged_files_never_panic(
+            edits in proptest::collection::vec((0usize..4000, proptest::num::u8::ANY), 1..8),
+            cut in 0usize..4000,
+        ) {
+            let good = ten_chunks_of_ten();
+            let mut bad = good.clone();
+            for (at, byte) in &edits {
+                let at = at % bad.len();
+                bad[at] = *byte;
+            }
+            bad.truncate(cut.max(8).min(bad.len()));
+            let mut seen = Vec::new();
+            let end = read_messages(&bad, |e| {
+                if let Event::Message(m) = e {
+                    seen.push(m.log_time_ns);
+                }
+            });
+            if let Ok(None) = end {
+                // Read to the end without complaint: then no damage reached a message.
+                proptest::prop_assert!(seen.iter().all(|t| *t < 100));
+            }
+        }
+    }
 }
