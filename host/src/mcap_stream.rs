@@ -428,11 +428,14 @@ pub fn read_messages_from(
     let (done_tx, done_rx): (Vec<_>, Vec<_>) =
         (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
     let (back_tx, back_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| channel::<Vec<u8>>()).unzip();
+    let (spent_tx, spent_rx) = channel::<Vec<u8>>();
     std::thread::scope(|scope| {
-        scope.spawn(move || read_items(src, &raw_tx));
+        scope.spawn(move || read_items(src, &raw_tx, &spent_rx));
         for ((raw, done), back) in raw_rx.into_iter().zip(done_tx).zip(back_rx) {
-            scope.spawn(move || decompress_items(&raw, &done, &back));
+            let spent = spent_tx.clone();
+            scope.spawn(move || decompress_items(&raw, &done, &back, &spent));
         }
+        drop(spent_tx);
         let mut end = Ok(Some("the reader stopped".to_string()));
         'items: for k in 0.. {
             let Ok(item) = done_rx[k % WORKERS].recv() else {
@@ -478,7 +481,11 @@ pub fn read_messages_from(
 const WORKERS: usize = 2;
 
 /// The reading thread: records in file order, item k to worker k % WORKERS.
-fn read_items(mut src: impl Read, to: &[std::sync::mpsc::SyncSender<Item>]) {
+fn read_items(
+    mut src: impl Read,
+    to: &[std::sync::mpsc::SyncSender<Item>],
+    spent: &std::sync::mpsc::Receiver<Vec<u8>>,
+) {
     let mut pos = MAGIC.len() as u64;
     let mut k = 0;
     let end = loop {
@@ -500,8 +507,11 @@ fn read_items(mut src: impl Read, to: &[std::sync::mpsc::SyncSender<Item>]) {
         if len > MAX_RECORD {
             break Item::End(Some(format!("the record at byte {pos} claims {len} bytes")));
         }
-        let mut body = vec![0u8; len as usize];
-        if !matches!(read_full(&mut src, &mut body), Ok(true)) && len > 0 {
+        // Chunk bodies come back from the workers: no allocation, zeroing or page faults per
+        // chunk once the first few are in circulation.
+        let mut body = spent.try_recv().unwrap_or_default();
+        body.clear();
+        if !matches!((&mut src).take(len).read_to_end(&mut body), Ok(n) if n as u64 == len) {
             break Item::End(Some(format!(
                 "the file is cut inside a record at byte {pos}"
             )));
@@ -529,20 +539,23 @@ fn decompress_items(
     from: &std::sync::mpsc::Receiver<Item>,
     to: &std::sync::mpsc::SyncSender<Item>,
     back: &std::sync::mpsc::Receiver<Vec<u8>>,
+    spent: &std::sync::mpsc::Sender<Vec<u8>>,
 ) {
     let mut zstd = zstd::bulk::Decompressor::new().ok();
     for item in from.iter() {
         let item = match item {
             Item::Chunk(pos, body) => {
                 let mut out = back.try_recv().unwrap_or_default();
-                match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
+                let item = match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
                     Some(Ok(true)) => Item::Records(out),
                     Some(Ok(false)) => Item::End(Some(format!(
                         "the chunk at byte {pos} is malformed or fails its CRC"
                     ))),
                     Some(Err(c)) => Item::Unsupported(c),
                     None => Item::Unsupported("zstd (no decompressor)".into()),
-                }
+                };
+                let _ = spent.send(body);
+                item
             }
             other => other,
         };
