@@ -422,7 +422,8 @@ impl Mcap {
             ch_rx: w
                 .add_channel(s_frame, "/can/firmware_to_host", "ros1")
                 .map_err(e)?,
-            ch_plant: w.add_channel(s_plant, "/plant", "ros1").map_err(e)?,
+            // The plant state in chunks of its own: `replay --verify` skips them undecoded.
+            ch_plant: w.add_bulk_channel(s_plant, "/plant", "ros1").map_err(e)?,
             ch_status: w
                 .add_channel(s_status, "/firmware/status", "ros1")
                 .map_err(e)?,

@@ -32,7 +32,16 @@ const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
 const OP_CHUNK_INDEX: u8 = 0x08;
 const OP_STATISTICS: u8 = 0x0B;
+const OP_METADATA: u8 = 0x0C;
+const OP_METADATA_INDEX: u8 = 0x0D;
 const OP_DATA_END: u8 = 0x0F;
+
+/// Name of the Metadata record that lists the channels chunked on their own (see
+/// [`McapStream::add_bulk_channel`]); its one key is [`LAYOUT_KEY`], the value the channel ids,
+/// comma-separated.
+pub const LAYOUT_NAME: &str = "recd.layout";
+/// See [`LAYOUT_NAME`].
+pub const LAYOUT_KEY: &str = "own_chunks";
 
 /// zstd level of the chunks (see the module docs).
 pub const ZSTD_LEVEL: i32 = -1;
@@ -64,10 +73,13 @@ struct ChunkIndex {
 pub struct McapStream<W: Write> {
     out: W,
     pos: u64,
-    chunk: Vec<u8>,
+    /// Open chunks: 0 for ordinary channels, 1 for the bulk ones.
+    chunks: [OpenChunk; 2],
     chunk_target: usize,
-    chunk_times: Option<(u64, u64)>,
     compressed: Vec<u8>,
+    channel_group: Vec<u8>,
+    bulk: Vec<u16>,
+    metadata: Vec<(u64, u64, String)>,
     zstd: zstd::bulk::Compressor<'static>,
     schemas: Vec<Vec<u8>>,
     channels: Vec<Vec<u8>>,
@@ -75,6 +87,21 @@ pub struct McapStream<W: Write> {
     chunk_indexes: Vec<ChunkIndex>,
     times: Option<(u64, u64)>,
     messages: u64,
+}
+
+/// A chunk being filled.
+struct OpenChunk {
+    buf: Vec<u8>,
+    times: Option<(u64, u64)>,
+}
+
+impl OpenChunk {
+    fn new(capacity: usize) -> Self {
+        Self {
+            buf: Vec::with_capacity(capacity),
+            times: None,
+        }
+    }
 }
 
 fn put_str(buf: &mut Vec<u8>, s: &str) {
@@ -106,9 +133,14 @@ impl<W: Write> McapStream<W> {
         Ok(Self {
             out,
             pos: head.len() as u64,
-            chunk: Vec::with_capacity(chunk_target + (64 << 10)),
+            chunks: [
+                OpenChunk::new(chunk_target + (64 << 10)),
+                OpenChunk::new(chunk_target + (64 << 10)),
+            ],
             chunk_target,
-            chunk_times: None,
+            channel_group: Vec::new(),
+            bulk: Vec::new(),
+            metadata: Vec::new(),
             compressed: Vec::with_capacity(zstd::zstd_safe::compress_bound(
                 chunk_target + (64 << 10),
             )),
@@ -144,7 +176,7 @@ impl<W: Write> McapStream<W> {
             b.extend_from_slice(&(data.len() as u32).to_le_bytes());
             b.extend_from_slice(data);
         });
-        self.close_chunk()?;
+        self.close_chunks()?;
         self.write_out(&rec)?;
         self.schemas.push(rec);
         Ok(id)
@@ -157,6 +189,46 @@ impl<W: Write> McapStream<W> {
         topic: &str,
         message_encoding: &str,
     ) -> Result<u16, McapWriteError> {
+        self.add_channel_in(schema_id, topic, message_encoding, 0)
+    }
+
+    /// Adds a channel whose messages go into chunks of their own (shared only with the other
+    /// bulk channels), and writes a [`LAYOUT_NAME`] Metadata record that says so: a reader that
+    /// does not need these channels can skip their chunks undecoded (the plant state is two
+    /// thirds of a run log, and `replay --verify` needs only the frames).
+    pub fn add_bulk_channel(
+        &mut self,
+        schema_id: u16,
+        topic: &str,
+        message_encoding: &str,
+    ) -> Result<u16, McapWriteError> {
+        let id = self.add_channel_in(schema_id, topic, message_encoding, 1)?;
+        self.bulk.push(id);
+        let ids: Vec<String> = self.bulk.iter().map(u16::to_string).collect();
+        let value = ids.join(",");
+        let mut rec = Vec::new();
+        record(&mut rec, OP_METADATA, |b| {
+            put_str(b, LAYOUT_NAME);
+            let mut map = Vec::new();
+            put_str(&mut map, LAYOUT_KEY);
+            put_str(&mut map, &value);
+            b.extend_from_slice(&(map.len() as u32).to_le_bytes());
+            b.extend_from_slice(&map);
+        });
+        let offset = self.pos;
+        self.write_out(&rec)?;
+        self.metadata
+            .push((offset, rec.len() as u64, LAYOUT_NAME.to_string()));
+        Ok(id)
+    }
+
+    fn add_channel_in(
+        &mut self,
+        schema_id: u16,
+        topic: &str,
+        message_encoding: &str,
+        group: u8,
+    ) -> Result<u16, McapWriteError> {
         let id = u16::try_from(self.channels.len()).map_err(|_| McapWriteError::TooMany)?;
         let mut rec = Vec::new();
         record(&mut rec, OP_CHANNEL, |b| {
@@ -166,10 +238,11 @@ impl<W: Write> McapStream<W> {
             put_str(b, message_encoding);
             b.extend_from_slice(&0u32.to_le_bytes()); // empty metadata map
         });
-        self.close_chunk()?;
+        self.close_chunks()?;
         self.write_out(&rec)?;
         self.channels.push(rec);
         self.channel_counts.push(0);
+        self.channel_group.push(group);
         Ok(id)
     }
 
@@ -188,7 +261,9 @@ impl<W: Write> McapStream<W> {
         };
         *count += 1;
         self.messages += 1;
-        record(&mut self.chunk, OP_MESSAGE, |b| {
+        let g = usize::from(self.channel_group[usize::from(channel_id)].min(1));
+        let chunk = &mut self.chunks[g];
+        record(&mut chunk.buf, OP_MESSAGE, |b| {
             b.extend_from_slice(&channel_id.to_le_bytes());
             b.extend_from_slice(&sequence.to_le_bytes());
             b.extend_from_slice(&log_time_ns.to_le_bytes());
@@ -199,32 +274,40 @@ impl<W: Write> McapStream<W> {
             None => Some((log_time_ns, log_time_ns)),
             Some((a, b)) => Some((a.min(log_time_ns), b.max(log_time_ns))),
         };
-        self.chunk_times = widen(self.chunk_times);
+        chunk.times = widen(chunk.times);
         self.times = widen(self.times);
-        if self.chunk.len() >= self.chunk_target {
-            self.close_chunk()?;
+        if chunk.buf.len() >= self.chunk_target {
+            self.close_chunk(g)?;
         }
         Ok(())
     }
 
-    /// Compresses and writes the open chunk, if any.
-    fn close_chunk(&mut self) -> Result<(), McapWriteError> {
-        let Some((start_ns, end_ns)) = self.chunk_times.take() else {
+    /// Compresses and writes every open chunk.
+    fn close_chunks(&mut self) -> Result<(), McapWriteError> {
+        self.close_chunk(0)?;
+        self.close_chunk(1)
+    }
+
+    /// Compresses and writes open chunk `g`, if it holds anything.
+    fn close_chunk(&mut self, g: usize) -> Result<(), McapWriteError> {
+        let Some((start_ns, end_ns)) = self.chunks[g].times.take() else {
             return Ok(());
         };
-        let crc = crc32fast::hash(&self.chunk);
+        let chunk = &mut self.chunks[g].buf;
+        let crc = crc32fast::hash(chunk);
         self.compressed.clear();
-        let bound = zstd::zstd_safe::compress_bound(self.chunk.len());
+        let bound = zstd::zstd_safe::compress_bound(chunk.len());
         if self.compressed.capacity() < bound {
             self.compressed.reserve(bound);
         }
-        self.zstd
-            .compress_to_buffer(&self.chunk, &mut self.compressed)?;
+        self.zstd.compress_to_buffer(chunk, &mut self.compressed)?;
+        let uncompressed = chunk.len() as u64;
+        chunk.clear();
         let mut head = Vec::with_capacity(64);
         record(&mut head, OP_CHUNK, |b| {
             b.extend_from_slice(&start_ns.to_le_bytes());
             b.extend_from_slice(&end_ns.to_le_bytes());
-            b.extend_from_slice(&(self.chunk.len() as u64).to_le_bytes());
+            b.extend_from_slice(&uncompressed.to_le_bytes());
             b.extend_from_slice(&crc.to_le_bytes());
             put_str(b, "zstd");
             b.extend_from_slice(&(self.compressed.len() as u64).to_le_bytes());
@@ -243,22 +326,21 @@ impl<W: Write> McapStream<W> {
             offset,
             length,
             compressed: self.compressed.len() as u64,
-            uncompressed: self.chunk.len() as u64,
+            uncompressed,
         });
-        self.chunk.clear();
         Ok(())
     }
 
     /// Closes the open chunk and flushes the sink: everything so far survives a crash.
     pub fn flush(&mut self) -> Result<(), McapWriteError> {
-        self.close_chunk()?;
+        self.close_chunks()?;
         self.out.flush()?;
         Ok(())
     }
 
     /// Writes DataEnd, the summary section and the Footer; returns the sink.
     pub fn finish(mut self) -> Result<W, McapWriteError> {
-        self.close_chunk()?;
+        self.close_chunks()?;
         let mut tail = Vec::new();
         record(&mut tail, OP_DATA_END, |b| {
             b.extend_from_slice(&0u32.to_le_bytes())
@@ -276,7 +358,7 @@ impl<W: Write> McapStream<W> {
             b.extend_from_slice(&(self.schemas.len() as u16).to_le_bytes());
             b.extend_from_slice(&(self.channels.len() as u32).to_le_bytes());
             b.extend_from_slice(&0u32.to_le_bytes()); // attachments
-            b.extend_from_slice(&0u32.to_le_bytes()); // metadata
+            b.extend_from_slice(&(self.metadata.len() as u32).to_le_bytes());
             b.extend_from_slice(&(self.chunk_indexes.len() as u32).to_le_bytes());
             b.extend_from_slice(&t0.to_le_bytes());
             b.extend_from_slice(&t1.to_le_bytes());
@@ -304,6 +386,13 @@ impl<W: Write> McapStream<W> {
                 put_str(b, "zstd");
                 b.extend_from_slice(&c.compressed.to_le_bytes());
                 b.extend_from_slice(&c.uncompressed.to_le_bytes());
+            });
+        }
+        for (offset, length, name) in &self.metadata {
+            record(&mut tail, OP_METADATA_INDEX, |b| {
+                b.extend_from_slice(&offset.to_le_bytes());
+                b.extend_from_slice(&length.to_le_bytes());
+                put_str(b, name);
             });
         }
         record(&mut tail, OP_FOOTER, |b| {
@@ -362,7 +451,16 @@ pub fn read_messages(
     bytes: &[u8],
     on: impl FnMut(Event<'_>),
 ) -> Result<Option<String>, McapReadError> {
-    read_messages_from(bytes, on)
+    read_messages_from(bytes, |_| false, on).map(|end| end.truncated)
+}
+
+/// How a read ended.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReadEnd {
+    /// `None` for a complete file, else why reading stopped early.
+    pub truncated: Option<String>,
+    /// Chunks of skipped bulk channels left undecoded.
+    pub chunks_skipped: u64,
 }
 
 /// What the reading threads hand to the parsing one.
@@ -370,8 +468,10 @@ enum Item {
     /// The records of a chunk (decompressed).
     Records(Vec<u8>),
     /// A chunk body still to decompress (between the reading thread and a worker), at a byte
-    /// offset of the file.
-    Chunk(u64, Vec<u8>),
+    /// offset of the file, with the bulk channels the caller skips (bit = channel id < 64).
+    Chunk(u64, Vec<u8>, u64),
+    /// A chunk of skipped bulk channels, left compressed.
+    Skipped,
     /// A record outside chunks.
     Record(u8, Vec<u8>),
     /// The end: `None` for a complete data section, else why reading stopped.
@@ -413,10 +513,17 @@ const MAX_RECORD: u64 = 1 << 32;
 ///
 /// This is the replay's reader: the `mcap` crate's `MessageStream` allocates per message and
 /// needs the whole file in memory.
+///
+/// `skip(topic)`: channels the caller does not need. Chunks that a [`LAYOUT_NAME`] record says
+/// hold only bulk channels, all of them skipped, are not decompressed (a peek at their first
+/// record decides); their messages are not handed over and are counted in
+/// [`ReadEnd::chunks_skipped`]. Messages of skipped channels in other chunks are still handed
+/// over.
 pub fn read_messages_from(
     mut src: impl Read + Send,
+    skip: impl Fn(&str) -> bool + Send,
     mut on: impl FnMut(Event<'_>),
-) -> Result<Option<String>, McapReadError> {
+) -> Result<ReadEnd, McapReadError> {
     let mut magic = [0u8; 8];
     if !matches!(read_full(&mut src, &mut magic), Ok(true)) || &magic != MAGIC {
         return Err(McapReadError::NotMcap);
@@ -430,13 +537,14 @@ pub fn read_messages_from(
     let (back_tx, back_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| channel::<Vec<u8>>()).unzip();
     let (spent_tx, spent_rx) = channel::<Vec<u8>>();
     std::thread::scope(|scope| {
-        scope.spawn(move || read_items(src, &raw_tx, &spent_rx));
+        scope.spawn(move || read_items(src, &raw_tx, &spent_rx, &skip));
         for ((raw, done), back) in raw_rx.into_iter().zip(done_tx).zip(back_rx) {
             let spent = spent_tx.clone();
             scope.spawn(move || decompress_items(&raw, &done, &back, &spent));
         }
         drop(spent_tx);
         let mut end = Ok(Some("the reader stopped".to_string()));
+        let mut skipped = 0u64;
         'items: for k in 0.. {
             let Ok(item) = done_rx[k % WORKERS].recv() else {
                 break;
@@ -461,6 +569,7 @@ pub fn read_messages_from(
                 }
                 Item::Record(op, body) => dispatch(op, &body, &mut on),
                 Item::Chunk(..) => {}
+                Item::Skipped => skipped += 1,
                 Item::End(why) => {
                     end = Ok(why);
                     break;
@@ -473,7 +582,10 @@ pub fn read_messages_from(
         }
         // Dropping the receivers stops the other threads at their next send.
         drop(done_rx);
-        end
+        end.map(|truncated| ReadEnd {
+            truncated,
+            chunks_skipped: skipped,
+        })
     })
 }
 
@@ -485,7 +597,10 @@ fn read_items(
     mut src: impl Read,
     to: &[std::sync::mpsc::SyncSender<Item>],
     spent: &std::sync::mpsc::Receiver<Vec<u8>>,
+    skip: &dyn Fn(&str) -> bool,
 ) {
+    // Channels (id < 64) the caller skips, and those the layout puts in chunks of their own.
+    let (mut skipped, mut bulk) = (0u64, 0u64);
     let mut pos = MAGIC.len() as u64;
     let mut k = 0;
     let end = loop {
@@ -517,9 +632,24 @@ fn read_items(
             )));
         }
         let item = match head[0] {
-            OP_CHUNK => Item::Chunk(pos, body),
+            OP_CHUNK => Item::Chunk(pos, body, skipped & bulk),
             OP_DATA_END | OP_FOOTER => break Item::End(None),
-            OP_CHANNEL | OP_MESSAGE => Item::Record(head[0], body),
+            OP_CHANNEL => {
+                if let (Some(id), Some((topic, _))) = (u16_at(&body, 0), str_at(&body, 4)) {
+                    if id < 64 && skip(topic) {
+                        skipped |= 1 << id;
+                    }
+                }
+                Item::Record(head[0], body)
+            }
+            OP_MESSAGE => Item::Record(head[0], body),
+            OP_METADATA => {
+                if let Some(ids) = layout_of(&body) {
+                    bulk = ids;
+                }
+                pos += 9 + len;
+                continue;
+            }
             _ => {
                 pos += 9 + len;
                 continue;
@@ -544,7 +674,14 @@ fn decompress_items(
     let mut zstd = zstd::bulk::Decompressor::new().ok();
     for item in from.iter() {
         let item = match item {
-            Item::Chunk(pos, body) => {
+            Item::Chunk(_, body, mask)
+                if mask != 0
+                    && first_channel(&body).is_some_and(|c| c < 64 && mask & (1 << c) != 0) =>
+            {
+                let _ = spent.send(body);
+                Item::Skipped
+            }
+            Item::Chunk(pos, body, _) => {
                 let mut out = back.try_recv().unwrap_or_default();
                 let item = match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
                     Some(Ok(true)) => Item::Records(out),
@@ -598,6 +735,50 @@ fn str_at(b: &[u8], at: usize) -> Option<(&str, usize)> {
     let n = u32_at(b, at)? as usize;
     let s = std::str::from_utf8(b.get(at + 4..at + 4 + n)?).ok()?;
     Some((s, at + 4 + n))
+}
+
+/// The bulk channel ids (< 64) of a [`LAYOUT_NAME`] Metadata record body, as a bit set.
+fn layout_of(body: &[u8]) -> Option<u64> {
+    let (name, at) = str_at(body, 0)?;
+    if name != LAYOUT_NAME {
+        return None;
+    }
+    let map_len = u32_at(body, at)? as usize;
+    let end = at + 4 + map_len;
+    let mut k = at + 4;
+    while k < end {
+        let (key, next) = str_at(body, k)?;
+        let (value, next) = str_at(body, next)?;
+        if key == LAYOUT_KEY {
+            let mut bits = 0u64;
+            for id in value.split(',').filter_map(|v| v.parse::<u16>().ok()) {
+                if id < 64 {
+                    bits |= 1 << id;
+                }
+            }
+            return Some(bits);
+        }
+        k = next;
+    }
+    None
+}
+
+/// The channel of the first record of a chunk body, if it is a Message: a peek that
+/// decompresses only the first zstd block.
+fn first_channel(body: &[u8]) -> Option<u16> {
+    let (compression, at) = str_at(body, 28)?;
+    let n = usize::try_from(u64_at(body, at)?).ok()?;
+    let data = body.get(at + 8..at + 8 + n)?;
+    let mut head = [0u8; 11];
+    match compression {
+        "" => head.copy_from_slice(data.get(..11)?),
+        "zstd" => zstd::stream::read::Decoder::with_buffer(data)
+            .ok()?
+            .read_exact(&mut head)
+            .ok()?,
+        _ => return None,
+    }
+    (head[0] == OP_MESSAGE).then(|| u16::from_le_bytes([head[9], head[10]]))
 }
 
 /// Puts the records of a chunk body into `out` (decompressed if needed): `Ok(false)` if
@@ -853,6 +1034,67 @@ mod tests {
         assert!(n < 100);
         assert!(end.is_some());
         assert_eq!(read_messages(b"hello", |_| {}), Err(McapReadError::NotMcap));
+    }
+
+    /// Bulk channels get chunks of their own, announced by the layout record: a reader that
+    /// skips them leaves those chunks undecoded and still gets every other message in order; a
+    /// reader that skips nothing (and the `mcap` crate) gets everything.
+    #[test]
+    fn bulk_channels_are_chunked_alone_and_skippable() {
+        let mut w = McapStream::new(Vec::new(), "test", 2048).expect("new");
+        let s = w
+            .add_schema("t/A", "ros1msg", b"uint32 x\n")
+            .expect("schema");
+        let frames = w.add_channel(s, "/can", "ros1").expect("channel");
+        let plant = w.add_bulk_channel(s, "/plant", "ros1").expect("channel");
+        for k in 0..3000u32 {
+            let t = u64::from(k / 3);
+            let ch = if k % 3 == 2 { plant } else { frames };
+            w.message(ch, k, t, 0, |b| b.extend_from_slice(&[0xAB; 40]))
+                .expect("message");
+            if k % 700 == 699 {
+                w.flush().expect("flush");
+            }
+        }
+        let bytes = w.finish().expect("finish");
+        let read = |skip_plant: bool| {
+            let mut got = Vec::new();
+            let end = read_messages_from(
+                &bytes[..],
+                |t| skip_plant && t == "/plant",
+                |e| {
+                    if let Event::Message(m) = e {
+                        got.push((m.channel_id, m.log_time_ns));
+                    }
+                },
+            )
+            .expect("reads");
+            (got, end)
+        };
+        let (all, end) = read(false);
+        assert_eq!(
+            (all.len(), end.chunks_skipped, end.truncated),
+            (3000, 0, None)
+        );
+        let (some, end) = read(true);
+        assert!(end.chunks_skipped > 10, "{end:?}");
+        assert_eq!(end.truncated, None);
+        assert_eq!(some.len(), 2000);
+        assert!(some.iter().all(|(c, _)| *c == frames));
+        assert!(
+            some.windows(2).all(|w| w[0].1 <= w[1].1),
+            "frames stay in order"
+        );
+        // The crate reads all of it, the layout record included.
+        assert_eq!(
+            mcap::MessageStream::new(&bytes).expect("mcap").count(),
+            3000
+        );
+        let summary = mcap::Summary::read(&bytes)
+            .expect("summary")
+            .expect("present");
+        assert_eq!(summary.stats.expect("stats").metadata_count, 1);
+        assert_eq!(summary.metadata_indexes[0].name, LAYOUT_NAME);
     }
 
     proptest::proptest! {

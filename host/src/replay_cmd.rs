@@ -40,6 +40,8 @@ pub struct LogContents {
     pub last_publish_ns: Option<u64>,
     /// Largest log time, µs.
     pub last_log_time_us: u64,
+    /// MCAP chunks of channels not needed left undecoded (see [`read_mcap`]).
+    pub chunks_skipped: u64,
 }
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -150,6 +152,7 @@ pub fn read_candump(
             messages,
             truncated: None,
             ticks,
+            chunks_skipped: 0,
             params: None,
             last_publish_ns: None,
             last_log_time_us: last,
@@ -181,6 +184,7 @@ fn empty_mcap_contents() -> LogContents {
         messages: 0,
         truncated: None,
         ticks: Ticks::default(),
+        chunks_skipped: 0,
         params: None,
         last_publish_ns: None,
         last_log_time_us: 0,
@@ -220,12 +224,22 @@ pub enum ReadFailure {
 /// Reads an MCAP log, stopping (and saying why) at a truncated end. zstd and uncompressed
 /// chunks (what `recd` writes) go through the streaming reader of [`crate::mcap_stream`]
 /// (the file is never held whole); any other file through the `mcap` crate.
-pub fn read_mcap(path: &Path) -> Result<LogContents, ReadFailure> {
+///
+/// `frames_only`: leave the chunks of bulk channels (the plant state) undecoded where the log's
+/// layout allows (what `--verify` and `--bus` need is the frames and the parameters).
+pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFailure> {
     let file = std::fs::File::open(path).map_err(ReadFailure::Io)?;
     let mut out = empty_mcap_contents();
     let mut uses: Vec<ChannelUse> = Vec::new();
     let src = std::io::BufReader::with_capacity(1 << 20, file);
-    let fast = crate::mcap_stream::read_messages_from(src, |e| match e {
+    let skip = move |topic: &str| {
+        frames_only
+            && !matches!(
+                channel_use(topic),
+                ChannelUse::Frames(_) | ChannelUse::Params
+            )
+    };
+    let fast = crate::mcap_stream::read_messages_from(src, skip, |e| match e {
         Event::Channel { id, topic } => {
             let id = usize::from(id);
             if uses.len() <= id {
@@ -242,8 +256,9 @@ pub fn read_mcap(path: &Path) -> Result<LogContents, ReadFailure> {
         }
     });
     match fast {
-        Ok(truncated) => {
-            out.truncated = truncated;
+        Ok(end) => {
+            out.truncated = end.truncated;
+            out.chunks_skipped = end.chunks_skipped;
             out.ticks.finish();
             Ok(out)
         }
@@ -397,8 +412,11 @@ pub struct ReplaySummary {
     pub log: String,
     /// `mcap` or `candump`.
     pub format: String,
-    /// Messages (MCAP) or lines (candump) recovered.
+    /// Messages (MCAP) or lines (candump) recovered. With `--verify` or `--bus`, the chunks of
+    /// the plant state are not decoded (see `chunks_skipped`) and their messages not counted.
     pub messages_recovered: u64,
+    /// MCAP chunks left undecoded because the re-run does not need them.
+    pub chunks_skipped: u64,
     /// Why reading stopped early, or null for a complete file.
     pub truncated: Option<String>,
     /// Simulated time the log covers, s.
@@ -461,7 +479,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         None => None,
     };
     let (contents, mut corner) = if head[..head_len].starts_with(MCAP_MAGIC) {
-        let c = read_mcap(&args.log).map_err(|e| match e {
+        let c = read_mcap(&args.log, args.verify || args.bus.is_some()).map_err(|e| match e {
             ReadFailure::Io(source) => io(source),
             ReadFailure::Bad(why) => bad_log(&args.log, why),
         })?;
@@ -506,6 +524,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         log: args.log.display().to_string(),
         format: contents.format.to_string(),
         messages_recovered: contents.messages,
+        chunks_skipped: contents.chunks_skipped,
         truncated: contents.truncated.clone(),
         sim_time_s: contents.last_log_time_us as f64 * 1e-6,
         last_message_wall_s: contents.last_publish_ns.map(|n| n as f64 * 1e-9),
