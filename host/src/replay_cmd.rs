@@ -630,12 +630,12 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
             }
             summary.params_source = format!("the firmware on {iface}");
             let mut bus = CanBus::open(iface)?;
-            let t0 = Instant::now() + Duration::from_millis(5);
             if args.realtime {
                 // Original timing: inbound frames at their absolute deadlines; what comes back is
                 // collected as a stream and compared in order with the logged outbound stream
                 // (a reply may cross a tick boundary on the wall clock).
-                let mut got: Vec<Frame> = Vec::new();
+                // Room for every logged reply and then some: the loop does not allocate.
+                let mut got: Vec<Frame> = Vec::with_capacity(ticks.outbound_count() + 4096);
                 let collect = |bus: &mut CanBus,
                                until: Instant,
                                got: &mut Vec<Frame>|
@@ -656,17 +656,37 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                         }
                     }
                 };
-                for (t_us, inbound, _) in ticks.iter() {
-                    collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
-                    wait_until(t0 + Duration::from_micros(t_us));
-                    for f in inbound {
-                        bus.send(f)?;
+                // The playing loop on the real-time thread (memory locked; no SCHED_FIFO: the
+                // firmware under test may share the CPUs).
+                let options = crate::rt::RtOptions {
+                    fifo: false,
+                    total_ticks: ticks.spans.len() as u64,
+                    quiet: args.json,
+                };
+                let (played, _notes) = crate::rt::run(options, |ctx| -> Result<(), HostError> {
+                    let t0 = Instant::now() + Duration::from_millis(5);
+                    for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
+                        if ctx.stop_requested() {
+                            break;
+                        }
+                        collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
+                        wait_until(t0 + Duration::from_micros(t_us));
+                        for f in inbound {
+                            bus.send(f)?;
+                        }
+                        if k % 100 == 0 {
+                            ctx.report(crate::rt::Status {
+                                ticks: k as u64,
+                                deadline_misses: 0,
+                            });
+                        }
                     }
-                }
-                let end = t0
-                    + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
-                    + Duration::from_millis(100);
-                collect(&mut bus, end, &mut got)?;
+                    let end = t0
+                        + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
+                        + Duration::from_millis(100);
+                    collect(&mut bus, end, &mut got)
+                })?;
+                played?;
                 let mut k = 0;
                 for (t_us, inbound, logged) in ticks.iter() {
                     let n = logged.len().min(got.len().saturating_sub(k));
