@@ -257,6 +257,11 @@ pub struct BenchSummary {
     pub stopped_after_feedback_loss_ms: Option<f64>,
     /// Set when the run stopped because a command would break a rig limit (quarter-car).
     pub stopped_on_rig_limit: Option<String>,
+    /// How long the bench waited for the firmware before the profile started, ms (see
+    /// [`ARM_MAX_MS`]).
+    pub arming_ms: u64,
+    /// The firmware's state when the profile started (null: no FW_STATUS, a dead firmware).
+    pub firmware_at_start: Option<String>,
     /// The quarter car's ride (profile `quarter-car`), from the HIL integration.
     pub quarter_car: Option<QuarterCarReport>,
 }
@@ -334,7 +339,21 @@ struct BenchAcc {
     force_n: f64,
     /// When the last feedback arrived.
     last_feedback: Option<Instant>,
+    /// The firmware's state in the last FW_STATUS.
+    fw_state: Option<firmware::protocol::WireState>,
+    /// Before the profile starts (see [`ARM_MAX_MS`]): states are not collected.
+    arming: bool,
+    /// The firmware's state when the profile started.
+    state_at_start: Option<firmware::protocol::WireState>,
 }
+
+/// The longest the bench waits, before the profile, for the firmware to report Active (it asks
+/// for a fault reset while the firmware reports Fault: a fault latched before the run, e.g. a
+/// sensor gap while the rig stood still). Without any FW_STATUS for [`NO_FIRMWARE_MS`] it starts
+/// anyway (a test of the dead-firmware damping).
+pub const ARM_MAX_MS: u64 = 2000;
+/// See [`ARM_MAX_MS`].
+pub const NO_FIRMWARE_MS: u64 = 300;
 
 impl BenchAcc {
     /// Takes in one RIG_FEEDBACK or FW_STATUS frame.
@@ -365,6 +384,10 @@ impl BenchAcc {
                 self.prev_fb = Some(zf);
             }
             Ok(Message::FwStatus(st)) => {
+                self.fw_state = Some(st.state);
+                if self.arming {
+                    return;
+                }
                 if !self.states.contains(&st.state) {
                     let _ = self.states.push(st.state);
                 }
@@ -481,22 +504,76 @@ pub fn bench_on<'a>(
         prev_fb: None,
         force_n: 0.0,
         last_feedback: None,
+        fw_state: None,
+        arming: true,
+        state_at_start: None,
     };
     let options = crate::rt::RtOptions {
         fifo: o.rt_priority,
         total_ticks: ticks,
         quiet: o.quiet,
     };
-    let (result, _notes) = crate::rt::run(options, |ctx| -> Result<Pacing, HostError> {
+    let (result, _notes) = crate::rt::run(options, |ctx| -> Result<(Pacing, u64), HostError> {
         let mut pacing = Pacing::new();
         let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
         let mut last_sent = (0.0f64, 0.0f64);
         let mut hil_end: Option<(f64, f64)> = None; // (t, z) where the quarter car let go
+                                                    // Arming: the rig held at rest (a setpoint each tick, so the rig and its stage run at
+                                                    // the tick rate), HOST_CONTROL enabling the firmware, with a fault reset while it
+                                                    // reports Fault, until it reports Active.
+        let mut arm = 0u64;
+        loop {
+            if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
+                return Ok((pacing, arm));
+            }
+            pacing.wait(arm, 1000);
+            for b in [Some(&mut *damper), rig.as_deref_mut()]
+                .into_iter()
+                .flatten()
+            {
+                while let Some(ev) = b.try_recv()? {
+                    if let BusEvent::Frame { frame, .. } = ev {
+                        acc.take(&frame, corner, false);
+                    }
+                }
+            }
+            let ready = match acc.fw_state {
+                Some(firmware::protocol::WireState::Active) => acc.last_feedback.is_some(),
+                None => arm >= NO_FIRMWARE_MS,
+                _ => false,
+            };
+            if ready || arm >= ARM_MAX_MS {
+                break;
+            }
+            let hold = Message::RigSetpoint(RigSetpoint {
+                displacement_um: 0,
+                velocity_mmps: 0,
+            });
+            rig.as_deref()
+                .unwrap_or(&*damper)
+                .send_frame(&encode(&hold, corner, ctr_sp))?;
+            ctr_sp = (ctr_sp + 1) & 0x0F;
+            if arm % 10 == 0 {
+                let hc = Message::HostControl(HostControl {
+                    mode: o.controller,
+                    blend_weight: 0,
+                    body_velocity_mmps: 0,
+                    enable: true,
+                    fault_reset: acc.fw_state == Some(firmware::protocol::WireState::Fault),
+                });
+                damper.send_frame(&encode(&hc, corner, ctr_hc))?;
+                ctr_hc = (ctr_hc + 1) & 0x0F;
+            }
+            arm += 1;
+        }
+        acc.arming = false;
+        acc.state_at_start = acc.fw_state;
+        acc.prev_fb = None;
         for k in 0..ticks {
             if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
                 break;
             }
-            pacing.wait(k, 1000);
+            pacing.wait(arm + k, 1000);
             let t = k as f64 * 1e-3;
             let t_us = k * 1000;
             if k % 100 == 0 {
@@ -535,10 +612,14 @@ pub fn bench_on<'a>(
                 }
             }
             // Feedback watchdog (after a start-up grace of 100 ms): the timeout is the longest the
-            // rig may move without feedback, so the hold goes out on the last tick before it
-            // would be exceeded (the next tick is one period away).
+            // rig may move without feedback, so the hold goes out now if waiting for the next
+            // tick's deadline would exceed it (late only by this tick's own lateness).
+            let next_tick = pacing.deadline(arm + k + 1, 1000);
             let lost = match acc.last_feedback {
-                Some(at) => at.elapsed().as_secs_f64() * 1e3 + 1.0 > o.feedback_timeout_ms,
+                Some(at) => {
+                    next_tick.saturating_duration_since(at).as_secs_f64() * 1e3
+                        > o.feedback_timeout_ms
+                }
                 None => k > 100,
             };
             // The command: the profile, or the quarter car driven by the measured force.
@@ -627,9 +708,9 @@ pub fn bench_on<'a>(
                 }
             }
         }
-        Ok(pacing)
+        Ok((pacing, arm))
     })?;
-    let pacing = result?;
+    let (pacing, arm_ms) = result?;
     let rms = if acc.n_v > 0 {
         (acc.v2_sum / acc.n_v as f64).sqrt()
     } else {
@@ -678,6 +759,8 @@ pub fn bench_on<'a>(
         deadline_misses: pacing.misses(),
         stopped_after_feedback_loss_ms: acc.stopped_feedback,
         stopped_on_rig_limit: acc.stopped_limit,
+        arming_ms: arm_ms,
+        firmware_at_start: acc.state_at_start.map(|s| format!("{s:?}")),
         quarter_car,
     };
     if let Some(mut log) = log {

@@ -80,14 +80,20 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
     let stopped = summary
         .stopped_after_feedback_loss_ms
         .expect("the bench stopped on lost feedback");
-    // The hold goes out on the last tick before 10 ms: 9–10 ms after the feedback (plus the
-    // lateness of that tick on a loaded machine).
+    // The hold goes out on the last tick whose successor would come after 10 ms: 9–10 ms after
+    // the feedback, plus only the lateness of that tick (microseconds; allow 0.5 ms on a loaded
+    // machine).
     assert!(
         stopped > 8.5 && stopped <= 10.5,
         "held {stopped} ms after the last feedback"
     );
     let q = summary.quarter_car.expect("quarter-car report");
-    assert!(q.hil_time_s > 3.9 && q.hil_time_s < 4.2, "{}", q.hil_time_s);
+    // No firmware on this bus: the bench waits 300 ms for a FW_STATUS, then starts; the rig
+    // answered for 4 s from its first setpoint (the hold of the arming phase).
+    assert_eq!(summary.arming_ms, host::rig_cmd::NO_FIRMWARE_MS);
+    assert_eq!(summary.firmware_at_start, None);
+    let in_loop = q.hil_time_s + summary.arming_ms as f64 * 1e-3;
+    assert!((in_loop - 4.0).abs() < 0.05, "{in_loop}");
 
     // The model-in-the-loop reference: the same quarter car, road and seed, the damper inside.
     let params = RunParams::default().models;
