@@ -536,10 +536,29 @@ fn bench_over_vcan() {
 /// that `rig-sim` measures on its REC damper (under `firmware`), and commands the rig with the
 /// piston displacement. On the same road (class C, 35 km/h, seed 1) the ride equals the
 /// model-in-the-loop run of `recd sim` (the same REC damper and firmware, integrated inside the
-/// plant) within 10%: the only differences are the force arriving one or two rig ticks late and
-/// the emulated CPU's jitter.
+/// plant) within 10%. The differences are the force arriving one or more rig ticks late, and
+/// how late depends on the emulated CPU (20 s runs measured +0.5% piston speed and +1.2%
+/// weighted acceleration, 10 s runs up to +6%); in process, with a one-tick delay, the same
+/// loop is within 1.5% (`host/tests/bench_native.rs`).
 fn quarter_car_hil_over_vcan() {
-    let fw = start_firmware(BUS, 0);
+    // The emulated CPU stalls for tens of milliseconds at times: a 5 ms sensor timeout would
+    // latch a fault mid-run (and the ride would be the short-circuit damper's). The firmware
+    // here gets 50 ms; natively the defaults hold.
+    let params = std::env::temp_dir().join(format!("recd-qc-fw-{}.toml", std::process::id()));
+    std::fs::write(
+        &params,
+        "[firmware]\nsensor_timeout_ms = 50\nwatchdog_ms = 50\n",
+    )
+    .expect("params");
+    let fw = spawn_recd(&[
+        "firmware",
+        "--bus",
+        BUS,
+        "--params",
+        params.to_str().expect("utf8"),
+        "--json",
+    ]);
+    std::thread::sleep(Duration::from_millis(300));
     let rig = spawn_recd(&["rig-sim", "--bus", BUS, "--rig-bus", "vcan1"]);
     std::thread::sleep(Duration::from_millis(300));
     let out = recd(&[
@@ -551,7 +570,7 @@ fn quarter_car_hil_over_vcan() {
         "--profile",
         "quarter-car:C:35",
         "--duration",
-        "10.5",
+        "15.5",
         "--json",
         "--no-rt-priority",
         "--feedback-timeout-ms",
@@ -568,7 +587,7 @@ fn quarter_car_hil_over_vcan() {
     let q = &v["quarter_car"];
     assert!(q.is_object(), "{v}");
     assert!(
-        (q["hil_time_s"].as_f64().expect("t") - 10.0).abs() < 0.01,
+        (q["hil_time_s"].as_f64().expect("t") - 15.0).abs() < 0.01,
         "{q}"
     );
     let mil = sim(&[
@@ -577,18 +596,24 @@ fn quarter_car_hil_over_vcan() {
         "--speed",
         "35",
         "--duration",
-        "10",
+        "15",
         "--seed",
         "1",
     ]);
-    for key in ["rms_piston_speed_mps", "rms_weighted_body_accel_mps2"] {
-        let (hil, reference) = (
-            q[key].as_f64().expect("hil"),
-            mil[key].as_f64().expect("mil"),
-        );
+    assert_eq!(v["firmware_at_start"], "Active", "{v}");
+    assert_eq!(v["firmware_states"], serde_json::json!(["Active"]), "{v}");
+    for (hil, reference) in [
+        (&q["rms_piston_speed_mps"], &mil["rms_piston_speed_mps"]),
+        (
+            &q["rms_weighted_body_accel_mps2"],
+            &mil["rms_weighted_body_accel_mps2"],
+        ),
+        (&q["rms_road_holding"], &mil["rms_road_holding"]),
+    ] {
+        let (hil, reference) = (hil.as_f64().expect("hil"), reference.as_f64().expect("mil"));
         assert!(
             (hil / reference - 1.0).abs() < 0.10,
-            "{key}: HIL {hil} vs model in the loop {reference}"
+            "HIL {hil} vs model in the loop {reference}: {v} {mil}"
         );
     }
     // The rig followed: its measured piston speed is the quarter car's (the last 0.5 s ramp back
@@ -599,14 +624,7 @@ fn quarter_car_hil_over_vcan() {
         (measured / modelled - 1.0).abs() < 0.10,
         "rig {measured} vs quarter car {modelled}"
     );
-    assert!(
-        v["firmware_states"]
-            .as_array()
-            .expect("states")
-            .iter()
-            .any(|s| s == "Active"),
-        "{v}"
-    );
+    let _ = std::fs::remove_file(&params);
 }
 
 fn main() {
