@@ -536,9 +536,9 @@ fn bench_over_vcan() {
 /// that `rig-sim` measures on its REC damper (under `firmware`), and commands the rig with the
 /// piston displacement. On the same road (class C, 35 km/h, seed 1) the ride equals the
 /// model-in-the-loop run of `recd sim` (the same REC damper and firmware, integrated inside the
-/// plant) within 10%. The differences are the force arriving one or more rig ticks late, and
-/// how late depends on the emulated CPU (20 s runs measured +0.5% piston speed and +1.2%
-/// weighted acceleration, 10 s runs up to +6%); in process, with a one-tick delay, the same
+/// plant) within 5% (three runs here: +0.4 to +1.0% rms piston speed). The difference is the
+/// force arriving one rig tick late (the bench waits up to 0.8 ms for the feedback to its last
+/// setpoint; here under 2% of the ticks had to go on with an older one); in process the same
 /// loop is within 1.5% (`host/tests/bench_native.rs`).
 fn quarter_car_hil_over_vcan() {
     // The emulated CPU stalls for tens of milliseconds at times: a 5 ms sensor timeout would
@@ -600,7 +600,16 @@ fn quarter_car_hil_over_vcan() {
         "--seed",
         "1",
     ]);
+    eprintln!(
+        "  quarter car over vcan: {q}; stale force ticks {}, lateness {}",
+        q["stale_force_ticks"], v["loop_lateness_us"]
+    );
     assert_eq!(v["firmware_at_start"], "Active", "{v}");
+    let stale = q["stale_force_ticks"].as_u64().expect("stale");
+    assert!(
+        stale < 1500,
+        "{stale} of 15000 ticks integrated an old force"
+    );
     assert_eq!(v["firmware_states"], serde_json::json!(["Active"]), "{v}");
     for (hil, reference) in [
         (&q["rms_piston_speed_mps"], &mil["rms_piston_speed_mps"]),
@@ -612,7 +621,7 @@ fn quarter_car_hil_over_vcan() {
     ] {
         let (hil, reference) = (hil.as_f64().expect("hil"), reference.as_f64().expect("mil"));
         assert!(
-            (hil / reference - 1.0).abs() < 0.10,
+            (hil / reference - 1.0).abs() < 0.05,
             "HIL {hil} vs model in the loop {reference}: {v} {mil}"
         );
     }

@@ -83,6 +83,20 @@ impl crate::canbus::FrameBus for ChannelBus {
         Ok(())
     }
 
+    fn recv_wait(
+        &mut self,
+        timeout: std::time::Duration,
+    ) -> Result<Option<crate::canbus::BusEvent>, crate::error::HostError> {
+        Ok(self
+            .rx
+            .recv_timeout(timeout)
+            .ok()
+            .map(|frame| crate::canbus::BusEvent::Frame {
+                frame,
+                received: std::time::SystemTime::now(),
+            }))
+    }
+
     fn try_recv(&mut self) -> Result<Option<crate::canbus::BusEvent>, crate::error::HostError> {
         Ok(self
             .rx

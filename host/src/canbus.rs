@@ -200,6 +200,8 @@ pub trait FrameBus: Send {
     fn send_frame(&self, frame: &Frame) -> Result<(), HostError>;
     /// The next event already received, if any.
     fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError>;
+    /// Waits up to `timeout` (sleeping, not spinning) for the next event.
+    fn recv_wait(&mut self, timeout: Duration) -> Result<Option<BusEvent>, HostError>;
 }
 
 impl FrameBus for CanBus {
@@ -209,6 +211,10 @@ impl FrameBus for CanBus {
 
     fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError> {
         self.recv(Duration::ZERO)
+    }
+
+    fn recv_wait(&mut self, timeout: Duration) -> Result<Option<BusEvent>, HostError> {
+        self.recv(timeout)
     }
 }
 

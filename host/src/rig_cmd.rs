@@ -285,6 +285,9 @@ pub struct QuarterCarReport {
     pub rms_road_holding: f64,
     /// Largest |road-holding index|.
     pub max_road_holding: f64,
+    /// Ticks integrated with a force older than the last setpoint (its feedback had not come
+    /// within [`HIL_FEEDBACK_WAIT`]).
+    pub stale_force_ticks: u64,
 }
 
 /// What `recd bench` runs.
@@ -316,6 +319,10 @@ pub struct BenchOptions {
     /// No progress bar.
     pub quiet: bool,
 }
+
+/// How long a quarter-car tick waits for the feedback to the last setpoint before it integrates
+/// with an older force (counted in [`QuarterCarReport::stale_force_ticks`]).
+pub const HIL_FEEDBACK_WAIT: Duration = Duration::from_micros(800);
 
 /// Force–velocity bins of 0.05 m/s over ±2.5 m/s (the rig's velocity limit).
 const BIN_MPS: f64 = 0.05;
@@ -513,6 +520,7 @@ pub fn bench_on<'a>(
         total_ticks: ticks,
         quiet: o.quiet,
     };
+    let mut stale_force_ticks = 0u64;
     let (result, _notes) = crate::rt::run(options, |ctx| -> Result<(Pacing, u64), HostError> {
         let mut pacing = Pacing::new();
         let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
@@ -568,6 +576,7 @@ pub fn bench_on<'a>(
         }
         acc.arming = false;
         acc.state_at_start = acc.fw_state;
+        let mut fb_at_send = acc.feedback_frames;
         acc.prev_fb = None;
         for k in 0..ticks {
             if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
@@ -622,9 +631,63 @@ pub fn bench_on<'a>(
                 }
                 None => k > 100,
             };
+            if lost {
+                // Hold where the rig was last sent, at once (before any HIL work of this tick).
+                let hold = Message::RigSetpoint(RigSetpoint {
+                    displacement_um: (last_sent.0 * 1e6).round() as i32,
+                    velocity_mmps: 0,
+                });
+                let f = encode(&hold, corner, ctr_sp);
+                rig.as_deref().unwrap_or(&*damper).send_frame(&f)?;
+                acc.stopped_feedback = Some(
+                    acc.last_feedback
+                        .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
+                );
+                break;
+            }
             // The command: the profile, or the quarter car driven by the measured force.
             let (z, v) = match (&mut car, hil_end) {
                 (Some(car), None) if t < hil_end_s => {
+                    // The force must answer the last setpoint: a force older than one tick is
+                    // a delay in the loop (and enough of it destabilises the wheel hop), so wait
+                    // for it a little; a tick that runs late (catching up) waits the same way,
+                    // which keeps the loop at one tick of delay in simulated time.
+                    if k > 0 && acc.feedback_frames == fb_at_send {
+                        // Sleep on the rig's bus (a simulated rig may share the CPU).
+                        let until = Instant::now() + HIL_FEEDBACK_WAIT;
+                        let rig_bus: &mut dyn FrameBus = match rig.as_deref_mut() {
+                            Some(r) => r,
+                            None => &mut *damper,
+                        };
+                        while acc.feedback_frames == fb_at_send {
+                            let left = until.saturating_duration_since(Instant::now());
+                            if left.is_zero() {
+                                break;
+                            }
+                            let Some(ev) = rig_bus.recv_wait(left)? else {
+                                break;
+                            };
+                            if let BusEvent::Frame { frame, received } = ev {
+                                if let (Some(log), Some(Kind::RigFeedback | Kind::FwStatus)) =
+                                    (&mut log, Kind::from_id(frame.id, corner))
+                                {
+                                    let rx_ns = received
+                                        .duration_since(std::time::UNIX_EPOCH)
+                                        .map_or(0, |d| d.as_nanos() as u64);
+                                    log.push(Record::Frame {
+                                        t_us,
+                                        dir: Dir::FirmwareToHost,
+                                        frame,
+                                        rx_ns,
+                                    });
+                                }
+                                acc.take(&frame, corner, in_window);
+                            }
+                        }
+                        if acc.feedback_frames == fb_at_send {
+                            stale_force_ticks += 1;
+                        }
+                    }
                     let sample = car.tick_with_force(acc.force_n);
                     if let Some(log) = &mut log {
                         log.push(Record::Plant {
@@ -655,19 +718,13 @@ pub fn bench_on<'a>(
             } else {
                 None
             };
-            if lost || violation.is_some() {
+            if violation.is_some() {
                 let hold = Message::RigSetpoint(RigSetpoint {
                     displacement_um: (last_sent.0 * 1e6).round() as i32,
                     velocity_mmps: 0,
                 });
                 let f = encode(&hold, corner, ctr_sp);
                 rig.as_deref().unwrap_or(&*damper).send_frame(&f)?;
-                if lost {
-                    acc.stopped_feedback = Some(
-                        acc.last_feedback
-                            .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
-                    );
-                }
                 acc.stopped_limit = violation;
                 break;
             }
@@ -678,6 +735,7 @@ pub fn bench_on<'a>(
             });
             let sp_frame = encode(&sp, corner, ctr_sp);
             rig.as_deref().unwrap_or(&*damper).send_frame(&sp_frame)?;
+            fb_at_send = acc.feedback_frames;
             ctr_sp = (ctr_sp + 1) & 0x0F;
             if let Some(log) = &mut log {
                 log.push(Record::Frame {
@@ -728,6 +786,7 @@ pub fn bench_on<'a>(
                 rms_weighted_body_accel_mps2: ride.rms_weighted_body_accel_mps2,
                 rms_road_holding: ride.rms_road_holding,
                 max_road_holding: ride.max_road_holding,
+                stale_force_ticks,
             })
         }
         _ => None,

@@ -88,6 +88,8 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
         "held {stopped} ms after the last feedback"
     );
     let q = summary.quarter_car.expect("quarter-car report");
+    // Every force answered the last setpoint, but for the ticks after the rig went silent.
+    assert!(q.stale_force_ticks <= 11, "{}", q.stale_force_ticks);
     // No firmware on this bus: the bench waits 300 ms for a FW_STATUS, then starts; the rig
     // answered for 4 s from its first setpoint (the hold of the arming phase).
     assert_eq!(summary.arming_ms, host::rig_cmd::NO_FIRMWARE_MS);
