@@ -537,9 +537,9 @@ fn bench_over_vcan() {
 /// piston displacement. On the same road (class C, 35 km/h, seed 1) the ride equals the
 /// model-in-the-loop run of `recd sim` (the same REC damper and firmware, integrated inside the
 /// plant) within 5% (three runs here: +0.4 to +1.0% rms piston speed). The difference is the
-/// force arriving one rig tick late (the bench waits up to 0.8 ms for the feedback to its last
-/// setpoint; here under 2% of the ticks had to go on with an older one); in process the same
-/// loop is within 1.5% (`host/tests/bench_native.rs`).
+/// force arriving one rig tick late (the bench waits, here up to 5 ms, for the feedback to its
+/// last setpoint; with 0.8 ms, 2–4% of the ticks went on with an older force and the ride was
+/// up to 15% off); in process the same loop is within 1.5% (`host/tests/bench_native.rs`).
 fn quarter_car_hil_over_vcan() {
     // The emulated CPU stalls for tens of milliseconds at times: a 5 ms sensor timeout would
     // latch a fault mid-run (and the ride would be the short-circuit damper's). The firmware
@@ -575,6 +575,10 @@ fn quarter_car_hil_over_vcan() {
         "--no-rt-priority",
         "--feedback-timeout-ms",
         "50",
+        // The emulated CPU answers late at times: wait for the rig rather than integrate
+        // with an old force (ticks run late instead; natively the 0.8 ms default is enough).
+        "--hil-wait-ms",
+        "5",
     ]);
     for p in [&fw, &rig] {
         let _ = std::process::Command::new("kill")

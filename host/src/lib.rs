@@ -84,6 +84,12 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 closed_loop::Controller::Blend(_) => firmware::protocol::WireMode::Blend,
                 closed_loop::Controller::Skyhook => firmware::protocol::WireMode::Skyhook,
             };
+            if !(args.hil_wait_ms.is_finite() && (0.0..=100.0).contains(&args.hil_wait_ms)) {
+                return Err(HostError::BadValue {
+                    option: "--hil-wait-ms",
+                    why: format!("{} must be in 0–100", args.hil_wait_ms),
+                });
+            }
             if !(args.feedback_timeout_ms.is_finite() && args.feedback_timeout_ms > 0.0) {
                 return Err(HostError::BadValue {
                     option: "--feedback-timeout-ms",
@@ -103,6 +109,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 params: params::RunParams::load(args.params.as_deref())?,
                 seed: args.seed,
                 quiet: args.json,
+                hil_wait: std::time::Duration::from_secs_f64(args.hil_wait_ms * 1e-3),
             })?;
             let out = if args.json {
                 json(&s)

@@ -286,7 +286,7 @@ pub struct QuarterCarReport {
     /// Largest |road-holding index|.
     pub max_road_holding: f64,
     /// Ticks integrated with a force older than the last setpoint (its feedback had not come
-    /// within [`HIL_FEEDBACK_WAIT`]).
+    /// within the HIL wait, [`HIL_FEEDBACK_WAIT`] by default).
     pub stale_force_ticks: u64,
 }
 
@@ -318,10 +318,14 @@ pub struct BenchOptions {
     pub seed: u64,
     /// No progress bar.
     pub quiet: bool,
+    /// Quarter-car: the longest a tick waits for the feedback to the last setpoint.
+    pub hil_wait: Duration,
 }
 
-/// How long a quarter-car tick waits for the feedback to the last setpoint before it integrates
-/// with an older force (counted in [`QuarterCarReport::stale_force_ticks`]).
+/// How long a quarter-car tick waits by default for the feedback to the last setpoint before it
+/// integrates with an older force (counted in [`QuarterCarReport::stale_force_ticks`]):
+/// `--hil-wait-ms`. A wait longer than the tick makes ticks late (counted as deadline misses)
+/// but keeps the loop at one tick of delay in simulated time.
 pub const HIL_FEEDBACK_WAIT: Duration = Duration::from_micros(800);
 
 /// Force–velocity bins of 0.05 m/s over ±2.5 m/s (the rig's velocity limit).
@@ -654,7 +658,7 @@ pub fn bench_on<'a>(
                     // which keeps the loop at one tick of delay in simulated time.
                     if k > 0 && acc.feedback_frames == fb_at_send {
                         // Sleep on the rig's bus (a simulated rig may share the CPU).
-                        let until = Instant::now() + HIL_FEEDBACK_WAIT;
+                        let until = Instant::now() + o.hil_wait;
                         let rig_bus: &mut dyn FrameBus = match rig.as_deref_mut() {
                             Some(r) => r,
                             None => &mut *damper,

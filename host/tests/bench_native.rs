@@ -61,6 +61,7 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
         params: RunParams::default(),
         seed: 7,
         quiet: true,
+        hil_wait: host::rig_cmd::HIL_FEEDBACK_WAIT,
     }
 }
 
