@@ -208,7 +208,18 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
     send(&sock, 0x110, genuine.data());
     std::thread::sleep(Duration::from_millis(300));
     let isolated_end = Instant::now();
-    // A burst of five wrong-DLC frames on PHASE_VOLTAGE: E2E fault.
+    // A burst of five wrong-DLC frames on PHASE_VOLTAGE: E2E fault. "Five in a row" must be
+    // five in a row at the firmware: the host is paused meanwhile, so that none of its genuine
+    // PHASE_VOLTAGEs lands inside the burst (in the slow guest one did, now and then, and reset
+    // the count, as it should). Its lockstep wait (2 s) and the firmware's sample clock do not
+    // notice the pause.
+    let signal = |sig: &str| {
+        let _ = std::process::Command::new("kill")
+            .args([sig, &run.id().to_string()])
+            .status();
+    };
+    signal("-STOP");
+    std::thread::sleep(Duration::from_millis(50));
     for _ in 0..5 {
         send(
             &sock,
@@ -216,6 +227,8 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
             &[0; 5],
         );
     }
+    std::thread::sleep(Duration::from_millis(50));
+    signal("-CONT");
     // Let the lockstep loop (slow in the emulated guest) get past the burst before stopping it.
     std::thread::sleep(Duration::from_millis(1500));
     let v = json_of(&terminate(run));
