@@ -430,6 +430,58 @@ fn signal_flag() -> Result<Arc<AtomicBool>, HostError> {
     Ok(stop)
 }
 
+/// RIG_SETPOINT for a displacement and velocity (µm and mm/s on the wire).
+fn setpoint(z_m: f64, v_mps: f64) -> Message {
+    Message::RigSetpoint(RigSetpoint {
+        displacement_um: (z_m * 1e6).round() as i32,
+        velocity_mmps: (v_mps * 1e3).round().clamp(-32768.0, 32767.0) as i16,
+    })
+}
+
+/// The bench's HOST_CONTROL: the firmware enabled in `mode`.
+fn host_control(mode: WireMode, fault_reset: bool) -> Message {
+    Message::HostControl(HostControl {
+        mode,
+        blend_weight: 0,
+        body_velocity_mmps: 0,
+        enable: true,
+        fault_reset,
+    })
+}
+
+/// Takes in one bus event: RIG_FEEDBACK and FW_STATUS go into the log (with their kernel
+/// receive time, when there is a log) and into the accumulators; anything else is ignored.
+fn take_event(
+    acc: &mut BenchAcc,
+    log: Option<&mut LogSink>,
+    ev: BusEvent,
+    t_us: u64,
+    corner: Corner,
+    in_window: bool,
+) {
+    let BusEvent::Frame { frame, received } = ev else {
+        return;
+    };
+    if !matches!(
+        Kind::from_id(frame.id, corner),
+        Some(Kind::RigFeedback | Kind::FwStatus)
+    ) {
+        return;
+    }
+    if let Some(log) = log {
+        let rx_ns = received
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        log.push(Record::Frame {
+            t_us,
+            dir: Dir::FirmwareToHost,
+            frame,
+            rx_ns,
+        });
+    }
+    acc.take(&frame, corner, in_window);
+}
+
 /// Runs `recd bench`: the loop runs on the real-time thread ([`crate::rt`]).
 pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     // Bad input is reported before any bus is opened.
@@ -529,10 +581,11 @@ pub fn bench_on<'a>(
         let mut pacing = Pacing::new();
         let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
         let mut last_sent = (0.0f64, 0.0f64);
-        let mut hil_end: Option<(f64, f64)> = None; // (t, z) where the quarter car let go
-                                                    // Arming: the rig held at rest (a setpoint each tick, so the rig and its stage run at
-                                                    // the tick rate), HOST_CONTROL enabling the firmware, with a fault reset while it
-                                                    // reports Fault, until it reports Active.
+        // (t, z) where the quarter car let go.
+        let mut hil_end: Option<(f64, f64)> = None;
+        // Arming: the rig held at rest (a setpoint each tick, so the rig and its stage run at
+        // the tick rate), HOST_CONTROL enabling the firmware, with a fault reset while it
+        // reports Fault, until it reports Active. Not logged.
         let mut arm = 0u64;
         loop {
             if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
@@ -544,9 +597,7 @@ pub fn bench_on<'a>(
                 .flatten()
             {
                 while let Some(ev) = b.try_recv()? {
-                    if let BusEvent::Frame { frame, .. } = ev {
-                        acc.take(&frame, corner, false);
-                    }
+                    take_event(&mut acc, None, ev, 0, corner, false);
                 }
             }
             let ready = match acc.fw_state {
@@ -557,23 +608,15 @@ pub fn bench_on<'a>(
             if ready || arm >= ARM_MAX_MS {
                 break;
             }
-            let hold = Message::RigSetpoint(RigSetpoint {
-                displacement_um: 0,
-                velocity_mmps: 0,
-            });
-            rig.as_deref()
-                .unwrap_or(&*damper)
-                .send_frame(&encode(&hold, corner, ctr_sp))?;
+            rig.as_deref().unwrap_or(&*damper).send_frame(&encode(
+                &setpoint(0.0, 0.0),
+                corner,
+                ctr_sp,
+            ))?;
             ctr_sp = (ctr_sp + 1) & 0x0F;
             if arm % 10 == 0 {
-                let hc = Message::HostControl(HostControl {
-                    mode: o.controller,
-                    blend_weight: 0,
-                    body_velocity_mmps: 0,
-                    enable: true,
-                    fault_reset: acc.fw_state == Some(firmware::protocol::WireState::Fault),
-                });
-                damper.send_frame(&encode(&hc, corner, ctr_hc))?;
+                let reset = acc.fw_state == Some(firmware::protocol::WireState::Fault);
+                damper.send_frame(&encode(&host_control(o.controller, reset), corner, ctr_hc))?;
                 ctr_hc = (ctr_hc + 1) & 0x0F;
             }
             arm += 1;
@@ -603,25 +646,7 @@ pub fn bench_on<'a>(
                 .flatten()
             {
                 while let Some(ev) = b.try_recv()? {
-                    let BusEvent::Frame { frame, received } = ev else {
-                        continue;
-                    };
-                    let kind = Kind::from_id(frame.id, corner);
-                    if !matches!(kind, Some(Kind::RigFeedback | Kind::FwStatus)) {
-                        continue;
-                    }
-                    if let Some(log) = &mut log {
-                        let rx_ns = received
-                            .duration_since(std::time::UNIX_EPOCH)
-                            .map_or(0, |d| d.as_nanos() as u64);
-                        log.push(Record::Frame {
-                            t_us,
-                            dir: Dir::FirmwareToHost,
-                            frame,
-                            rx_ns,
-                        });
-                    }
-                    acc.take(&frame, corner, in_window);
+                    take_event(&mut acc, log.as_mut(), ev, t_us, corner, in_window);
                 }
             }
             // Feedback watchdog (after a start-up grace of 100 ms): the timeout is the longest the
@@ -637,12 +662,8 @@ pub fn bench_on<'a>(
             };
             if lost {
                 // Hold where the rig was last sent, at once (before any HIL work of this tick).
-                let hold = Message::RigSetpoint(RigSetpoint {
-                    displacement_um: (last_sent.0 * 1e6).round() as i32,
-                    velocity_mmps: 0,
-                });
-                let f = encode(&hold, corner, ctr_sp);
-                rig.as_deref().unwrap_or(&*damper).send_frame(&f)?;
+                let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
+                rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
                 acc.stopped_feedback = Some(
                     acc.last_feedback
                         .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
@@ -671,22 +692,7 @@ pub fn bench_on<'a>(
                             let Some(ev) = rig_bus.recv_wait(left)? else {
                                 break;
                             };
-                            if let BusEvent::Frame { frame, received } = ev {
-                                if let (Some(log), Some(Kind::RigFeedback | Kind::FwStatus)) =
-                                    (&mut log, Kind::from_id(frame.id, corner))
-                                {
-                                    let rx_ns = received
-                                        .duration_since(std::time::UNIX_EPOCH)
-                                        .map_or(0, |d| d.as_nanos() as u64);
-                                    log.push(Record::Frame {
-                                        t_us,
-                                        dir: Dir::FirmwareToHost,
-                                        frame,
-                                        rx_ns,
-                                    });
-                                }
-                                acc.take(&frame, corner, in_window);
-                            }
+                            take_event(&mut acc, log.as_mut(), ev, t_us, corner, in_window);
                         }
                         if acc.feedback_frames == fb_at_send {
                             stale_force_ticks += 1;
@@ -723,21 +729,13 @@ pub fn bench_on<'a>(
                 None
             };
             if violation.is_some() {
-                let hold = Message::RigSetpoint(RigSetpoint {
-                    displacement_um: (last_sent.0 * 1e6).round() as i32,
-                    velocity_mmps: 0,
-                });
-                let f = encode(&hold, corner, ctr_sp);
-                rig.as_deref().unwrap_or(&*damper).send_frame(&f)?;
+                let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
+                rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
                 acc.stopped_limit = violation;
                 break;
             }
             last_sent = (z, v);
-            let sp = Message::RigSetpoint(RigSetpoint {
-                displacement_um: (z * 1e6).round() as i32,
-                velocity_mmps: (v * 1e3).round().clamp(-32768.0, 32767.0) as i16,
-            });
-            let sp_frame = encode(&sp, corner, ctr_sp);
+            let sp_frame = encode(&setpoint(z, v), corner, ctr_sp);
             rig.as_deref().unwrap_or(&*damper).send_frame(&sp_frame)?;
             fb_at_send = acc.feedback_frames;
             ctr_sp = (ctr_sp + 1) & 0x0F;
@@ -750,14 +748,7 @@ pub fn bench_on<'a>(
                 });
             }
             if k % 10 == 0 {
-                let hc = Message::HostControl(HostControl {
-                    mode: o.controller,
-                    blend_weight: 0,
-                    body_velocity_mmps: 0,
-                    enable: true,
-                    fault_reset: false,
-                });
-                let hc_frame = encode(&hc, corner, ctr_hc);
+                let hc_frame = encode(&host_control(o.controller, false), corner, ctr_hc);
                 damper.send_frame(&hc_frame)?;
                 ctr_hc = (ctr_hc + 1) & 0x0F;
                 if let Some(log) = &mut log {
