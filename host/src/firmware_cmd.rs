@@ -13,8 +13,7 @@ use firmware::driver::Node;
 use firmware::protocol::Kind;
 use firmware::{Faults, Firmware};
 use serde::Serialize;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// One state transition, as reported at exit.
@@ -133,11 +132,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         log.json("/run/params", doc.to_string());
     }
     let mut logged_transitions = 0u32;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
-    }
+    let stop = crate::rt::stop_on_signals()?;
     let fw = Firmware::new(params.firmware_config(corner));
     let mut node = Node::new(fw, 1000, (args.sample_timeout_ms * 1000.0).round() as u64);
     let started = Instant::now();

@@ -663,29 +663,31 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                     total_ticks: ticks.spans.len() as u64,
                     quiet: args.json,
                 };
-                let (played, _notes) = crate::rt::run(options, |ctx| -> Result<(), HostError> {
-                    let t0 = Instant::now() + Duration::from_millis(5);
-                    for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
-                        if ctx.stop_requested() {
-                            break;
+                let stop = crate::rt::stop_on_signals()?;
+                let (played, _notes) =
+                    crate::rt::run(options, &stop, |ctx| -> Result<(), HostError> {
+                        let t0 = Instant::now() + Duration::from_millis(5);
+                        for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
+                            if ctx.stop_requested() {
+                                break;
+                            }
+                            collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
+                            wait_until(t0 + Duration::from_micros(t_us));
+                            for f in inbound {
+                                bus.send(f)?;
+                            }
+                            if k % 100 == 0 {
+                                ctx.report(crate::rt::Status {
+                                    ticks: k as u64,
+                                    deadline_misses: 0,
+                                });
+                            }
                         }
-                        collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
-                        wait_until(t0 + Duration::from_micros(t_us));
-                        for f in inbound {
-                            bus.send(f)?;
-                        }
-                        if k % 100 == 0 {
-                            ctx.report(crate::rt::Status {
-                                ticks: k as u64,
-                                deadline_misses: 0,
-                            });
-                        }
-                    }
-                    let end = t0
-                        + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
-                        + Duration::from_millis(100);
-                    collect(&mut bus, end, &mut got)
-                })?;
+                        let end = t0
+                            + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
+                            + Duration::from_millis(100);
+                        collect(&mut bus, end, &mut got)
+                    })?;
                 played?;
                 let mut k = 0;
                 for (t_us, inbound, logged) in ticks.iter() {

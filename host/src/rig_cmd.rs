@@ -23,8 +23,7 @@ use models::{
     DamperModel, PhaseLoads, PlantSample, RoadClass, SimConfig, Simulation, SpeedProfile,
 };
 use serde::Serialize;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// A rig motion profile.
@@ -421,15 +420,6 @@ fn open_buses(bus: &str, rig_bus: Option<&str>) -> Result<(CanBus, Option<CanBus
     Ok((damper, rig))
 }
 
-fn signal_flag() -> Result<Arc<AtomicBool>, HostError> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| HostError::RunFailed(format!("signal handler: {e}")))?;
-    }
-    Ok(stop)
-}
-
 /// RIG_SETPOINT for a displacement and velocity (µm and mm/s on the wire).
 fn setpoint(z_m: f64, v_mps: f64) -> Message {
     Message::RigSetpoint(RigSetpoint {
@@ -512,7 +502,7 @@ pub fn bench_on<'a>(
         });
     }
     let corner = o.corner;
-    let stop = signal_flag()?;
+    let stop = crate::rt::stop_on_signals()?;
     // A real-time loop: the log drops (and counts) rather than block.
     let mut log = LogSink::start(
         o.log.clone(),
@@ -577,192 +567,197 @@ pub fn bench_on<'a>(
         quiet: o.quiet,
     };
     let mut stale_force_ticks = 0u64;
-    let (result, _notes) = crate::rt::run(options, |ctx| -> Result<(Pacing, u64), HostError> {
-        let mut pacing = Pacing::new();
-        let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
-        let mut last_sent = (0.0f64, 0.0f64);
-        // (t, z) where the quarter car let go.
-        let mut hil_end: Option<(f64, f64)> = None;
-        // Arming: the rig held at rest (a setpoint each tick, so the rig and its stage run at
-        // the tick rate), HOST_CONTROL enabling the firmware, with a fault reset while it
-        // reports Fault, until it reports Active. Not logged.
-        let mut arm = 0u64;
-        loop {
-            if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
-                return Ok((pacing, arm));
-            }
-            pacing.wait(arm, 1000);
-            for b in [Some(&mut *damper), rig.as_deref_mut()]
-                .into_iter()
-                .flatten()
-            {
-                while let Some(ev) = b.try_recv()? {
-                    take_event(&mut acc, None, ev, 0, corner, false);
+    let (result, _notes) =
+        crate::rt::run(options, &stop, |ctx| -> Result<(Pacing, u64), HostError> {
+            let mut pacing = Pacing::new();
+            let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
+            let mut last_sent = (0.0f64, 0.0f64);
+            // (t, z) where the quarter car let go.
+            let mut hil_end: Option<(f64, f64)> = None;
+            // Arming: the rig held at rest (a setpoint each tick, so the rig and its stage run at
+            // the tick rate), HOST_CONTROL enabling the firmware, with a fault reset while it
+            // reports Fault, until it reports Active. Not logged.
+            let mut arm = 0u64;
+            loop {
+                if ctx.stop_requested() {
+                    return Ok((pacing, arm));
                 }
-            }
-            let ready = match acc.fw_state {
-                Some(firmware::protocol::WireState::Active) => acc.last_feedback.is_some(),
-                None => arm >= NO_FIRMWARE_MS,
-                _ => false,
-            };
-            if ready || arm >= ARM_MAX_MS {
-                break;
-            }
-            rig.as_deref().unwrap_or(&*damper).send_frame(&encode(
-                &setpoint(0.0, 0.0),
-                corner,
-                ctr_sp,
-            ))?;
-            ctr_sp = (ctr_sp + 1) & 0x0F;
-            if arm % 10 == 0 {
-                let reset = acc.fw_state == Some(firmware::protocol::WireState::Fault);
-                damper.send_frame(&encode(&host_control(o.controller, reset), corner, ctr_hc))?;
-                ctr_hc = (ctr_hc + 1) & 0x0F;
-            }
-            arm += 1;
-        }
-        acc.arming = false;
-        acc.state_at_start = acc.fw_state;
-        let mut fb_at_send = acc.feedback_frames;
-        acc.prev_fb = None;
-        for k in 0..ticks {
-            if stop.load(Ordering::Relaxed) || ctx.stop_requested() {
-                break;
-            }
-            pacing.wait(arm + k, 1000);
-            let t = k as f64 * 1e-3;
-            let t_us = k * 1000;
-            if k % 100 == 0 {
-                ctx.report(crate::rt::Status {
-                    ticks: k,
-                    deadline_misses: pacing.misses(),
-                });
-            }
-            // Take in what arrived since the last tick (never waiting), frame by frame: the
-            // feedback to the last setpoint is this tick's HIL force.
-            let in_window = t > RAMP_S && t < duration_s - RAMP_S;
-            for b in [Some(&mut *damper), rig.as_deref_mut()]
-                .into_iter()
-                .flatten()
-            {
-                while let Some(ev) = b.try_recv()? {
-                    take_event(&mut acc, log.as_mut(), ev, t_us, corner, in_window);
+                pacing.wait(arm, 1000);
+                for b in [Some(&mut *damper), rig.as_deref_mut()]
+                    .into_iter()
+                    .flatten()
+                {
+                    while let Some(ev) = b.try_recv()? {
+                        take_event(&mut acc, None, ev, 0, corner, false);
+                    }
                 }
-            }
-            // Feedback watchdog (after a start-up grace of 100 ms): the timeout is the longest the
-            // rig may move without feedback, so the hold goes out now if waiting for the next
-            // tick's deadline would exceed it (late only by this tick's own lateness).
-            let next_tick = pacing.deadline(arm + k + 1, 1000);
-            let lost = match acc.last_feedback {
-                Some(at) => {
-                    next_tick.saturating_duration_since(at).as_secs_f64() * 1e3
-                        > o.feedback_timeout_ms
+                let ready = match acc.fw_state {
+                    Some(firmware::protocol::WireState::Active) => acc.last_feedback.is_some(),
+                    None => arm >= NO_FIRMWARE_MS,
+                    _ => false,
+                };
+                if ready || arm >= ARM_MAX_MS {
+                    break;
                 }
-                None => k > 100,
-            };
-            if lost {
-                // Hold where the rig was last sent, at once (before any HIL work of this tick).
-                let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
-                rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
-                acc.stopped_feedback = Some(
-                    acc.last_feedback
-                        .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
-                );
-                break;
+                rig.as_deref().unwrap_or(&*damper).send_frame(&encode(
+                    &setpoint(0.0, 0.0),
+                    corner,
+                    ctr_sp,
+                ))?;
+                ctr_sp = (ctr_sp + 1) & 0x0F;
+                if arm % 10 == 0 {
+                    let reset = acc.fw_state == Some(firmware::protocol::WireState::Fault);
+                    damper.send_frame(&encode(
+                        &host_control(o.controller, reset),
+                        corner,
+                        ctr_hc,
+                    ))?;
+                    ctr_hc = (ctr_hc + 1) & 0x0F;
+                }
+                arm += 1;
             }
-            // The command: the profile, or the quarter car driven by the measured force.
-            let (z, v) = match (&mut car, hil_end) {
-                (Some(car), None) if t < hil_end_s => {
-                    // The force must answer the last setpoint: a force older than one tick is
-                    // a delay in the loop (and enough of it destabilises the wheel hop), so wait
-                    // for it a little; a tick that runs late (catching up) waits the same way,
-                    // which keeps the loop at one tick of delay in simulated time.
-                    if k > 0 && acc.feedback_frames == fb_at_send {
-                        // Sleep on the rig's bus (a simulated rig may share the CPU).
-                        let until = Instant::now() + o.hil_wait;
-                        let rig_bus: &mut dyn FrameBus = match rig.as_deref_mut() {
-                            Some(r) => r,
-                            None => &mut *damper,
-                        };
-                        while acc.feedback_frames == fb_at_send {
-                            let left = until.saturating_duration_since(Instant::now());
-                            if left.is_zero() {
-                                break;
-                            }
-                            let Some(ev) = rig_bus.recv_wait(left)? else {
-                                break;
+            acc.arming = false;
+            acc.state_at_start = acc.fw_state;
+            let mut fb_at_send = acc.feedback_frames;
+            acc.prev_fb = None;
+            for k in 0..ticks {
+                if ctx.stop_requested() {
+                    break;
+                }
+                pacing.wait(arm + k, 1000);
+                let t = k as f64 * 1e-3;
+                let t_us = k * 1000;
+                if k % 100 == 0 {
+                    ctx.report(crate::rt::Status {
+                        ticks: k,
+                        deadline_misses: pacing.misses(),
+                    });
+                }
+                // Take in what arrived since the last tick (never waiting), frame by frame: the
+                // feedback to the last setpoint is this tick's HIL force.
+                let in_window = t > RAMP_S && t < duration_s - RAMP_S;
+                for b in [Some(&mut *damper), rig.as_deref_mut()]
+                    .into_iter()
+                    .flatten()
+                {
+                    while let Some(ev) = b.try_recv()? {
+                        take_event(&mut acc, log.as_mut(), ev, t_us, corner, in_window);
+                    }
+                }
+                // Feedback watchdog (after a start-up grace of 100 ms): the timeout is the longest the
+                // rig may move without feedback, so the hold goes out now if waiting for the next
+                // tick's deadline would exceed it (late only by this tick's own lateness).
+                let next_tick = pacing.deadline(arm + k + 1, 1000);
+                let lost = match acc.last_feedback {
+                    Some(at) => {
+                        next_tick.saturating_duration_since(at).as_secs_f64() * 1e3
+                            > o.feedback_timeout_ms
+                    }
+                    None => k > 100,
+                };
+                if lost {
+                    // Hold where the rig was last sent, at once (before any HIL work of this tick).
+                    let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
+                    rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
+                    acc.stopped_feedback = Some(
+                        acc.last_feedback
+                            .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
+                    );
+                    break;
+                }
+                // The command: the profile, or the quarter car driven by the measured force.
+                let (z, v) = match (&mut car, hil_end) {
+                    (Some(car), None) if t < hil_end_s => {
+                        // The force must answer the last setpoint: a force older than one tick is
+                        // a delay in the loop (and enough of it destabilises the wheel hop), so wait
+                        // for it a little; a tick that runs late (catching up) waits the same way,
+                        // which keeps the loop at one tick of delay in simulated time.
+                        if k > 0 && acc.feedback_frames == fb_at_send {
+                            // Sleep on the rig's bus (a simulated rig may share the CPU).
+                            let until = Instant::now() + o.hil_wait;
+                            let rig_bus: &mut dyn FrameBus = match rig.as_deref_mut() {
+                                Some(r) => r,
+                                None => &mut *damper,
                             };
-                            take_event(&mut acc, log.as_mut(), ev, t_us, corner, in_window);
+                            while acc.feedback_frames == fb_at_send {
+                                let left = until.saturating_duration_since(Instant::now());
+                                if left.is_zero() {
+                                    break;
+                                }
+                                let Some(ev) = rig_bus.recv_wait(left)? else {
+                                    break;
+                                };
+                                take_event(&mut acc, log.as_mut(), ev, t_us, corner, in_window);
+                            }
+                            if acc.feedback_frames == fb_at_send {
+                                stale_force_ticks += 1;
+                            }
                         }
-                        if acc.feedback_frames == fb_at_send {
-                            stale_force_ticks += 1;
+                        let sample = car.tick_with_force(acc.force_n);
+                        if let Some(log) = &mut log {
+                            log.push(Record::Plant {
+                                t_us,
+                                plant: crate::log::plant_record(sample, &PhaseLoads::SHORT),
+                            });
                         }
+                        (sample.piston_position_m, sample.piston_velocity_mps)
                     }
-                    let sample = car.tick_with_force(acc.force_n);
-                    if let Some(log) = &mut log {
-                        log.push(Record::Plant {
-                            t_us,
-                            plant: crate::log::plant_record(sample, &PhaseLoads::SHORT),
-                        });
+                    (Some(_), None) => {
+                        hil_end = Some((t, last_sent.0));
+                        (last_sent.0, 0.0)
                     }
-                    (sample.piston_position_m, sample.piston_velocity_mps)
+                    (Some(_), Some((t0, z0))) => {
+                        // Back to centre: a cosine ramp over RAMP_S.
+                        let pi = core::f64::consts::PI;
+                        let u = ((t - t0) / RAMP_S).clamp(0.0, 1.0);
+                        (
+                            z0 * 0.5 * (1.0 + (pi * u).cos()),
+                            -z0 * 0.5 * pi / RAMP_S * (pi * u).sin(),
+                        )
+                    }
+                    (None, _) => profile.motion(t, duration_s),
+                };
+                let accel = (v - last_sent.1) / 1e-3;
+                let violation = if car.is_some() {
+                    limits.violation(z, v, accel)
+                } else {
+                    None
+                };
+                if violation.is_some() {
+                    let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
+                    rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
+                    acc.stopped_limit = violation;
+                    break;
                 }
-                (Some(_), None) => {
-                    hil_end = Some((t, last_sent.0));
-                    (last_sent.0, 0.0)
-                }
-                (Some(_), Some((t0, z0))) => {
-                    // Back to centre: a cosine ramp over RAMP_S.
-                    let pi = core::f64::consts::PI;
-                    let u = ((t - t0) / RAMP_S).clamp(0.0, 1.0);
-                    (
-                        z0 * 0.5 * (1.0 + (pi * u).cos()),
-                        -z0 * 0.5 * pi / RAMP_S * (pi * u).sin(),
-                    )
-                }
-                (None, _) => profile.motion(t, duration_s),
-            };
-            let accel = (v - last_sent.1) / 1e-3;
-            let violation = if car.is_some() {
-                limits.violation(z, v, accel)
-            } else {
-                None
-            };
-            if violation.is_some() {
-                let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
-                rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
-                acc.stopped_limit = violation;
-                break;
-            }
-            last_sent = (z, v);
-            let sp_frame = encode(&setpoint(z, v), corner, ctr_sp);
-            rig.as_deref().unwrap_or(&*damper).send_frame(&sp_frame)?;
-            fb_at_send = acc.feedback_frames;
-            ctr_sp = (ctr_sp + 1) & 0x0F;
-            if let Some(log) = &mut log {
-                log.push(Record::Frame {
-                    t_us,
-                    dir: Dir::HostToFirmware,
-                    frame: sp_frame,
-                    rx_ns: 0,
-                });
-            }
-            if k % 10 == 0 {
-                let hc_frame = encode(&host_control(o.controller, false), corner, ctr_hc);
-                damper.send_frame(&hc_frame)?;
-                ctr_hc = (ctr_hc + 1) & 0x0F;
+                last_sent = (z, v);
+                let sp_frame = encode(&setpoint(z, v), corner, ctr_sp);
+                rig.as_deref().unwrap_or(&*damper).send_frame(&sp_frame)?;
+                fb_at_send = acc.feedback_frames;
+                ctr_sp = (ctr_sp + 1) & 0x0F;
                 if let Some(log) = &mut log {
                     log.push(Record::Frame {
                         t_us,
                         dir: Dir::HostToFirmware,
-                        frame: hc_frame,
+                        frame: sp_frame,
                         rx_ns: 0,
                     });
                 }
+                if k % 10 == 0 {
+                    let hc_frame = encode(&host_control(o.controller, false), corner, ctr_hc);
+                    damper.send_frame(&hc_frame)?;
+                    ctr_hc = (ctr_hc + 1) & 0x0F;
+                    if let Some(log) = &mut log {
+                        log.push(Record::Frame {
+                            t_us,
+                            dir: Dir::HostToFirmware,
+                            frame: hc_frame,
+                            rx_ns: 0,
+                        });
+                    }
+                }
             }
-        }
-        Ok((pacing, arm))
-    })?;
+            Ok((pacing, arm))
+        })?;
     let (pacing, arm_ms) = result?;
     let rms = if acc.n_v > 0 {
         (acc.v2_sum / acc.n_v as f64).sqrt()
@@ -847,7 +842,7 @@ pub fn rig_sim(
     params: &RunParams,
 ) -> Result<String, HostError> {
     let (mut damper, mut rig) = open_buses(bus, rig_bus)?;
-    let stop = signal_flag()?;
+    let stop = crate::rt::stop_on_signals()?;
     let mut stage = PowerStage::new(StageParams::default(), corner);
     let mut kin = KinematicRig::new(params.models.rec, 4);
     let mut z_prev = 0.0f64;

@@ -13,6 +13,7 @@
 use crate::error::HostError;
 use crate::progress::Progress;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// What the loop reports to the tokio side.
@@ -55,17 +56,30 @@ pub struct RtOptions {
     pub quiet: bool,
 }
 
+/// A flag that SIGINT and SIGTERM set: every run loop of `recd` ends on it, and the summary
+/// covers what ran.
+pub fn stop_on_signals() -> Result<Arc<AtomicBool>, HostError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
+    }
+    Ok(stop)
+}
+
 /// Runs `body` on the real-time thread and returns its result with the real-time setup notes
-/// (what mlockall and SCHED_FIFO gave; warnings are also printed).
+/// (what mlockall and SCHED_FIFO gave; warnings are also printed). `stop` is the run's stop
+/// flag ([`stop_on_signals`]): the tokio side sets it too on SIGINT/SIGTERM, and the body sees
+/// it as [`RtContext::stop_requested`].
 pub fn run<T: Send>(
     opts: RtOptions,
+    stop: &AtomicBool,
     body: impl FnOnce(&mut RtContext<'_>) -> T + Send,
 ) -> Result<(T, Vec<String>), HostError> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .map_err(|e| HostError::RunFailed(format!("cannot start the tokio runtime: {e}")))?;
-    let stop = AtomicBool::new(false);
     let (producer, mut consumer) = rtrb::RingBuffer::<Status>::new(64);
     // Signal handlers first, so a signal during start-up is not lost.
     let (mut sigint, mut sigterm) = runtime
@@ -78,7 +92,6 @@ pub fn run<T: Send>(
         })
         .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
     std::thread::scope(|scope| {
-        let stop = &stop;
         let rt = std::thread::Builder::new()
             .name("recd-rt".into())
             .spawn_scoped(scope, move || {
@@ -132,12 +145,14 @@ mod tests {
     #[test]
     fn the_body_runs_on_the_rt_thread_and_returns() {
         let caller = std::thread::current().id();
+        let stop = AtomicBool::new(false);
         let ((name, other_thread, reported), notes) = run(
             RtOptions {
                 fifo: false,
                 total_ticks: 1000,
                 quiet: true,
             },
+            &stop,
             |ctx| {
                 for k in 0..1000 {
                     ctx.report(Status {

@@ -12,8 +12,7 @@ use crate::summary::SimSummary;
 use models::cycle::DriveCycle;
 use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 use std::time::Instant;
 
@@ -169,11 +168,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
     }
     let bus_name = bus.name().to_string();
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
-    }
+    let stop = crate::rt::stop_on_signals()?;
     let stopped = || stop.load(Ordering::Relaxed);
     let mut log = LogSink::start(
         args.log.clone(),
@@ -216,8 +211,8 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
                 total_ticks: run.sim().total_ticks(),
                 quiet: args.json,
             };
-            let (result, notes) = crate::rt::run(options, |ctx| -> Result<(), HostError> {
-                while !stopped() && !ctx.stop_requested() && run.tick()? {
+            let (result, notes) = crate::rt::run(options, &stop, |ctx| -> Result<(), HostError> {
+                while !ctx.stop_requested() && run.tick()? {
                     let done = run.sim().ticks_done();
                     if done % 100 == 0 {
                         ctx.report(crate::rt::Status {
