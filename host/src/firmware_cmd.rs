@@ -101,6 +101,27 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
     }
 }
 
+/// Sends the firmware's frames of one tick, and logs them at that tick's time.
+fn send_logged(
+    bus: &CanBus,
+    mut log: Option<&mut LogSink>,
+    t_us: u64,
+    frames: &[firmware::Frame],
+) -> Result<(), HostError> {
+    for f in frames {
+        bus.send(f)?;
+        if let Some(log) = log.as_deref_mut() {
+            log.push(Record::Frame {
+                t_us,
+                dir: Dir::FirmwareToHost,
+                frame: *f,
+                rx_ns: 0,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Runs until SIGINT/SIGTERM.
 pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let params = RunParams::load(args.params.as_deref())?;
@@ -170,17 +191,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
                     }
                 }
                 if let Some(out) = out {
-                    for f in &out {
-                        bus.send(f)?;
-                        if let Some(log) = &mut log {
-                            log.push(Record::Frame {
-                                t_us,
-                                dir: Dir::FirmwareToHost,
-                                frame: *f,
-                                rx_ns: 0,
-                            });
-                        }
-                    }
+                    send_logged(&bus, log.as_mut(), t_us, &out)?;
                 }
             }
             Some(BusEvent::Error(e)) => {
@@ -193,17 +204,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
                 let wall_us = started.elapsed().as_micros() as u64;
                 if let Some(out) = node.poll(wall_us) {
                     let t_us = node.last_tick_us().unwrap_or(0);
-                    for f in &out {
-                        bus.send(f)?;
-                        if let Some(log) = &mut log {
-                            log.push(Record::Frame {
-                                t_us,
-                                dir: Dir::FirmwareToHost,
-                                frame: *f,
-                                rx_ns: 0,
-                            });
-                        }
-                    }
+                    send_logged(&bus, log.as_mut(), t_us, &out)?;
                 }
             }
         }
@@ -236,12 +237,8 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         started.elapsed().as_secs_f64(),
         bus_errors,
     );
-    if let Some(mut log) = log {
-        log.json(
-            "/run/summary",
-            serde_json::to_string(&summary).unwrap_or_default(),
-        );
-        let stats = log.finish()?;
+    if let Some(log) = log {
+        let stats = log.finish_with_summary(&summary)?;
         if stats.dropped > 0 {
             eprintln!(
                 "recd firmware: the log writer fell behind: {} records dropped",

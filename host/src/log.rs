@@ -267,6 +267,20 @@ impl LogSink {
         self.dropped
     }
 
+    /// Writes the run's summary (`/run/summary`, JSON) as the last message, then
+    /// [`LogSink::finish`].
+    pub fn finish_with_summary<T: serde::Serialize>(
+        mut self,
+        summary: &T,
+    ) -> Result<LogStats, HostError> {
+        // Serialising the summaries (plain numbers and strings) cannot fail.
+        self.json(
+            "/run/summary",
+            serde_json::to_string(summary).unwrap_or_default(),
+        );
+        self.finish()
+    }
+
     /// Flushes everything, closes the files and returns the writer's counts.
     pub fn finish(mut self) -> Result<LogStats, HostError> {
         let stats = match self.close() {

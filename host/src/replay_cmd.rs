@@ -738,12 +738,8 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         }
     }
     progress.finish();
-    if let Some(mut log) = log {
-        log.json(
-            "/run/summary",
-            serde_json::to_string(&summary).unwrap_or_default(),
-        );
-        log.finish()?;
+    if let Some(log) = log {
+        log.finish_with_summary(&summary)?;
     }
     summary.wall_time_s = started.elapsed().as_secs_f64();
     summary.throughput = if summary.wall_time_s > 0.0 {

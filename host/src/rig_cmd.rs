@@ -812,12 +812,8 @@ pub fn bench_on<'a>(
         firmware_at_start: acc.state_at_start.map(|s| format!("{s:?}")),
         quarter_car,
     };
-    if let Some(mut log) = log {
-        log.json(
-            "/run/summary",
-            serde_json::to_string(&summary).unwrap_or_default(),
-        );
-        log.finish()?;
+    if let Some(log) = log {
+        log.finish_with_summary(&summary)?;
     }
     Ok(summary)
 }

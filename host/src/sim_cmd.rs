@@ -304,12 +304,8 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         log_dropped_records: 0,
         realtime_setup,
     };
-    if let Some(mut log) = log {
-        log.json(
-            "/run/summary",
-            serde_json::to_string(&summary).unwrap_or_default(),
-        );
-        let stats = log.finish()?;
+    if let Some(log) = log {
+        let stats = log.finish_with_summary(&summary)?;
         summary.log_dropped_records = stats.dropped;
     }
     Ok(summary)
