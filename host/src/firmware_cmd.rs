@@ -142,15 +142,12 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         Backpressure::Drop,
     )?;
     if let Some(log) = &mut log {
-        let doc = serde_json::json!({
-            "recd_version": env!("CARGO_PKG_VERSION"),
-            "command": "firmware",
+        let fields = serde_json::json!({
             "bus": args.bus,
             "corner": args.corner,
             "sample_timeout_ms": args.sample_timeout_ms,
-            "params_toml": params.to_toml(),
         });
-        log.json("/run/params", doc.to_string());
+        log.run_params("firmware", &params, fields);
     }
     let mut logged_transitions = 0u32;
     let stop = crate::rt::stop_on_signals()?;

@@ -267,6 +267,26 @@ impl LogSink {
         self.dropped
     }
 
+    /// Writes the run's parameters (`/run/params`, JSON): `recd_version`, `command`,
+    /// `params_toml` (the configuration `replay --verify` re-runs the firmware with) and the
+    /// command's own `fields` (an object). Call it before the first record.
+    pub fn run_params(
+        &mut self,
+        command: &str,
+        params: &crate::params::RunParams,
+        fields: serde_json::Value,
+    ) {
+        let mut doc = serde_json::json!({
+            "recd_version": env!("CARGO_PKG_VERSION"),
+            "command": command,
+            "params_toml": params.to_toml(),
+        });
+        if let (Some(doc), serde_json::Value::Object(fields)) = (doc.as_object_mut(), fields) {
+            doc.extend(fields);
+        }
+        self.json("/run/params", doc.to_string());
+    }
+
     /// Writes the run's summary (`/run/summary`, JSON) as the last message, then
     /// [`LogSink::finish`].
     pub fn finish_with_summary<T: serde::Serialize>(

@@ -559,15 +559,12 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         Backpressure::Block,
     )?;
     if let Some(log) = &mut log {
-        let doc = serde_json::json!({
-            "recd_version": env!("CARGO_PKG_VERSION"),
-            "command": "replay",
+        let fields = serde_json::json!({
             "source": args.log_source_name(),
             "corner": corner.raw(),
             "bus": args.bus,
-            "params_toml": params.to_toml(),
         });
-        log.json("/run/params", doc.to_string());
+        log.run_params("replay", &params, fields);
     }
     let mut compare = |summary: &mut ReplaySummary,
                        t_us: u64,

@@ -512,18 +512,15 @@ pub fn bench_on<'a>(
         Backpressure::Drop,
     )?;
     if let Some(log) = &mut log {
-        let doc = serde_json::json!({
-            "recd_version": env!("CARGO_PKG_VERSION"),
-            "command": "bench",
+        let fields = serde_json::json!({
             "bus": o.bus,
             "rig_bus": o.rig_bus,
             "profile": o.profile,
             "duration_s": duration_s,
             "corner": corner.raw(),
             "seed": o.seed,
-            "params_toml": o.params.to_toml(),
         });
-        log.json("/run/params", doc.to_string());
+        log.run_params("bench", &o.params, fields);
     }
     // The quarter car of a HIL run: in the loop until the last ramp, which brings the rig back
     // to centre on its own.

@@ -186,7 +186,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         },
     )?;
     if let Some(log) = &mut log {
-        log.json("/run/params", run_params_json(args, &run_params, &bus_name));
+        log.run_params("sim", &run_params, sim_fields(args, &run_params, &bus_name));
     }
     let mut realtime_setup = Vec::new();
     let started = Instant::now();
@@ -311,11 +311,9 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
     Ok(summary)
 }
 
-/// The `/run/params` document: what `replay --verify` needs to re-run the firmware.
-fn run_params_json(args: &SimArgs, params: &RunParams, bus: &str) -> String {
+/// The run's own fields of its `/run/params` document.
+fn sim_fields(args: &SimArgs, params: &RunParams, bus: &str) -> serde_json::Value {
     serde_json::json!({
-        "recd_version": env!("CARGO_PKG_VERSION"),
-        "command": "sim",
         "road": args.road,
         "speed_kmh": args.speed,
         "cycle": args.cycle,
@@ -328,7 +326,5 @@ fn run_params_json(args: &SimArgs, params: &RunParams, bus: &str) -> String {
         "firmware": args.firmware,
         "inject": args.inject,
         "tick_s": params.models.sim.tick_s,
-        "params_toml": params.to_toml(),
     })
-    .to_string()
 }
