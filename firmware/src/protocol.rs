@@ -449,6 +449,63 @@ pub struct RigFeedback {
     pub displacement_um: i32,
 }
 
+/// Metres per count of the RIG_SETPOINT and RIG_FEEDBACK displacement.
+pub const METRE_PER_BIT: f32 = 1e-6;
+/// Metres per second per count of the RIG_SETPOINT velocity.
+pub const MPS_PER_BIT: f32 = 1e-3;
+/// Newtons per count of the RIG_FEEDBACK force.
+pub const NEWTON_PER_BIT: f32 = 1.0;
+
+/// Rounds and saturates to i32 (NaN is 0).
+fn to_i32(x: f32) -> i32 {
+    if x.is_nan() {
+        return 0;
+    }
+    let r = if x >= 0.0 { x + 0.5 } else { x - 0.5 };
+    // `as` saturates at the i32 range.
+    r as i32
+}
+
+impl RigSetpoint {
+    /// From metres and metres per second (rounded to the wire's resolution; saturating).
+    pub fn from_si(displacement_m: f32, velocity_mps: f32) -> Self {
+        Self {
+            displacement_um: to_i32(displacement_m / METRE_PER_BIT),
+            velocity_mmps: to_i16(velocity_mps / MPS_PER_BIT).0,
+        }
+    }
+
+    /// Displacement, m.
+    pub fn displacement_m(&self) -> f32 {
+        self.displacement_um as f32 * METRE_PER_BIT
+    }
+
+    /// Velocity, m/s.
+    pub fn velocity_mps(&self) -> f32 {
+        f32::from(self.velocity_mmps) * MPS_PER_BIT
+    }
+}
+
+impl RigFeedback {
+    /// From newtons and metres (rounded to the wire's resolution; saturating).
+    pub fn from_si(force_n: f32, displacement_m: f32) -> Self {
+        Self {
+            force_n: to_i16(force_n / NEWTON_PER_BIT).0,
+            displacement_um: to_i32(displacement_m / METRE_PER_BIT),
+        }
+    }
+
+    /// Force, N.
+    pub fn force(&self) -> f32 {
+        f32::from(self.force_n) * NEWTON_PER_BIT
+    }
+
+    /// Displacement, m.
+    pub fn displacement_m(&self) -> f32 {
+        self.displacement_um as f32 * METRE_PER_BIT
+    }
+}
+
 /// Any message of the protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Message {
@@ -677,6 +734,31 @@ pub const WORST_CASE_FRAME_BITS: u32 = 135;
 
 #[cfg(test)]
 mod tests {
+
+    /// The rig messages' SI conversions agree with the signal table (the DBC's factors), round
+    /// to the nearest count and saturate.
+    #[test]
+    fn rig_messages_convert_at_the_signal_table_scale() {
+        let sp = RigSetpoint::from_si(0.012_345_6, -0.987_6);
+        assert_eq!((sp.displacement_um, sp.velocity_mmps), (12_346, -988));
+        assert!((sp.displacement_m() - 0.012_346).abs() < 1e-9);
+        assert!((sp.velocity_mps() + 0.988).abs() < 1e-6);
+        let frame = encode(&Message::RigSetpoint(sp), Corner::default(), 0);
+        let sigs = Kind::RigSetpoint.signals();
+        let disp = sigs
+            .iter()
+            .find(|g| g.name == "Displacement")
+            .expect("signal");
+        assert_eq!(disp.raw(&frame.data), 12_346);
+        assert!((disp.factor as f32 - METRE_PER_BIT).abs() < 1e-12);
+        let fb = RigFeedback::from_si(-1234.4, -0.000_000_6);
+        assert_eq!((fb.force_n, fb.displacement_um), (-1234, -1));
+        assert_eq!(fb.force(), -1234.0);
+        assert_eq!(RigFeedback::from_si(1e9, 1e9).force_n, i16::MAX);
+        assert_eq!(RigFeedback::from_si(0.0, 1e9).displacement_um, i32::MAX);
+        assert_eq!(RigSetpoint::from_si(f32::NAN, f32::NAN).displacement_um, 0);
+    }
+
     use super::*;
 
     const C0: Corner = Corner(0);

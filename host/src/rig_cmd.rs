@@ -369,14 +369,11 @@ impl BenchAcc {
     /// Takes in one RIG_FEEDBACK or FW_STATUS frame.
     fn take(&mut self, frame: &Frame, corner: Corner, in_window: bool) {
         match decode(frame, corner).map(|d| d.message) {
-            Ok(Message::RigFeedback(RigFeedback {
-                force_n: measured,
-                displacement_um,
-            })) => {
+            Ok(Message::RigFeedback(fb)) => {
                 self.feedback_frames += 1;
                 self.last_feedback = Some(Instant::now());
-                self.force_n = f64::from(measured);
-                let zf = f64::from(displacement_um) * 1e-6;
+                self.force_n = f64::from(fb.force());
+                let zf = f64::from(fb.displacement_m());
                 if let Some(zp) = self.prev_fb {
                     // The rig reports once per rig tick of 1 ms: its own time base, whatever the
                     // delivery jitter of the frames.
@@ -420,12 +417,9 @@ fn open_buses(bus: &str, rig_bus: Option<&str>) -> Result<(CanBus, Option<CanBus
     Ok((damper, rig))
 }
 
-/// RIG_SETPOINT for a displacement and velocity (µm and mm/s on the wire).
+/// RIG_SETPOINT for a displacement and velocity.
 fn setpoint(z_m: f64, v_mps: f64) -> Message {
-    Message::RigSetpoint(RigSetpoint {
-        displacement_um: (z_m * 1e6).round() as i32,
-        velocity_mmps: (v_mps * 1e3).round().clamp(-32768.0, 32767.0) as i16,
-    })
+    Message::RigSetpoint(RigSetpoint::from_si(z_m as f32, v_mps as f32))
 }
 
 /// The bench's HOST_CONTROL: the firmware enabled in `mode`.
@@ -872,7 +866,7 @@ pub fn rig_sim(
                     Some(Kind::LoadCommand) => stage.on_frame(k * 1000, f),
                     Some(Kind::RigSetpoint) => {
                         if let Ok(Message::RigSetpoint(s)) = decode(f, corner).map(|d| d.message) {
-                            setpoint = Some(f64::from(s.displacement_um) * 1e-6);
+                            setpoint = Some(f64::from(s.displacement_m()));
                         }
                     }
                     _ => {}
@@ -913,10 +907,10 @@ pub fn rig_sim(
             damper.send(&f)?;
         }
         stage.end_tick(1e-3, &sample);
-        let fb = Message::RigFeedback(RigFeedback {
-            force_n: s.force_n.round().clamp(-32768.0, 32767.0) as i16,
-            displacement_um: (s.piston_position_m * 1e6).round() as i32,
-        });
+        let fb = Message::RigFeedback(RigFeedback::from_si(
+            s.force_n as f32,
+            s.piston_position_m as f32,
+        ));
         rig.as_ref()
             .unwrap_or(&damper)
             .send(&encode(&fb, corner, ctr_fb))?;

@@ -21,7 +21,7 @@ fn linear_rig(end: ChannelBus, answer_for: Duration) -> std::thread::JoinHandle<
     std::thread::spawn(move || {
         let corner = Corner::default();
         let mut first: Option<Instant> = None;
-        let mut prev_um: Option<i32> = None;
+        let mut prev_m: Option<f64> = None;
         let mut answered = 0u64;
         let mut counter = 0u8;
         while let Some(f) = end.recv_timeout(Duration::from_millis(500)) {
@@ -33,12 +33,13 @@ fn linear_rig(end: ChannelBus, answer_for: Duration) -> std::thread::JoinHandle<
             if t0.elapsed() > answer_for {
                 continue;
             }
-            let v = prev_um.map_or(0.0, |p| f64::from(sp.displacement_um - p) * 1e-6 / 1e-3);
-            prev_um = Some(sp.displacement_um);
-            let fb = Message::RigFeedback(RigFeedback {
-                force_n: (DAMPING_NS_PER_M * v).round().clamp(-32768.0, 32767.0) as i16,
-                displacement_um: sp.displacement_um,
-            });
+            let z = f64::from(sp.displacement_m());
+            let v = prev_m.map_or(0.0, |p| (z - p) / 1e-3);
+            prev_m = Some(z);
+            let fb = Message::RigFeedback(RigFeedback::from_si(
+                (DAMPING_NS_PER_M * v) as f32,
+                z as f32,
+            ));
             let _ = end.send_frame(&encode(&fb, corner, counter));
             counter = (counter + 1) & 0x0F;
             answered += 1;
