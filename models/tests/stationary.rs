@@ -101,6 +101,30 @@ fn assert_close(what: &str, got: f64, expected: f64, tol: f64) {
     );
 }
 
+/// The run's rms piston speed, weighted body acceleration and road holding each within 3% of
+/// the exact values.
+fn assert_ride(tag: &str, s: &models::metrics::RideSummary, exact: (f64, f64, f64)) {
+    let (piston, weighted, holding) = exact;
+    assert_close(
+        &format!("{tag} piston speed"),
+        s.rms_piston_speed_mps,
+        piston,
+        0.03,
+    );
+    assert_close(
+        &format!("{tag} weighted accel"),
+        s.rms_weighted_body_accel_mps2,
+        weighted,
+        0.03,
+    );
+    assert_close(
+        &format!("{tag} road holding"),
+        s.rms_road_holding,
+        holding,
+        0.03,
+    );
+}
+
 /// rms piston speed, rms weighted body acceleration and rms road holding of a passive linear
 /// damper within 3% of the exact stationary solution, for two dampers and two road/speed cases.
 #[test]
@@ -124,24 +148,10 @@ fn linear_damper_matches_lyapunov_solution() {
             seed,
             PhaseLoads::SHORT,
         );
-        let tag = format!("c={c} class {class} {speed} km/h");
-        assert_close(
-            &format!("{tag} piston speed"),
-            s.rms_piston_speed_mps,
-            piston,
-            0.03,
-        );
-        assert_close(
-            &format!("{tag} weighted accel"),
-            s.rms_weighted_body_accel_mps2,
-            weighted,
-            0.03,
-        );
-        assert_close(
-            &format!("{tag} road holding"),
-            s.rms_road_holding,
-            holding,
-            0.03,
+        assert_ride(
+            &format!("c={c} class {class} {speed} km/h"),
+            &s,
+            (piston, weighted, holding),
         );
     }
 }
@@ -280,24 +290,10 @@ fn hil_quarter_car_with_a_sampled_linear_force_matches_lyapunov() {
             measured_n = c * v;
         }
         let s = sim.summary();
-        let tag = format!("HIL c={c} class {class} {speed} km/h");
-        assert_close(
-            &format!("{tag} piston speed"),
-            s.rms_piston_speed_mps,
-            piston,
-            0.03,
-        );
-        assert_close(
-            &format!("{tag} weighted accel"),
-            s.rms_weighted_body_accel_mps2,
-            weighted,
-            0.03,
-        );
-        assert_close(
-            &format!("{tag} road holding"),
-            s.rms_road_holding,
-            holding,
-            0.03,
+        assert_ride(
+            &format!("HIL c={c} class {class} {speed} km/h"),
+            &s,
+            (piston, weighted, holding),
         );
     }
 }
