@@ -539,9 +539,10 @@ fn bench_over_vcan() {
     let ms = v["stopped_after_feedback_loss_ms"]
         .as_f64()
         .expect("stop time");
+    let late = v["hold_lateness_ms"].as_f64().expect("hold lateness");
     assert!(
-        ms <= 50.0 + 10.0,
-        "held {ms} ms after the last feedback (timeout 50 ms)"
+        ms - late <= 50.0 + 0.01 && ms - late > 49.0 - 0.01,
+        "held {ms} ms after the last feedback, the hold tick {late} ms late (timeout 50 ms)"
     );
 }
 

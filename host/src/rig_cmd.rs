@@ -253,7 +253,12 @@ pub struct BenchSummary {
     /// Ticks more than half a period late.
     pub deadline_misses: u64,
     /// Set when the run stopped on lost feedback: ms from the last feedback to the hold command.
+    /// At most the feedback timeout plus [`BenchSummary::hold_lateness_ms`].
     pub stopped_after_feedback_loss_ms: Option<f64>,
+    /// Set with `stopped_after_feedback_loss_ms`: how late, ms, the tick that sent the hold ran
+    /// after its deadline (the operating system's scheduling delay; microseconds under
+    /// SCHED_FIFO, up to tens of milliseconds on a loaded machine without it).
+    pub hold_lateness_ms: Option<f64>,
     /// Set when the run stopped because a command would break a rig limit (quarter-car).
     pub stopped_on_rig_limit: Option<String>,
     /// How long the bench waited for the firmware before the profile started, ms (see
@@ -342,6 +347,7 @@ struct BenchAcc {
     states: heapless::Vec<firmware::protocol::WireState, 8>,
     feedback_frames: u64,
     stopped_feedback: Option<f64>,
+    hold_lateness_ms: Option<f64>,
     stopped_limit: Option<String>,
     /// Displacement of the last feedback, m.
     prev_fb: Option<f64>,
@@ -544,6 +550,7 @@ pub fn bench_on<'a>(
         states: heapless::Vec::new(),
         feedback_frames: 0,
         stopped_feedback: None,
+        hold_lateness_ms: None,
         stopped_limit: None,
         prev_fb: None,
         force_n: 0.0,
@@ -650,9 +657,14 @@ pub fn bench_on<'a>(
                     // Hold where the rig was last sent, at once (before any HIL work of this tick).
                     let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
                     rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
-                    acc.stopped_feedback = Some(
-                        acc.last_feedback
-                            .map_or(f64::INFINITY, |at| at.elapsed().as_secs_f64() * 1e3),
+                    let now = Instant::now();
+                    acc.stopped_feedback = Some(acc.last_feedback.map_or(f64::INFINITY, |at| {
+                        now.saturating_duration_since(at).as_secs_f64() * 1e3
+                    }));
+                    acc.hold_lateness_ms = Some(
+                        now.saturating_duration_since(pacing.deadline(arm + k, 1000))
+                            .as_secs_f64()
+                            * 1e3,
                     );
                     break;
                 }
@@ -798,6 +810,7 @@ pub fn bench_on<'a>(
         loop_lateness_us: pacing.lateness(),
         deadline_misses: pacing.misses(),
         stopped_after_feedback_loss_ms: acc.stopped_feedback,
+        hold_lateness_ms: acc.hold_lateness_ms,
         stopped_on_rig_limit: acc.stopped_limit,
         arming_ms: arm_ms,
         firmware_at_start: acc.state_at_start.map(|s| format!("{s:?}")),

@@ -15,6 +15,16 @@ use std::time::{Duration, Instant};
 
 const DAMPING_NS_PER_M: f64 = 1500.0;
 
+/// The two benches run one at a time: each is a paced loop plus a rig thread, and two of them on
+/// a two-core machine would make each other's ticks late.
+static ONE_BENCH: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_bench() -> std::sync::MutexGuard<'static, ()> {
+    ONE_BENCH
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// A rig: follows each setpoint and reports `c·v` (v from successive setpoints, one rig tick of
 /// 1 ms each) until `answer_for` has passed since the first setpoint.
 fn linear_rig(end: ChannelBus, answer_for: Duration) -> std::thread::JoinHandle<u64> {
@@ -72,6 +82,7 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
 /// then the bench holds the rig within the default 10 ms of the last feedback.
 #[test]
 fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
+    let _one = one_bench();
     let (mut bench_end, rig_end) = ChannelBus::pair();
     let rig = linear_rig(rig_end, Duration::from_secs(4));
     let summary =
@@ -82,16 +93,26 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
     let stopped = summary
         .stopped_after_feedback_loss_ms
         .expect("the bench stopped on lost feedback");
+    let late = summary.hold_lateness_ms.expect("hold lateness");
     // The hold goes out on the last tick whose successor would come after 10 ms: 9–10 ms after
-    // the feedback, plus only the lateness of that tick (microseconds; allow 0.5 ms on a loaded
-    // machine).
+    // the feedback by that tick's deadline, plus only the lateness of that tick. The lateness is
+    // the scheduler's (this test runs without SCHED_FIFO, on a shared machine: CI once saw a
+    // tick 19 ms late), so the watchdog's decision is checked on the deadline clock.
+    let by_deadline = stopped - late;
     assert!(
-        stopped > 8.5 && stopped <= 10.5,
-        "held {stopped} ms after the last feedback"
+        by_deadline > 8.9 && by_deadline <= 10.0 + 0.01,
+        "held {stopped} ms after the last feedback, the hold tick {late} ms late"
     );
     let q = summary.quarter_car.expect("quarter-car report");
-    // Every force answered the last setpoint, but for the ticks after the rig went silent.
-    assert!(q.stale_force_ticks <= 11, "{}", q.stale_force_ticks);
+    // Every force answered the last setpoint, but for the ticks after the rig went silent (up
+    // to 11) and the few where the rig thread was not scheduled within the 0.8 ms wait: none on
+    // a quiet machine, 25 of 3700 with two busy loops on this two-core one; allow 1%.
+    let hil_ticks = (q.hil_time_s * 1e3) as u64;
+    assert!(
+        q.stale_force_ticks <= 11 + hil_ticks / 100,
+        "{} stale of {hil_ticks}",
+        q.stale_force_ticks
+    );
     // No firmware on this bus: the bench waits 300 ms for a FW_STATUS, then starts; the rig
     // answered for 4 s from its first setpoint (the hold of the arming phase).
     assert_eq!(summary.arming_ms, host::rig_cmd::NO_FIRMWARE_MS);
@@ -145,6 +166,7 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
 /// equivalent damping is the rig's 1500 N·s/m.
 #[test]
 fn sine_profile_measures_the_rigs_damping() {
+    let _one = one_bench();
     let (mut bench_end, rig_end) = ChannelBus::pair();
     let rig = linear_rig(rig_end, Duration::from_secs(60));
     let s = bench_on(&options("sine:4.5:15", 2.0), &mut bench_end, None).expect("bench runs");
