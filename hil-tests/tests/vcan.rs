@@ -350,6 +350,12 @@ fn realtime_over_vcan_holds_the_loop() {
     // The firmware on its sample clock only (a long own-clock fallback): a stall of the emulated
     // guest then delays samples instead of tripping the sensor timeout, which is what a real
     // 1 kHz stage would not do. The host paces at 1 kHz on the wall clock.
+    // The simulated stage is on the wall clock: a stall of the emulated firmware process longer
+    // than the stage's 5 ms command timeout (CI once saw one 49 ms into a run) would short the
+    // phases, a fail-safe that a real 1 kHz firmware would not cause. The stage here waits 50 ms;
+    // natively the default holds (host/tests/cli.rs checks that the setting takes effect).
+    let params = std::env::temp_dir().join(format!("recd-rt-stage-{}.toml", std::process::id()));
+    std::fs::write(&params, "[stage]\ncommand_timeout_ms = 50\n").expect("params");
     let fw = start_firmware(BUS, 0);
     let v = sim(&[
         "--duration",
@@ -361,8 +367,11 @@ fn realtime_over_vcan_holds_the_loop() {
         "--realtime",
         // The firmware shares the guest's two emulated CPUs: a SCHED_FIFO host would starve it.
         "--no-rt-priority",
+        "--params",
+        params.to_str().expect("utf8"),
     ]);
     let _ = terminate(fw);
+    let _ = std::fs::remove_file(&params);
     let lockstep = sim(&["--duration", "3"]);
     assert!(v["loop_lateness_us"]["p50"].as_f64().expect("lateness") >= 0.0);
     let rt = v["realtime_factor"].as_f64().expect("rtf");
@@ -561,7 +570,7 @@ fn quarter_car_hil_over_vcan() {
     let params = std::env::temp_dir().join(format!("recd-qc-fw-{}.toml", std::process::id()));
     std::fs::write(
         &params,
-        "[firmware]\nsensor_timeout_ms = 50\nwatchdog_ms = 50\n",
+        "[firmware]\nsensor_timeout_ms = 50\nwatchdog_ms = 50\n[stage]\ncommand_timeout_ms = 50\n",
     )
     .expect("params");
     let fw = spawn_recd(&[
@@ -573,7 +582,16 @@ fn quarter_car_hil_over_vcan() {
         "--json",
     ]);
     std::thread::sleep(Duration::from_millis(300));
-    let rig = spawn_recd(&["rig-sim", "--bus", BUS, "--rig-bus", "vcan1"]);
+    // rig-sim's stage gets the same 50 ms (a late LOAD_COMMAND would short it).
+    let rig = spawn_recd(&[
+        "rig-sim",
+        "--bus",
+        BUS,
+        "--rig-bus",
+        "vcan1",
+        "--params",
+        params.to_str().expect("utf8"),
+    ]);
     std::thread::sleep(Duration::from_millis(300));
     let out = recd(&[
         "bench",

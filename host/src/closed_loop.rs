@@ -26,7 +26,7 @@ use crate::canbus::{BusEvent, CanBus};
 use crate::error::HostError;
 use crate::inject::{FaultKind, Injection};
 use crate::params::RunParams;
-use crate::stage::{PowerStage, StageParams};
+use crate::stage::PowerStage;
 use crate::summary::FailsafeEvent;
 use firmware::driver::Node;
 use firmware::protocol::{
@@ -300,7 +300,7 @@ impl ClosedLoop {
         };
         Ok(Self {
             sim: Simulation::new(cfg.sim),
-            stage: PowerStage::new(StageParams::default(), cfg.corner),
+            stage: PowerStage::new(cfg.params.stage_params(), cfg.corner),
             transport,
             controller: cfg.controller,
             corner: cfg.corner,

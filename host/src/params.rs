@@ -1,19 +1,41 @@
-//! The run's parameters: the physics (`models::Params`) plus the firmware's limits and timeouts
-//! (`[firmware]`, `firmware::Limits`), in one TOML document. The firmware's damper constants are
-//! derived from the calibrated `[rec]` and `[hydraulic]` sections, never typed twice.
+//! The run's parameters: the physics (`models::Params`), the firmware's limits and timeouts
+//! (`[firmware]`, `firmware::Limits`) and the simulated power stage's own timeout (`[stage]`), in
+//! one TOML document. The firmware's damper constants are derived from the calibrated `[rec]` and
+//! `[hydraulic]` sections, never typed twice.
 
 use crate::error::HostError;
+use crate::stage::StageParams;
 use firmware::{Config, Corner, DamperConstants, Limits, ReferenceCurve};
 use models::Params;
 use std::path::Path;
 
-/// Physics + firmware parameters.
+/// Physics + firmware + stage parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RunParams {
     /// Physics.
     pub models: Params,
     /// Firmware limits and timeouts.
     pub firmware: Limits,
+    /// The simulated power stage (`sim`'s plant and `rig-sim`).
+    pub stage: StageSettings,
+}
+
+/// The simulated power stage's settings (`[stage]`): on the bench these are the real stage's,
+/// in its hardware; here they make the simulated one match it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StageSettings {
+    /// No valid LOAD_COMMAND for longer than this and the stage shorts the phases by itself, ms
+    /// (SPEC §4: 5 ms).
+    pub command_timeout_ms: u64,
+}
+
+impl Default for StageSettings {
+    fn default() -> Self {
+        Self {
+            command_timeout_ms: StageParams::default().command_timeout_us / 1000,
+        }
+    }
 }
 
 fn params_error(path: &Path, why: String) -> HostError {
@@ -39,12 +61,31 @@ impl RunParams {
             }
             None => Limits::default(),
         };
+        let stage = match table.remove("stage") {
+            Some(value) => {
+                let stage: StageSettings = value
+                    .try_into()
+                    .map_err(|e: toml::de::Error| params_error(path, format!("[stage]: {e}")))?;
+                if stage.command_timeout_ms == 0 {
+                    return Err(params_error(
+                        path,
+                        "`stage.command_timeout_ms` = 0: must be at least 1 ms".into(),
+                    ));
+                }
+                stage
+            }
+            None => StageSettings::default(),
+        };
         let rest = toml::to_string(&table).map_err(|e| params_error(path, e.to_string()))?;
         let models = Params::from_toml(&rest).map_err(|source| HostError::Params {
             path: path.to_path_buf(),
             source,
         })?;
-        Ok(Self { models, firmware })
+        Ok(Self {
+            models,
+            firmware,
+            stage,
+        })
     }
 
     /// Reads `--params FILE`, or the defaults.
@@ -62,14 +103,24 @@ impl RunParams {
     /// The TOML form (what `recd params` prints).
     pub fn to_toml(&self) -> String {
         #[derive(serde::Serialize)]
-        struct FirmwareSection<'a> {
+        struct Sections<'a> {
             firmware: &'a Limits,
+            stage: &'a StageSettings,
         }
-        let fw = toml::to_string(&FirmwareSection {
+        let fw = toml::to_string(&Sections {
             firmware: &self.firmware,
+            stage: &self.stage,
         })
         .unwrap_or_default();
         format!("{}\n{fw}", self.models.to_toml())
+    }
+
+    /// The simulated stage's constants.
+    pub fn stage_params(&self) -> StageParams {
+        StageParams {
+            command_timeout_us: self.stage.command_timeout_ms.saturating_mul(1000),
+            ..StageParams::default()
+        }
     }
 
     /// The firmware configuration for `corner`: damper constants from the calibrated model.

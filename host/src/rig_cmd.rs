@@ -13,7 +13,7 @@ use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::pacing::Pacing;
 use crate::params::RunParams;
-use crate::stage::{PowerStage, StageParams};
+use crate::stage::PowerStage;
 use firmware::protocol::{
     decode, encode, HostControl, Kind, Message, RigFeedback, RigSetpoint, WireMode,
 };
@@ -843,7 +843,7 @@ pub fn rig_sim(
 ) -> Result<String, HostError> {
     let (mut damper, mut rig) = open_buses(bus, rig_bus)?;
     let stop = crate::rt::stop_on_signals()?;
-    let mut stage = PowerStage::new(StageParams::default(), corner);
+    let mut stage = PowerStage::new(params.stage_params(), corner);
     let mut kin = KinematicRig::new(params.models.rec, 4);
     let mut z_prev = 0.0f64;
     let mut ctr_fb = 0u8;

@@ -343,3 +343,48 @@ fn firmware_limits_from_params_take_effect() {
         .expect("event");
     assert!(default_latency > latency);
 }
+
+#[test]
+fn stage_timeout_from_params_takes_effect() {
+    // A dead firmware: the stage shorts once its command timeout has passed, 5 ms by default
+    // (SPEC §4), 20 ms when `[stage] command_timeout_ms = 20`.
+    let latency = |extra: &[&str]| {
+        let mut args = vec![
+            "sim",
+            "--duration",
+            "2",
+            "--inject",
+            "firmware-silent@1",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let o = recd(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        assert_eq!(v["failsafe_events"][0]["fault"], "stage_timeout", "{v}");
+        v["failsafe_events"][0]["latency_ms"]
+            .as_f64()
+            .expect("event")
+    };
+    let default_ms = latency(&[]);
+    assert!((5.0..=6.0).contains(&default_ms), "{default_ms}");
+    let p = temp_file("slow-stage.toml", "[stage]\ncommand_timeout_ms = 20\n");
+    let slow_ms = latency(&["--params", p.to_str().expect("utf8")]);
+    assert!((20.0..=21.0).contains(&slow_ms), "{slow_ms}");
+    // Zero, and unknown keys, are bad input.
+    for (name, text) in [
+        ("zero-stage.toml", "[stage]\ncommand_timeout_ms = 0\n"),
+        ("typo-stage.toml", "[stage]\ncommand_timeout = 5\n"),
+    ] {
+        let p = temp_file(name, text);
+        let o = recd(&[
+            "sim",
+            "--duration",
+            "1",
+            "--params",
+            p.to_str().expect("utf8"),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        assert!(stderr(&o).contains("stage"), "{name}: {}", stderr(&o));
+    }
+}
