@@ -80,7 +80,7 @@ pub struct McapStream<W: Write> {
     channel_group: Vec<u8>,
     bulk: Vec<u16>,
     metadata: Vec<(u64, u64, String)>,
-    zstd: zstd::bulk::Compressor<'static>,
+    zstd: zstd::stream::raw::Encoder<'static>,
     schemas: Vec<Vec<u8>>,
     channels: Vec<Vec<u8>>,
     channel_counts: Vec<u64>,
@@ -144,7 +144,7 @@ impl<W: Write> McapStream<W> {
             compressed: Vec::with_capacity(zstd::zstd_safe::compress_bound(
                 chunk_target + (64 << 10),
             )),
-            zstd: zstd::bulk::Compressor::new(ZSTD_LEVEL)?,
+            zstd: zstd::stream::raw::Encoder::new(ZSTD_LEVEL)?,
             schemas: Vec::new(),
             channels: Vec::new(),
             channel_counts: Vec::new(),
@@ -296,11 +296,12 @@ impl<W: Write> McapStream<W> {
         let chunk = &mut self.chunks[g].buf;
         let crc = crc32fast::hash(chunk);
         self.compressed.clear();
-        let bound = zstd::zstd_safe::compress_bound(chunk.len());
+        // Room for the whole frame: the compressor never waits for space.
+        let bound = zstd::zstd_safe::compress_bound(chunk.len()) + 1024;
         if self.compressed.capacity() < bound {
             self.compressed.reserve(bound);
         }
-        self.zstd.compress_to_buffer(chunk, &mut self.compressed)?;
+        compress_chunk(&mut self.zstd, chunk, &mut self.compressed)?;
         let uncompressed = chunk.len() as u64;
         chunk.clear();
         let mut head = Vec::with_capacity(64);
@@ -407,6 +408,48 @@ impl<W: Write> McapStream<W> {
     }
 }
 
+/// Compresses a chunk's records into `out` (empty, with room for the compress bound) as one
+/// zstd frame with its content size in the header, the first record in a block of its own: a
+/// reader that only needs to know whose chunk this is ([`first_channel`]) decodes a few dozen
+/// bytes, not the first 128 KiB block.
+fn compress_chunk(
+    enc: &mut zstd::stream::raw::Encoder<'static>,
+    records: &[u8],
+    out: &mut Vec<u8>,
+) -> io::Result<()> {
+    use zstd::stream::raw::{InBuffer, Operation, OutBuffer};
+    let stalled = || io::Error::other("zstd made no progress (output buffer full)");
+    enc.reinit()?;
+    enc.set_pledged_src_size(Some(records.len() as u64))?;
+    let first = u64_at(records, 1)
+        .and_then(|l| usize::try_from(l).ok())
+        .map_or(records.len(), |l| l.saturating_add(9).min(records.len()));
+    let mut output = OutBuffer::around(out);
+    for (part, flush) in [(&records[..first], true), (&records[first..], false)] {
+        let mut input = InBuffer::around(part);
+        while input.pos() < part.len() {
+            let before = (input.pos(), output.pos());
+            enc.run(&mut input, &mut output)?;
+            if (input.pos(), output.pos()) == before {
+                return Err(stalled());
+            }
+        }
+        if flush {
+            while enc.flush(&mut output)? > 0 {
+                if output.pos() == output.capacity() {
+                    return Err(stalled());
+                }
+            }
+        }
+    }
+    while enc.finish(&mut output, true)? > 0 {
+        if output.pos() == output.capacity() {
+            return Err(stalled());
+        }
+    }
+    Ok(())
+}
+
 /// One message as the fast reader hands it over (borrowed from the file or the chunk buffer).
 #[derive(Debug, Clone, Copy)]
 pub struct RawMessage<'a> {
@@ -468,8 +511,8 @@ enum Item {
     /// The records of a chunk (decompressed).
     Records(Vec<u8>),
     /// A chunk body still to decompress (between the reading thread and a worker), at a byte
-    /// offset of the file, with the bulk channels the caller skips (bit = channel id < 64).
-    Chunk(u64, Vec<u8>, u64),
+    /// offset of the file.
+    Chunk(u64, Vec<u8>),
     /// A chunk of skipped bulk channels, left compressed.
     Skipped,
     /// A record outside chunks.
@@ -500,6 +543,28 @@ fn read_full(src: &mut impl Read, buf: &mut [u8]) -> io::Result<bool> {
     Ok(true)
 }
 
+/// Reads a record body of `len` bytes into `body` (its old contents overwritten); false if the
+/// input ends first. Grows the buffer a piece (at most 16 MiB) at a time as the bytes arrive.
+fn read_body(src: &mut impl Read, body: &mut Vec<u8>, len: u64) -> bool {
+    const PIECE: u64 = 16 << 20;
+    let Ok(len) = usize::try_from(len) else {
+        return false;
+    };
+    let mut got = 0;
+    while got < len {
+        let want = (len - got).min(PIECE as usize);
+        if body.len() < got + want {
+            body.resize(got + want, 0);
+        }
+        if !matches!(read_full(src, &mut body[got..got + want]), Ok(true)) {
+            return false;
+        }
+        got += want;
+    }
+    body.truncate(len);
+    true
+}
+
 /// Largest record the reader accepts (a hostile length field cannot make it allocate more).
 const MAX_RECORD: u64 = 1 << 32;
 
@@ -528,16 +593,18 @@ pub fn read_messages_from(
     if !matches!(read_full(&mut src, &mut magic), Ok(true)) || &magic != MAGIC {
         return Err(McapReadError::NotMcap);
     }
-    // Item k of the file goes through decompression worker k % 2 and comes back in order; one
-    // item in flight per queue: bounded memory.
+    // Chunks to decompress go to the workers in turn (the others, e.g. skipped chunks, pass
+    // through either); the order queue says which worker has the next item, so items come back
+    // in file order. One item in flight per queue: bounded memory.
     use std::sync::mpsc::{channel, sync_channel};
+    let (order_tx, order_rx) = channel::<usize>();
     let (raw_tx, raw_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
     let (done_tx, done_rx): (Vec<_>, Vec<_>) =
         (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
     let (back_tx, back_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| channel::<Vec<u8>>()).unzip();
     let (spent_tx, spent_rx) = channel::<Vec<u8>>();
     std::thread::scope(|scope| {
-        scope.spawn(move || read_items(src, &raw_tx, &spent_rx, &skip));
+        scope.spawn(move || read_items(src, &raw_tx, &order_tx, &spent_rx, &skip));
         for ((raw, done), back) in raw_rx.into_iter().zip(done_tx).zip(back_rx) {
             let spent = spent_tx.clone();
             scope.spawn(move || decompress_items(&raw, &done, &back, &spent));
@@ -545,8 +612,8 @@ pub fn read_messages_from(
         drop(spent_tx);
         let mut end = Ok(Some("the reader stopped".to_string()));
         let mut skipped = 0u64;
-        'items: for k in 0.. {
-            let Ok(item) = done_rx[k % WORKERS].recv() else {
+        'items: while let Ok(w) = order_rx.recv() {
+            let Ok(item) = done_rx[w].recv() else {
                 break;
             };
             match item {
@@ -565,7 +632,7 @@ pub fn read_messages_from(
                             }
                         }
                     }
-                    let _ = back_tx[k % WORKERS].send(buf);
+                    let _ = back_tx[w].send(buf);
                 }
                 Item::Record(op, body) => dispatch(op, &body, &mut on),
                 Item::Chunk(..) => {}
@@ -592,17 +659,24 @@ pub fn read_messages_from(
 /// Decompression threads (the parsing thread is the third; two cores here).
 const WORKERS: usize = 2;
 
-/// The reading thread: records in file order, item k to worker k % WORKERS.
+/// The reading thread: records in file order; chunks to decompress to the workers in turn, each
+/// item's worker on `order`. Chunks of skipped bulk channels are recognised here (a peek at
+/// their first record) and passed on as [`Item::Skipped`].
 fn read_items(
     mut src: impl Read,
     to: &[std::sync::mpsc::SyncSender<Item>],
+    order: &std::sync::mpsc::Sender<usize>,
     spent: &std::sync::mpsc::Receiver<Vec<u8>>,
     skip: &dyn Fn(&str) -> bool,
 ) {
     // Channels (id < 64) the caller skips, and those the layout puts in chunks of their own.
     let (mut skipped, mut bulk) = (0u64, 0u64);
     let mut pos = MAGIC.len() as u64;
-    let mut k = 0;
+    // The worker that takes the next chunk to decompress.
+    let mut w = 0;
+    // A body buffer this thread can reuse at once (a skipped chunk's).
+    let mut spare: Option<Vec<u8>> = None;
+    let mut peek = zstd::stream::raw::Decoder::new().ok();
     let end = loop {
         let mut head = [0u8; 9];
         match read_full(&mut src, &mut head) {
@@ -624,15 +698,37 @@ fn read_items(
         }
         // Chunk bodies come back from the workers: no allocation, zeroing or page faults per
         // chunk once the first few are in circulation.
-        let mut body = spent.try_recv().unwrap_or_default();
-        body.clear();
-        if !matches!((&mut src).take(len).read_to_end(&mut body), Ok(n) if n as u64 == len) {
+        let mut body = spare
+            .take()
+            .or_else(|| spent.try_recv().ok())
+            .unwrap_or_default();
+        // Straight into the (recycled) buffer: only its growth is zeroed, and a large read
+        // bypasses the caller's buffered reader. The length is checked against what is left
+        // of the file as it is read, in pieces: a hostile length cannot make it allocate.
+        if !read_body(&mut src, &mut body, len) {
             break Item::End(Some(format!(
                 "the file is cut inside a record at byte {pos}"
             )));
         }
+        let mask = skipped & bulk;
         let item = match head[0] {
-            OP_CHUNK => Item::Chunk(pos, body, skipped & bulk),
+            OP_CHUNK
+                if mask != 0
+                    && first_channel(&body, peek.as_mut())
+                        .is_some_and(|c| c < 64 && mask & (1 << c) != 0) =>
+            {
+                spare = Some(body);
+                Item::Skipped
+            }
+            OP_CHUNK => {
+                let chunk = Item::Chunk(pos, body);
+                pos += 9 + len;
+                if order.send(w).is_err() || to[w].send(chunk).is_err() {
+                    return;
+                }
+                w = (w + 1) % to.len();
+                continue;
+            }
             OP_DATA_END | OP_FOOTER => break Item::End(None),
             OP_CHANNEL => {
                 if let (Some(id), Some((topic, _))) = (u16_at(&body, 0), str_at(&body, 4)) {
@@ -656,12 +752,13 @@ fn read_items(
             }
         };
         pos += 9 + len;
-        if to[k % to.len()].send(item).is_err() {
+        if order.send(w).is_err() || to[w].send(item).is_err() {
             return;
         }
-        k += 1;
     };
-    let _ = to[k % to.len()].send(end);
+    if order.send(w).is_ok() {
+        let _ = to[w].send(end);
+    }
 }
 
 /// A decompression worker: chunks become records, the rest passes through.
@@ -674,14 +771,7 @@ fn decompress_items(
     let mut zstd = zstd::bulk::Decompressor::new().ok();
     for item in from.iter() {
         let item = match item {
-            Item::Chunk(_, body, mask)
-                if mask != 0
-                    && first_channel(&body).is_some_and(|c| c < 64 && mask & (1 << c) != 0) =>
-            {
-                let _ = spent.send(body);
-                Item::Skipped
-            }
-            Item::Chunk(pos, body, _) => {
+            Item::Chunk(pos, body) => {
                 let mut out = back.try_recv().unwrap_or_default();
                 let item = match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
                     Some(Ok(true)) => Item::Records(out),
@@ -764,18 +854,34 @@ fn layout_of(body: &[u8]) -> Option<u64> {
 }
 
 /// The channel of the first record of a chunk body, if it is a Message: a peek that
-/// decompresses only the first zstd block.
-fn first_channel(body: &[u8]) -> Option<u16> {
+/// decompresses only the first zstd block (with the reading thread's one decoder, reset).
+fn first_channel(
+    body: &[u8],
+    peek: Option<&mut zstd::stream::raw::Decoder<'static>>,
+) -> Option<u16> {
+    use zstd::stream::raw::{InBuffer, Operation, OutBuffer};
     let (compression, at) = str_at(body, 28)?;
     let n = usize::try_from(u64_at(body, at)?).ok()?;
     let data = body.get(at + 8..at + 8 + n)?;
     let mut head = [0u8; 11];
     match compression {
         "" => head.copy_from_slice(data.get(..11)?),
-        "zstd" => zstd::stream::read::Decoder::with_buffer(data)
-            .ok()?
-            .read_exact(&mut head)
-            .ok()?,
+        "zstd" => {
+            let d = peek?;
+            d.reinit().ok()?;
+            let mut input = InBuffer::around(data);
+            let mut out = OutBuffer::around(&mut head[..]);
+            // A block at a time: the first one holds the first record.
+            for _ in 0..4 {
+                d.run(&mut input, &mut out).ok()?;
+                if out.pos() == 11 || input.pos() == data.len() {
+                    break;
+                }
+            }
+            if out.pos() < 11 {
+                return None;
+            }
+        }
         _ => return None,
     }
     (head[0] == OP_MESSAGE).then(|| u16::from_le_bytes([head[9], head[10]]))
@@ -936,16 +1042,24 @@ mod tests {
         w.finish().expect("finish")
     }
 
-    /// A file cut anywhere (a crash) still streams every message of its complete chunks.
+    /// A file cut anywhere (a crash) still streams every message of its complete chunks: ours
+    /// (which checks each chunk's CRC, so hands over whole chunks only) and the `mcap` crate's
+    /// reader (which decodes a cut chunk as far as it goes: its first record is a block of its
+    /// own, see [`compress_chunk`]).
     #[test]
     fn a_truncated_file_streams_its_complete_chunks() {
         let bytes = ten_chunks_of_ten();
         let cut = &bytes[..bytes.len() / 2];
-        let got = mcap::MessageStream::new(cut)
+        let theirs = mcap::MessageStream::new(cut)
             .expect("stream")
             .take_while(Result::is_ok)
             .count();
-        assert!(got > 0 && got < 100 && got % 10 == 0, "{got}");
+        let mut ours = 0;
+        let end = read_messages(cut, |e| ours += usize::from(matches!(e, Event::Message(_))))
+            .expect("reads");
+        assert!(end.is_some(), "a cut file says so");
+        assert!((30..100).contains(&ours) && ours % 10 == 0, "{ours}");
+        assert!(theirs >= ours && theirs < ours + 10, "{theirs} vs {ours}");
     }
 
     /// The fast reader against the `mcap` crate's writer (an independent implementation), zstd

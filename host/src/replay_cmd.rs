@@ -19,6 +19,8 @@ use firmware::protocol::Kind;
 use firmware::{CanId, Corner, Firmware, Frame};
 use serde::Serialize;
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
 
 use crate::pacing::wait_until;
@@ -42,6 +44,12 @@ pub struct LogContents {
     pub last_log_time_us: u64,
     /// MCAP chunks of channels not needed left undecoded (see [`read_mcap`]).
     pub chunks_skipped: u64,
+    /// Frames into the firmware (with a direction, for the log's corner).
+    pub frames_in: u64,
+    /// Frames out of the firmware.
+    pub frames_out: u64,
+    /// Whether the frames are kept in `ticks`, or only counted (a report without a re-run).
+    pub keep_ticks: bool,
 }
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -151,6 +159,9 @@ pub fn read_candump(
             format: "candump",
             messages,
             truncated: None,
+            frames_in: ticks.inbound_count() as u64,
+            frames_out: ticks.outbound_count() as u64,
+            keep_ticks: true,
             ticks,
             chunks_skipped: 0,
             params: None,
@@ -178,7 +189,7 @@ fn channel_use(topic: &str) -> ChannelUse {
     }
 }
 
-fn empty_mcap_contents() -> LogContents {
+fn empty_mcap_contents(keep_ticks: bool) -> LogContents {
     LogContents {
         format: "mcap",
         messages: 0,
@@ -188,6 +199,9 @@ fn empty_mcap_contents() -> LogContents {
         params: None,
         last_publish_ns: None,
         last_log_time_us: 0,
+        frames_in: 0,
+        frames_out: 0,
+        keep_ticks,
     }
 }
 
@@ -203,7 +217,13 @@ impl LogContents {
         match usage {
             ChannelUse::Frames(dir) => {
                 if let Some(frame) = ros1::parse_can_frame(data) {
-                    self.ticks.push(t_us, dir, frame);
+                    match dir {
+                        Dir::HostToFirmware => self.frames_in += 1,
+                        Dir::FirmwareToHost => self.frames_out += 1,
+                    }
+                    if self.keep_ticks {
+                        self.ticks.push(t_us, dir, frame);
+                    }
                 }
             }
             ChannelUse::Params => self.params = serde_json::from_slice(data).ok(),
@@ -226,12 +246,13 @@ pub enum ReadFailure {
 /// (the file is never held whole); any other file through the `mcap` crate.
 ///
 /// `frames_only`: leave the chunks of bulk channels (the plant state) undecoded where the log's
-/// layout allows (what `--verify` and `--bus` need is the frames and the parameters).
+/// layout allows, and keep the frames grouped by tick (what `--verify` and `--bus` need is the
+/// frames and the parameters); else every message is decoded and the frames only counted.
 pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFailure> {
     let file = std::fs::File::open(path).map_err(ReadFailure::Io)?;
-    let mut out = empty_mcap_contents();
+    let mut out = empty_mcap_contents(frames_only);
     let mut uses: Vec<ChannelUse> = Vec::new();
-    let src = std::io::BufReader::with_capacity(1 << 20, file);
+    let src = std::io::BufReader::with_capacity(64 << 10, file);
     let skip = move |topic: &str| {
         frames_only
             && !matches!(
@@ -264,17 +285,17 @@ pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFail
         }
         Err(crate::mcap_stream::McapReadError::Unsupported(_)) => {
             let bytes = std::fs::read(path).map_err(ReadFailure::Io)?;
-            read_mcap_with_crate(&bytes).map_err(ReadFailure::Bad)
+            read_mcap_with_crate(&bytes, frames_only).map_err(ReadFailure::Bad)
         }
         Err(e) => Err(ReadFailure::Bad(format!("not a readable MCAP file: {e}"))),
     }
 }
 
 /// [`read_mcap`] through the `mcap` crate (any compression it supports).
-fn read_mcap_with_crate(bytes: &[u8]) -> Result<LogContents, String> {
+fn read_mcap_with_crate(bytes: &[u8], keep_ticks: bool) -> Result<LogContents, String> {
     let stream =
         mcap::MessageStream::new(bytes).map_err(|e| format!("not a readable MCAP file: {e}"))?;
-    let mut out = empty_mcap_contents();
+    let mut out = empty_mcap_contents(keep_ticks);
     for m in stream {
         let m = match m {
             Ok(m) => m,
@@ -362,6 +383,41 @@ impl Ticks {
         }
     }
 
+    /// Moves every tick but the last (which may still be filling) out into a batch: `fresh` (a
+    /// spent batch, reused) takes this one's place with the last tick in it.
+    fn split_last(&mut self, mut fresh: Ticks) -> Ticks {
+        fresh.clear();
+        if let Some(last) = self.spans.pop() {
+            fresh.spans.push(TickSpan {
+                t_us: last.t_us,
+                inbound: 0..last.inbound.len(),
+                outbound: 0..last.outbound.len(),
+            });
+            fresh
+                .inbound
+                .extend_from_slice(&self.inbound[last.inbound.clone()]);
+            fresh
+                .outbound
+                .extend_from_slice(&self.outbound[last.outbound.clone()]);
+            self.inbound.truncate(last.inbound.start);
+            self.outbound.truncate(last.outbound.start);
+        }
+        std::mem::replace(self, fresh)
+    }
+
+    /// Empties, keeping the allocations.
+    fn clear(&mut self) {
+        self.spans.clear();
+        self.inbound.clear();
+        self.outbound.clear();
+        self.unsorted = false;
+    }
+
+    /// The time of the first and of the last tick, µs.
+    fn time_range(&self) -> Option<(u64, u64)> {
+        Some((self.spans.first()?.t_us, self.spans.last()?.t_us))
+    }
+
     /// A truncated log ends mid-tick: its last tick is left out of a comparison.
     fn drop_last(&mut self) {
         if let Some(s) = self.spans.pop() {
@@ -439,9 +495,12 @@ pub struct ReplaySummary {
     pub first_mismatches: Vec<Mismatch>,
     /// Where the firmware configuration came from.
     pub params_source: String,
+    /// Whether the re-run ran while the log was read (one pass, the log never held whole: an
+    /// MCAP log's `--verify`); false where the log was read whole first.
+    pub streamed: bool,
     /// Wall time of the whole command (reading the log included), s.
     pub wall_time_s: f64,
-    /// Of which reading and grouping the log, s.
+    /// Reading and grouping the log, s: before the re-run, or alongside it where `streamed`.
     pub read_time_s: f64,
     /// Simulated seconds re-run per wall second of the whole command.
     pub throughput: f64,
@@ -453,6 +512,13 @@ fn hex(f: &Frame) -> String {
 
 /// Runs `recd replay`.
 pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
+    run_with(args, true)
+}
+
+/// [`run`]. With `streaming`, `--verify` of an MCAP log re-runs the firmware while the log is
+/// being read (see [`verify_streaming`]); without, it reads the whole log first, the way
+/// `--bus` always does (the tests compare the two).
+pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, HostError> {
     let started = Instant::now();
     let io = |source| HostError::Io {
         path: args.log.clone(),
@@ -478,68 +544,28 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         })?),
         None => None,
     };
-    let (contents, mut corner) = if head[..head_len].starts_with(MCAP_MAGIC) {
+    let is_mcap = head[..head_len].starts_with(MCAP_MAGIC);
+    if is_mcap && streaming && args.verify && args.bus.is_none() {
+        if let Some(summary) = verify_streaming(args, arg_corner, started)? {
+            return Ok(summary);
+        }
+    }
+    let (contents, corner) = if is_mcap {
         let c = read_mcap(&args.log, args.verify || args.bus.is_some()).map_err(|e| match e {
             ReadFailure::Io(source) => io(source),
             ReadFailure::Bad(why) => bad_log(&args.log, why),
         })?;
-        let corner = arg_corner
-            .or_else(|| {
-                c.params
-                    .as_ref()
-                    .and_then(|p| p["corner"].as_u64())
-                    .and_then(|c| Corner::new(c as u8))
-            })
-            .unwrap_or_default();
+        let corner = mcap_corner(arg_corner, c.params.as_ref());
         (c, corner)
     } else {
         let bytes = std::fs::read(&args.log).map_err(io)?;
         let text = String::from_utf8(bytes)
             .map_err(|_| bad_log(&args.log, "neither MCAP nor candump text".into()))?;
-        read_candump(&args.log, &text, arg_corner)?
+        let (c, corner) = read_candump(&args.log, &text, arg_corner)?;
+        (c, arg_corner.unwrap_or(corner))
     };
-    if let Some(c) = arg_corner {
-        corner = c;
-    }
-    let (params, params_source) = match (
-        &args.params,
-        contents
-            .params
-            .as_ref()
-            .and_then(|p| p["params_toml"].as_str()),
-    ) {
-        (Some(p), _) => (RunParams::load(Some(p))?, p.display().to_string()),
-        (None, Some(toml)) => (
-            RunParams::from_toml(&args.log, toml)?,
-            "the log's /run/params".to_string(),
-        ),
-        (None, None) => (
-            RunParams::default(),
-            "defaults (the log carries no parameters)".to_string(),
-        ),
-    };
-    let frames_in = contents.ticks.inbound_count() as u64;
-    let frames_out = contents.ticks.outbound_count() as u64;
-    let mut summary = ReplaySummary {
-        log: args.log.display().to_string(),
-        format: contents.format.to_string(),
-        messages_recovered: contents.messages,
-        chunks_skipped: contents.chunks_skipped,
-        truncated: contents.truncated.clone(),
-        sim_time_s: contents.last_log_time_us as f64 * 1e-6,
-        last_message_wall_s: contents.last_publish_ns.map(|n| n as f64 * 1e-9),
-        frames_in,
-        frames_out,
-        verified: args.verify,
-        ticks: 0,
-        frames_compared: 0,
-        mismatches: 0,
-        first_mismatches: Vec::new(),
-        params_source,
-        wall_time_s: 0.0,
-        read_time_s: 0.0,
-        throughput: 0.0,
-    };
+    let (params, params_source) = resolve_params(args, contents.params.as_ref())?;
+    let mut summary = new_summary(args, &contents, params_source);
     if !args.verify && args.bus.is_none() {
         return Ok(summary);
     }
@@ -548,74 +574,24 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
     if contents.truncated.is_some() {
         ticks.drop_last();
     }
-    let read_time_s = started.elapsed().as_secs_f64();
-    summary.read_time_s = read_time_s;
+    summary.read_time_s = started.elapsed().as_secs_f64();
     let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", args.json);
-    let mut log = LogSink::start(
-        args.out_log.clone(),
-        None,
-        args.bus.as_deref().unwrap_or("replay"),
-        std::time::SystemTime::now(),
-        Backpressure::Block,
-    )?;
-    if let Some(log) = &mut log {
-        let fields = serde_json::json!({
-            "source": args.log_source_name(),
-            "corner": corner.raw(),
-            "bus": args.bus,
-        });
-        log.run_params("replay", &params, fields);
-    }
-    let mut compare = |summary: &mut ReplaySummary,
-                       t_us: u64,
-                       inbound: &[Frame],
-                       logged: &[Frame],
-                       got: &[Frame]| {
-        if let Some(log) = &mut log {
-            for f in inbound {
-                log.push(Record::Frame {
-                    t_us,
-                    dir: Dir::HostToFirmware,
-                    frame: *f,
-                    rx_ns: 0,
-                });
+    let mut log = start_out_log(args, &params, corner)?;
+    let mut verdict = Verdict::default();
+    let mut compare =
+        |verdict: &mut Verdict, t_us: u64, inbound: &[Frame], logged: &[Frame], got: &[Frame]| {
+            log_tick(&mut log, t_us, inbound, got);
+            verdict.tick(args.show, t_us, logged, got);
+            if verdict.ticks & CHECK_MASK == 0 {
+                progress.update(verdict.ticks);
             }
-            for f in got {
-                log.push(Record::Frame {
-                    t_us,
-                    dir: Dir::FirmwareToHost,
-                    frame: *f,
-                    rx_ns: 0,
-                });
-            }
-        }
-        summary.ticks += 1;
-        let n = got.len().max(logged.len());
-        for i in 0..n {
-            let (l, r) = (logged.get(i), got.get(i));
-            summary.frames_compared += 1;
-            if l != r {
-                summary.mismatches += 1;
-                if summary.first_mismatches.len() < args.show {
-                    summary.first_mismatches.push(Mismatch {
-                        t_s: t_us as f64 * 1e-6,
-                        id: format!("{:03X}", l.or(r).map_or(0, |f| f.id.raw())),
-                        logged: l.map(hex),
-                        replayed: r.map(hex),
-                    });
-                }
-            }
-        }
-        if summary.ticks & CHECK_MASK == 0 {
-            progress.update(summary.ticks);
-        }
-    };
+        };
     match &args.bus {
         None => {
             let mut fw = Firmware::new(params.firmware_config(corner));
             for (t_us, inbound, logged) in ticks.iter() {
                 let got = fw.step(t_us, inbound);
-                compare(&mut summary, t_us, inbound, logged, &got);
+                compare(&mut verdict, t_us, inbound, logged, &got);
             }
         }
         Some(iface) => {
@@ -689,21 +665,12 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                 let mut k = 0;
                 for (t_us, inbound, logged) in ticks.iter() {
                     let n = logged.len().min(got.len().saturating_sub(k));
-                    compare(&mut summary, t_us, inbound, logged, &got[k..k + n]);
+                    compare(&mut verdict, t_us, inbound, logged, &got[k..k + n]);
                     k += n;
                 }
                 // Frames beyond the log's are mismatches too.
                 for extra in &got[k.min(got.len())..] {
-                    summary.frames_compared += 1;
-                    summary.mismatches += 1;
-                    if summary.first_mismatches.len() < args.show {
-                        summary.first_mismatches.push(Mismatch {
-                            t_s: summary.sim_time_s,
-                            id: format!("{:03X}", extra.id.raw()),
-                            logged: None,
-                            replayed: Some(hex(extra)),
-                        });
-                    }
+                    verdict.compare_one(args.show, summary.sim_time_s, None, Some(extra));
                 }
             } else {
                 for (t_us, inbound, logged) in ticks.iter() {
@@ -729,12 +696,47 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
                             None => break,
                         }
                     }
-                    compare(&mut summary, t_us, inbound, logged, &got);
+                    compare(&mut verdict, t_us, inbound, logged, &got);
                 }
             }
         }
     }
     progress.finish();
+    verdict.write_into(&mut summary);
+    finish(summary, log, started)
+}
+
+/// The report's fields that reading the log gives.
+fn new_summary(args: &ReplayArgs, contents: &LogContents, params_source: String) -> ReplaySummary {
+    ReplaySummary {
+        log: args.log.display().to_string(),
+        format: contents.format.to_string(),
+        messages_recovered: contents.messages,
+        chunks_skipped: contents.chunks_skipped,
+        truncated: contents.truncated.clone(),
+        sim_time_s: contents.last_log_time_us as f64 * 1e-6,
+        last_message_wall_s: contents.last_publish_ns.map(|n| n as f64 * 1e-9),
+        frames_in: contents.frames_in,
+        frames_out: contents.frames_out,
+        verified: args.verify,
+        ticks: 0,
+        frames_compared: 0,
+        mismatches: 0,
+        first_mismatches: Vec::new(),
+        params_source,
+        streamed: false,
+        wall_time_s: 0.0,
+        read_time_s: 0.0,
+        throughput: 0.0,
+    }
+}
+
+/// Writes the report into the replay's own log, then times the whole command.
+fn finish(
+    mut summary: ReplaySummary,
+    log: Option<LogSink>,
+    started: Instant,
+) -> Result<ReplaySummary, HostError> {
     if let Some(log) = log {
         log.finish_with_summary(&summary)?;
     }
@@ -745,6 +747,369 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
         f64::INFINITY
     };
     Ok(summary)
+}
+
+/// The firmware configuration of a re-run: `--params`, else the log's own `/run/params`, else
+/// the defaults; with where it came from.
+fn resolve_params(
+    args: &ReplayArgs,
+    logged: Option<&serde_json::Value>,
+) -> Result<(RunParams, String), HostError> {
+    match (&args.params, logged.and_then(|p| p["params_toml"].as_str())) {
+        (Some(p), _) => Ok((RunParams::load(Some(p))?, p.display().to_string())),
+        (None, Some(toml)) => Ok((
+            RunParams::from_toml(&args.log, toml)?,
+            "the log's /run/params".to_string(),
+        )),
+        (None, None) => Ok((
+            RunParams::default(),
+            "defaults (the log carries no parameters)".to_string(),
+        )),
+    }
+}
+
+/// The corner of an MCAP log: `--corner`, else the log's `/run/params`, else corner 0.
+fn mcap_corner(arg: Option<Corner>, logged: Option<&serde_json::Value>) -> Corner {
+    arg.or_else(|| {
+        logged
+            .and_then(|p| p["corner"].as_u64())
+            .and_then(|c| u8::try_from(c).ok())
+            .and_then(Corner::new)
+    })
+    .unwrap_or_default()
+}
+
+/// `--log` of a replay: the frames that went into the re-run firmware and what came out.
+fn start_out_log(
+    args: &ReplayArgs,
+    params: &RunParams,
+    corner: Corner,
+) -> Result<Option<LogSink>, HostError> {
+    let mut log = LogSink::start(
+        args.out_log.clone(),
+        None,
+        args.bus.as_deref().unwrap_or("replay"),
+        std::time::SystemTime::now(),
+        Backpressure::Block,
+    )?;
+    if let Some(log) = &mut log {
+        let fields = serde_json::json!({
+            "source": args.log_source_name(),
+            "corner": corner.raw(),
+            "bus": args.bus,
+        });
+        log.run_params("replay", params, fields);
+    }
+    Ok(log)
+}
+
+/// One re-run tick into the replay's own log.
+fn log_tick(log: &mut Option<LogSink>, t_us: u64, inbound: &[Frame], got: &[Frame]) {
+    let Some(log) = log else {
+        return;
+    };
+    for (dir, frames) in [(Dir::HostToFirmware, inbound), (Dir::FirmwareToHost, got)] {
+        for f in frames {
+            log.push(Record::Frame {
+                t_us,
+                dir,
+                frame: *f,
+                rx_ns: 0,
+            });
+        }
+    }
+}
+
+/// The comparison of a re-run with the log: counts, and the first mismatches.
+#[derive(Debug, Default)]
+struct Verdict {
+    ticks: u64,
+    frames_compared: u64,
+    mismatches: u64,
+    first: Vec<Mismatch>,
+}
+
+impl Verdict {
+    /// A tick: the logged outbound frames against the re-run's, in order.
+    fn tick(&mut self, show: usize, t_us: u64, logged: &[Frame], got: &[Frame]) {
+        self.ticks += 1;
+        for i in 0..got.len().max(logged.len()) {
+            self.compare_one(show, t_us as f64 * 1e-6, logged.get(i), got.get(i));
+        }
+    }
+
+    /// One frame (either side may be missing).
+    fn compare_one(&mut self, show: usize, t_s: f64, logged: Option<&Frame>, got: Option<&Frame>) {
+        self.frames_compared += 1;
+        if logged != got {
+            self.mismatches += 1;
+            if self.first.len() < show {
+                self.first.push(Mismatch {
+                    t_s,
+                    id: format!("{:03X}", logged.or(got).map_or(0, |f| f.id.raw())),
+                    logged: logged.map(hex),
+                    replayed: got.map(hex),
+                });
+            }
+        }
+    }
+
+    fn write_into(self, s: &mut ReplaySummary) {
+        s.ticks = self.ticks;
+        s.frames_compared = self.frames_compared;
+        s.mismatches = self.mismatches;
+        s.first_mismatches = self.first;
+    }
+}
+
+/// Ticks per batch handed from the reading thread to the re-run (2 s of a 1 kHz log, about
+/// 150 kB; small batches start the re-run early and leave it little to do after the read).
+const BATCH_TICKS: usize = 2048;
+
+/// What the re-run is configured with: fixed at the log's first frame.
+struct Start {
+    params: RunParams,
+    params_source: String,
+    corner: Corner,
+}
+
+/// A reader that counts what it hands over (the progress of a streamed replay, in bytes).
+struct Counted<'a, R> {
+    inner: R,
+    bytes: &'a AtomicU64,
+}
+
+impl<R: std::io::Read> std::io::Read for Counted<'_, R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+/// The reading side of [`verify_streaming`].
+struct Pass<'a> {
+    args: &'a ReplayArgs,
+    arg_corner: Option<Corner>,
+    contents: LogContents,
+    uses: Vec<ChannelUse>,
+    /// Until the first frame (which fixes the configuration).
+    start_tx: Option<SyncSender<Start>>,
+    batch_tx: Option<SyncSender<Ticks>>,
+    spent_rx: Receiver<Ticks>,
+    last_sent_t_us: Option<u64>,
+    /// One pass cannot verify this log: the caller reads it whole.
+    give_up: bool,
+    /// The log's own parameters are bad.
+    error: Option<HostError>,
+    progress: Progress,
+    bytes_read: &'a AtomicU64,
+}
+
+impl Pass<'_> {
+    fn on_event(&mut self, e: Event<'_>) {
+        if self.give_up || self.error.is_some() {
+            return;
+        }
+        match e {
+            Event::Channel { id, topic } => {
+                let id = usize::from(id);
+                if self.uses.len() <= id {
+                    self.uses.resize(id + 1, ChannelUse::Other);
+                }
+                self.uses[id] = channel_use(topic);
+            }
+            Event::Message(m) => {
+                let usage = self
+                    .uses
+                    .get(usize::from(m.channel_id))
+                    .copied()
+                    .unwrap_or(ChannelUse::Other);
+                match usage {
+                    // Parameters after the first frame: the frames before them would have been
+                    // re-run with other ones.
+                    ChannelUse::Params if self.start_tx.is_none() => {
+                        self.give_up = true;
+                        return;
+                    }
+                    ChannelUse::Frames(_) if self.start_tx.is_some() => {
+                        self.start();
+                        if self.give_up || self.error.is_some() {
+                            return;
+                        }
+                    }
+                    _ => {}
+                }
+                self.contents
+                    .take_message(usage, m.log_time_ns, m.publish_time_ns, m.data);
+                if self.contents.ticks.spans.len() > BATCH_TICKS {
+                    let fresh = self.spent_rx.try_recv().unwrap_or_default();
+                    let full = self.contents.ticks.split_last(fresh);
+                    self.send(full, false);
+                }
+                if self.contents.messages & CHECK_MASK == 0 {
+                    self.progress
+                        .update(self.bytes_read.load(Ordering::Relaxed) >> 20);
+                }
+            }
+        }
+    }
+
+    /// Fixes the configuration and starts the re-run.
+    fn start(&mut self) {
+        let Some(tx) = self.start_tx.take() else {
+            return;
+        };
+        let logged = self.contents.params.as_ref();
+        match resolve_params(self.args, logged) {
+            Ok((params, params_source)) => {
+                let start = Start {
+                    params,
+                    params_source,
+                    corner: mcap_corner(self.arg_corner, logged),
+                };
+                // A re-run that is gone has failed: its error is what the join reports.
+                if tx.send(start).is_err() {
+                    self.give_up = true;
+                }
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// Hands a batch of whole ticks to the re-run (`last`: the log's last batch, whose last tick
+    /// a truncated log has only in part).
+    fn send(&mut self, mut batch: Ticks, last: bool) {
+        let Some((first_t, last_t)) = batch.time_range() else {
+            return;
+        };
+        // Ticks out of time order are sorted by the whole-log path.
+        if batch.unsorted || self.last_sent_t_us.is_some_and(|t| first_t <= t) {
+            self.give_up = true;
+            return;
+        }
+        self.last_sent_t_us = Some(last_t);
+        if last && self.contents.truncated.is_some() {
+            batch.drop_last();
+        }
+        let sent = self
+            .batch_tx
+            .as_ref()
+            .is_some_and(|tx| tx.send(batch).is_ok());
+        if !sent {
+            self.give_up = true;
+        }
+    }
+}
+
+/// `--verify` of an MCAP log in one pass: this thread reads and groups the log (with the
+/// reader's decompression threads) and hands batches of [`BATCH_TICKS`] ticks to a re-run
+/// thread as they fill, so reading and re-running overlap and the log is never held whole
+/// (a few batches in flight, recycled).
+///
+/// The configuration is fixed at the log's first frame (a log `recd` writes carries
+/// `/run/params` before it). `Ok(None)` where one pass cannot do and the caller reads the log
+/// whole: ticks out of time order, `/run/params` after a frame, or a chunk compression the
+/// fast reader does not do.
+fn verify_streaming(
+    args: &ReplayArgs,
+    arg_corner: Option<Corner>,
+    started: Instant,
+) -> Result<Option<ReplaySummary>, HostError> {
+    let file = std::fs::File::open(&args.log).map_err(|source| HostError::Io {
+        path: args.log.clone(),
+        source,
+    })?;
+    let file_mib = file.metadata().map_or(0, |m| m.len() >> 20);
+    let bytes_read = AtomicU64::new(0);
+    // Small: chunk bodies are read past it, straight into their buffers.
+    let src = std::io::BufReader::with_capacity(
+        64 << 10,
+        Counted {
+            inner: file,
+            bytes: &bytes_read,
+        },
+    );
+    let skip = |topic: &str| {
+        !matches!(
+            channel_use(topic),
+            ChannelUse::Frames(_) | ChannelUse::Params
+        )
+    };
+    let (start_tx, start_rx) = sync_channel::<Start>(1);
+    let (batch_tx, batch_rx) = sync_channel::<Ticks>(2);
+    let (spent_tx, spent_rx) = channel::<Ticks>();
+    type Rerun = Option<(Verdict, Option<LogSink>, String)>;
+    std::thread::scope(|scope| {
+        let rerun = scope.spawn(move || -> Result<Rerun, HostError> {
+            let Ok(start) = start_rx.recv() else {
+                return Ok(None);
+            };
+            let mut fw = Firmware::new(start.params.firmware_config(start.corner));
+            let mut log = start_out_log(args, &start.params, start.corner)?;
+            let mut verdict = Verdict::default();
+            for batch in batch_rx.iter() {
+                for (t_us, inbound, logged) in batch.iter() {
+                    let got = fw.step(t_us, inbound);
+                    log_tick(&mut log, t_us, inbound, &got);
+                    verdict.tick(args.show, t_us, logged, &got);
+                }
+                let _ = spent_tx.send(batch);
+            }
+            Ok(Some((verdict, log, start.params_source)))
+        });
+        let mut pass = Pass {
+            args,
+            arg_corner,
+            contents: empty_mcap_contents(true),
+            uses: Vec::new(),
+            start_tx: Some(start_tx),
+            batch_tx: Some(batch_tx),
+            spent_rx,
+            last_sent_t_us: None,
+            give_up: false,
+            error: None,
+            progress: Progress::new(file_mib, "MiB", args.json),
+            bytes_read: &bytes_read,
+        };
+        let end = crate::mcap_stream::read_messages_from(src, skip, |e| pass.on_event(e));
+        let read_time_s = started.elapsed().as_secs_f64();
+        match end {
+            Ok(end) => {
+                pass.contents.truncated = end.truncated;
+                pass.contents.chunks_skipped = end.chunks_skipped;
+            }
+            Err(crate::mcap_stream::McapReadError::Unsupported(_)) => pass.give_up = true,
+            Err(e) => {
+                pass.error = Some(bad_log(&args.log, format!("not a readable MCAP file: {e}")))
+            }
+        }
+        if !pass.give_up && pass.error.is_none() {
+            // A log without frames still gets its (empty) re-run.
+            pass.start();
+            let rest = std::mem::take(&mut pass.contents.ticks);
+            pass.send(rest, true);
+        }
+        pass.progress.finish();
+        // The re-run ends when its queues close.
+        pass.start_tx = None;
+        pass.batch_tx = None;
+        let rerun = rerun
+            .join()
+            .map_err(|_| HostError::RunFailed("the re-run thread panicked".into()))??;
+        if let Some(e) = pass.error {
+            return Err(e);
+        }
+        let (false, Some((verdict, log, params_source))) = (pass.give_up, rerun) else {
+            return Ok(None);
+        };
+        let mut summary = new_summary(args, &pass.contents, params_source);
+        summary.verified = true;
+        summary.streamed = true;
+        summary.read_time_s = read_time_s;
+        verdict.write_into(&mut summary);
+        finish(summary, log, started).map(Some)
+    })
 }
 
 /// The text report.
@@ -782,6 +1147,90 @@ pub fn to_text(s: &ReplaySummary) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A log with ticks out of time order (not one `recd` wrote: its ticks only go forward)
+    /// cannot be verified in one pass: it is read whole and sorted, and verifies the same as
+    /// the same ticks in order.
+    #[test]
+    fn logs_out_of_time_order_are_read_whole() {
+        use firmware::protocol::{encode, HostControl, Message, WireMode};
+        use std::path::PathBuf;
+        let dir = std::env::temp_dir().join(format!("recd-replay-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let corner = Corner::default();
+        // HOST_CONTROL every 10 ms for 50 ms; the firmware answers with its own frames.
+        let frames: Vec<(u64, Frame)> = (0..5u8)
+            .map(|k| {
+                let hc = Message::HostControl(HostControl {
+                    mode: WireMode::Comfort,
+                    blend_weight: 128,
+                    body_velocity_mmps: 0,
+                    enable: true,
+                    fault_reset: false,
+                });
+                (u64::from(k) * 10_000, encode(&hc, corner, k))
+            })
+            .collect();
+        let mut fw = Firmware::new(RunParams::default().firmware_config(corner));
+        let mut ticks: Vec<(u64, Vec<Frame>, Vec<Frame>)> = Vec::new();
+        for t_us in (0..50_000u64).step_by(1000) {
+            let inbound: Vec<Frame> = frames
+                .iter()
+                .filter(|(t, _)| *t == t_us)
+                .map(|(_, f)| *f)
+                .collect();
+            let out = fw.step(t_us, &inbound);
+            ticks.push((t_us, inbound, out.to_vec()));
+        }
+        let write = |name: &str, order: &[usize]| {
+            let path = dir.join(name);
+            let file = std::fs::File::create(&path).expect("create");
+            let mut w = crate::mcap_stream::McapStream::new(file, "test", 1 << 20).expect("new");
+            let schema = w
+                .add_schema("recd/CanFrame", "ros1msg", b"")
+                .expect("schema");
+            let inb = w
+                .add_channel(schema, "/can/host_to_firmware", "ros1")
+                .expect("ch");
+            let outb = w
+                .add_channel(schema, "/can/firmware_to_host", "ros1")
+                .expect("ch");
+            for &k in order {
+                let (t_us, inbound, outbound) = &ticks[k];
+                for (ch, fs) in [(inb, inbound), (outb, outbound)] {
+                    for f in fs {
+                        w.message(ch, 0, t_us * 1000, t_us * 1000, |b| ros1::can_frame(b, f))
+                            .expect("message");
+                    }
+                }
+            }
+            w.finish().expect("finish");
+            path
+        };
+        let forward: Vec<usize> = (0..ticks.len()).collect();
+        let mut shuffled = forward.clone();
+        shuffled.swap(10, 30);
+        shuffled.swap(3, 44);
+        let args = |log: PathBuf| ReplayArgs {
+            log,
+            verify: true,
+            params: None,
+            bus: None,
+            realtime: false,
+            wait_ms: 200.0,
+            corner: None,
+            out_log: None,
+            show: 10,
+            json: true,
+        };
+        let in_order = run(&args(write("forward.mcap", &forward))).expect("replays");
+        let out_of_order = run(&args(write("shuffled.mcap", &shuffled))).expect("replays");
+        assert!(in_order.streamed && !out_of_order.streamed);
+        assert_eq!(in_order.ticks, 50);
+        assert!(in_order.frames_compared > 0);
+        assert_eq!((in_order.mismatches, out_of_order.mismatches), (0, 0));
+        assert_eq!(in_order.frames_compared, out_of_order.frames_compared);
+    }
 
     #[test]
     fn candump_lines_parse_and_reject_garbage() {

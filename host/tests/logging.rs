@@ -267,3 +267,56 @@ fn bad_logs_are_bad_input() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/x.mcap"));
 }
+
+/// `--verify` re-runs the firmware while it reads the log (one pass, batches of ticks handed to
+/// a re-run thread); reading the whole log first (the path `--bus` takes) gives the same report:
+/// on a run with faults and resets in it, with another configuration (mismatches), and on a
+/// copy of the log cut in the middle of a chunk.
+#[test]
+fn streamed_and_whole_log_verification_agree() {
+    let d = dir();
+    let mcap = d.join("agree.mcap");
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "30",
+        "--inject",
+        "crc@5",
+        "--inject",
+        "overvoltage@12",
+        "--log",
+        s(&mcap),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&mcap).expect("read");
+    let cut = d.join("agree-cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 5]).expect("write");
+    let limit = d.join("agree-limit.toml");
+    std::fs::write(&limit, "[firmware]\nvoltage_limit_v = 5.0\n").expect("write");
+    for (log, params) in [(&mcap, None), (&mcap, Some(&limit)), (&cut, None)] {
+        let args = host::cli::ReplayArgs {
+            log: log.clone(),
+            verify: true,
+            params: params.cloned(),
+            bus: None,
+            realtime: false,
+            wait_ms: 200.0,
+            corner: None,
+            out_log: None,
+            show: 10,
+            json: true,
+        };
+        let timeless = |streaming| {
+            let mut r = host::replay_cmd::run_with(&args, streaming).expect("replays");
+            (r.wall_time_s, r.read_time_s, r.throughput) = (0.0, 0.0, 0.0);
+            r
+        };
+        let (mut streamed, whole) = (timeless(true), timeless(false));
+        assert!(streamed.streamed && !whole.streamed, "{}", log.display());
+        streamed.streamed = false;
+        assert_eq!(streamed, whole, "{}", log.display());
+        assert!(streamed.ticks > 10_000, "{streamed:?}");
+        assert_eq!(streamed.mismatches > 0, params.is_some(), "{streamed:?}");
+        assert_eq!(streamed.truncated.is_some(), log == &cut, "{streamed:?}");
+    }
+}
