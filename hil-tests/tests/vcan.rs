@@ -566,11 +566,14 @@ fn bench_over_vcan() {
 fn quarter_car_hil_over_vcan() {
     // The emulated CPU stalls for tens of milliseconds at times: a 5 ms sensor timeout would
     // latch a fault mid-run (and the ride would be the short-circuit damper's). The firmware
-    // here gets 50 ms; natively the defaults hold.
+    // here gets 50 ms; natively the defaults hold. A stall of the bench process alone (CI saw
+    // one of 470 ms) leaves the firmware without HOST_CONTROL while rig-sim's stage keeps its
+    // clock going: the host timeout gets 1 s here (the fail-safe tests above keep the default).
     let params = std::env::temp_dir().join(format!("recd-qc-fw-{}.toml", std::process::id()));
     std::fs::write(
         &params,
-        "[firmware]\nsensor_timeout_ms = 50\nwatchdog_ms = 50\n[stage]\ncommand_timeout_ms = 50\n",
+        "[firmware]\nsensor_timeout_ms = 50\nwatchdog_ms = 50\nhost_timeout_ms = 1000\n\
+         [stage]\ncommand_timeout_ms = 50\n",
     )
     .expect("params");
     let fw = spawn_recd(&[
@@ -617,7 +620,11 @@ fn quarter_car_hil_over_vcan() {
             .args(["-TERM", &p.id().to_string()])
             .status();
     }
-    let _ = fw.wait_with_output();
+    // The firmware's own account (its transitions and their reasons), for the messages below.
+    let fw_report = fw
+        .wait_with_output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+        .unwrap_or_default();
     let _ = rig.wait_with_output();
     let v = json_of(&out);
     let q = &v["quarter_car"];
@@ -646,7 +653,11 @@ fn quarter_car_hil_over_vcan() {
         stale < 1500,
         "{stale} of 15000 ticks integrated an old force"
     );
-    assert_eq!(v["firmware_states"], serde_json::json!(["Active"]), "{v}");
+    assert_eq!(
+        v["firmware_states"],
+        serde_json::json!(["Active"]),
+        "{v}\nfirmware: {fw_report}"
+    );
     for (hil, reference) in [
         (&q["rms_piston_speed_mps"], &mil["rms_piston_speed_mps"]),
         (

@@ -25,8 +25,9 @@ pub struct Lateness {
     pub max: f64,
 }
 
-/// A fixed-memory latency histogram: 1 µs bins up to 20 ms, exact maximum. Recording is O(1)
-/// and never allocates (the bins are allocated once, up front).
+/// A fixed-memory latency histogram: 1 µs bins up to 20 ms, then 1 ms bins up to 10 s (a loop
+/// that fell behind, as a stalled emulated guest does, still gets a true median), exact maximum.
+/// Recording is O(1) and never allocates (the bins are allocated once, up front).
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
     bins: Vec<u64>,
@@ -41,13 +42,16 @@ impl Default for LatencyHistogram {
 }
 
 impl LatencyHistogram {
-    /// Bins, µs.
+    /// Fine bins (1 µs each, from 0).
     pub const BINS: usize = 20_000;
+    /// Coarse bins (1 ms each, from [`Self::BINS`] µs to 10 s).
+    pub const COARSE_BINS: usize = 9_980;
+    const COARSE_US: usize = 1000;
 
     /// Empty.
     pub fn new() -> Self {
         Self {
-            bins: vec![0; Self::BINS + 1],
+            bins: vec![0; Self::BINS + Self::COARSE_BINS + 1],
             count: 0,
             max_us: 0.0,
         }
@@ -63,7 +67,12 @@ impl LatencyHistogram {
     #[inline]
     pub fn record_us(&mut self, us: f64) {
         let us = us.max(0.0);
-        let bin = (us as usize).min(Self::BINS);
+        let fine = us as usize;
+        let bin = if fine < Self::BINS {
+            fine
+        } else {
+            (Self::BINS + (fine - Self::BINS) / Self::COARSE_US).min(self.bins.len() - 1)
+        };
         self.bins[bin] += 1;
         self.count += 1;
         if us > self.max_us {
@@ -79,13 +88,18 @@ impl LatencyHistogram {
     fn quantile(&self, q: f64) -> f64 {
         let target = ((self.count as f64) * q).ceil().max(1.0) as u64;
         let mut seen = 0;
+        let last = self.bins.len() - 1;
         for (i, n) in self.bins.iter().enumerate() {
             seen += n;
             if seen >= target {
-                return if i == Self::BINS {
+                return if i == last {
                     self.max_us
-                } else {
+                } else if i < Self::BINS {
                     i as f64 + 0.5
+                } else {
+                    // The bin's centre, never beyond the largest sample.
+                    let start = Self::BINS + (i - Self::BINS) * Self::COARSE_US;
+                    (start as f64 + 0.5 * Self::COARSE_US as f64).min(self.max_us)
                 };
             }
         }
@@ -239,5 +253,25 @@ mod tests {
         assert!((s.p50 - 500.5).abs() <= 1.0, "{s:?}");
         assert!((s.p99 - 990.5).abs() <= 2.0, "{s:?}");
         assert_eq!(s.max, 50_000.0);
+    }
+
+    /// A loop that fell behind: lateness of 100–400 ms for most ticks gets its median and p99
+    /// to the millisecond, not the maximum; beyond 10 s, the maximum.
+    #[test]
+    fn histogram_quantiles_of_a_loop_far_behind() {
+        let mut h = LatencyHistogram::new();
+        for k in 0..1000 {
+            h.record_us(100_000.0 + 300.0 * f64::from(k));
+        }
+        h.record_us(25_000_000.0);
+        let s = h.summary().expect("samples");
+        // The 501st of 1001 samples is 250.0 ms (bin 250–251 ms).
+        assert!((s.p50 - 250_000.0).abs() <= 1000.0, "{s:?}");
+        assert!((s.p99 - 397_000.0).abs() <= 1500.0, "{s:?}");
+        assert_eq!(s.max, 25_000_000.0);
+        let mut far = LatencyHistogram::new();
+        far.record_us(12_000_000.0);
+        far.record_us(13_000_000.0);
+        assert_eq!(far.summary().map(|s| s.p50), Some(13_000_000.0));
     }
 }
