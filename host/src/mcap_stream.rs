@@ -507,12 +507,14 @@ pub struct ReadEnd {
 }
 
 /// What the reading threads hand to the parsing one.
-enum Item {
+enum Item<T> {
     /// The records of a chunk (decompressed).
     Records(Vec<u8>),
+    /// A chunk's records digested by a worker (see [`read_digested_from`]).
+    Digested(T),
     /// A chunk body still to decompress (between the reading thread and a worker), at a byte
-    /// offset of the file.
-    Chunk(u64, Vec<u8>),
+    /// offset of the file, with the caller's classes of the channels declared so far.
+    Chunk(u64, Vec<u8>, Classes),
     /// A chunk of skipped bulk channels, left compressed.
     Skipped,
     /// A record outside chunks.
@@ -585,9 +587,47 @@ const MAX_RECORD: u64 = 1 << 32;
 /// [`ReadEnd::chunks_skipped`]. Messages of skipped channels in other chunks are still handed
 /// over.
 pub fn read_messages_from(
-    mut src: impl Read + Send,
+    src: impl Read + Send,
     skip: impl Fn(&str) -> bool + Send,
     mut on: impl FnMut(Event<'_>),
+) -> Result<ReadEnd, McapReadError> {
+    read_digested_from(
+        src,
+        skip,
+        |_| 0,
+        |_, _| None::<()>,
+        |piece| {
+            if let Piece::Event(e) = piece {
+                on(e);
+            }
+        },
+    )
+}
+
+/// The caller's class of each channel id below 64 (0: not declared, or ids the caller does not
+/// classify), as `classify` gave it when the Channel record was read.
+pub type Classes = [u8; 64];
+
+/// What [`read_digested_from`] hands over.
+#[derive(Debug)]
+pub enum Piece<'a, T> {
+    /// A record: of a chunk the digest left to the caller, or outside chunks.
+    Event(Event<'a>),
+    /// A chunk's records as a worker digested them.
+    Digest(T),
+}
+
+/// [`read_messages_from`], with the parsing of each chunk's records done by the decompression
+/// threads, on the records while they are in that thread's cache: `digest(classes, records)`
+/// turns a chunk's records into a `T` (with `classes`, from `classify(topic)`, for the channels
+/// declared before the chunk), or gives `None` to have them handed over one by one instead (a
+/// record it does not expect). Digests and events come in file order.
+pub fn read_digested_from<T: Send>(
+    mut src: impl Read + Send,
+    skip: impl Fn(&str) -> bool + Send,
+    classify: impl Fn(&str) -> u8 + Send,
+    digest: impl Fn(&Classes, &[u8]) -> Option<T> + Sync,
+    mut on: impl FnMut(Piece<'_, T>),
 ) -> Result<ReadEnd, McapReadError> {
     let mut magic = [0u8; 8];
     if !matches!(read_full(&mut src, &mut magic), Ok(true)) || &magic != MAGIC {
@@ -598,16 +638,18 @@ pub fn read_messages_from(
     // in file order. One item in flight per queue: bounded memory.
     use std::sync::mpsc::{channel, sync_channel};
     let (order_tx, order_rx) = channel::<usize>();
-    let (raw_tx, raw_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
+    let (raw_tx, raw_rx): (Vec<_>, Vec<_>) =
+        (0..WORKERS).map(|_| sync_channel::<Item<T>>(1)).unzip();
     let (done_tx, done_rx): (Vec<_>, Vec<_>) =
-        (0..WORKERS).map(|_| sync_channel::<Item>(1)).unzip();
+        (0..WORKERS).map(|_| sync_channel::<Item<T>>(1)).unzip();
     let (back_tx, back_rx): (Vec<_>, Vec<_>) = (0..WORKERS).map(|_| channel::<Vec<u8>>()).unzip();
     let (spent_tx, spent_rx) = channel::<Vec<u8>>();
     std::thread::scope(|scope| {
-        scope.spawn(move || read_items(src, &raw_tx, &order_tx, &spent_rx, &skip));
+        scope.spawn(move || read_items(src, &raw_tx, &order_tx, &spent_rx, &skip, &classify));
+        let digest = &digest;
         for ((raw, done), back) in raw_rx.into_iter().zip(done_tx).zip(back_rx) {
             let spent = spent_tx.clone();
-            scope.spawn(move || decompress_items(&raw, &done, &back, &spent));
+            scope.spawn(move || decompress_items(&raw, &done, &back, &spent, digest));
         }
         drop(spent_tx);
         let mut end = Ok(Some("the reader stopped".to_string()));
@@ -622,7 +664,7 @@ pub fn read_messages_from(
                     loop {
                         match next_record(&buf, at) {
                             Ok(Some((op, body, next))) => {
-                                dispatch(op, body, &mut on);
+                                dispatch(op, body, &mut |e| on(Piece::Event(e)));
                                 at = next;
                             }
                             Ok(None) => break,
@@ -634,7 +676,8 @@ pub fn read_messages_from(
                     }
                     let _ = back_tx[w].send(buf);
                 }
-                Item::Record(op, body) => dispatch(op, &body, &mut on),
+                Item::Digested(d) => on(Piece::Digest(d)),
+                Item::Record(op, body) => dispatch(op, &body, &mut |e| on(Piece::Event(e))),
                 Item::Chunk(..) => {}
                 Item::Skipped => skipped += 1,
                 Item::End(why) => {
@@ -662,15 +705,17 @@ const WORKERS: usize = 2;
 /// The reading thread: records in file order; chunks to decompress to the workers in turn, each
 /// item's worker on `order`. Chunks of skipped bulk channels are recognised here (a peek at
 /// their first record) and passed on as [`Item::Skipped`].
-fn read_items(
+fn read_items<T>(
     mut src: impl Read,
-    to: &[std::sync::mpsc::SyncSender<Item>],
+    to: &[std::sync::mpsc::SyncSender<Item<T>>],
     order: &std::sync::mpsc::Sender<usize>,
     spent: &std::sync::mpsc::Receiver<Vec<u8>>,
     skip: &dyn Fn(&str) -> bool,
+    classify: &dyn Fn(&str) -> u8,
 ) {
     // Channels (id < 64) the caller skips, and those the layout puts in chunks of their own.
     let (mut skipped, mut bulk) = (0u64, 0u64);
+    let mut classes: Classes = [0; 64];
     let mut pos = MAGIC.len() as u64;
     // The worker that takes the next chunk to decompress.
     let mut w = 0;
@@ -721,7 +766,7 @@ fn read_items(
                 Item::Skipped
             }
             OP_CHUNK => {
-                let chunk = Item::Chunk(pos, body);
+                let chunk = Item::Chunk(pos, body, classes);
                 pos += 9 + len;
                 if order.send(w).is_err() || to[w].send(chunk).is_err() {
                     return;
@@ -732,8 +777,11 @@ fn read_items(
             OP_DATA_END | OP_FOOTER => break Item::End(None),
             OP_CHANNEL => {
                 if let (Some(id), Some((topic, _))) = (u16_at(&body, 0), str_at(&body, 4)) {
-                    if id < 64 && skip(topic) {
-                        skipped |= 1 << id;
+                    if id < 64 {
+                        if skip(topic) {
+                            skipped |= 1 << id;
+                        }
+                        classes[usize::from(id)] = classify(topic);
                     }
                 }
                 Item::Record(head[0], body)
@@ -762,19 +810,31 @@ fn read_items(
 }
 
 /// A decompression worker: chunks become records, the rest passes through.
-fn decompress_items(
-    from: &std::sync::mpsc::Receiver<Item>,
-    to: &std::sync::mpsc::SyncSender<Item>,
+fn decompress_items<T>(
+    from: &std::sync::mpsc::Receiver<Item<T>>,
+    to: &std::sync::mpsc::SyncSender<Item<T>>,
     back: &std::sync::mpsc::Receiver<Vec<u8>>,
     spent: &std::sync::mpsc::Sender<Vec<u8>>,
+    digest: &(impl Fn(&Classes, &[u8]) -> Option<T> + Sync),
 ) {
     let mut zstd = zstd::bulk::Decompressor::new().ok();
+    // The buffer of the last digested chunk (a buffer handed over comes back on `back`).
+    let mut kept: Option<Vec<u8>> = None;
     for item in from.iter() {
         let item = match item {
-            Item::Chunk(pos, body) => {
-                let mut out = back.try_recv().unwrap_or_default();
+            Item::Chunk(pos, body, classes) => {
+                let mut out = kept
+                    .take()
+                    .or_else(|| back.try_recv().ok())
+                    .unwrap_or_default();
                 let item = match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
-                    Some(Ok(true)) => Item::Records(out),
+                    Some(Ok(true)) => match digest(&classes, &out) {
+                        Some(d) => {
+                            kept = Some(out);
+                            Item::Digested(d)
+                        }
+                        None => Item::Records(out),
+                    },
                     Some(Ok(false)) => Item::End(Some(format!(
                         "the chunk at byte {pos} is malformed or fails its CRC"
                     ))),
@@ -790,6 +850,39 @@ fn decompress_items(
             return;
         }
     }
+}
+
+/// The Message records of a chunk's records (what a digest of [`read_digested_from`] walks):
+/// each one in order, `Err(())` for any other record or a malformed one (the iterator then
+/// ends).
+pub fn chunk_messages(records: &[u8]) -> impl Iterator<Item = Result<RawMessage<'_>, ()>> + '_ {
+    let mut at = 0;
+    let mut done = false;
+    std::iter::from_fn(move || {
+        if done {
+            return None;
+        }
+        let message = match next_record(records, at) {
+            Ok(None) => return None,
+            Ok(Some((OP_MESSAGE, body, next))) => {
+                at = next;
+                match (u16_at(body, 0), u64_at(body, 6), u64_at(body, 14)) {
+                    (Some(channel_id), Some(log_time_ns), Some(publish_time_ns)) => {
+                        Ok(RawMessage {
+                            channel_id,
+                            log_time_ns,
+                            publish_time_ns,
+                            data: &body[22..],
+                        })
+                    }
+                    _ => Err(()),
+                }
+            }
+            Ok(Some(_)) | Err(_) => Err(()),
+        };
+        done = message.is_err();
+        Some(message)
+    })
 }
 
 /// A record in a buffer: opcode, body, offset of the next record.
@@ -1239,6 +1332,65 @@ mod tests {
                 // Read to the end without complaint: then no damage reached a message.
                 proptest::prop_assert!(seen.iter().all(|t| *t < 100));
             }
+            // The digesting reader: the same messages, whether the workers take a chunk
+            // (log times collected there) or hand its records over.
+            let mut digested = Vec::new();
+            let digest_end = read_digested_from(
+                &bad[..],
+                |_| false,
+                |topic| u8::from(topic == "/a"),
+                |classes, records| {
+                    chunk_messages(records)
+                        .map(|m| {
+                            let m = m.ok()?;
+                            (classes.get(usize::from(m.channel_id)) == Some(&1))
+                                .then_some(m.log_time_ns)
+                        })
+                        .collect::<Option<Vec<u64>>>()
+                },
+                |piece| match piece {
+                    Piece::Digest(times) => digested.extend(times),
+                    Piece::Event(Event::Message(m)) => digested.push(m.log_time_ns),
+                    Piece::Event(_) => {}
+                },
+            );
+            proptest::prop_assert_eq!(&digest_end.map(|e| e.truncated), &end);
+            proptest::prop_assert_eq!(&digested, &seen);
         }
+    }
+
+    /// The workers digest every chunk of a file whose channels they know, and hand over the
+    /// records of one whose channel they do not.
+    #[test]
+    fn digests_come_in_file_order() {
+        let bytes = ten_chunks_of_ten();
+        let mut pieces = Vec::new();
+        let end = read_digested_from(
+            &bytes[..],
+            |_| false,
+            |topic| u8::from(topic == "/a"),
+            |classes, records| {
+                let times: Option<Vec<u64>> = chunk_messages(records)
+                    .map(|m| {
+                        m.ok()
+                            .map(|m| (m.log_time_ns, classes[usize::from(m.channel_id)]))
+                    })
+                    .map(|m| m.and_then(|(t, class)| (class == 1 && t != 55).then_some(t)))
+                    .collect();
+                times
+            },
+            |piece| match piece {
+                Piece::Digest(times) => pieces.push((true, times)),
+                Piece::Event(Event::Message(m)) => pieces.push((false, vec![m.log_time_ns])),
+                Piece::Event(_) => {}
+            },
+        )
+        .expect("reads");
+        assert_eq!(end.truncated, None);
+        let all: Vec<u64> = pieces.iter().flat_map(|(_, t)| t.clone()).collect();
+        assert_eq!(all, (0..100).collect::<Vec<u64>>());
+        // Nine chunks digested; the one with message 55 handed over message by message.
+        assert_eq!(pieces.iter().filter(|(d, _)| *d).count(), 9);
+        assert_eq!(pieces.iter().filter(|(d, _)| !*d).count(), 10);
     }
 }

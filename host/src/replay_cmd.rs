@@ -50,6 +50,8 @@ pub struct LogContents {
     pub frames_out: u64,
     /// Whether the frames are kept in `ticks`, or only counted (a report without a re-run).
     pub keep_ticks: bool,
+    /// `/run/params` came after a frame.
+    pub params_after_frames: bool,
 }
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -162,6 +164,7 @@ pub fn read_candump(
             frames_in: ticks.inbound_count() as u64,
             frames_out: ticks.outbound_count() as u64,
             keep_ticks: true,
+            params_after_frames: false,
             ticks,
             chunks_skipped: 0,
             params: None,
@@ -178,6 +181,50 @@ enum ChannelUse {
     Frames(Dir),
     Params,
     Other,
+}
+
+impl ChannelUse {
+    /// The class code the streaming reader carries for a channel (0: not declared).
+    fn class(self) -> u8 {
+        match self {
+            ChannelUse::Frames(Dir::HostToFirmware) => 1,
+            ChannelUse::Frames(Dir::FirmwareToHost) => 2,
+            ChannelUse::Params => 3,
+            ChannelUse::Other => 4,
+        }
+    }
+
+    fn of_class(class: u8) -> Option<Self> {
+        match class {
+            1 => Some(ChannelUse::Frames(Dir::HostToFirmware)),
+            2 => Some(ChannelUse::Frames(Dir::FirmwareToHost)),
+            3 => Some(ChannelUse::Params),
+            4 => Some(ChannelUse::Other),
+            _ => None,
+        }
+    }
+}
+
+/// A chunk's messages as a decompression thread reads them for [`verify_streaming`]: what
+/// [`LogContents::take_message`] makes of them, or `None` (the reading thread then takes the
+/// records one by one) for a record other than a Message, a channel not declared before the
+/// chunk, or more than one `/run/params`.
+fn digest_chunk(classes: &crate::mcap_stream::Classes, records: &[u8]) -> Option<LogContents> {
+    let mut c = empty_mcap_contents(true);
+    // A frame message is 42 bytes; most of a frames chunk is frames.
+    let frames = records.len() / 42;
+    c.ticks.inbound.reserve(frames * 2 / 3);
+    c.ticks.outbound.reserve(frames / 3);
+    c.ticks.spans.reserve(frames / 3);
+    for m in crate::mcap_stream::chunk_messages(records) {
+        let m = m.ok()?;
+        let usage = ChannelUse::of_class(*classes.get(usize::from(m.channel_id))?)?;
+        if usage == ChannelUse::Params && c.params.is_some() {
+            return None;
+        }
+        c.take_message(usage, m.log_time_ns, m.publish_time_ns, m.data);
+    }
+    Some(c)
 }
 
 fn channel_use(topic: &str) -> ChannelUse {
@@ -202,6 +249,7 @@ fn empty_mcap_contents(keep_ticks: bool) -> LogContents {
         frames_in: 0,
         frames_out: 0,
         keep_ticks,
+        params_after_frames: false,
     }
 }
 
@@ -226,7 +274,10 @@ impl LogContents {
                     }
                 }
             }
-            ChannelUse::Params => self.params = serde_json::from_slice(data).ok(),
+            ChannelUse::Params => {
+                self.params_after_frames |= self.frames_in + self.frames_out > 0;
+                self.params = serde_json::from_slice(data).ok();
+            }
             ChannelUse::Other => {}
         }
     }
@@ -403,6 +454,35 @@ impl Ticks {
             self.outbound.truncate(last.outbound.start);
         }
         std::mem::replace(self, fresh)
+    }
+
+    /// Appends `other`'s ticks (a later stretch of the log): a first tick at this one's last time
+    /// joins it; an earlier one marks the ticks unsorted.
+    fn append(&mut self, other: &Ticks) {
+        self.unsorted |= other.unsorted;
+        for s in &other.spans {
+            let (i, o) = (self.inbound.len(), self.outbound.len());
+            self.inbound
+                .extend_from_slice(&other.inbound[s.inbound.clone()]);
+            self.outbound
+                .extend_from_slice(&other.outbound[s.outbound.clone()]);
+            match self.spans.last_mut() {
+                Some(last) if last.t_us == s.t_us => {
+                    last.inbound.end = self.inbound.len();
+                    last.outbound.end = self.outbound.len();
+                }
+                last => {
+                    if last.is_some_and(|l| l.t_us > s.t_us) {
+                        self.unsorted = true;
+                    }
+                    self.spans.push(TickSpan {
+                        t_us: s.t_us,
+                        inbound: i..self.inbound.len(),
+                        outbound: o..self.outbound.len(),
+                    });
+                }
+            }
+        }
     }
 
     /// Empties, keeping the allocations.
@@ -862,8 +942,8 @@ impl Verdict {
     }
 }
 
-/// Ticks per batch handed from the reading thread to the re-run (2 s of a 1 kHz log, about
-/// 150 kB; small batches start the re-run early and leave it little to do after the read).
+/// Ticks per batch handed from the reading thread to the re-run, at least (2 s of a 1 kHz log,
+/// about 150 kB; a batch is cut at the first chunk that takes it past this: a few seconds).
 const BATCH_TICKS: usize = 2048;
 
 /// What the re-run is configured with: fixed at the log's first frame.
@@ -907,6 +987,51 @@ struct Pass<'a> {
 }
 
 impl Pass<'_> {
+    fn on_piece(&mut self, piece: crate::mcap_stream::Piece<'_, LogContents>) {
+        match piece {
+            crate::mcap_stream::Piece::Event(e) => self.on_event(e),
+            crate::mcap_stream::Piece::Digest(c) => self.on_digest(c),
+        }
+    }
+
+    /// A chunk a decompression thread read: the same as its messages one by one.
+    fn on_digest(&mut self, c: LogContents) {
+        if self.give_up || self.error.is_some() {
+            return;
+        }
+        if c.params.is_some() {
+            // Parameters after the first frame (of the log, or of this chunk).
+            if self.start_tx.is_none() || c.params_after_frames {
+                self.give_up = true;
+                return;
+            }
+            self.contents.params = c.params;
+        }
+        if c.frames_in + c.frames_out > 0 && self.start_tx.is_some() {
+            self.start();
+            if self.give_up || self.error.is_some() {
+                return;
+            }
+        }
+        let m = &mut self.contents;
+        m.messages += c.messages;
+        m.last_publish_ns = match (m.last_publish_ns, c.last_publish_ns) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        };
+        m.last_log_time_us = m.last_log_time_us.max(c.last_log_time_us);
+        m.frames_in += c.frames_in;
+        m.frames_out += c.frames_out;
+        m.ticks.append(&c.ticks);
+        if m.ticks.spans.len() > BATCH_TICKS {
+            let fresh = self.spent_rx.try_recv().unwrap_or_default();
+            let full = self.contents.ticks.split_last(fresh);
+            self.send(full, false);
+        }
+        self.progress
+            .update(self.bytes_read.load(Ordering::Relaxed) >> 20);
+    }
+
     fn on_event(&mut self, e: Event<'_>) {
         if self.give_up || self.error.is_some() {
             return;
@@ -1072,7 +1197,13 @@ fn verify_streaming(
             progress: Progress::new(file_mib, "MiB", args.json),
             bytes_read: &bytes_read,
         };
-        let end = crate::mcap_stream::read_messages_from(src, skip, |e| pass.on_event(e));
+        let end = crate::mcap_stream::read_digested_from(
+            src,
+            skip,
+            |topic| channel_use(topic).class(),
+            digest_chunk,
+            |piece| pass.on_piece(piece),
+        );
         let read_time_s = started.elapsed().as_secs_f64();
         match end {
             Ok(end) => {
