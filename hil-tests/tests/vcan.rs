@@ -483,8 +483,11 @@ fn bench_over_vcan() {
             "sine:4.5:15",
             "--json",
             "--no-rt-priority",
+            // A process of the emulated guest stalls for tens, at times hundreds, of ms: a
+            // rig-sim stall must not read as a lost rig (the 10 ms default is checked in
+            // process, host/tests/bench_native.rs).
             "--feedback-timeout-ms",
-            "50",
+            "200",
         ];
         args.extend_from_slice(extra);
         recd(&args)
@@ -550,8 +553,8 @@ fn bench_over_vcan() {
         .expect("stop time");
     let late = v["hold_lateness_ms"].as_f64().expect("hold lateness");
     assert!(
-        ms - late <= 50.0 + 0.01 && ms - late > 49.0 - 0.01,
-        "held {ms} ms after the last feedback, the hold tick {late} ms late (timeout 50 ms)"
+        ms - late <= 200.0 + 0.01 && ms - late > 199.0 - 0.01,
+        "held {ms} ms after the last feedback, the hold tick {late} ms late (timeout 200 ms)"
     );
 }
 
@@ -608,8 +611,9 @@ fn quarter_car_hil_over_vcan() {
         "15.5",
         "--json",
         "--no-rt-priority",
+        // As in bench_over_vcan: a stall of rig-sim is not a lost rig here.
         "--feedback-timeout-ms",
-        "50",
+        "200",
         // The emulated CPU answers late at times: wait for the rig rather than integrate
         // with an old force (ticks run late instead; natively the 0.8 ms default is enough).
         "--hil-wait-ms",

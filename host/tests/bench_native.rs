@@ -9,9 +9,9 @@ use firmware::Corner;
 use host::bus::ChannelBus;
 use host::canbus::FrameBus;
 use host::params::RunParams;
-use host::rig_cmd::{bench_on, BenchOptions};
+use host::rig_cmd::{bench_on, BenchOptions, BenchSummary};
 use models::{DamperModel, RoadClass, SimConfig, Simulation, SpeedProfile};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const DAMPING_NS_PER_M: f64 = 1500.0;
 
@@ -26,21 +26,21 @@ fn one_bench() -> std::sync::MutexGuard<'static, ()> {
 }
 
 /// A rig: follows each setpoint and reports `c·v` (v from successive setpoints, one rig tick of
-/// 1 ms each) until `answer_for` has passed since the first setpoint.
-fn linear_rig(end: ChannelBus, answer_for: Duration) -> std::thread::JoinHandle<u64> {
+/// 1 ms each) for its first `answer` setpoints (the bench sends one a tick, so: for `answer` ms
+/// of the bench's clock, however late a loaded machine runs its ticks), then goes silent.
+fn linear_rig(end: ChannelBus, answer: u64) -> std::thread::JoinHandle<u64> {
     std::thread::spawn(move || {
         let corner = Corner::default();
-        let mut first: Option<Instant> = None;
         let mut prev_m: Option<f64> = None;
         let mut answered = 0u64;
         let mut counter = 0u8;
-        while let Some(f) = end.recv_timeout(Duration::from_millis(500)) {
+        // Until the bench drops its end (a long wait: a stalled machine must not end the rig).
+        while let Some(f) = end.recv_timeout(Duration::from_secs(5)) {
             let Ok(d) = decode(&f, corner) else { continue };
             let Message::RigSetpoint(sp) = d.message else {
                 continue;
             };
-            let t0 = *first.get_or_insert_with(Instant::now);
-            if t0.elapsed() > answer_for {
+            if answered >= answer {
                 continue;
             }
             let z = f64::from(sp.displacement_m());
@@ -56,6 +56,28 @@ fn linear_rig(end: ChannelBus, answer_for: Duration) -> std::thread::JoinHandle<
         }
         answered
     })
+}
+
+/// Runs `profile` against a [`linear_rig`] answering `answer` setpoints; returns the summary and
+/// the setpoints answered. A run that a stall of this machine disturbed (a tick more than 20 ms
+/// late: the feedback watchdog then rightly holds the rig, since it cannot tell a stalled host
+/// from a silent rig) is run again, three runs at most; the last one is returned either way.
+fn undisturbed_bench(profile: &str, duration_s: f64, answer: u64) -> (BenchSummary, u64) {
+    let mut attempt = 0;
+    loop {
+        attempt += 1;
+        let (mut bench_end, rig_end) = ChannelBus::pair();
+        let rig = linear_rig(rig_end, answer);
+        let summary =
+            bench_on(&options(profile, duration_s), &mut bench_end, None).expect("bench runs");
+        drop(bench_end);
+        let answered = rig.join().expect("rig thread");
+        let worst_ms = summary.loop_lateness_us.map_or(0.0, |l| l.max / 1e3);
+        if worst_ms < 20.0 || attempt == 3 {
+            break (summary, answered);
+        }
+        eprintln!("{profile}: a tick ran {worst_ms:.0} ms late (this machine stalled): again");
+    }
 }
 
 fn options(profile: &str, duration_s: f64) -> BenchOptions {
@@ -76,20 +98,15 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
     }
 }
 
-/// Quarter car on class C at 35 km/h for 6 s with a rig that answers for 4 s: the ride of the
+/// Quarter car on class C at 35 km/h for 6 s with a rig that answers 4000 setpoints: the ride of the
 /// HIL loop while the rig answered equals the model-in-the-loop ride with the same linear damper
 /// on the same road within 5% (the measured force is one rig tick old and quantised to 1 N);
 /// then the bench holds the rig within the default 10 ms of the last feedback.
 #[test]
 fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
     let _one = one_bench();
-    let (mut bench_end, rig_end) = ChannelBus::pair();
-    let rig = linear_rig(rig_end, Duration::from_secs(4));
-    let summary =
-        bench_on(&options("quarter-car:C:35", 6.0), &mut bench_end, None).expect("bench runs");
-    drop(bench_end);
-    let answered = rig.join().expect("rig thread");
-    assert!(answered > 3900, "{answered}");
+    let (summary, answered) = undisturbed_bench("quarter-car:C:35", 6.0, 4000);
+    assert_eq!(answered, 4000);
     let stopped = summary
         .stopped_after_feedback_loss_ms
         .expect("the bench stopped on lost feedback");
@@ -114,11 +131,12 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
         q.stale_force_ticks
     );
     // No firmware on this bus: the bench waits 300 ms for a FW_STATUS, then starts; the rig
-    // answered for 4 s from its first setpoint (the hold of the arming phase).
+    // answered 4000 setpoints, one a tick, from the first hold of the arming phase (then the
+    // watchdog's 10 ms).
     assert_eq!(summary.arming_ms, host::rig_cmd::NO_FIRMWARE_MS);
     assert_eq!(summary.firmware_at_start, None);
     let in_loop = q.hil_time_s + summary.arming_ms as f64 * 1e-3;
-    assert!((in_loop - 4.0).abs() < 0.05, "{in_loop}");
+    assert!((in_loop - 4.0).abs() < 0.015, "{in_loop}");
 
     // The model-in-the-loop reference: the same quarter car, road and seed, the damper inside.
     let params = RunParams::default().models;
@@ -167,11 +185,7 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
 #[test]
 fn sine_profile_measures_the_rigs_damping() {
     let _one = one_bench();
-    let (mut bench_end, rig_end) = ChannelBus::pair();
-    let rig = linear_rig(rig_end, Duration::from_secs(60));
-    let s = bench_on(&options("sine:4.5:15", 2.0), &mut bench_end, None).expect("bench runs");
-    drop(bench_end);
-    let _ = rig.join();
+    let (s, _) = undisturbed_bench("sine:4.5:15", 2.0, u64::MAX);
     assert_eq!(s.stopped_after_feedback_loss_ms, None);
     let expected = 0.0045 * 2.0 * std::f64::consts::PI * 15.0 / 2f64.sqrt();
     assert!(
