@@ -356,11 +356,13 @@ fn realtime_over_vcan_holds_the_loop() {
     // natively the default holds (host/tests/cli.rs checks that the setting takes effect).
     let params = std::env::temp_dir().join(format!("recd-rt-stage-{}.toml", std::process::id()));
     std::fs::write(&params, "[stage]\ncommand_timeout_ms = 50\n").expect("params");
-    // A guest starved of CPU (the emulation shares the machine's cores) runs most ticks late and
-    // has commands arrive a tick late, and the control then differs from lockstep by more than
-    // noise (12% with a busy loop beside the guest: 1725 of 3000 ticks late, 26 commands
-    // missed; a normal run here has 2–4% of its ticks late). A run with more than 10% of its
-    // ticks late, or 2% of its commands missed, is run again, three runs at most.
+    // The claim: while the loop holds its deadlines, real time gives the lockstep physics. A
+    // guest starved of CPU (the emulation shares the machine's cores) runs ticks late, catches
+    // up in bursts the firmware cannot answer within, and the control then differs from
+    // lockstep by more than noise (12% with a busy loop beside the guest: 1725 of 3000 ticks
+    // late; and with 269 late). A normal run here has 2–5% of its ticks late. A run with more
+    // than 5% of its ticks late, or 2% of its commands missed, is run again, three runs at most
+    // (the last one is judged either way).
     let mut attempt = 0;
     let v = loop {
         attempt += 1;
@@ -379,14 +381,21 @@ fn realtime_over_vcan_holds_the_loop() {
             "--params",
             params.to_str().expect("utf8"),
         ]);
-        let _ = terminate(fw);
+        let fw_report = String::from_utf8_lossy(&terminate(fw).stdout).into_owned();
         eprintln!(
-            "  real time over vcan: lateness {} us, {} deadline misses, {} missed commands, round trip {}",
-            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"]
+            "  real time over vcan: lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {}",
+            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"], v["rms_piston_speed_mps"]
+        );
+        let fw: serde_json::Value = serde_json::from_str(&fw_report).unwrap_or_default();
+        eprintln!(
+            "  firmware: state {}, faults {}, {} transitions",
+            fw["state"],
+            fw["faults"],
+            fw["transitions"].as_array().map_or(0, Vec::len)
         );
         let late = v["deadline_misses"].as_u64().expect("misses");
         let missed = v["missed_commands"].as_u64().expect("missed");
-        if (late <= 300 && missed <= 60) || attempt == 3 {
+        if (late <= 150 && missed <= 60) || attempt == 3 {
             break v;
         }
         eprintln!("  (the guest was starved: again)");
