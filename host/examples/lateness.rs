@@ -2,32 +2,20 @@
 //! pacing with and without SCHED_FIFO/mlockall, side by side with a tokio `interval` loop doing
 //! the same work. `cargo run --release -p host --example lateness -- 60` (seconds per loop).
 
-use host::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
+use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
 use host::pacing::Pacing;
-use host::params::RunParams;
 use host::summary::LatencyHistogram;
-use models::{DamperModel, RoadClass, SimConfig, SpeedProfile};
+use models::RoadClass;
 use std::time::Duration;
 
 fn closed_loop(seconds: f64) -> ClosedLoop {
-    let params = RunParams::default();
-    ClosedLoop::new(ClosedLoopConfig {
-        sim: SimConfig {
-            params: params.models,
-            road_class: RoadClass::C,
-            speed: SpeedProfile::Constant { speed_kmh: 35.0 },
-            duration_s: seconds,
-            seed: 1,
-            damper: DamperModel::Rec(params.models.rec),
-        },
-        params,
-        controller: Controller::Comfort,
-        corner: firmware::Corner::default(),
-        injections: vec![],
-        bus: BusChoice::Loopback,
-        command_wait: Duration::from_millis(50),
-        realtime: false,
-    })
+    ClosedLoop::new(ClosedLoopConfig::loopback(
+        RoadClass::C,
+        35.0,
+        seconds,
+        1,
+        Controller::Comfort,
+    ))
     .expect("loopback")
 }
 

@@ -140,6 +140,38 @@ pub struct ClosedLoopConfig {
     pub realtime: bool,
 }
 
+impl ClosedLoopConfig {
+    /// The default-parameter REC damper under `controller` on the in-process loopback, lockstep,
+    /// on a class `road_class` road at a constant `speed_kmh`, corner 0, no injections (what the
+    /// tests, the benchmarks and the lateness example run).
+    pub fn loopback(
+        road_class: models::RoadClass,
+        speed_kmh: f64,
+        duration_s: f64,
+        seed: u64,
+        controller: Controller,
+    ) -> Self {
+        let params = RunParams::default();
+        Self {
+            sim: SimConfig {
+                params: params.models,
+                road_class,
+                speed: models::SpeedProfile::Constant { speed_kmh },
+                duration_s,
+                seed,
+                damper: models::DamperModel::Rec(params.models.rec),
+            },
+            params,
+            controller,
+            corner: Corner::default(),
+            injections: Vec::new(),
+            bus: BusChoice::Loopback,
+            command_wait: Duration::from_millis(50),
+            realtime: false,
+        }
+    }
+}
+
 /// Statistics only a closed-loop run has.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoopStats {

@@ -1,12 +1,11 @@
 //! The closed loop (plant + power stage + firmware over the loopback bus) against the paper's
 //! numbers and the fail-safe rules of SPEC §4.
 
-use firmware::Corner;
 use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller, LoopStats};
 use host::inject::{FaultKind, Injection};
 use host::params::RunParams;
 use models::metrics::RideSummary;
-use models::{DamperModel, RoadClass, SimConfig, SpeedProfile};
+use models::RoadClass;
 
 fn run(
     class: RoadClass,
@@ -16,23 +15,9 @@ fn run(
     controller: Controller,
     injections: Vec<Injection>,
 ) -> (RideSummary, LoopStats) {
-    let params = RunParams::default();
     let mut lp = ClosedLoop::new(ClosedLoopConfig {
-        sim: SimConfig {
-            params: params.models,
-            road_class: class,
-            speed: SpeedProfile::Constant { speed_kmh },
-            duration_s,
-            seed,
-            damper: DamperModel::Rec(params.models.rec),
-        },
-        params,
-        controller,
-        corner: Corner::default(),
         injections,
-        bus: host::closed_loop::BusChoice::Loopback,
-        command_wait: std::time::Duration::from_millis(50),
-        realtime: false,
+        ..ClosedLoopConfig::loopback(class, speed_kmh, duration_s, seed, controller)
     })
     .expect("loopback opens");
     while lp.tick().expect("loopback never fails") {}

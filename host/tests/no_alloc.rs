@@ -5,11 +5,9 @@
 //! This binary has a single test thread doing the work, so every allocation counted is the
 //! loop's (no log writer here: its ring push is a copy into preallocated slots).
 
-use firmware::Corner;
-use host::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
+use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
 use host::inject::Injection;
-use host::params::RunParams;
-use models::{DamperModel, RoadClass, SimConfig, SpeedProfile};
+use models::RoadClass;
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 use std::alloc::System;
 
@@ -17,23 +15,9 @@ use std::alloc::System;
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
 fn closed_loop(controller: Controller, injections: Vec<Injection>) -> ClosedLoop {
-    let params = RunParams::default();
     ClosedLoop::new(ClosedLoopConfig {
-        sim: SimConfig {
-            params: params.models,
-            road_class: RoadClass::C,
-            speed: SpeedProfile::Constant { speed_kmh: 35.0 },
-            duration_s: 30.0,
-            seed: 3,
-            damper: DamperModel::Rec(params.models.rec),
-        },
-        params,
-        controller,
-        corner: Corner::default(),
         injections,
-        bus: BusChoice::Loopback,
-        command_wait: std::time::Duration::from_millis(50),
-        realtime: false,
+        ..ClosedLoopConfig::loopback(RoadClass::C, 35.0, 30.0, 3, controller)
     })
     .expect("loopback opens")
 }
