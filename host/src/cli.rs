@@ -237,6 +237,18 @@ impl ReplayArgs {
     pub fn log_source_name(&self) -> String {
         self.log.display().to_string()
     }
+
+    /// `recd replay LOG --verify --json EXTRA…` as the command line parses it (its defaults,
+    /// its checks): for code that calls the replay directly, such as tests.
+    pub fn verify_json(log: &std::path::Path, extra: &[&str]) -> Result<Self, clap::Error> {
+        let mut argv: Vec<std::ffi::OsString> = vec!["recd".into(), "replay".into()];
+        argv.push(log.as_os_str().to_owned());
+        argv.extend(["--verify", "--json"].iter().chain(extra).map(Into::into));
+        match Cli::try_parse_from(argv)?.command {
+            Command::Replay(args) => Ok(args),
+            _ => Err(clap::Error::new(clap::error::ErrorKind::InvalidSubcommand)),
+        }
+    }
 }
 
 /// `recd calibrate`.

@@ -1342,18 +1342,7 @@ mod tests {
         let mut shuffled = forward.clone();
         shuffled.swap(10, 30);
         shuffled.swap(3, 44);
-        let args = |log: PathBuf| ReplayArgs {
-            log,
-            verify: true,
-            params: None,
-            bus: None,
-            realtime: false,
-            wait_ms: 200.0,
-            corner: None,
-            out_log: None,
-            show: 10,
-            json: true,
-        };
+        let args = |log: PathBuf| ReplayArgs::verify_json(&log, &[]).expect("arguments");
         let in_order = run(&args(write("forward.mcap", &forward))).expect("replays");
         let out_of_order = run(&args(write("shuffled.mcap", &shuffled))).expect("replays");
         assert!(in_order.streamed && !out_of_order.streamed);

@@ -294,18 +294,8 @@ fn streamed_and_whole_log_verification_agree() {
     let limit = d.join("agree-limit.toml");
     std::fs::write(&limit, "[firmware]\nvoltage_limit_v = 5.0\n").expect("write");
     for (log, params) in [(&mcap, None), (&mcap, Some(&limit)), (&cut, None)] {
-        let args = host::cli::ReplayArgs {
-            log: log.clone(),
-            verify: true,
-            params: params.cloned(),
-            bus: None,
-            realtime: false,
-            wait_ms: 200.0,
-            corner: None,
-            out_log: None,
-            show: 10,
-            json: true,
-        };
+        let extra: Vec<&str> = params.map_or(vec![], |p| vec!["--params", s(p)]);
+        let args = host::cli::ReplayArgs::verify_json(log, &extra).expect("arguments");
         let timeless = |streaming| {
             let mut r = host::replay_cmd::run_with(&args, streaming).expect("replays");
             (r.wall_time_s, r.read_time_s, r.throughput) = (0.0, 0.0, 0.0);
