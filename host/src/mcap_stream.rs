@@ -1304,6 +1304,19 @@ mod tests {
         assert_eq!(summary.metadata_indexes[0].name, LAYOUT_NAME);
     }
 
+    /// A test digest: the log times of a chunk's messages, all on channel class 1 (`/a`); `None`
+    /// (hand the records over) for any other record, or for a chunk holding log time `refuse`.
+    fn log_times_of_a(classes: &Classes, records: &[u8], refuse: Option<u64>) -> Option<Vec<u64>> {
+        chunk_messages(records)
+            .map(|m| {
+                let m = m.ok()?;
+                (classes.get(usize::from(m.channel_id)) == Some(&1)
+                    && Some(m.log_time_ns) != refuse)
+                    .then_some(m.log_time_ns)
+            })
+            .collect()
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
 
@@ -1339,15 +1352,7 @@ mod tests {
                 &bad[..],
                 |_| false,
                 |topic| u8::from(topic == "/a"),
-                |classes, records| {
-                    chunk_messages(records)
-                        .map(|m| {
-                            let m = m.ok()?;
-                            (classes.get(usize::from(m.channel_id)) == Some(&1))
-                                .then_some(m.log_time_ns)
-                        })
-                        .collect::<Option<Vec<u64>>>()
-                },
+                |classes, records| log_times_of_a(classes, records, None),
                 |piece| match piece {
                     Piece::Digest(times) => digested.extend(times),
                     Piece::Event(Event::Message(m)) => digested.push(m.log_time_ns),
@@ -1369,16 +1374,7 @@ mod tests {
             &bytes[..],
             |_| false,
             |topic| u8::from(topic == "/a"),
-            |classes, records| {
-                let times: Option<Vec<u64>> = chunk_messages(records)
-                    .map(|m| {
-                        m.ok()
-                            .map(|m| (m.log_time_ns, classes[usize::from(m.channel_id)]))
-                    })
-                    .map(|m| m.and_then(|(t, class)| (class == 1 && t != 55).then_some(t)))
-                    .collect();
-                times
-            },
+            |classes, records| log_times_of_a(classes, records, Some(55)),
             |piece| match piece {
                 Piece::Digest(times) => pieces.push((true, times)),
                 Piece::Event(Event::Message(m)) => pieces.push((false, vec![m.log_time_ns])),
