@@ -488,6 +488,28 @@ fn logs_replay_onto_the_bus() {
     assert!(bad * 10 <= all, "{bad} of {all} frames differ");
 }
 
+/// `recd bench --json` on vcan0 (damper) and vcan1 (rig) with `profile`, as the guest needs it:
+/// no SCHED_FIFO (the other processes share its two CPUs), and 200 ms of rig silence before the
+/// rig counts as lost (a guest process stalls for tens, at times hundreds, of ms; the 10 ms
+/// default is checked in process, host/tests/bench_native.rs).
+fn guest_bench(profile: &str, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "bench",
+        "--bus",
+        BUS,
+        "--rig-bus",
+        "vcan1",
+        "--profile",
+        profile,
+        "--json",
+        "--no-rt-priority",
+        "--feedback-timeout-ms",
+        "200",
+    ];
+    args.extend_from_slice(extra);
+    recd(&args)
+}
+
 /// The bench path as three processes: `rig-sim` (rig + REC damper + stage, damper on vcan0, rig
 /// on vcan1), `firmware`, `bench`. The paper's thermal test (4.5 mm at 15 Hz) gives an rms piston
 /// speed of 4.5 mm·2π·15/√2 = 0.300 m/s; with the firmware dead the stage shorts the phases and
@@ -497,26 +519,7 @@ fn bench_over_vcan() {
     let fw = start_firmware(BUS, 0);
     let rig = spawn_recd(&["rig-sim", "--bus", BUS, "--rig-bus", "vcan1"]);
     std::thread::sleep(Duration::from_millis(300));
-    let bench = |extra: &[&str]| {
-        let mut args = vec![
-            "bench",
-            "--bus",
-            BUS,
-            "--rig-bus",
-            "vcan1",
-            "--profile",
-            "sine:4.5:15",
-            "--json",
-            "--no-rt-priority",
-            // A process of the emulated guest stalls for tens, at times hundreds, of ms: a
-            // rig-sim stall must not read as a lost rig (the 10 ms default is checked in
-            // process, host/tests/bench_native.rs).
-            "--feedback-timeout-ms",
-            "200",
-        ];
-        args.extend_from_slice(extra);
-        recd(&args)
-    };
+    let bench = |extra: &[&str]| guest_bench("sine:4.5:15", extra);
     let expected_rms = 0.0045 * 2.0 * std::f64::consts::PI * 15.0 / 2f64.sqrt();
     let log = std::env::temp_dir().join(format!("recd-bench-{}.mcap", std::process::id()));
     let log_s = log.to_str().expect("utf8").to_string();
@@ -624,26 +627,18 @@ fn quarter_car_hil_over_vcan() {
         params.to_str().expect("utf8"),
     ]);
     std::thread::sleep(Duration::from_millis(300));
-    let out = recd(&[
-        "bench",
-        "--bus",
-        BUS,
-        "--rig-bus",
-        "vcan1",
-        "--profile",
+    let out = guest_bench(
         "quarter-car:C:35",
-        "--duration",
-        "15.5",
-        "--json",
-        "--no-rt-priority",
-        // As in bench_over_vcan: a stall of rig-sim is not a lost rig here.
-        "--feedback-timeout-ms",
-        "200",
-        // The emulated CPU answers late at times: wait for the rig rather than integrate
-        // with an old force (ticks run late instead; natively the 0.8 ms default is enough).
-        "--hil-wait-ms",
-        "5",
-    ]);
+        &[
+            "--duration",
+            "15.5",
+            // The emulated CPU answers late at times: wait for the rig rather than integrate
+            // with an old force (ticks run late instead; natively the 0.8 ms default is
+            // enough).
+            "--hil-wait-ms",
+            "5",
+        ],
+    );
     for p in [&fw, &rig] {
         let _ = std::process::Command::new("kill")
             .args(["-TERM", &p.id().to_string()])

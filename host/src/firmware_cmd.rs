@@ -104,20 +104,15 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
 /// Sends the firmware's frames of one tick, and logs them at that tick's time.
 fn send_logged(
     bus: &CanBus,
-    mut log: Option<&mut LogSink>,
+    log: Option<&mut LogSink>,
     t_us: u64,
     frames: &[firmware::Frame],
 ) -> Result<(), HostError> {
     for f in frames {
         bus.send(f)?;
-        if let Some(log) = log.as_deref_mut() {
-            log.push(Record::Frame {
-                t_us,
-                dir: Dir::FirmwareToHost,
-                frame: *f,
-                rx_ns: 0,
-            });
-        }
+    }
+    if let Some(log) = log {
+        log.frames_sent(t_us, Dir::FirmwareToHost, frames);
     }
     Ok(())
 }

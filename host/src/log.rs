@@ -217,6 +217,19 @@ impl LogSink {
         }))
     }
 
+    /// Frames this process sent (or, in a replay, fed the firmware) at tick `t_us`, in `dir`:
+    /// no receive time.
+    pub fn frames_sent(&mut self, t_us: u64, dir: Dir, frames: &[Frame]) {
+        for f in frames {
+            self.push(Record::Frame {
+                t_us,
+                dir,
+                frame: *f,
+                rx_ns: 0,
+            });
+        }
+    }
+
     /// Adds one record: no allocation, no I/O, no lock. With [`Backpressure::Drop`] a full ring
     /// drops the record (counted); with [`Backpressure::Block`] it waits for the writer.
     #[inline]

@@ -11,7 +11,7 @@
 use crate::canbus::{BusEvent, CanBus};
 use crate::cli::ReplayArgs;
 use crate::error::HostError;
-use crate::log::{ros1, Backpressure, Dir, LogSink, Record};
+use crate::log::{ros1, Backpressure, Dir, LogSink};
 use crate::mcap_stream::Event;
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
@@ -888,16 +888,8 @@ fn log_tick(log: &mut Option<LogSink>, t_us: u64, inbound: &[Frame], got: &[Fram
     let Some(log) = log else {
         return;
     };
-    for (dir, frames) in [(Dir::HostToFirmware, inbound), (Dir::FirmwareToHost, got)] {
-        for f in frames {
-            log.push(Record::Frame {
-                t_us,
-                dir,
-                frame: *f,
-                rx_ns: 0,
-            });
-        }
-    }
+    log.frames_sent(t_us, Dir::HostToFirmware, inbound);
+    log.frames_sent(t_us, Dir::FirmwareToHost, got);
 }
 
 /// The comparison of a re-run with the log: counts, and the first mismatches.

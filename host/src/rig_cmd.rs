@@ -472,6 +472,20 @@ fn take_event(
     acc.take(&frame, corner, in_window);
 }
 
+/// Sends a frame the bench makes (a setpoint, HOST_CONTROL, the hold) and logs it.
+fn send_logged(
+    bus: &dyn FrameBus,
+    log: &mut Option<LogSink>,
+    t_us: u64,
+    frame: Frame,
+) -> Result<(), HostError> {
+    bus.send_frame(&frame)?;
+    if let Some(log) = log {
+        log.frames_sent(t_us, Dir::HostToFirmware, &[frame]);
+    }
+    Ok(())
+}
+
 /// Runs `recd bench`: the loop runs on the real-time thread ([`crate::rt`]).
 pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     // Bad input is reported before any bus is opened.
@@ -656,7 +670,7 @@ pub fn bench_on<'a>(
                 if lost {
                     // Hold where the rig was last sent, at once (before any HIL work of this tick).
                     let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
-                    rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
+                    send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, hold)?;
                     let now = Instant::now();
                     acc.stopped_feedback = Some(acc.last_feedback.map_or(f64::INFINITY, |at| {
                         now.saturating_duration_since(at).as_secs_f64() * 1e3
@@ -728,35 +742,19 @@ pub fn bench_on<'a>(
                 };
                 if violation.is_some() {
                     let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
-                    rig.as_deref().unwrap_or(&*damper).send_frame(&hold)?;
+                    send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, hold)?;
                     acc.stopped_limit = violation;
                     break;
                 }
                 last_sent = (z, v);
                 let sp_frame = encode(&setpoint(z, v), corner, ctr_sp);
-                rig.as_deref().unwrap_or(&*damper).send_frame(&sp_frame)?;
+                send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, sp_frame)?;
                 fb_at_send = acc.feedback_frames;
                 ctr_sp = (ctr_sp + 1) & 0x0F;
-                if let Some(log) = &mut log {
-                    log.push(Record::Frame {
-                        t_us,
-                        dir: Dir::HostToFirmware,
-                        frame: sp_frame,
-                        rx_ns: 0,
-                    });
-                }
                 if k % 10 == 0 {
                     let hc_frame = encode(&host_control(o.controller, false), corner, ctr_hc);
-                    damper.send_frame(&hc_frame)?;
+                    send_logged(&*damper, &mut log, t_us, hc_frame)?;
                     ctr_hc = (ctr_hc + 1) & 0x0F;
-                    if let Some(log) = &mut log {
-                        log.push(Record::Frame {
-                            t_us,
-                            dir: Dir::HostToFirmware,
-                            frame: hc_frame,
-                            rx_ns: 0,
-                        });
-                    }
                 }
             }
             Ok((pacing, arm))
