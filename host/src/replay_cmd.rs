@@ -1015,11 +1015,7 @@ impl Pass<'_> {
         m.frames_in += c.frames_in;
         m.frames_out += c.frames_out;
         m.ticks.append(&c.ticks);
-        if m.ticks.spans.len() > BATCH_TICKS {
-            let fresh = self.spent_rx.try_recv().unwrap_or_default();
-            let full = self.contents.ticks.split_last(fresh);
-            self.send(full, false);
-        }
+        self.send_if_full();
         self.progress
             .update(self.bytes_read.load(Ordering::Relaxed) >> 20);
     }
@@ -1059,16 +1055,22 @@ impl Pass<'_> {
                 }
                 self.contents
                     .take_message(usage, m.log_time_ns, m.publish_time_ns, m.data);
-                if self.contents.ticks.spans.len() > BATCH_TICKS {
-                    let fresh = self.spent_rx.try_recv().unwrap_or_default();
-                    let full = self.contents.ticks.split_last(fresh);
-                    self.send(full, false);
-                }
+                self.send_if_full();
                 if self.contents.messages & CHECK_MASK == 0 {
                     self.progress
                         .update(self.bytes_read.load(Ordering::Relaxed) >> 20);
                 }
             }
+        }
+    }
+
+    /// Past [`BATCH_TICKS`], hands the whole ticks gathered so far to the re-run (the last tick
+    /// may go on in the next message or chunk, so it stays).
+    fn send_if_full(&mut self) {
+        if self.contents.ticks.spans.len() > BATCH_TICKS {
+            let fresh = self.spent_rx.try_recv().unwrap_or_default();
+            let full = self.contents.ticks.split_last(fresh);
+            self.send(full, false);
         }
     }
 
