@@ -59,6 +59,7 @@ pub struct Firmware {
     ch_current: E2eChannel,
     ch_host: E2eChannel,
     ch_stage: E2eChannel,
+    ch_clock: E2eChannel,
     voltage: Option<(u64, PhaseVoltage)>,
     current: Option<(u64, PhaseCurrent)>,
     fresh_voltage: bool,
@@ -68,6 +69,7 @@ pub struct Firmware {
     reset_requested: bool,
     stage: Option<StageStatus>,
     pending_bus_error: bool,
+    pending_clock_lost: bool,
     e2e_tripped: bool,
     estimator: Estimator,
     loads: [LoadResistance; 3],
@@ -92,6 +94,7 @@ impl Firmware {
             ch_current: E2eChannel::new(),
             ch_host: E2eChannel::new(),
             ch_stage: E2eChannel::new(),
+            ch_clock: E2eChannel::new(),
             voltage: None,
             current: None,
             fresh_voltage: false,
@@ -101,6 +104,7 @@ impl Firmware {
             reset_requested: false,
             stage: None,
             pending_bus_error: false,
+            pending_clock_lost: false,
             e2e_tripped: false,
             estimator: Estimator::new(),
             loads: [LoadResistance::SHORT; 3],
@@ -159,6 +163,7 @@ impl Firmware {
             Kind::PhaseCurrent => Some(&mut self.ch_current),
             Kind::HostControl => Some(&mut self.ch_host),
             Kind::StageStatus => Some(&mut self.ch_stage),
+            Kind::SimClock => Some(&mut self.ch_clock),
             _ => None,
         }
     }
@@ -214,6 +219,8 @@ impl Firmware {
                 self.reset_requested |= m.fault_reset;
             }
             Message::StageStatus(m) => self.stage = Some(m),
+            // The simulation time is the driver's business (`crate::driver`): the core takes
+            // its time as an argument, and supervises the clock frame like any other input.
             _ => {}
         }
     }
@@ -221,6 +228,12 @@ impl Firmware {
     /// A CAN controller error (the driver's report).
     pub fn on_bus_error(&mut self, _now_us: u64, _error: BusError) {
         self.pending_bus_error = true;
+    }
+
+    /// The driver lost its lockstep host (no SIM_CLOCK within its wall-clock bound): the next
+    /// tick raises [`Faults::CLOCK_LOST`].
+    pub fn on_clock_lost(&mut self) {
+        self.pending_clock_lost = true;
     }
 
     /// Frames then one tick.
@@ -308,6 +321,7 @@ impl Firmware {
             self.ch_current,
             self.ch_host,
             self.ch_stage,
+            self.ch_clock,
         ];
         if self.e2e_tripped || channels.iter().any(|c| c.faulted(thr)) {
             conditions.insert(Faults::E2E);
@@ -325,6 +339,10 @@ impl Firmware {
         if self.pending_bus_error {
             conditions.insert(Faults::BUS);
             self.pending_bus_error = false;
+        }
+        if self.pending_clock_lost {
+            conditions.insert(Faults::CLOCK_LOST);
+            self.pending_clock_lost = false;
         }
 
         // State machine.

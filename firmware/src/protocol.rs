@@ -10,6 +10,17 @@
 //! `0x300 + 1` would collide with `0x301`, and the rig belongs on its own bus (SPEC §3).
 //!
 //! Decoding never panics: every field is range-checked and reserved bytes must be zero.
+//!
+//! **Extension of SPEC §3: SIM_CLOCK (0x230 + corner), simulation only.** In a lockstep run the
+//! host announces the simulation time on the bus every tick, as ROS 2 publishes `/clock` for
+//! `use_sim_time` (or CARLA's synchronous mode ticks its world): bytes 0–5 the simulation time
+//! in µs (u48, little-endian; 8.9 years), byte 6 bit 4 *end of simulation*, the E2E trailer as on
+//! every frame. It is the **last** frame of the sender's part of a tick: a receiver steps its
+//! own tick at that time, on everything received since its previous tick (the firmware, see
+//! [`crate::driver`]; `recd rig-sim`'s stage). A frame with the end flag closes the run and is
+//! not a tick. A real bench (or `recd sim --realtime`) sends no SIM_CLOCK: the firmware then
+//! keeps its own clock. The clock frame is not part of the damper's real traffic: `recd`
+//! reports the bus load without it, and its share apart.
 
 use crate::crc;
 
@@ -104,6 +115,8 @@ pub mod id {
     pub const RIG_SETPOINT: u16 = 0x300;
     /// RIG_FEEDBACK, rig → host, 1 ms (not offset by the corner).
     pub const RIG_FEEDBACK: u16 = 0x301;
+    /// SIM_CLOCK, lockstep host → firmware (and the simulated rig), 1 ms, simulation only.
+    pub const SIM_CLOCK: u16 = 0x230;
 }
 
 /// The frame kinds of SPEC §3.
@@ -125,11 +138,13 @@ pub enum Kind {
     RigSetpoint,
     /// 0x301.
     RigFeedback,
+    /// 0x230 (simulation only).
+    SimClock,
 }
 
 impl Kind {
     /// All kinds.
-    pub const ALL: [Kind; 8] = [
+    pub const ALL: [Kind; 9] = [
         Kind::LoadCommand,
         Kind::PhaseVoltage,
         Kind::PhaseCurrent,
@@ -138,6 +153,7 @@ impl Kind {
         Kind::StageStatus,
         Kind::RigSetpoint,
         Kind::RigFeedback,
+        Kind::SimClock,
     ];
 
     /// Base identifier.
@@ -151,6 +167,7 @@ impl Kind {
             Kind::StageStatus => id::STAGE_STATUS,
             Kind::RigSetpoint => id::RIG_SETPOINT,
             Kind::RigFeedback => id::RIG_FEEDBACK,
+            Kind::SimClock => id::SIM_CLOCK,
         }
     }
 
@@ -194,7 +211,34 @@ impl Kind {
             Kind::StageStatus => "STAGE_STATUS",
             Kind::RigSetpoint => "RIG_SETPOINT",
             Kind::RigFeedback => "RIG_FEEDBACK",
+            Kind::SimClock => "SIM_CLOCK",
         }
+    }
+
+    /// Whether the firmware takes this kind in (the host, the stage and a lockstep clock send
+    /// it); the firmware itself sends LOAD_COMMAND and FW_STATUS; the rig frames are not its.
+    pub const fn firmware_input(self) -> bool {
+        matches!(
+            self,
+            Kind::PhaseVoltage
+                | Kind::PhaseCurrent
+                | Kind::HostControl
+                | Kind::StageStatus
+                | Kind::SimClock
+        )
+    }
+}
+
+/// The E2E alive counter a sender keeps per identifier: 0–15, +1 mod 16 per frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct AliveCounter(u8);
+
+impl AliveCounter {
+    /// The value for the next frame; advances the counter.
+    pub fn advance(&mut self) -> u8 {
+        let c = self.0;
+        self.0 = (c + 1) & 0x0F;
+        c
     }
 }
 
@@ -506,6 +550,19 @@ impl RigFeedback {
     }
 }
 
+/// SIM_CLOCK (0x230, simulation only): the lockstep simulation time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct SimClock {
+    /// Simulation time, µs (the wire carries 48 bits: larger values saturate at
+    /// [`SIM_TIME_MAX_US`]).
+    pub time_us: u64,
+    /// The simulation ends with this frame (byte 6 bit 4): it is not a tick.
+    pub end: bool,
+}
+
+/// Largest simulation time SIM_CLOCK carries, µs (2⁴⁸ − 1, 8.9 years).
+pub const SIM_TIME_MAX_US: u64 = (1 << 48) - 1;
+
 /// Any message of the protocol.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Message {
@@ -525,6 +582,8 @@ pub enum Message {
     RigSetpoint(RigSetpoint),
     /// 0x301.
     RigFeedback(RigFeedback),
+    /// 0x230.
+    SimClock(SimClock),
 }
 
 impl Message {
@@ -539,6 +598,7 @@ impl Message {
             Message::StageStatus(_) => Kind::StageStatus,
             Message::RigSetpoint(_) => Kind::RigSetpoint,
             Message::RigFeedback(_) => Kind::RigFeedback,
+            Message::SimClock(_) => Kind::SimClock,
         }
     }
 }
@@ -627,6 +687,10 @@ pub fn encode(message: &Message, corner: Corner, counter: u8) -> Frame {
         Message::RigFeedback(m) => {
             put16(&mut d, 0, m.force_n as u16);
             d[2..6].copy_from_slice(&m.displacement_um.to_le_bytes());
+        }
+        Message::SimClock(m) => {
+            d[0..6].copy_from_slice(&m.time_us.min(SIM_TIME_MAX_US).to_le_bytes()[..6]);
+            high = u8::from(m.end);
         }
     }
     let id = message.kind().id(corner);
@@ -722,6 +786,14 @@ pub fn decode(frame: &Frame, corner: Corner) -> Result<Decoded, DecodeError> {
             Message::RigFeedback(RigFeedback {
                 force_n: le16(d, 0) as i16,
                 displacement_um: le32(d, 2) as i32,
+            })
+        }
+        Kind::SimClock => {
+            let mut t = [0u8; 8];
+            t[..6].copy_from_slice(&d[..6]);
+            Message::SimClock(SimClock {
+                time_us: u64::from_le_bytes(t),
+                end: flag(high)?,
             })
         }
     };
@@ -848,6 +920,14 @@ mod tests {
             Message::RigFeedback(RigFeedback {
                 force_n: -1500,
                 displacement_um: 4500,
+            }),
+            Message::SimClock(SimClock {
+                time_us: SIM_TIME_MAX_US,
+                end: false,
+            }),
+            Message::SimClock(SimClock {
+                time_us: 1_180_000_000,
+                end: true,
             }),
         ];
         for (i, m) in msgs.iter().enumerate() {
@@ -981,6 +1061,13 @@ const SIGNALS_RIG_SETPOINT: &[SignalSpec] = &[
     CRC,
 ];
 
+const SIGNALS_SIM_CLOCK: &[SignalSpec] = &[
+    sig("SimTime", 0, 48, false, 1e-6, "s"),
+    COUNTER,
+    sig("EndOfSimulation", 52, 1, false, 1.0, ""),
+    CRC,
+];
+
 const SIGNALS_RIG_FEEDBACK: &[SignalSpec] = &[
     sig("Force", 0, 16, true, 1.0, "N"),
     sig("Displacement", 16, 32, true, 1e-6, "m"),
@@ -1000,6 +1087,7 @@ impl Kind {
             Kind::StageStatus => SIGNALS_STAGE_STATUS,
             Kind::RigSetpoint => SIGNALS_RIG_SETPOINT,
             Kind::RigFeedback => SIGNALS_RIG_FEEDBACK,
+            Kind::SimClock => SIGNALS_SIM_CLOCK,
         }
     }
 }

@@ -28,17 +28,20 @@ impl Faults {
     pub const BUS: Faults = Faults(1 << 7);
     /// The step loop missed its deadline by more than the watchdog time.
     pub const WATCHDOG: Faults = Faults(1 << 8);
+    /// A lockstep host stopped announcing the simulation time (SIM_CLOCK) for longer than the
+    /// driver's wall-clock bound: the simulation is gone (raised by [`crate::driver`]).
+    pub const CLOCK_LOST: Faults = Faults(1 << 9);
     /// Warning only (never a fault): coil temperature above the warning level.
     pub const OVERTEMP_WARNING: Faults = Faults(1 << 15);
 
     /// Flags that are faults (everything but warnings).
-    pub const ALL_FAULTS: Faults = Faults(0x01FF);
+    pub const ALL_FAULTS: Faults = Faults(0x03FF);
 
     /// No flag.
     pub const NONE: Faults = Faults(0);
 
     /// Named flags, in bit order.
-    pub const NAMES: [(Faults, &'static str); 10] = [
+    pub const NAMES: [(Faults, &'static str); 11] = [
         (Faults::SENSOR_TIMEOUT, "sensor_timeout"),
         (Faults::HOST_TIMEOUT, "host_timeout"),
         (Faults::E2E, "e2e"),
@@ -48,6 +51,7 @@ impl Faults {
         (Faults::OVERTEMP, "overtemp"),
         (Faults::BUS, "bus"),
         (Faults::WATCHDOG, "watchdog"),
+        (Faults::CLOCK_LOST, "clock_lost"),
         (Faults::OVERTEMP_WARNING, "overtemp_warning"),
     ];
 
@@ -272,7 +276,7 @@ mod tests {
     #[test]
     fn flag_bits_are_the_wire_values() {
         // FW_STATUS bytes 1–2 carry these bits; tools decode them by number.
-        let expected: [(Faults, u16); 10] = [
+        let expected: [(Faults, u16); 11] = [
             (Faults::SENSOR_TIMEOUT, 0x0001),
             (Faults::HOST_TIMEOUT, 0x0002),
             (Faults::E2E, 0x0004),
@@ -282,6 +286,7 @@ mod tests {
             (Faults::OVERTEMP, 0x0040),
             (Faults::BUS, 0x0080),
             (Faults::WATCHDOG, 0x0100),
+            (Faults::CLOCK_LOST, 0x0200),
             (Faults::OVERTEMP_WARNING, 0x8000),
         ];
         for (f, bits) in expected {
@@ -291,7 +296,7 @@ mod tests {
         // Union is idempotent and keeps both sides.
         assert_eq!(Faults::E2E.union(Faults::E2E), Faults::E2E);
         assert_eq!(Faults::E2E.union(Faults::BUS).bits(), 0x0084);
-        assert_eq!(Faults::ALL_FAULTS.bits(), 0x01FF);
+        assert_eq!(Faults::ALL_FAULTS.bits(), 0x03FF);
     }
 
     #[test]

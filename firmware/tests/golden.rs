@@ -61,6 +61,7 @@ fn describe(m: &Message, corner: u8, counter: u8) -> String {
             "RIG_FEEDBACK force_n={} displacement_um={}",
             r.force_n, r.displacement_um
         ),
+        Message::SimClock(c) => format!("SIM_CLOCK time_us={} end={}", c.time_us, b(c.end)),
     };
     format!("corner={corner} {body} counter={counter}")
 }

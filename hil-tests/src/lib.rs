@@ -1,11 +1,15 @@
 //! Helpers for the whole-system tests over vcan: locating the `recd` binary, running it as a
-//! process, reading its JSON, and a raw socket to put frames on the bus.
+//! process (waiting for its `ready` line, not for a guess of time), reading its JSON, and a raw
+//! socket to watch and put frames on the bus.
 //!
 //! What it must never do: pass a test that did not run. Without vcan the tests re-run
 //! themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot, they fail.
 
+use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket};
+use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// The `recd` binary of the same build (`target/<profile>/recd`, next to `deps/`).
 pub fn recd_path() -> PathBuf {
@@ -41,6 +45,50 @@ pub fn spawn_recd(args: &[&str]) -> Child {
         .expect("recd starts")
 }
 
+/// Starts `recd ARGS` (a server: `firmware`, `rig-sim`) and returns once it has printed its
+/// `ready` line on stderr (its sockets are open); the rest of its stderr is passed on.
+pub fn spawn_ready(args: &[&str]) -> Child {
+    let mut child = Command::new(recd_path())
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("recd starts");
+    let stderr = child.stderr.take().expect("stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut ready = Some(tx);
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            eprintln!("{line}");
+            if line.ends_with(": ready") {
+                if let Some(tx) = ready.take() {
+                    let _ = tx.send(());
+                }
+            }
+        }
+    });
+    // A generous bound: only a broken build or machine takes this long.
+    if rx.recv_timeout(Duration::from_secs(60)).is_err() {
+        let _ = child.kill();
+        panic!("recd {args:?} never said it was ready");
+    }
+    child
+}
+
+/// Starts `recd firmware` on `iface` for `corner` with `extra` options, once it listens.
+pub fn start_firmware_with(iface: &str, corner: u8, extra: &[&str]) -> Child {
+    let c = corner.to_string();
+    let mut args = vec!["firmware", "--bus", iface, "--corner", &c, "--json"];
+    args.extend_from_slice(extra);
+    spawn_ready(&args)
+}
+
+/// Starts `recd firmware --once` on `iface` for `corner` (default flags otherwise), once it
+/// listens: it serves one lockstep run and exits when that run ends.
+pub fn start_firmware(iface: &str, corner: u8) -> Child {
+    start_firmware_with(iface, corner, &["--once"])
+}
+
 /// Parses a successful run's JSON.
 pub fn json_of(out: &Output) -> serde_json::Value {
     assert!(
@@ -53,31 +101,61 @@ pub fn json_of(out: &Output) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
 
+/// Sends `signal` (e.g. "-TERM") to a process.
+pub fn signal(pid: u32, signal: &str) {
+    let _ = Command::new("kill")
+        .args([signal, &pid.to_string()])
+        .status();
+}
+
 /// Sends SIGTERM to a child and returns its output.
 pub fn terminate(child: Child) -> Output {
-    let pid = child.id();
-    let _ = Command::new("kill")
-        .args(["-TERM", &pid.to_string()])
-        .status();
+    signal(child.id(), "-TERM");
     child.wait_with_output().expect("child exits")
 }
 
-/// Starts `recd firmware` on `iface` for `corner` and waits until it listens.
-pub fn start_firmware(iface: &str, corner: u8) -> Child {
-    let c = corner.to_string();
-    let child = spawn_recd(&[
-        "firmware",
-        "--bus",
-        iface,
-        "--corner",
-        &c,
-        "--sample-timeout-ms",
-        "1000",
-        "--json",
-    ]);
-    // It opens its socket at once; give the process a moment to get there.
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    child
+/// Waits for a child that ends by itself (a `--once` firmware after its run), at most `bound`;
+/// kills it and fails after that.
+pub fn wait_exit(mut child: Child, bound: Duration) -> Output {
+    let t = Instant::now();
+    while t.elapsed() < bound {
+        if child.try_wait().expect("status").is_some() {
+            return child.wait_with_output().expect("output");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let out = child.wait_with_output().expect("output");
+    panic!(
+        "the process did not exit within {bound:?}: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+/// A raw socket on `iface` (to watch the bus, or put frames on it).
+pub fn raw_socket(iface: &str) -> CanSocket {
+    CanSocket::open(iface).unwrap_or_else(|e| panic!("{iface} opens: {e}"))
+}
+
+/// Waits (at most `bound`) until a data frame with identifier `id` whose bytes satisfy `pred`
+/// is on the bus: the sign that a run is under way, or has reached a state.
+pub fn wait_for_frame(
+    sock: &CanSocket,
+    id: u16,
+    bound: Duration,
+    pred: impl Fn(&[u8]) -> bool,
+) -> Vec<u8> {
+    let t = Instant::now();
+    sock.set_read_timeout(Duration::from_millis(100))
+        .expect("timeout");
+    while t.elapsed() < bound {
+        if let Ok(CanFrame::Data(d)) = sock.read_frame() {
+            if d.raw_id() == u32::from(id) && pred(d.data()) {
+                return d.data().to_vec();
+            }
+        }
+    }
+    panic!("no frame {id:03X} as awaited within {bound:?}");
 }
 
 /// Whether `iface` exists here.
@@ -101,4 +179,181 @@ pub fn physics_of(v: &serde_json::Value) -> serde_json::Map<String, serde_json::
         m.remove(k);
     }
     m
+}
+
+/// The keys where two summaries differ (machine keys aside), with both values: for messages.
+pub fn physics_diff(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> {
+    let (a, b) = (physics_of(a), physics_of(b));
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| format!("{k}: {:?} vs {:?}", a.get(k), b.get(k)))
+        .collect()
+}
+
+/// One `recd` example line of the README (in an indented code block).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Example {
+    /// Line number in README.md.
+    pub line: usize,
+    /// The command, without its comment and without a trailing `&`.
+    pub command: String,
+    /// The README starts it in the background (`… &`).
+    pub background: bool,
+}
+
+/// The workspace's README.md.
+pub fn readme_path() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+}
+
+/// Every example line of README.md that runs `recd`: a line of an indented code block that
+/// starts with `recd `, or a `hil-tests/guest-run` line whose command runs `recd`.
+pub fn readme_examples() -> Vec<Example> {
+    let text = std::fs::read_to_string(readme_path()).expect("README.md");
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.starts_with("    "))
+        .filter_map(|(i, l)| {
+            let code = l.trim();
+            let command = code.find("  #").map_or(code, |k| &code[..k]).trim_end();
+            let runs_recd = command.starts_with("recd ")
+                || (command.starts_with("hil-tests/guest-run") && command.contains("recd "));
+            runs_recd.then(|| {
+                let background = command.ends_with(" &");
+                Example {
+                    line: i + 1,
+                    command: command.trim_end_matches(" &").trim_end().to_string(),
+                    background,
+                }
+            })
+        })
+        .collect()
+}
+
+/// How a test runs one README example: the README's command with the options of `extra` (a
+/// shorter `--duration`, say) in place of its own or added, expecting `status`.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan {
+    /// The README's command, exactly.
+    pub command: &'static str,
+    /// `--option value` pairs that replace the command's, or are added.
+    pub extra: &'static str,
+    /// Expected exit status (foreground lines).
+    pub status: i32,
+}
+
+/// `command` with each `--option value` of `extra` in place of the command's own, or appended.
+pub fn with_options(command: &str, extra: &str) -> String {
+    let mut words: Vec<String> = command.split(' ').map(str::to_string).collect();
+    let extra: Vec<&str> = extra.split_whitespace().collect();
+    for pair in extra.chunks(2) {
+        match words.iter().position(|w| w == pair[0]) {
+            Some(k) if pair.len() == 2 && k + 1 < words.len() => words[k + 1] = pair[1].to_string(),
+            _ => words.extend(pair.iter().map(|w| w.to_string())),
+        }
+    }
+    words.join(" ")
+}
+
+/// Runs the README's examples `selected` (those `covers` says are this test's) in README order in
+/// `dir`, each as its plan says, with `recd` on the PATH and `cwd` as working directory;
+/// background lines are started (and awaited ready) and stopped at the end. Fails when a
+/// selected example has no plan or a plan no example (the README and the test drift apart), and
+/// on any unexpected exit status. Returns the foreground runs' outputs by command.
+pub fn run_readme_examples(
+    plans: &[Plan],
+    covers: impl Fn(&Example) -> bool,
+    cwd: &std::path::Path,
+) -> Vec<(String, Output)> {
+    let examples: Vec<Example> = readme_examples().into_iter().filter(covers).collect();
+    for e in &examples {
+        assert!(
+            plans.iter().any(|p| p.command == e.command),
+            "README.md line {}: `{}` is not run by this test (add it to its plans)",
+            e.line,
+            e.command
+        );
+    }
+    for p in plans {
+        assert!(
+            examples.iter().any(|e| e.command == p.command),
+            "`{}` is no longer in README.md (remove it from the plans)",
+            p.command
+        );
+    }
+    let bin = recd_path();
+    let path = format!(
+        "{}:{}",
+        bin.parent().expect("dir").display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let shell = |command: &str| {
+        let mut c = Command::new("bash");
+        c.args(["-c", command]).current_dir(cwd).env("PATH", &path);
+        c
+    };
+    let mut background: Vec<Child> = Vec::new();
+    let mut outputs = Vec::new();
+    for e in &examples {
+        let plan = plans
+            .iter()
+            .find(|p| p.command == e.command)
+            .expect("checked");
+        let command = with_options(plan.command, plan.extra);
+        eprintln!("  README line {}: {command}", e.line);
+        if e.background {
+            let mut c = shell(&format!("exec {command}"));
+            let mut child = c
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("starts");
+            let stderr = child.stderr.take().expect("stderr");
+            let (tx, rx) = std::sync::mpsc::channel();
+            std::thread::spawn(move || {
+                let mut tx = Some(tx);
+                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                    eprintln!("{line}");
+                    if line.ends_with(": ready") {
+                        if let Some(tx) = tx.take() {
+                            let _ = tx.send(());
+                        }
+                    }
+                }
+            });
+            assert!(
+                rx.recv_timeout(Duration::from_secs(60)).is_ok(),
+                "`{command}` never said it was ready"
+            );
+            background.push(child);
+        } else {
+            let t = Instant::now();
+            let out = shell(&command).output().expect("bash runs");
+            eprintln!(
+                "    exit {:?} after {:.1} s",
+                out.status.code(),
+                t.elapsed().as_secs_f64()
+            );
+            assert_eq!(
+                out.status.code(),
+                Some(plan.status),
+                "README.md line {}: `{command}`: {}",
+                e.line,
+                String::from_utf8_lossy(&out.stderr)
+            );
+            outputs.push((plan.command.to_string(), out));
+        }
+    }
+    for child in background {
+        let out = terminate(child);
+        assert!(
+            out.status.success(),
+            "a background README example ended with {}",
+            out.status
+        );
+    }
+    outputs
 }

@@ -3,14 +3,28 @@
 //! Where this kernel has no vcan, the binary re-runs itself inside the qemu guest of
 //! `hil-tests/guest-run` (vcan0 and vcan1 up) and reports the guest's result. It says which way it
 //! took. A plain harness: each test panics on failure; the last line is "N passed, N failed".
+//!
+//! Two kinds of test, on two clocks:
+//! - **Lockstep** (most of them): every process runs on the simulation clock (SIM_CLOCK on the
+//!   bus), with default flags and timeouts. The results are compared with the in-process loopback
+//!   run key for key, so they do not depend on how fast the emulated guest runs; a CPU hog beside
+//!   the run and a host stopped for 2 s change nothing. No re-runs, no emulation-sized timeouts.
+//! - **Real time** (`realtime_over_vcan_holds_the_loop`, the real-time part of
+//!   `logs_replay_onto_the_bus`): wall-clock pacing inside an emulated guest, which the machine
+//!   can starve. These keep wall-clock timing and give the firmware a long own-clock fallback; a
+//!   real-time run the guest disturbed is run again, each attempt's figures printed, and the test
+//!   fails when more than one attempt of three misses. Real-time behaviour proper (pacing,
+//!   lateness, the 10 ms feedback watchdog, holds) is tested natively, in process
+//!   (`host/tests/bench_native.rs`).
 
 use firmware::protocol::{encode, Kind, Message, PhaseVoltage};
 use firmware::Corner;
 use hil_tests::*;
-use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket, StandardId};
+use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Socket, StandardId};
 use std::time::{Duration, Instant};
 
 const BUS: &str = "vcan0";
+const RIG_BUS: &str = "vcan1";
 
 fn sim(extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["sim", "--json"];
@@ -18,68 +32,239 @@ fn sim(extra: &[&str]) -> serde_json::Value {
     json_of(&recd(&args))
 }
 
-/// The closed loop over vcan, firmware in this process and in another, gives the loopback run's
-/// summary number for number.
-fn lockstep_over_vcan_matches_loopback() {
-    let base = [
-        "--duration",
-        "4",
-        "--seed",
-        "11",
-        "--road",
-        "C",
-        "--speed",
-        "50",
-        "--command-wait-ms",
-        "2000",
-    ];
-    let loopback = sim(&base);
-    let internal = sim(&[&base[..], &["--bus", BUS]].concat());
+/// `recd sim --json EXTRA… --bus vcan0 --firmware external` against a `recd firmware --once`
+/// (defaults), with `during` run while the loop is under way (the sim process's pid given);
+/// returns both summaries.
+fn external_run(
+    extra: &[&str],
+    during: impl FnOnce(u32),
+) -> (serde_json::Value, serde_json::Value) {
     let fw = start_firmware(BUS, 0);
-    let external = sim(&[&base[..], &["--bus", BUS, "--firmware", "external"]].concat());
-    let fw_out = terminate(fw);
-    let fw_summary = json_of(&fw_out);
-    assert_eq!(
-        physics_of(&internal),
-        physics_of(&loopback),
-        "internal firmware over vcan differs from loopback"
-    );
-    assert_eq!(
-        physics_of(&external),
-        physics_of(&loopback),
-        "external firmware over vcan differs from loopback"
-    );
-    assert_eq!(external["missed_commands"], 0);
-    assert_eq!(external["bus"], BUS);
-    assert!(external["round_trip_us"]["p50"].as_f64().expect("rtt") > 0.0);
-    assert_eq!(fw_summary["e2e_errors"], 0);
-    assert_eq!(fw_summary["state"], "Active");
-    eprintln!(
-        "  round trip over vcan (external firmware): {}; real-time factor loopback {:.0}, vcan internal {:.1}, vcan external {:.1}",
-        external["round_trip_us"], loopback["realtime_factor"].as_f64().unwrap_or(0.0),
-        internal["realtime_factor"].as_f64().unwrap_or(0.0), external["realtime_factor"].as_f64().unwrap_or(0.0)
+    let mut args = vec!["sim", "--json", "--bus", BUS, "--firmware", "external"];
+    args.extend_from_slice(extra);
+    let run = spawn_recd(&args);
+    during(run.id());
+    let v = json_of(&run.wait_with_output().expect("sim exits"));
+    let f = wait_exit(fw, Duration::from_secs(30));
+    (v, json_of(&f))
+}
+
+/// Waits until the firmware on vcan0 has answered (a LOAD_COMMAND on the bus): the loop runs.
+fn loop_under_way(sock: &CanSocket) {
+    wait_for_frame(
+        sock,
+        Kind::LoadCommand.id(Corner::default()).raw(),
+        Duration::from_secs(60),
+        |_| true,
     );
 }
 
-/// SIGKILL the firmware mid-run: the stage shorts all phases by itself within 6 ms.
+fn assert_same_physics(over_vcan: &serde_json::Value, loopback: &serde_json::Value, what: &str) {
+    let diff = physics_diff(over_vcan, loopback);
+    assert!(diff.is_empty(), "{what} differs from loopback: {diff:#?}");
+}
+
+fn assert_served_cleanly(fw: &serde_json::Value) {
+    assert_eq!(fw["ending"], "end_of_simulation", "{fw}");
+    assert_eq!(fw["e2e_errors"], 0, "{fw}");
+    assert_eq!(fw["simulations"], 1, "{fw}");
+}
+
+/// Lockstep over vcan with default flags, the firmware in this process and in another, gives the
+/// loopback run's summary key for key on ISO C at 35 km/h for 60 s (the default run); and the
+/// simulation clock is reported apart from the damper's bus load.
+fn lockstep_over_vcan_matches_loopback() {
+    let loopback = sim(&[]);
+    let internal = sim(&["--bus", BUS]);
+    let (external, fw) = external_run(&[], |_| {});
+    assert_same_physics(&internal, &loopback, "internal firmware over vcan");
+    assert_same_physics(&external, &loopback, "external firmware over vcan");
+    assert_served_cleanly(&fw);
+    assert_eq!(fw["state"], "Active");
+    assert_eq!(external["missed_commands"], 0);
+    assert_eq!(external["bus"], BUS);
+    // The clock frame: one a tick, 135 bits a ms, 13.5% of 1 Mbit/s, not in the damper's load.
+    assert_eq!(external["sim_clock_frames"], 60_000);
+    let clock = external["sim_clock_load_pct"].as_f64().expect("pct");
+    assert!((clock - 13.5).abs() < 1e-9, "{clock}");
+    let load = external["bus_load_pct"].as_f64().expect("pct");
+    assert!((20.0..60.0).contains(&load), "bus load {load}%");
+    eprintln!(
+        "  C@35 60 s, lockstep over vcan: real-time factor loopback {:.0}, vcan internal {:.2}, vcan external {:.2}; round trip (external) {}",
+        loopback["realtime_factor"].as_f64().unwrap_or(0.0),
+        internal["realtime_factor"].as_f64().unwrap_or(0.0),
+        external["realtime_factor"].as_f64().unwrap_or(0.0),
+        external["round_trip_us"]
+    );
+}
+
+/// The whole NEDC (1180 s, speed 0–120 km/h) in lockstep with an external firmware: the loopback
+/// summary key for key.
+fn nedc_over_vcan_matches_loopback() {
+    let loopback = sim(&["--cycle", "nedc"]);
+    let (external, fw) = external_run(&["--cycle", "nedc"], |_| {});
+    assert_same_physics(&external, &loopback, "NEDC, external firmware over vcan");
+    assert_served_cleanly(&fw);
+    eprintln!(
+        "  NEDC lockstep over vcan: real-time factor {:.2}, round trip {}",
+        external["realtime_factor"].as_f64().unwrap_or(0.0),
+        external["round_trip_us"]
+    );
+}
+
+/// Busy loops on every CPU of the machine for the whole run: the loop is slower, the results
+/// are the loopback's.
+fn lockstep_with_a_cpu_hog_matches_loopback() {
+    let loopback = sim(&[]);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let cpus = std::thread::available_parallelism().map_or(2, usize::from);
+    let hogs: Vec<_> = (0..cpus)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    let (external, fw) = external_run(&[], |_| {});
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    for h in hogs {
+        let _ = h.join();
+    }
+    assert_same_physics(&external, &loopback, "external firmware beside a CPU hog");
+    assert_served_cleanly(&fw);
+    eprintln!(
+        "  with {cpus} busy loops beside it: real-time factor {:.2}, round trip {}",
+        external["realtime_factor"].as_f64().unwrap_or(0.0),
+        external["round_trip_us"]
+    );
+}
+
+/// The lockstep host stopped (SIGSTOP) for 2 s of wall time in the middle of the run, then
+/// continued: the simulation paused, the firmware did not fault, the results are the loopback's.
+fn lockstep_with_a_stopped_host_matches_loopback() {
+    let loopback = sim(&[]);
+    let sock = raw_socket(BUS);
+    let (external, fw) = external_run(&[], |pid| {
+        loop_under_way(&sock);
+        std::thread::sleep(Duration::from_secs(2));
+        signal(pid, "-STOP");
+        std::thread::sleep(Duration::from_secs(2));
+        signal(pid, "-CONT");
+    });
+    assert_same_physics(
+        &external,
+        &loopback,
+        "external firmware, host stopped for 2 s",
+    );
+    assert_served_cleanly(&fw);
+    assert_eq!(fw["faults"], "none", "{fw}");
+}
+
+/// The fail-safe events of every `--inject` kind, at two onsets each, over vcan are those of the
+/// loopback bus: the same fault, detected at the same simulated instant, with the same latency
+/// (the firmware in another process; in this process for the kinds that act on the firmware).
+fn failsafe_latencies_match_loopback() {
+    let kinds = [
+        "firmware-silent",
+        "sensor-silent",
+        "host-silent",
+        "crc",
+        "counter",
+        "overvoltage",
+        "overtemp",
+        "saturated",
+        "bus-off",
+    ];
+    let mut table = Vec::new();
+    for kind in kinds {
+        for onset in ["0.5", "1.2374"] {
+            let inject = format!("{kind}@{onset}");
+            let base = ["--duration", "1.8", "--inject", inject.as_str()];
+            let loopback = sim(&base);
+            let over_vcan = if matches!(kind, "firmware-silent" | "bus-off") {
+                sim(&[&base[..], &["--bus", BUS]].concat())
+            } else {
+                let fw = start_firmware(BUS, 0);
+                let v = sim(&[&base[..], &["--bus", BUS, "--firmware", "external"]].concat());
+                let _ = wait_exit(fw, Duration::from_secs(30));
+                v
+            };
+            let events = &loopback["failsafe_events"];
+            assert_eq!(
+                events.as_array().map(Vec::len),
+                Some(1),
+                "{inject}: {events}"
+            );
+            assert_eq!(&over_vcan["failsafe_events"], events, "{inject}");
+            table.push(format!("{inject} {}", events[0]));
+        }
+    }
+    eprintln!(
+        "  fail-safe events, identical over vcan and loopback:\n    {}",
+        table.join("\n    ")
+    );
+}
+
+/// A `recd firmware --once` whose lockstep host is SIGKILLed reports the loss (clock_lost, short
+/// circuit) and exits with status 1 within its bound (here 2 s of wall time) after the last clock.
+fn firmware_exits_when_its_host_is_killed() {
+    let fw = start_firmware_with(BUS, 0, &["--once", "--host-lost-ms", "2000"]);
+    let mut run = spawn_recd(&[
+        "sim",
+        "--json",
+        "--duration",
+        "3600",
+        "--bus",
+        BUS,
+        "--firmware",
+        "external",
+    ]);
+    let sock = raw_socket(BUS);
+    loop_under_way(&sock);
+    run.kill().expect("SIGKILL");
+    let killed = Instant::now();
+    let _ = run.wait();
+    let out = wait_exit(fw, Duration::from_secs(30));
+    let took = killed.elapsed().as_secs_f64();
+    // Exit 1 with its report on stdout (the message, "the lockstep host was lost", went to
+    // stderr, passed on above).
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("report");
+    assert_eq!(v["ending"], "clock_lost", "{v}");
+    assert!(
+        v["faults"].as_str().expect("faults").contains("clock_lost"),
+        "{v}"
+    );
+    assert_eq!(v["state"], "Fault", "{v}");
+    // The bound from the last clock, plus the guest's own delays (reading the exit).
+    assert!(
+        (1.9..3.5).contains(&took),
+        "exited {took:.2} s after its host died (bound 2 s)"
+    );
+    eprintln!("  firmware exited {took:.2} s after its host was killed (bound 2 s)");
+}
+
+/// SIGKILL the firmware mid-run: the stage shorts all phases by itself within 6 ms of
+/// simulation time, and the run goes on without it.
 fn killing_the_firmware_shorts_the_stage() {
     let fw = start_firmware(BUS, 0);
     let run = spawn_recd(&[
         "sim",
         "--json",
         "--duration",
-        "30",
+        "10",
         "--bus",
         BUS,
         "--firmware",
         "external",
-        "--command-wait-ms",
-        "20",
     ]);
-    std::thread::sleep(Duration::from_millis(1500));
-    let _ = std::process::Command::new("kill")
-        .args(["-KILL", &fw.id().to_string()])
-        .status();
+    let sock = raw_socket(BUS);
+    loop_under_way(&sock);
+    signal(fw.id(), "-KILL");
     let _ = fw.wait_with_output();
     let v = json_of(&run.wait_with_output().expect("sim exits"));
     let events = v["failsafe_events"].as_array().expect("list");
@@ -93,21 +278,10 @@ fn killing_the_firmware_shorts_the_stage() {
     assert!(v["missed_commands"].as_u64().expect("count") > 0);
 }
 
-/// The host goes silent: the firmware process faults (host timeout) and the stage is shorted
-/// within 110 ms of the silence.
+/// The host goes silent: the firmware process faults (host timeout) and reports it, and the stage
+/// is shorted within 110 ms of the silence.
 fn host_silence_faults_the_firmware() {
-    let fw = start_firmware(BUS, 0);
-    let v = sim(&[
-        "--duration",
-        "1.5",
-        "--bus",
-        BUS,
-        "--firmware",
-        "external",
-        "--inject",
-        "host-silent@1",
-    ]);
-    let fw_summary = json_of(&terminate(fw));
+    let (v, fw) = external_run(&["--duration", "1.5", "--inject", "host-silent@1"], |_| {});
     let events = v["failsafe_events"].as_array().expect("list");
     assert_eq!(events.len(), 1, "{events:?}");
     assert!(
@@ -119,23 +293,23 @@ fn host_silence_faults_the_firmware() {
     );
     assert!(events[0]["latency_ms"].as_f64().expect("latency") <= 110.0);
     assert!(
-        fw_summary["faults"]
+        fw["faults"]
             .as_str()
             .expect("faults")
             .contains("host_timeout"),
-        "{fw_summary}"
+        "{fw}"
     );
-    let transitions = fw_summary["transitions"].as_array().expect("transitions");
+    let transitions = fw["transitions"].as_array().expect("transitions");
+    let fault = transitions
+        .iter()
+        .find(|t| t["from"] == "Active" && t["to"] == "Fault")
+        .unwrap_or_else(|| panic!("{transitions:?}"));
+    // HOST_CONTROL every 10 ms, the last at 0.99 s; the timeout is > 100 ms: 1.091 s, in
+    // simulation time.
     assert!(
-        transitions
-            .iter()
-            .any(|t| t["from"] == "Active" && t["to"] == "Fault"),
-        "{transitions:?}"
+        (fault["t_s"].as_f64().expect("t") - 1.091).abs() < 1e-9,
+        "{fault}"
     );
-}
-
-fn raw_socket() -> CanSocket {
-    CanSocket::open(BUS).expect("vcan0 opens")
 }
 
 fn send(sock: &CanSocket, id: u16, data: &[u8]) {
@@ -155,7 +329,7 @@ fn send(sock: &CanSocket, id: u16, data: &[u8]) {
 /// every 135 µs (vcan itself has no bit rate, and a writer can outrun any reader on it).
 fn corrupted_frames_are_counted_and_fail_safe_where_due() {
     let fw = start_firmware(BUS, 0);
-    // A long run, ended by SIGTERM once the frames are in (the summary covers what ran).
+    // A long run, ended by SIGTERM once the fault is in (the summary covers what ran).
     let run = spawn_recd(&[
         "sim",
         "--json",
@@ -165,11 +339,9 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
         BUS,
         "--firmware",
         "external",
-        "--command-wait-ms",
-        "2000",
     ]);
-    let sock = raw_socket();
-    std::thread::sleep(Duration::from_millis(500));
+    let sock = raw_socket(BUS);
+    loop_under_way(&sock);
     // Unknown identifiers (and another corner's) at the bus's full rate for a second.
     let t0 = Instant::now();
     let mut flood = 0u32;
@@ -184,17 +356,7 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
         }
     }
     // Isolated bad frames, 100 ms apart: a wrong CRC, a wrong DLC, a replayed genuine frame.
-    let genuine = {
-        sock.set_read_timeout(Duration::from_millis(500))
-            .expect("timeout");
-        loop {
-            if let Ok(CanFrame::Data(d)) = sock.read_frame() {
-                if d.raw_id() == 0x110 {
-                    break d;
-                }
-            }
-        }
-    };
+    let genuine = wait_for_frame(&sock, 0x110, Duration::from_secs(10), |_| true);
     let mut bad_crc = encode(
         &Message::PhaseVoltage(PhaseVoltage::default()),
         Corner::default(),
@@ -205,20 +367,12 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
     std::thread::sleep(Duration::from_millis(100));
     send(&sock, 0x110, &[1, 2, 3, 4]);
     std::thread::sleep(Duration::from_millis(100));
-    send(&sock, 0x110, genuine.data());
-    std::thread::sleep(Duration::from_millis(300));
-    let isolated_end = Instant::now();
+    send(&sock, 0x110, &genuine);
+    std::thread::sleep(Duration::from_millis(100));
     // A burst of five wrong-DLC frames on PHASE_VOLTAGE: E2E fault. "Five in a row" must be
-    // five in a row at the firmware: the host is paused meanwhile, so that none of its genuine
-    // PHASE_VOLTAGEs lands inside the burst (in the slow guest one did, now and then, and reset
-    // the count, as it should). Its lockstep wait (2 s) and the firmware's sample clock do not
-    // notice the pause.
-    let signal = |sig: &str| {
-        let _ = std::process::Command::new("kill")
-            .args([sig, &run.id().to_string()])
-            .status();
-    };
-    signal("-STOP");
+    // five in a row at the firmware: the host is stopped meanwhile, so that none of its genuine
+    // PHASE_VOLTAGEs lands inside the burst. In lockstep the firmware pauses with its host.
+    signal(run.id(), "-STOP");
     std::thread::sleep(Duration::from_millis(50));
     for _ in 0..5 {
         send(
@@ -227,13 +381,16 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
             &[0; 5],
         );
     }
-    std::thread::sleep(Duration::from_millis(50));
-    signal("-CONT");
-    // Let the lockstep loop (slow in the emulated guest) get past the burst before stopping it.
-    std::thread::sleep(Duration::from_millis(1500));
+    signal(run.id(), "-CONT");
+    // The firmware reports Fault in its LOAD_COMMAND (state 3 in byte 6's high nibble).
+    wait_for_frame(
+        &sock,
+        Kind::LoadCommand.id(Corner::default()).raw(),
+        Duration::from_secs(60),
+        |d| d[6] >> 4 == 3,
+    );
     let v = json_of(&terminate(run));
-    let fw_summary = json_of(&terminate(fw));
-    assert!(isolated_end.elapsed() > Duration::ZERO);
+    let fw_summary = json_of(&wait_exit(fw, Duration::from_secs(30)));
     let e2e = fw_summary["e2e_errors"].as_u64().expect("count");
     assert!(
         e2e >= 3 + 5,
@@ -258,62 +415,29 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
 /// Two firmware processes on different corners share vcan0 with two hosts: each loop gives its
 /// loopback result, with no error.
 fn two_corners_share_a_bus() {
-    // Lockstep hosts wait long for each command: a stall of the emulated guest must not turn
-    // into a missed command (which would change the physics).
-    let base = [
-        "--duration",
-        "3",
-        "--seed",
-        "5",
-        "--command-wait-ms",
-        "2000",
-    ];
+    let base = ["--duration", "3", "--seed", "5"];
     let fw0 = start_firmware(BUS, 0);
     let fw1 = start_firmware(BUS, 1);
-    let run0 = spawn_recd(
-        &[
-            &[
-                "sim",
-                "--json",
-                "--corner",
-                "0",
-                "--bus",
-                BUS,
-                "--firmware",
-                "external",
-            ][..],
-            &base[..],
-        ]
-        .concat(),
-    );
+    let ext = ["--bus", BUS, "--firmware", "external"];
+    let run0 = spawn_recd(&[&["sim", "--json", "--corner", "0"][..], &ext, &base].concat());
     let run1 = spawn_recd(
         &[
-            &[
-                "sim",
-                "--json",
-                "--corner",
-                "1",
-                "--bus",
-                BUS,
-                "--firmware",
-                "external",
-                "--controller",
-                "harvest",
-            ][..],
-            &base[..],
+            &["sim", "--json", "--corner", "1", "--controller", "harvest"][..],
+            &ext,
+            &base,
         ]
         .concat(),
     );
     let v0 = json_of(&run0.wait_with_output().expect("exits"));
     let v1 = json_of(&run1.wait_with_output().expect("exits"));
-    let s0 = json_of(&terminate(fw0));
-    let s1 = json_of(&terminate(fw1));
+    let s0 = json_of(&wait_exit(fw0, Duration::from_secs(30)));
+    let s1 = json_of(&wait_exit(fw1, Duration::from_secs(30)));
     let l0 = sim(&[&["--corner", "0"][..], &base[..]].concat());
     let l1 = sim(&[&["--corner", "1", "--controller", "harvest"][..], &base[..]].concat());
-    assert_eq!(physics_of(&v0), physics_of(&l0), "corner 0");
-    assert_eq!(physics_of(&v1), physics_of(&l1), "corner 1");
+    assert_same_physics(&v0, &l0, "corner 0");
+    assert_same_physics(&v1, &l1, "corner 1");
     for s in [&s0, &s1] {
-        assert_eq!(s["e2e_errors"], 0, "{s}");
+        assert_served_cleanly(s);
         assert!(
             s["foreign_frames"].as_u64().expect("count") > 1000,
             "each firmware saw the other corner's traffic: {s}"
@@ -333,40 +457,57 @@ fn missing_interface_is_a_clear_error() {
     }
     let ip = |state: &str| {
         std::process::Command::new("ip")
-            .args(["link", "set", state, "vcan1"])
+            .args(["link", "set", state, RIG_BUS])
             .status()
     };
     assert!(ip("down").expect("ip runs").success());
-    let out = recd(&["sim", "--bus", "vcan1"]);
+    let out = recd(&["sim", "--bus", RIG_BUS]);
     let _ = ip("up");
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("vcan1") && err.contains("down"), "{err}");
+    assert!(err.contains(RIG_BUS) && err.contains("down"), "{err}");
 }
 
-/// Real time over vcan with the firmware in another process: the host never waits past its
-/// tick, the loop holds its deadlines, and the physics is that of the lockstep run within noise.
+/// A real-time test in the emulated guest: runs `attempt` up to three times, printing each
+/// attempt's figures; passes on the first good one, fails when two miss. `attempt` returns
+/// `Err(figures)` for a run the starved guest disturbed, `Ok(value)` for a good one.
+fn real_time_attempts<T>(what: &str, mut attempt: impl FnMut(u32) -> Result<T, String>) -> T {
+    let mut misses = Vec::new();
+    for n in 1..=3 {
+        match attempt(n) {
+            Ok(v) => return v,
+            Err(figures) => {
+                eprintln!("  {what}, attempt {n}: disturbed ({figures})");
+                misses.push(figures);
+                assert!(
+                    misses.len() < 2,
+                    "{what}: {} of {n} attempts disturbed: {misses:?}",
+                    misses.len()
+                );
+            }
+        }
+    }
+    unreachable!("two misses fail above")
+}
+
+/// Real time over vcan with the firmware in another process (no clock frame: it ticks on the
+/// samples, as on a bench): the host never waits past its tick, the loop holds its deadlines,
+/// and the physics is that of the lockstep run within noise.
 fn realtime_over_vcan_holds_the_loop() {
-    // The firmware on its sample clock only (a long own-clock fallback): a stall of the emulated
-    // guest then delays samples instead of tripping the sensor timeout, which is what a real
-    // 1 kHz stage would not do. The host paces at 1 kHz on the wall clock.
-    // The simulated stage is on the wall clock: a stall of the emulated firmware process longer
-    // than the stage's 5 ms command timeout (CI once saw one 49 ms into a run) would short the
-    // phases, a fail-safe that a real 1 kHz firmware would not cause. The stage here waits 50 ms;
-    // natively the default holds (host/tests/cli.rs checks that the setting takes effect).
+    // The firmware's own-clock fallback is long (1 s): a stall of the emulated guest then delays
+    // samples instead of tripping the sensor timeout, which a real 1 kHz stage would not do. The
+    // simulated stage is on the wall clock: a stall of the emulated firmware process longer than
+    // its 5 ms command timeout would short the phases; the stage here waits 50 ms (natively the
+    // default holds: host/tests/cli.rs checks that the setting takes effect).
     let params = std::env::temp_dir().join(format!("recd-rt-stage-{}.toml", std::process::id()));
     std::fs::write(&params, "[stage]\ncommand_timeout_ms = 50\n").expect("params");
-    // The claim: while the loop holds its deadlines, real time gives the lockstep physics. A
-    // guest starved of CPU (the emulation shares the machine's cores) runs ticks late, catches
-    // up in bursts the firmware cannot answer within, and the control then differs from
-    // lockstep by more than noise (12% with a busy loop beside the guest: 1725 of 3000 ticks
-    // late; and with 269 late). A normal run here has 2–5% of its ticks late. A run with more
-    // than 5% of its ticks late, or 2% of its commands missed, is run again, three runs at most
-    // (the last one is judged either way).
-    let mut attempt = 0;
-    let v = loop {
-        attempt += 1;
-        let fw = start_firmware(BUS, 0);
+    // A run is good while the loop holds its deadlines: at most 15% of its ticks late and 5% of
+    // its commands missed (an undisturbed run in the guest has 5–10% of its ticks late, most of
+    // them by less than a tick; a guest starved of CPU runs more than half of them late, catches
+    // up in bursts the firmware cannot answer within, and the control then differs from lockstep
+    // by more than noise: 12% with a busy loop beside the guest).
+    let v = real_time_attempts("real time over vcan", |_| {
+        let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
         let v = sim(&[
             "--duration",
             "3",
@@ -381,28 +522,28 @@ fn realtime_over_vcan_holds_the_loop() {
             "--params",
             params.to_str().expect("utf8"),
         ]);
-        let fw_report = String::from_utf8_lossy(&terminate(fw).stdout).into_owned();
-        eprintln!(
-            "  real time over vcan: lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {}",
-            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"], v["rms_piston_speed_mps"]
+        let fw: serde_json::Value =
+            serde_json::from_slice(&terminate(fw).stdout).unwrap_or_default();
+        let figures = format!(
+            "lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {}; firmware clock {}, state {}, faults {}",
+            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"],
+            v["rms_piston_speed_mps"], fw["clock"], fw["state"], fw["faults"]
         );
-        let fw: serde_json::Value = serde_json::from_str(&fw_report).unwrap_or_default();
-        eprintln!(
-            "  firmware: state {}, faults {}, {} transitions",
-            fw["state"],
-            fw["faults"],
-            fw["transitions"].as_array().map_or(0, Vec::len)
-        );
+        eprintln!("  real time over vcan: {figures}");
+        assert_eq!(fw["clock"], "samples", "no clock frame in real time: {fw}");
         let late = v["deadline_misses"].as_u64().expect("misses");
         let missed = v["missed_commands"].as_u64().expect("missed");
-        if (late <= 150 && missed <= 60) || attempt == 3 {
-            break v;
+        if late <= 450 && missed <= 150 {
+            Ok(v)
+        } else {
+            Err(figures)
         }
-        eprintln!("  (the guest was starved: again)");
-    };
+    });
     let _ = std::fs::remove_file(&params);
     let lockstep = sim(&["--duration", "3"]);
-    assert!(v["loop_lateness_us"]["p50"].as_f64().expect("lateness") >= 0.0);
+    let p50 = v["loop_lateness_us"]["p50"].as_f64().expect("lateness");
+    assert!(p50 < 500.0, "median tick lateness {p50} µs");
+    assert_eq!(v["sim_clock_frames"], 0);
     let rt = v["realtime_factor"].as_f64().expect("rtf");
     assert!((0.9..1.1).contains(&rt), "real-time factor {rt}");
     assert!(
@@ -422,36 +563,18 @@ fn realtime_over_vcan_holds_the_loop() {
 }
 
 /// Logs replayed onto the bus: a loopback run's log played to a `recd firmware` on vcan0 gives
-/// back the logged frames bit for bit (lockstep), and keeps its timing with --realtime; a log the
-/// firmware process wrote itself verifies offline.
+/// back the logged frames bit for bit (lockstep: the replay announces the log's times), and keeps
+/// its timing with --realtime; a log the firmware process wrote itself verifies offline.
 fn logs_replay_onto_the_bus() {
     let dir = std::env::temp_dir().join(format!("recd-vcan-replay-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let log = dir.join("run.mcap");
     let log_s = log.to_str().expect("utf8");
-    sim(&["--duration", "2", "--log", log_s]);
+    sim(&["--duration", "2", "--inject", "crc@1.5", "--log", log_s]);
     let fw_log = dir.join("fw.mcap");
-    let fw = spawn_recd(&[
-        "firmware",
-        "--bus",
-        BUS,
-        "--sample-timeout-ms",
-        "1000",
-        "--json",
-        "--log",
-        fw_log.to_str().expect("utf8"),
-    ]);
-    std::thread::sleep(Duration::from_millis(300));
-    let r = json_of(&recd(&[
-        "replay",
-        log_s,
-        "--bus",
-        BUS,
-        "--wait-ms",
-        "2000",
-        "--json",
-    ]));
-    let _ = terminate(fw);
+    let fw = start_firmware_with(BUS, 0, &["--once", "--log", fw_log.to_str().expect("utf8")]);
+    let r = json_of(&recd(&["replay", log_s, "--bus", BUS, "--json"]));
+    let _ = wait_exit(fw, Duration::from_secs(30));
     assert_eq!(r["mismatches"], 0, "{r}");
     assert_eq!(r["ticks"], 2000);
     // The firmware process's own log re-runs offline with zero mismatches.
@@ -463,71 +586,82 @@ fn logs_replay_onto_the_bus() {
     ]));
     assert_eq!(r["mismatches"], 0, "{r}");
     assert!(r["frames_compared"].as_u64().expect("n") >= 2000);
-    // Real time: the original timing (2 s of log take about 2 s).
-    let fw = spawn_recd(&[
-        "firmware",
-        "--bus",
-        BUS,
-        "--sample-timeout-ms",
-        "1000",
-        "--json",
-    ]);
-    std::thread::sleep(Duration::from_millis(300));
-    let t = Instant::now();
-    let out = recd(&["replay", log_s, "--bus", BUS, "--realtime", "--json"]);
-    let wall = t.elapsed().as_secs_f64();
-    let _ = terminate(fw);
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    // Real time: the original timing (2 s of log take about 2 s). A real-time test: the
+    // firmware's own-clock fallback is long (see realtime_over_vcan_holds_the_loop).
+    let (wall, bad, all) = real_time_attempts("real-time replay over vcan", |_| {
+        let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
+        let t = Instant::now();
+        let out = recd(&["replay", log_s, "--bus", BUS, "--realtime", "--json"]);
+        let wall = t.elapsed().as_secs_f64();
+        let _ = terminate(fw);
+        let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+        let (bad, all) = (
+            r["mismatches"].as_u64().expect("n"),
+            r["frames_compared"].as_u64().expect("n"),
+        );
+        let figures = format!("{bad} of {all} frames differ, {wall:.2} s wall");
+        eprintln!("  real-time replay over vcan: {figures}");
+        // Emulated (TCG) timing makes some replies miss their 1 ms window; natively this is 0.
+        if bad * 10 <= all {
+            Ok((wall, bad, all))
+        } else {
+            Err(figures)
+        }
+    });
     assert!(wall >= 1.95, "real-time replay of 2 s took {wall:.2} s");
-    let (bad, all) = (
-        r["mismatches"].as_u64().expect("n"),
-        r["frames_compared"].as_u64().expect("n"),
-    );
-    eprintln!("  real-time replay over vcan: {bad} of {all} frames differ ({wall:.2} s wall)");
-    // Emulated (TCG) timing makes some replies miss their 1 ms window; natively this is 0.
-    assert!(bad * 10 <= all, "{bad} of {all} frames differ");
+    assert!(bad * 10 <= all);
 }
 
-/// `recd bench --json` on vcan0 (damper) and vcan1 (rig) with `profile`, as the guest needs it:
-/// no SCHED_FIFO (the other processes share its two CPUs), and 200 ms of rig silence before the
-/// rig counts as lost (a guest process stalls for tens, at times hundreds, of ms; the 10 ms
-/// default is checked in process, host/tests/bench_native.rs).
-fn guest_bench(profile: &str, extra: &[&str]) -> std::process::Output {
+/// `recd bench --lockstep --json` on vcan0 (damper) and vcan1 (rig) with `profile`.
+fn lockstep_bench(profile: &str, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "bench",
         "--bus",
         BUS,
         "--rig-bus",
-        "vcan1",
+        RIG_BUS,
         "--profile",
         profile,
+        "--lockstep",
         "--json",
-        "--no-rt-priority",
-        "--feedback-timeout-ms",
-        "200",
     ];
     args.extend_from_slice(extra);
     recd(&args)
 }
 
-/// The bench path as three processes: `rig-sim` (rig + REC damper + stage, damper on vcan0, rig
-/// on vcan1), `firmware`, `bench`. The paper's thermal test (4.5 mm at 15 Hz) gives an rms piston
-/// speed of 4.5 mm·2π·15/√2 = 0.300 m/s; with the firmware dead the stage shorts the phases and
-/// the measured damping is the short-circuit damping C1' = 0.853·C1 = 3497 N·s/m (paper); losing
-/// RIG_FEEDBACK stops the rig.
+fn start_rig_sim() -> std::process::Child {
+    spawn_ready(&["rig-sim", "--bus", BUS, "--rig-bus", RIG_BUS])
+}
+
+/// The bench path as three processes on the simulation clock: `rig-sim` (rig + REC damper +
+/// stage, damper on vcan0, rig on vcan1), `firmware`, `bench --lockstep`. The paper's thermal
+/// test (4.5 mm at 15 Hz) gives an rms piston speed of 4.5 mm·2π·15/√2 = 0.300 m/s; with the
+/// firmware dead the stage shorts the phases and the measured damping is the short-circuit
+/// damping C1' = 0.853·C1 = 3497 N·s/m (paper); a rig that dies is held and the bench exits 1.
+/// The same run twice gives the same report.
 fn bench_over_vcan() {
-    let fw = start_firmware(BUS, 0);
-    let rig = spawn_recd(&["rig-sim", "--bus", BUS, "--rig-bus", "vcan1"]);
-    std::thread::sleep(Duration::from_millis(300));
-    let bench = |extra: &[&str]| guest_bench("sine:4.5:15", extra);
+    let rig = start_rig_sim();
     let expected_rms = 0.0045 * 2.0 * std::f64::consts::PI * 15.0 / 2f64.sqrt();
     let log = std::env::temp_dir().join(format!("recd-bench-{}.mcap", std::process::id()));
     let log_s = log.to_str().expect("utf8").to_string();
-    let v = json_of(&bench(&["--duration", "3", "--log", &log_s]));
-    // The bench log holds the setpoints and the feedback (about one of each per tick).
+    let runs: Vec<serde_json::Value> = (0..2)
+        .map(|_| {
+            let fw = start_firmware(BUS, 0);
+            let v = json_of(&lockstep_bench(
+                "sine:4.5:15",
+                &["--duration", "3", "--log", &log_s],
+            ));
+            let f = json_of(&wait_exit(fw, Duration::from_secs(30)));
+            assert_served_cleanly(&f);
+            v
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1], "the same lockstep bench run twice");
+    let v = &runs[0];
+    // The bench log holds the setpoints and the feedback (one of each per tick).
     let r = json_of(&recd(&["replay", &log_s, "--json"]));
     assert!(
-        r["messages_recovered"].as_u64().expect("n") > 2 * 2900,
+        r["messages_recovered"].as_u64().expect("n") > 2 * 3000,
         "{r}"
     );
     let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
@@ -535,21 +669,10 @@ fn bench_over_vcan() {
         (rms / expected_rms - 1.0).abs() < 0.03,
         "rms piston speed {rms} vs {expected_rms}"
     );
-    assert!(
-        v["firmware_states"]
-            .as_array()
-            .expect("states")
-            .iter()
-            .any(|s| s == "Active"),
-        "{v}"
-    );
-    // The firmware dies: the stage shorts; the loop is the short-circuit damping.
-    let _ = std::process::Command::new("kill")
-        .args(["-KILL", &fw.id().to_string()])
-        .status();
-    let _ = fw.wait_with_output();
-    std::thread::sleep(Duration::from_millis(100));
-    let v = json_of(&bench(&["--duration", "3"]));
+    assert_eq!(v["firmware_states"], serde_json::json!(["Active"]), "{v}");
+    assert_eq!(v["firmware_at_start"], "Active", "{v}");
+    // No firmware: the stage shorts; the loop is the short-circuit damping.
+    let v = json_of(&lockstep_bench("sine:4.5:15", &["--duration", "3"]));
     let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
     assert!(
         (rms / expected_rms - 1.0).abs() < 0.03,
@@ -560,101 +683,46 @@ fn bench_over_vcan() {
         (c / (0.853 * 4100.0) - 1.0).abs() < 0.02,
         "short-circuit damping measured {c} N·s/m"
     );
-    // RIG_FEEDBACK stops (the rig simulator dies): the bench holds the rig and exits 1.
-    let killer = {
-        let pid = rig.id();
-        std::thread::spawn(move || {
-            std::thread::sleep(Duration::from_millis(1500));
-            let _ = std::process::Command::new("kill")
-                .args(["-KILL", &pid.to_string()])
-                .status();
-        })
-    };
-    let out = bench(&["--duration", "5"]);
-    let _ = killer.join();
+    // The rig simulator dies mid-run: the bench holds the rig and exits 1.
+    let fw = start_firmware(BUS, 0);
+    let bench = std::thread::spawn(|| lockstep_bench("sine:4.5:15", &["--duration", "30"]));
+    let sock = raw_socket(RIG_BUS);
+    wait_for_frame(
+        &sock,
+        Kind::RigFeedback.id(Corner::default()).raw(),
+        Duration::from_secs(60),
+        |_| true,
+    );
+    signal(rig.id(), "-KILL");
     let _ = rig.wait_with_output();
-    assert_eq!(out.status.code(), Some(1));
+    let out = bench.join().expect("bench thread");
+    let _ = terminate(fw);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("RIG_FEEDBACK lost"));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("report");
-    let ms = v["stopped_after_feedback_loss_ms"]
-        .as_f64()
-        .expect("stop time");
-    let late = v["hold_lateness_ms"].as_f64().expect("hold lateness");
-    assert!(
-        ms - late <= 200.0 + 0.01 && ms - late > 199.0 - 0.01,
-        "held {ms} ms after the last feedback, the hold tick {late} ms late (timeout 200 ms)"
-    );
+    // In simulation time: the feedback of tick k−1 was the last; tick k got none; the hold went
+    // out at the start of tick k+1.
+    assert_eq!(v["stopped_after_feedback_loss_ms"], 2.0, "{v}");
 }
 
-/// True HIL over vcan: `bench --profile quarter-car` integrates the quarter car with the force
-/// that `rig-sim` measures on its REC damper (under `firmware`), and commands the rig with the
-/// piston displacement. On the same road (class C, 35 km/h, seed 1) the ride equals the
-/// model-in-the-loop run of `recd sim` (the same REC damper and firmware, integrated inside the
-/// plant) within 5% (three runs here: +0.4 to +1.0% rms piston speed). The difference is the
-/// force arriving one rig tick late (the bench waits, here up to 5 ms, for the feedback to its
-/// last setpoint; with 0.8 ms, 2–4% of the ticks went on with an older force and the ride was
-/// up to 15% off); in process the same loop is within 1.5% (`host/tests/bench_native.rs`).
+/// True HIL over vcan on the simulation clock: `bench --profile quarter-car --lockstep`
+/// integrates the quarter car with the force that `rig-sim` measures on its REC damper (under
+/// `firmware`), and commands the rig with the piston displacement. Every tick waits for the force
+/// that answers its setpoint, so no tick integrates an old force, and on the same road (class C,
+/// 35 km/h, seed 1) the ride equals the model-in-the-loop run of `recd sim` (the same REC damper
+/// and firmware, integrated inside the plant) within 2%: the difference is the force arriving
+/// one rig tick late (in process the same loop is within 1.5%, `host/tests/bench_native.rs`).
 fn quarter_car_hil_over_vcan() {
-    // The emulated CPU stalls for tens of milliseconds at times: a 5 ms sensor timeout would
-    // latch a fault mid-run (and the ride would be the short-circuit damper's). The firmware
-    // here gets 50 ms; natively the defaults hold. A stall of the bench process alone (CI saw
-    // one of 470 ms) leaves the firmware without HOST_CONTROL while rig-sim's stage keeps its
-    // clock going: the host timeout gets 1 s here (the fail-safe tests above keep the default).
-    let params = std::env::temp_dir().join(format!("recd-qc-fw-{}.toml", std::process::id()));
-    std::fs::write(
-        &params,
-        "[firmware]\nsensor_timeout_ms = 50\nwatchdog_ms = 50\nhost_timeout_ms = 1000\n\
-         [stage]\ncommand_timeout_ms = 50\n",
-    )
-    .expect("params");
-    let fw = spawn_recd(&[
-        "firmware",
-        "--bus",
-        BUS,
-        "--params",
-        params.to_str().expect("utf8"),
-        "--json",
-    ]);
-    std::thread::sleep(Duration::from_millis(300));
-    // rig-sim's stage gets the same 50 ms (a late LOAD_COMMAND would short it).
-    let rig = spawn_recd(&[
-        "rig-sim",
-        "--bus",
-        BUS,
-        "--rig-bus",
-        "vcan1",
-        "--params",
-        params.to_str().expect("utf8"),
-    ]);
-    std::thread::sleep(Duration::from_millis(300));
-    let out = guest_bench(
-        "quarter-car:C:35",
-        &[
-            "--duration",
-            "15.5",
-            // The emulated CPU answers late at times: wait for the rig rather than integrate
-            // with an old force (ticks run late instead; natively the 0.8 ms default is
-            // enough).
-            "--hil-wait-ms",
-            "5",
-        ],
-    );
-    for p in [&fw, &rig] {
-        let _ = std::process::Command::new("kill")
-            .args(["-TERM", &p.id().to_string()])
-            .status();
-    }
-    // The firmware's own account (its transitions and their reasons), for the messages below.
-    let fw_report = fw
-        .wait_with_output()
-        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
-        .unwrap_or_default();
-    let _ = rig.wait_with_output();
+    let fw = start_firmware(BUS, 0);
+    let rig = start_rig_sim();
+    let out = lockstep_bench("quarter-car:C:35", &["--duration", "10.5"]);
+    let fw_report = json_of(&wait_exit(fw, Duration::from_secs(30)));
+    let _ = terminate(rig);
     let v = json_of(&out);
     let q = &v["quarter_car"];
     assert!(q.is_object(), "{v}");
     assert!(
-        (q["hil_time_s"].as_f64().expect("t") - 15.0).abs() < 0.01,
+        (q["hil_time_s"].as_f64().expect("t") - 10.0).abs() < 0.01,
         "{q}"
     );
     let mil = sim(&[
@@ -663,25 +731,19 @@ fn quarter_car_hil_over_vcan() {
         "--speed",
         "35",
         "--duration",
-        "15",
+        "10",
         "--seed",
         "1",
     ]);
-    eprintln!(
-        "  quarter car over vcan: {q}; stale force ticks {}, lateness {}",
-        q["stale_force_ticks"], v["loop_lateness_us"]
-    );
+    eprintln!("  quarter car over vcan (lockstep): {q}");
     assert_eq!(v["firmware_at_start"], "Active", "{v}");
-    let stale = q["stale_force_ticks"].as_u64().expect("stale");
-    assert!(
-        stale < 1500,
-        "{stale} of 15000 ticks integrated an old force"
-    );
+    assert_eq!(q["stale_force_ticks"], 0, "{q}");
     assert_eq!(
         v["firmware_states"],
         serde_json::json!(["Active"]),
         "{v}\nfirmware: {fw_report}"
     );
+    assert_served_cleanly(&fw_report);
     for (hil, reference) in [
         (&q["rms_piston_speed_mps"], &mil["rms_piston_speed_mps"]),
         (
@@ -692,7 +754,7 @@ fn quarter_car_hil_over_vcan() {
     ] {
         let (hil, reference) = (hil.as_f64().expect("hil"), reference.as_f64().expect("mil"));
         assert!(
-            (hil / reference - 1.0).abs() < 0.05,
+            (hil / reference - 1.0).abs() < 0.02,
             "HIL {hil} vs model in the loop {reference}: {v} {mil}"
         );
     }
@@ -704,7 +766,6 @@ fn quarter_car_hil_over_vcan() {
         (measured / modelled - 1.0).abs() < 0.10,
         "rig {measured} vs quarter car {modelled}"
     );
-    let _ = std::fs::remove_file(&params);
 }
 
 fn main() {
@@ -731,11 +792,36 @@ fn main() {
             ""
         }
     );
-    let filter = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned();
-    let tests: [(&str, fn()); 10] = [
+    // Name filters (any of them matches), as cargo test's.
+    let filters: Vec<&String> = args
+        .iter()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let tests: [(&str, fn()); 16] = [
         (
             "lockstep_over_vcan_matches_loopback",
             lockstep_over_vcan_matches_loopback,
+        ),
+        (
+            "nedc_over_vcan_matches_loopback",
+            nedc_over_vcan_matches_loopback,
+        ),
+        (
+            "lockstep_with_a_cpu_hog_matches_loopback",
+            lockstep_with_a_cpu_hog_matches_loopback,
+        ),
+        (
+            "lockstep_with_a_stopped_host_matches_loopback",
+            lockstep_with_a_stopped_host_matches_loopback,
+        ),
+        (
+            "failsafe_latencies_match_loopback",
+            failsafe_latencies_match_loopback,
+        ),
+        (
+            "firmware_exits_when_its_host_is_killed",
+            firmware_exits_when_its_host_is_killed,
         ),
         (
             "killing_the_firmware_shorts_the_stage",
@@ -761,10 +847,11 @@ fn main() {
         ("logs_replay_onto_the_bus", logs_replay_onto_the_bus),
         ("bench_over_vcan", bench_over_vcan),
         ("quarter_car_hil_over_vcan", quarter_car_hil_over_vcan),
+        ("readme_examples_over_vcan", readme::examples_over_vcan),
     ];
     let (mut passed, mut failed) = (0, 0);
     for (name, f) in tests {
-        if filter.as_deref().is_some_and(|flt| !name.contains(flt)) {
+        if !filters.is_empty() && !filters.iter().any(|f| name.contains(f.as_str())) {
             continue;
         }
         let t = Instant::now();
@@ -783,3 +870,6 @@ fn main() {
     println!("vcan: {passed} passed, {failed} failed");
     std::process::exit(i32::from(failed > 0));
 }
+
+#[path = "vcan/readme.rs"]
+mod readme;

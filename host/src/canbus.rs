@@ -16,6 +16,13 @@ const ENOBUFS: i32 = 105;
 /// Linux errno: network is down.
 const ENETDOWN: i32 = 100;
 
+/// How long a lockstep process polls for its peer's next frame before it sleeps
+/// ([`CanBus::set_spin`]). In lockstep the peer answers within a tick's work: a poll that yields
+/// the CPU between tries catches the answer without the sleep and wake-up, which cost hundreds
+/// of µs each in an emulated guest (the round trip over vcan in the qemu guest went from 770 to
+/// 300 µs); beyond this the process sleeps, so a stalled or dead peer costs no CPU.
+pub const LOCKSTEP_SPIN: Duration = Duration::from_millis(2);
+
 /// What a read produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BusEvent {
@@ -36,6 +43,7 @@ pub enum BusEvent {
 pub struct CanBus {
     socket: CanSocket,
     iface: String,
+    spin: Duration,
 }
 
 /// Checks that `iface` exists and is up (sysfs), before any socket is opened.
@@ -97,10 +105,18 @@ impl CanBus {
         })?;
         socket.set_error_filter_accept_all().map_err(io)?;
         socket.set_recv_timestamp(true).map_err(io)?;
+        socket.set_nonblocking(true).map_err(io)?;
         Ok(Self {
             socket,
             iface: iface.to_string(),
+            spin: Duration::ZERO,
         })
+    }
+
+    /// [`CanBus::recv`] polls (yielding the CPU between tries) for up to `spin` before it sleeps:
+    /// [`LOCKSTEP_SPIN`] for lockstep loops, zero (the default) for real time.
+    pub fn set_spin(&mut self, spin: Duration) {
+        self.spin = spin;
     }
 
     /// The interface name.
@@ -155,8 +171,30 @@ impl CanBus {
         use nix::poll::{ppoll, PollFd, PollFlags};
         use nix::sys::time::TimeSpec;
         use std::os::fd::AsFd;
+        // A frame already queued is read at once; else, in lockstep, polled for a moment (see
+        // LOCKSTEP_SPIN), then waited for asleep.
+        if let Some(ev) = self.read_now()? {
+            return Ok(Some(ev));
+        }
+        if timeout.is_zero() {
+            return Ok(None);
+        }
+        let start = std::time::Instant::now();
+        let spin = timeout.min(self.spin);
+        let mut tries = 0u32;
+        while start.elapsed() < spin {
+            // Yield now and then, so that a peer waiting for this CPU gets it.
+            tries += 1;
+            if tries % 8 == 0 {
+                std::thread::yield_now();
+            }
+            if let Some(ev) = self.read_now()? {
+                return Ok(Some(ev));
+            }
+        }
+        let left = timeout.saturating_sub(start.elapsed());
         let mut fds = [PollFd::new(self.socket.as_fd(), PollFlags::POLLIN)];
-        match ppoll(&mut fds, Some(TimeSpec::from_duration(timeout)), None) {
+        match ppoll(&mut fds, Some(TimeSpec::from_duration(left)), None) {
             Ok(0) => return Ok(None),
             Ok(_) => {}
             Err(nix::errno::Errno::EINTR) => return Ok(None),
@@ -167,6 +205,11 @@ impl CanBus {
                 )))
             }
         }
+        self.read_now()
+    }
+
+    /// One event if one is queued (the socket is non-blocking), else None.
+    fn read_now(&mut self) -> Result<Option<BusEvent>, HostError> {
         match self.socket.read_frame_with_timestamp() {
             Ok((CanFrame::Data(d), received)) => Ok(Some(match Frame::from_embedded(&d) {
                 Some(frame) => BusEvent::Frame { frame, received },

@@ -73,6 +73,16 @@ pub struct BenchArgs {
     /// Do not ask for SCHED_FIFO (when the rig simulator or firmware share the CPUs).
     #[arg(long)]
     pub no_rt_priority: bool,
+    /// Run on the simulation clock with `recd rig-sim` (on a rig bus of its own): each tick ends
+    /// with SIM_CLOCK on the rig bus, and the next starts when the rig's feedback is in, so the
+    /// run is the same on any machine. Without it the bench paces itself at 1 kHz on the wall
+    /// clock, as a real rig needs.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// With --lockstep: a rig that sends no RIG_FEEDBACK for this long (wall time, ms) is lost;
+    /// the bench holds it and exits 1.
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS)]
+    pub rig_lost_ms: f64,
     /// Log the bench frames (setpoints and host control out; feedback and firmware status in,
     /// with their receive times) and the summary to this MCAP file.
     #[arg(long)]
@@ -97,6 +107,14 @@ pub struct RigSimArgs {
     /// Parameter file (the `[rec]` section sets the simulated damper).
     #[arg(long)]
     pub params: Option<PathBuf>,
+    /// Lockstep (a bench that sends SIM_CLOCK): how long the stage waits (wall time) for each
+    /// tick's LOAD_COMMAND before the tick counts as missed, ms.
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS)]
+    pub command_wait_ms: f64,
+    /// Lockstep: a bench that sends no SIM_CLOCK for this long (wall time, ms) is gone; the rig
+    /// then waits for the next bench.
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS)]
+    pub host_lost_ms: f64,
 }
 
 /// `recd firmware`.
@@ -111,10 +129,19 @@ pub struct FirmwareArgs {
     /// Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used).
     #[arg(long)]
     pub params: Option<PathBuf>,
-    /// Tick on the firmware's own clock when no sample (PHASE_CURRENT) arrived for this long, ms.
-    /// Raise it for a lockstep host that may pause (the default suits a real-time stage).
+    /// Real time (no SIM_CLOCK on the bus): tick on the firmware's own clock when no sample
+    /// (PHASE_CURRENT) arrived for this long, ms. Lockstep hosts are not affected: their clock
+    /// frame is the firmware's clock.
     #[arg(long, default_value_t = 2.0)]
     pub sample_timeout_ms: f64,
+    /// Lockstep: a host that sends no SIM_CLOCK for this long (wall time, ms) is gone for good:
+    /// the firmware faults (`clock_lost`, short circuit) and the simulation ends.
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS)]
+    pub host_lost_ms: f64,
+    /// Serve one lockstep run, then exit: status 0 when the host ends it, 1 when the host is
+    /// lost (see --host-lost-ms).
+    #[arg(long)]
+    pub once: bool,
     /// Log frames in and out (with the firmware's clock), state transitions with their reasons,
     /// the parameters and the exit summary to this MCAP file (`recd replay --verify` re-runs it).
     #[arg(long)]
@@ -159,9 +186,11 @@ pub struct SimArgs {
     /// `recd firmware` process on the bus (`external`).
     #[arg(long, default_value = "internal")]
     pub firmware: String,
-    /// With a SocketCAN bus: how long to wait for each tick's LOAD_COMMAND, ms (lockstep; after
-    /// three misses in a row the host stops waiting until a command arrives again).
-    #[arg(long, default_value_t = 200.0)]
+    /// With a SocketCAN bus: how long to wait (wall time) for each tick's LOAD_COMMAND before the
+    /// tick counts as missed, ms (lockstep; after three misses in a row the host stops waiting
+    /// until a command arrives again). The simulation waits meanwhile: a firmware that stalls for
+    /// less than this changes nothing.
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS)]
     pub command_wait_ms: f64,
     /// Pace the loop at the tick rate on the wall clock (absolute deadlines) instead of running
     /// as fast as possible; over SocketCAN the host then never waits for a LOAD_COMMAND past the
@@ -214,8 +243,8 @@ pub struct ReplayArgs {
     /// With --bus: keep the log's original timing (absolute deadlines) instead of lockstep.
     #[arg(long)]
     pub realtime: bool,
-    /// With --bus, lockstep: how long to wait for a tick's frames, ms.
-    #[arg(long, default_value_t = 200.0)]
+    /// With --bus, lockstep: how long to wait (wall time) for a tick's frames, ms.
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS)]
     pub wait_ms: f64,
     /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
     #[arg(long)]

@@ -7,13 +7,23 @@
 //! Tick `k` at `t_k = k·1 ms`, in this fixed order (replays depend on it):
 //! 1. due injections take effect;
 //! 2. the host node sends HOST_CONTROL (every 10 ms), the stage samples the plant at `t_k` and
-//!    sends STAGE_STATUS (when due), PHASE_VOLTAGE, PHASE_CURRENT;
+//!    sends STAGE_STATUS (when due), PHASE_VOLTAGE, PHASE_CURRENT; in lockstep the host then
+//!    announces the simulation time `t_k` (SIM_CLOCK, the last frame of its part of the tick);
 //! 3. the firmware steps at `t_k` on what it received → FW_STATUS (when due), LOAD_COMMAND;
 //! 4. the stage and the host node receive (over SocketCAN: until this tick's LOAD_COMMAND, or a
 //!    timeout); a valid LOAD_COMMAND becomes pending in the stage;
 //! 5. the stage gives the loads for `[t_k, t_k+1]`: the command of tick `k−1` (one tick of delay),
 //!    or short circuit if it has had no valid command for more than 5 ms;
 //! 6. the plant integrates the interval; the stage latches the pending command.
+//!
+//! **Time.** In lockstep every clock in the loop is simulation time: the host's ticks, the stage's
+//! command timeout, and, through SIM_CLOCK, the firmware's timeouts wherever it runs (a
+//! `recd firmware` process ticks on the clock frame, [`firmware::driver`]). Wall time bounds
+//! only the waits: a tick's LOAD_COMMAND is waited for up to `--command-wait-ms` (2 s) before the
+//! tick counts as missed, so a stall of either process pauses the run instead of changing it.
+//! The run ends with a SIM_CLOCK carrying the end flag, which lets a firmware started for one
+//! run exit. A real-time run (`--realtime`) sends no clock frame: the firmware keeps its own
+//! clock, as on a bench.
 //!
 //! Everything the host reports about the firmware comes from the bus (LOAD_COMMAND's state,
 //! FW_STATUS), so a run gives the same summary whichever transport carries it. A fail-safe event
@@ -30,8 +40,8 @@ use crate::stage::PowerStage;
 use crate::summary::FailsafeEvent;
 use firmware::driver::Node;
 use firmware::protocol::{
-    decode, encode, Frame, FwStatus, HostControl, Kind, Message, WireMode, WireState,
-    WORST_CASE_FRAME_BITS,
+    decode, encode, AliveCounter, Frame, FwStatus, HostControl, Kind, Message, SimClock, WireMode,
+    WireState, WORST_CASE_FRAME_BITS,
 };
 use firmware::{Corner, Faults, Firmware};
 use models::{PhaseLoads, PlantSample, SimConfig, Simulation};
@@ -188,8 +198,13 @@ pub struct LoopStats {
     pub dropped_frames: u64,
     /// rms of (FW_STATUS estimated − true) piston velocity at the sampling instants, m/s.
     pub velocity_estimate_rms_error_mps: f64,
-    /// Bus load of the run's frames at their worst-case length, % of 1 Mbit/s.
+    /// Bus load of the run's frames at their worst-case length, % of 1 Mbit/s (the damper's real
+    /// traffic: the simulation clock is not part of it).
     pub bus_load_pct: f64,
+    /// SIM_CLOCK frames sent (lockstep only; not in `frames_sent`).
+    pub sim_clock_frames: u64,
+    /// The SIM_CLOCK frames' share of 1 Mbit/s at their worst-case length, %.
+    pub sim_clock_load_pct: f64,
     /// Over SocketCAN: ticks whose LOAD_COMMAND did not arrive within the wait.
     pub missed_commands: u64,
     /// Over SocketCAN: wall time from the first frame sent to the LOAD_COMMAND received, µs
@@ -213,6 +228,40 @@ enum Transport {
         misses_in_row: u32,
     },
 }
+
+/// Lockstep: how long, by default, a host waits (wall time) for a tick's LOAD_COMMAND before the
+/// tick counts as missed, ms (`--command-wait-ms`; also `replay --wait-ms` and `rig-sim`'s
+/// stage). Longer than any stall of a loaded CI machine or an emulated guest (hundreds of ms
+/// seen), short enough that a dead firmware costs seconds, not minutes.
+pub const LOCKSTEP_COMMAND_WAIT_MS: f64 = 2000.0;
+
+/// Lockstep: how long, by default, a process waits (wall time) for its peer's next tick before it
+/// counts the peer as gone for good, ms (`recd firmware --host-lost-ms`; the bench's rig). Longer
+/// than [`LOCKSTEP_COMMAND_WAIT_MS`], so that a peer that is itself waiting for a dead firmware
+/// is not taken for dead.
+pub const LOCKSTEP_PEER_LOST_MS: f64 = 5000.0;
+
+/// A SIM_CLOCK frame at `time_us` (the end of the simulation with `end`), on `corner`'s identifier,
+/// with the sender's next alive counter: what every lockstep sender (the closed loop, the replay
+/// onto a bus, the bench and the simulated rig) puts last in its part of a tick.
+pub fn sim_clock_frame(
+    corner: Corner,
+    counter: &mut AliveCounter,
+    time_us: u64,
+    end: bool,
+) -> Frame {
+    encode(
+        &Message::SimClock(SimClock { time_us, end }),
+        corner,
+        counter.advance(),
+    )
+}
+
+/// A lockstep host with a firmware in another process re-sends its first tick this often while
+/// no LOAD_COMMAND has come (within the command wait): the firmware may have opened its socket
+/// just after the first copy went out. The firmware steps a repeated tick once
+/// ([`firmware::driver`]).
+const FIRST_TICK_RESEND: Duration = Duration::from_millis(100);
 
 /// A closed-loop run in progress.
 pub struct ClosedLoop {
@@ -246,6 +295,9 @@ pub struct ClosedLoop {
     log: Option<crate::log::LogSink>,
     logged_state: WireState,
     pacing: Option<crate::pacing::Pacing>,
+    /// Lockstep: announce the simulation time (SIM_CLOCK) every tick.
+    sim_clock: bool,
+    clock_counter: AliveCounter,
 }
 
 /// Fail-safe events a run keeps (later ones are counted, not kept).
@@ -313,13 +365,18 @@ impl ClosedLoop {
                         });
                     }
                 }
-                let host = CanBus::open(iface)?;
+                let mut host = CanBus::open(iface)?;
+                if !cfg.realtime {
+                    host.set_spin(crate::canbus::LOCKSTEP_SPIN);
+                }
                 let internal = if external {
                     None
                 } else {
-                    // The in-process firmware never falls back to its own clock within a
-                    // lockstep run: the host's samples are its clock.
-                    let node = Node::new(Firmware::new(fw_cfg), tick_us, 3_600_000_000);
+                    // The in-process firmware never falls back to its own clock (lockstep: the
+                    // clock frame is its clock; real time: the samples are), and never loses
+                    // its host, which is this process.
+                    let hour_us = 3_600_000_000;
+                    let node = Node::new(Firmware::new(fw_cfg), tick_us, hour_us, hour_us);
                     Some((CanBus::open(iface)?, Box::new(node)))
                 };
                 Transport::Can {
@@ -360,6 +417,8 @@ impl ClosedLoop {
             log: None,
             logged_state: WireState::Boot,
             pacing: cfg.realtime.then(crate::pacing::Pacing::new),
+            sim_clock: !cfg.realtime,
+            clock_counter: AliveCounter::default(),
         })
     }
 
@@ -586,7 +645,7 @@ impl ClosedLoop {
         self.apply_injections(now_us);
         let sample = *self.sim.last_sample();
 
-        let mut out: heapless::Vec<Frame, 4> = heapless::Vec::new();
+        let mut out: heapless::Vec<Frame, 5> = heapless::Vec::new();
         if let Some(f) = self.host_node_frame(now_us, &sample) {
             let _ = out.push(f);
         }
@@ -594,6 +653,10 @@ impl ClosedLoop {
             let _ = out.push(f);
         }
         self.stats.frames_sent += out.len() as u64;
+        if self.sim_clock {
+            let _ = out.push(self.clock_frame(now_us, false));
+            self.stats.sim_clock_frames += 1;
+        }
         if let Some(log) = &mut self.log {
             for f in &out {
                 log.push(crate::log::Record::Frame {
@@ -628,6 +691,25 @@ impl ClosedLoop {
         }
         self.tick += 1;
         Ok(true)
+    }
+
+    fn clock_frame(&mut self, time_us: u64, end: bool) -> Frame {
+        sim_clock_frame(self.corner, &mut self.clock_counter, time_us, end)
+    }
+
+    /// Ends the run on the bus: in lockstep, a SIM_CLOCK with the end flag at the time reached
+    /// (a firmware started for one run then exits; not logged, as it is not a tick). Call once,
+    /// after the last tick (also when the run was stopped early).
+    pub fn finish(&mut self) -> Result<(), HostError> {
+        if !self.sim_clock {
+            return Ok(());
+        }
+        let end = self.clock_frame(self.tick * self.tick_us(), true);
+        match &mut self.transport {
+            Transport::Loopback { bus, .. } => bus.send_to_firmware(end),
+            Transport::Can { host, .. } => host.send(&end)?,
+        }
+        Ok(())
     }
 
     /// Steps 2–4 of the tick over the transport.
@@ -679,6 +761,8 @@ impl ClosedLoop {
             .map(|p| p.deadline(self.tick + 1, self.tick_us()));
         let firmware_dead = self.firmware_dead;
         let started = self.started;
+        // The first tick to a firmware in another process: re-sent until it answers.
+        let resend_first = self.tick == 0 && self.sim_clock;
         let Transport::Can {
             host,
             internal,
@@ -691,6 +775,7 @@ impl ClosedLoop {
         for f in out {
             host.send(f)?;
         }
+        let resend_first = resend_first && internal.is_none();
         if let Some((sock, node)) = internal {
             if !firmware_dead && !out.is_empty() {
                 // Serve the in-process firmware until it has ticked on this sample.
@@ -703,8 +788,8 @@ impl ClosedLoop {
                     let wall_us = started.elapsed().as_micros() as u64;
                     match sock.recv(left)? {
                         Some(BusEvent::Frame { frame, .. }) => {
-                            if let Some(outbox) = node.on_frame(wall_us, &frame) {
-                                for f in &outbox {
+                            if let Some(tick) = node.on_frame(wall_us, &frame, 0) {
+                                for f in &tick.out {
                                     sock.send(f)?;
                                 }
                                 break;
@@ -729,12 +814,22 @@ impl ClosedLoop {
             *wait
         };
         let deadline = Instant::now() + wait_now;
+        let mut resend_at = Instant::now() + FIRST_TICK_RESEND;
         let mut got_command = false;
         let mut events: heapless::Vec<(Frame, u64), 32> = heapless::Vec::new();
         loop {
-            let left = deadline.saturating_duration_since(Instant::now());
+            let now = Instant::now();
+            if resend_first && !got_command && now >= resend_at {
+                for f in out {
+                    host.send(f)?;
+                }
+                resend_at = now + FIRST_TICK_RESEND;
+            }
+            let left = deadline.saturating_duration_since(now);
             let timeout = if got_command || left.is_zero() {
                 Duration::ZERO
+            } else if resend_first {
+                left.min(resend_at.saturating_duration_since(now))
             } else {
                 left
             };
@@ -823,13 +918,15 @@ impl ClosedLoop {
             0.0
         };
         let t = self.sim.time_s();
-        s.bus_load_pct = if t > 0.0 {
-            (s.frames_sent + s.frames_received) as f64 * f64::from(WORST_CASE_FRAME_BITS)
-                / (t * 1e6)
-                * 100.0
-        } else {
-            0.0
+        let load_pct = |frames: u64| {
+            if t > 0.0 {
+                frames as f64 * f64::from(WORST_CASE_FRAME_BITS) / (t * 1e6) * 100.0
+            } else {
+                0.0
+            }
         };
+        s.bus_load_pct = load_pct(s.frames_sent + s.frames_received);
+        s.sim_clock_load_pct = load_pct(s.sim_clock_frames);
         s.round_trip_us = self.rtt.summary().map(|l| (l.p50, l.p99, l.max));
         if let Some(p) = &self.pacing {
             s.loop_lateness_us = p.lateness().map(|l| (l.p50, l.p99, l.max));

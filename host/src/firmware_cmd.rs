@@ -1,16 +1,21 @@
 //! `recd firmware`: the firmware core as a Linux process on a CAN interface (a virtual ECU).
 //!
-//! It ticks on the samples it receives and on its own clock when they stop
-//! ([`firmware::driver::Node`]), maps controller error frames to the bus fault, and shuts down
-//! cleanly on SIGINT/SIGTERM, printing what it saw (frame counters, state, faults, transitions).
+//! Its clock comes from the bus ([`firmware::driver::Node`]): a lockstep host's SIM_CLOCK
+//! (simulation time; every timeout counts simulation time), or, with no clock on the bus, the
+//! stage's samples with its own clock as the fallback (real time). So one `recd firmware --bus
+//! vcan0` with no flags serves both. Wall time is read for the waits only: `--sample-timeout-ms`
+//! (real time: the own-clock tick) and `--host-lost-ms` (lockstep: a host that sends no clock for
+//! this long is gone; the core faults, `clock_lost`). With `--once` the process serves one
+//! lockstep run and exits when it ends (status 0) or its host is lost (status 1), so that a CI
+//! job never hangs on it. It maps controller error frames to the bus fault, and shuts down cleanly
+//! on SIGINT/SIGTERM, printing what it saw (frame counters, state, faults, transitions).
 
 use crate::canbus::{BusEvent, CanBus};
 use crate::cli::FirmwareArgs;
 use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
-use firmware::driver::Node;
-use firmware::protocol::Kind;
+use firmware::driver::{ClockSource, Ending, Node, Tick};
 use firmware::{Faults, Firmware};
 use serde::Serialize;
 use std::sync::atomic::Ordering;
@@ -54,6 +59,17 @@ pub struct FirmwareSummary {
     pub frames_sent: u32,
     /// Bus error reports received (bus-off, error-passive).
     pub bus_errors: u32,
+    /// Where the ticks came from at the end: `simulation` (a lockstep host's SIM_CLOCK),
+    /// `samples` (real time), `idle`.
+    pub clock: String,
+    /// Lockstep simulations served (each but the first on a fresh core; the counters and the
+    /// state above are the last one's).
+    pub simulations: u32,
+    /// How the last simulation ended: `end_of_simulation`, `clock_lost` (its host stopped
+    /// sending SIM_CLOCK for `--host-lost-ms` of wall time), or null.
+    pub ending: Option<String>,
+    /// Firmware time of the last tick, s.
+    pub last_tick_s: Option<f64>,
     /// The recorded transitions (the last 32), oldest first.
     pub transitions: Vec<TransitionReport>,
 }
@@ -73,6 +89,15 @@ fn names(f: Faults) -> String {
 
 fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> FirmwareSummary {
     let fw: &Firmware = node.firmware();
+    let clock = match node.clock() {
+        ClockSource::Idle => "idle",
+        ClockSource::Samples => "samples",
+        ClockSource::Simulation => "simulation",
+    };
+    let ending = node.ending().map(|e| match e {
+        Ending::EndOfSimulation => "end_of_simulation".to_string(),
+        Ending::ClockLost => "clock_lost".to_string(),
+    });
     let c = fw.counters();
     FirmwareSummary {
         bus: bus.to_string(),
@@ -86,6 +111,10 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
         foreign_frames: c.foreign_frames,
         frames_sent: c.frames_sent,
         bus_errors,
+        clock: clock.to_string(),
+        simulations: node.simulations(),
+        ending,
+        last_tick_s: node.last_tick_us().map(|t| t as f64 * 1e-6),
         transitions: fw
             .transitions()
             .map(|t| TransitionReport {
@@ -101,18 +130,22 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
     }
 }
 
-/// Sends the firmware's frames of one tick, and logs them at that tick's time.
-fn send_logged(
-    bus: &CanBus,
-    log: Option<&mut LogSink>,
-    t_us: u64,
-    frames: &[firmware::Frame],
-) -> Result<(), HostError> {
-    for f in frames {
+/// Sends the firmware's frames of one tick, and logs the tick: its inputs (with their kernel
+/// receive times) and its outputs, at the tick's firmware time (what `replay --verify` re-runs).
+fn send_logged(bus: &CanBus, log: Option<&mut LogSink>, tick: &Tick) -> Result<(), HostError> {
+    for f in &tick.out {
         bus.send(f)?;
     }
     if let Some(log) = log {
-        log.frames_sent(t_us, Dir::FirmwareToHost, frames);
+        for (frame, rx_ns) in &tick.inbound {
+            log.push(Record::Frame {
+                t_us: tick.now_us,
+                dir: Dir::HostToFirmware,
+                frame: *frame,
+                rx_ns: *rx_ns,
+            });
+        }
+        log.frames_sent(tick.now_us, Dir::FirmwareToHost, &tick.out);
     }
     Ok(())
 }
@@ -121,11 +154,16 @@ fn send_logged(
 pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let params = RunParams::load(args.params.as_deref())?;
     let corner = crate::error::parse_corner(args.corner)?;
-    if !(args.sample_timeout_ms.is_finite() && args.sample_timeout_ms > 0.0) {
-        return Err(HostError::BadValue {
-            option: "--sample-timeout-ms",
-            why: format!("{} must be positive", args.sample_timeout_ms),
-        });
+    for (option, ms) in [
+        ("--sample-timeout-ms", args.sample_timeout_ms),
+        ("--host-lost-ms", args.host_lost_ms),
+    ] {
+        if !(ms.is_finite() && ms > 0.0) {
+            return Err(HostError::BadValue {
+                option,
+                why: format!("{ms} must be positive"),
+            });
+        }
     }
     let mut bus = CanBus::open(&args.bus)?;
     // A real-time process: the log drops (and counts) rather than block the loop.
@@ -141,13 +179,16 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             "bus": args.bus,
             "corner": args.corner,
             "sample_timeout_ms": args.sample_timeout_ms,
+            "host_lost_ms": args.host_lost_ms,
+            "once": args.once,
         });
         log.run_params("firmware", &params, fields);
     }
     let mut logged_transitions = 0u32;
     let stop = crate::rt::stop_on_signals()?;
     let fw = Firmware::new(params.firmware_config(corner));
-    let mut node = Node::new(fw, 1000, (args.sample_timeout_ms * 1000.0).round() as u64);
+    let us = |ms: f64| (ms * 1000.0).round() as u64;
+    let mut node = Node::new(fw, 1000, us(args.sample_timeout_ms), us(args.host_lost_ms));
     let started = Instant::now();
     let mut bus_errors = 0u32;
     eprintln!(
@@ -155,6 +196,12 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         args.corner, args.bus
     );
     while !stop.load(Ordering::Relaxed) {
+        // A lockstep host's next tick is polled for before sleeping; in real time, slept for.
+        bus.set_spin(if node.clock() == ClockSource::Simulation {
+            crate::canbus::LOCKSTEP_SPIN
+        } else {
+            Duration::ZERO
+        });
         let wall_us = started.elapsed().as_micros() as u64;
         // Wake at least every 50 ms to notice a signal.
         let timeout_us = node
@@ -164,26 +211,11 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         match bus.recv(Duration::from_micros(timeout_us))? {
             Some(BusEvent::Frame { frame, received }) => {
                 let wall_us = started.elapsed().as_micros() as u64;
-                let t_us = node.next_now_us();
                 let rx_ns = received
                     .duration_since(std::time::UNIX_EPOCH)
                     .map_or(0, |d| d.as_nanos() as u64);
-                let out = node.on_frame(wall_us, &frame);
-                if let Some(log) = &mut log {
-                    // Only what the firmware takes in: its own kinds for its corner.
-                    if Kind::from_id(frame.id, corner)
-                        .is_some_and(|k| !matches!(k, Kind::LoadCommand | Kind::FwStatus))
-                    {
-                        log.push(Record::Frame {
-                            t_us,
-                            dir: Dir::HostToFirmware,
-                            frame,
-                            rx_ns,
-                        });
-                    }
-                }
-                if let Some(out) = out {
-                    send_logged(&bus, log.as_mut(), t_us, &out)?;
+                if let Some(tick) = node.on_frame(wall_us, &frame, rx_ns) {
+                    send_logged(&bus, log.as_mut(), &tick)?;
                 }
             }
             Some(BusEvent::Error(e)) => {
@@ -194,9 +226,8 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             Some(BusEvent::Ignored) => {}
             None => {
                 let wall_us = started.elapsed().as_micros() as u64;
-                if let Some(out) = node.poll(wall_us) {
-                    let t_us = node.last_tick_us().unwrap_or(0);
-                    send_logged(&bus, log.as_mut(), t_us, &out)?;
+                if let Some(tick) = node.poll(wall_us) {
+                    send_logged(&bus, log.as_mut(), &tick)?;
                 }
             }
         }
@@ -221,6 +252,9 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
                 logged_transitions = total;
             }
         }
+        if args.once && node.ending().is_some() {
+            break;
+        }
     }
     let summary = summary(
         &node,
@@ -244,8 +278,9 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
 /// The text form.
 pub fn to_text(s: &FirmwareSummary) -> String {
     let mut out = format!(
-        "firmware corner {} on {}: {:.1} s, state {}, faults {}\n  frames received {} (accepted {}, foreign {}), sent {}, E2E errors {}, bus errors {}\n",
-        s.corner, s.bus, s.wall_time_s, s.state, s.faults, s.frames_received, s.frames_accepted, s.foreign_frames, s.frames_sent, s.e2e_errors, s.bus_errors
+        "firmware corner {} on {}: {:.1} s, state {}, faults {}\n  frames received {} (accepted {}, foreign {}), sent {}, E2E errors {}, bus errors {}\n  clock {}, {} simulations, last ended: {}\n",
+        s.corner, s.bus, s.wall_time_s, s.state, s.faults, s.frames_received, s.frames_accepted, s.foreign_frames, s.frames_sent, s.e2e_errors, s.bus_errors,
+        s.clock, s.simulations, s.ending.as_deref().unwrap_or("-")
     );
     for t in &s.transitions {
         out.push_str(&format!(

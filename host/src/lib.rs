@@ -70,11 +70,22 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
         }
         Command::Firmware(args) => {
             let summary = firmware_cmd::run(&args)?;
-            Ok(if args.json {
+            let out = if args.json {
                 json(&summary)
             } else {
                 firmware_cmd::to_text(&summary)
-            })
+            };
+            if args.once && summary.ending.as_deref() == Some("clock_lost") {
+                return Err(HostError::FailedWithReport {
+                    stdout: out,
+                    message: format!(
+                        "recd firmware --once: the lockstep host was lost (no SIM_CLOCK for {} ms of wall time); the firmware faulted (clock_lost, short circuit) at t = {:.3} s",
+                        args.host_lost_ms,
+                        summary.last_tick_s.unwrap_or(0.0)
+                    ),
+                });
+            }
+            Ok(out)
         }
         Command::Bench(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
@@ -90,11 +101,16 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                     why: format!("{} must be in 0–100", args.hil_wait_ms),
                 });
             }
-            if !(args.feedback_timeout_ms.is_finite() && args.feedback_timeout_ms > 0.0) {
-                return Err(HostError::BadValue {
-                    option: "--feedback-timeout-ms",
-                    why: format!("{} must be positive", args.feedback_timeout_ms),
-                });
+            for (option, ms) in [
+                ("--feedback-timeout-ms", args.feedback_timeout_ms),
+                ("--rig-lost-ms", args.rig_lost_ms),
+            ] {
+                if !(ms.is_finite() && ms > 0.0) {
+                    return Err(HostError::BadValue {
+                        option,
+                        why: format!("{ms} must be positive"),
+                    });
+                }
             }
             let s = rig_cmd::bench(&rig_cmd::BenchOptions {
                 bus: args.bus.clone(),
@@ -110,6 +126,9 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 seed: args.seed,
                 quiet: args.json,
                 hil_wait: std::time::Duration::from_secs_f64(args.hil_wait_ms * 1e-3),
+                lockstep: args
+                    .lockstep
+                    .then(|| std::time::Duration::from_secs_f64(args.rig_lost_ms * 1e-3)),
             })?;
             let out = if args.json {
                 json(&s)
@@ -145,7 +164,24 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
         Command::RigSim(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
             let params = params::RunParams::load(args.params.as_deref())?;
-            rig_cmd::rig_sim(&args.bus, args.rig_bus.as_deref(), corner, &params)
+            let ms = |option: &'static str, ms: f64| {
+                if ms.is_finite() && ms > 0.0 {
+                    Ok(std::time::Duration::from_secs_f64(ms * 1e-3))
+                } else {
+                    Err(HostError::BadValue {
+                        option,
+                        why: format!("{ms} must be positive"),
+                    })
+                }
+            };
+            rig_cmd::rig_sim(&rig_cmd::RigSimOptions {
+                bus: args.bus.clone(),
+                rig_bus: args.rig_bus.clone(),
+                corner,
+                params,
+                command_wait: ms("--command-wait-ms", args.command_wait_ms)?,
+                host_lost: ms("--host-lost-ms", args.host_lost_ms)?,
+            })
         }
         Command::Params => Ok(format!(
             "# recd default parameters (REC values: calibration of the shipped FE table)\n{}\n",

@@ -10,12 +10,13 @@
 
 use crate::canbus::{BusEvent, CanBus};
 use crate::cli::ReplayArgs;
+use crate::closed_loop::sim_clock_frame;
 use crate::error::HostError;
 use crate::log::{ros1, Backpressure, Dir, LogSink};
 use crate::mcap_stream::Event;
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
-use firmware::protocol::Kind;
+use firmware::protocol::{AliveCounter, Kind};
 use firmware::{CanId, Corner, Firmware, Frame};
 use serde::Serialize;
 use std::path::Path;
@@ -111,11 +112,9 @@ pub fn parse_candump_line(line: &str) -> Result<(u64, Frame), String> {
 
 fn direction(frame: &Frame, corner: Corner) -> Option<Dir> {
     match Kind::from_id(frame.id, corner)? {
-        Kind::PhaseVoltage | Kind::PhaseCurrent | Kind::HostControl | Kind::StageStatus => {
-            Some(Dir::HostToFirmware)
-        }
+        k if k.firmware_input() => Some(Dir::HostToFirmware),
         Kind::LoadCommand | Kind::FwStatus => Some(Dir::FirmwareToHost),
-        Kind::RigSetpoint | Kind::RigFeedback => None,
+        _ => None,
     }
 }
 
@@ -726,7 +725,12 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                             }
                             collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
                             wait_until(t0 + Duration::from_micros(t_us));
-                            for f in inbound {
+                            // Real time: the firmware keeps its own clock, as on a bench; a
+                            // lockstep log's clock frames are not played.
+                            for f in inbound
+                                .iter()
+                                .filter(|f| Kind::from_id(f.id, corner) != Some(Kind::SimClock))
+                            {
                                 bus.send(f)?;
                             }
                             if k % 100 == 0 {
@@ -753,10 +757,20 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                     verdict.compare_one(args.show, summary.sim_time_s, None, Some(extra));
                 }
             } else {
+                // Lockstep: this replay is the firmware's host and announces the log's times
+                // (its own SIM_CLOCK after each tick's frames; a logged clock is not re-sent,
+                // and a log made in real time gets one too), then ends the simulation.
+                let mut clock = AliveCounter::default();
+                let mut last_t_us = 0;
                 for (t_us, inbound, logged) in ticks.iter() {
-                    for f in inbound {
+                    for f in inbound
+                        .iter()
+                        .filter(|f| Kind::from_id(f.id, corner) != Some(Kind::SimClock))
+                    {
                         bus.send(f)?;
                     }
+                    bus.send(&sim_clock_frame(corner, &mut clock, t_us, false))?;
+                    last_t_us = t_us;
                     // Collect this corner's outbound frames until the tick's count is in, or the
                     // wait is over.
                     let deadline = Instant::now() + Duration::from_secs_f64(args.wait_ms * 1e-3);
@@ -778,6 +792,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                     }
                     compare(&mut verdict, t_us, inbound, logged, &got);
                 }
+                bus.send(&sim_clock_frame(corner, &mut clock, last_t_us, true))?;
             }
         }
     }

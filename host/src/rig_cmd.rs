@@ -9,13 +9,14 @@
 //! where it is (zero velocity) and exits with status 1, reporting how quickly it stopped.
 
 use crate::canbus::{BusEvent, CanBus, FrameBus};
+use crate::closed_loop::sim_clock_frame;
 use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::pacing::Pacing;
 use crate::params::RunParams;
 use crate::stage::PowerStage;
 use firmware::protocol::{
-    decode, encode, HostControl, Kind, Message, RigFeedback, RigSetpoint, WireMode,
+    decode, encode, AliveCounter, HostControl, Kind, Message, RigFeedback, RigSetpoint, WireMode,
 };
 use firmware::{Corner, Frame};
 use models::rig::KinematicRig;
@@ -324,6 +325,10 @@ pub struct BenchOptions {
     pub quiet: bool,
     /// Quarter-car: the longest a tick waits for the feedback to the last setpoint.
     pub hil_wait: Duration,
+    /// Lockstep on the simulation clock (with `recd rig-sim`): each tick ends with SIM_CLOCK on
+    /// the rig bus and waits for the rig's feedback, up to this wall time before the rig counts as
+    /// lost. None: real time (a real rig).
+    pub lockstep: Option<Duration>,
 }
 
 /// How long a quarter-car tick waits by default for the feedback to the last setpoint before it
@@ -486,6 +491,55 @@ fn send_logged(
     Ok(())
 }
 
+/// One lockstep tick's exchange with the rig (see [`lockstep_exchange`]).
+struct LockstepStep {
+    /// Simulation time of the tick, ms.
+    t_ms: u64,
+    /// How long (wall time) the rig may take before it counts as lost.
+    lost: Duration,
+    /// The bench's log time of the tick, µs.
+    log_t_us: u64,
+    /// Whether the tick is in the measuring window.
+    in_window: bool,
+}
+
+/// Lockstep: ends the bench's part of a tick with SIM_CLOCK on the rig bus (after the setpoint)
+/// and waits for the rig's RIG_FEEDBACK to it, taking in what arrives; then what the firmware sent
+/// on the damper bus (its FW_STATUS of the tick came before the LOAD_COMMAND the rig waited for,
+/// which came before the feedback). False when no feedback came within `step.lost`.
+fn lockstep_exchange<'o>(
+    damper: &mut (dyn FrameBus + 'o),
+    rig: Option<&mut (dyn FrameBus + 'o)>,
+    corner: Corner,
+    counter: &mut AliveCounter,
+    acc: &mut BenchAcc,
+    log: &mut Option<LogSink>,
+    step: LockstepStep,
+) -> Result<bool, HostError> {
+    let rig: &mut (dyn FrameBus + 'o) = match rig {
+        Some(r) => r,
+        None => &mut *damper,
+    };
+    rig.send_frame(&sim_clock_frame(corner, counter, step.t_ms * 1000, false))?;
+    let before = acc.feedback_frames;
+    let until = Instant::now() + step.lost;
+    while acc.feedback_frames == before {
+        let left = until.saturating_duration_since(Instant::now());
+        let Some(ev) = (if left.is_zero() {
+            None
+        } else {
+            rig.recv_wait(left)?
+        }) else {
+            return Ok(false);
+        };
+        take_event(acc, log.as_mut(), ev, step.log_t_us, corner, step.in_window);
+    }
+    while let Some(ev) = damper.try_recv()? {
+        take_event(acc, log.as_mut(), ev, step.log_t_us, corner, step.in_window);
+    }
+    Ok(true)
+}
+
 /// Runs `recd bench`: the loop runs on the real-time thread ([`crate::rt`]).
 pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     // Bad input is reported before any bus is opened.
@@ -496,7 +550,19 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
             why: format!("{} s must exceed the two {RAMP_S} s ramps", o.duration_s),
         });
     }
+    if o.lockstep.is_some() && o.rig_bus.as_ref().is_none_or(|r| *r == o.bus) {
+        return Err(HostError::BadValue {
+            option: "--lockstep",
+            why: "the rig needs a bus of its own (--rig-bus): the firmware must see only the rig's relayed clock".into(),
+        });
+    }
     let (mut damper, mut rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
+    if o.lockstep.is_some() {
+        damper.set_spin(crate::canbus::LOCKSTEP_SPIN);
+        if let Some(r) = &mut rig {
+            r.set_spin(crate::canbus::LOCKSTEP_SPIN);
+        }
+    }
     bench_on(o, &mut damper, rig.as_mut().map(|r| r as &mut dyn FrameBus))
 }
 
@@ -574,11 +640,16 @@ pub fn bench_on<'a>(
         state_at_start: None,
     };
     let options = crate::rt::RtOptions {
-        fifo: o.rt_priority,
+        fifo: o.rt_priority && o.lockstep.is_none(),
         total_ticks: ticks,
         quiet: o.quiet,
     };
     let mut stale_force_ticks = 0u64;
+    // Lockstep: the clock's alive counter; whether the last tick's feedback failed to come; the
+    // tick (counted from the start of arming, in ms of simulation time) of the last feedback.
+    let mut ctr_clock = AliveCounter::default();
+    let mut fb_lost = false;
+    let mut last_fb_tick: Option<u64> = None;
     let (result, _notes) =
         crate::rt::run(options, &stop, |ctx| -> Result<(Pacing, u64), HostError> {
             let mut pacing = Pacing::new();
@@ -594,7 +665,9 @@ pub fn bench_on<'a>(
                 if ctx.stop_requested() {
                     return Ok((pacing, arm));
                 }
-                pacing.wait(arm, 1000);
+                if o.lockstep.is_none() {
+                    pacing.wait(arm, 1000);
+                }
                 for b in [Some(&mut *damper), rig.as_deref_mut()]
                     .into_iter()
                     .flatten()
@@ -626,6 +699,21 @@ pub fn bench_on<'a>(
                     ))?;
                     ctr_hc = (ctr_hc + 1) & 0x0F;
                 }
+                if let Some(lost) = o.lockstep {
+                    let step = LockstepStep {
+                        t_ms: arm,
+                        lost,
+                        log_t_us: 0,
+                        in_window: false,
+                    };
+                    let (d, r) = (&mut *damper, rig.as_deref_mut());
+                    if lockstep_exchange(d, r, corner, &mut ctr_clock, &mut acc, &mut None, step)? {
+                        last_fb_tick = Some(arm);
+                    } else {
+                        fb_lost = true;
+                        break;
+                    }
+                }
                 arm += 1;
             }
             acc.arming = false;
@@ -636,7 +724,9 @@ pub fn bench_on<'a>(
                 if ctx.stop_requested() {
                     break;
                 }
-                pacing.wait(arm + k, 1000);
+                if o.lockstep.is_none() {
+                    pacing.wait(arm + k, 1000);
+                }
                 let t = k as f64 * 1e-3;
                 let t_us = k * 1000;
                 if k % 100 == 0 {
@@ -659,27 +749,36 @@ pub fn bench_on<'a>(
                 // Feedback watchdog (after a start-up grace of 100 ms): the timeout is the longest the
                 // rig may move without feedback, so the hold goes out now if waiting for the next
                 // tick's deadline would exceed it (late only by this tick's own lateness).
+                // Lockstep: the rig is lost when the last tick's feedback did not come.
                 let next_tick = pacing.deadline(arm + k + 1, 1000);
-                let lost = match acc.last_feedback {
-                    Some(at) => {
+                let lost = match (o.lockstep, acc.last_feedback) {
+                    (Some(_), _) => fb_lost,
+                    (None, Some(at)) => {
                         next_tick.saturating_duration_since(at).as_secs_f64() * 1e3
                             > o.feedback_timeout_ms
                     }
-                    None => k > 100,
+                    (None, None) => k > 100,
                 };
                 if lost {
                     // Hold where the rig was last sent, at once (before any HIL work of this tick).
                     let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
                     send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, hold)?;
                     let now = Instant::now();
-                    acc.stopped_feedback = Some(acc.last_feedback.map_or(f64::INFINITY, |at| {
-                        now.saturating_duration_since(at).as_secs_f64() * 1e3
-                    }));
-                    acc.hold_lateness_ms = Some(
-                        now.saturating_duration_since(pacing.deadline(arm + k, 1000))
-                            .as_secs_f64()
-                            * 1e3,
-                    );
+                    if o.lockstep.is_some() {
+                        // In simulation time: ms from the tick of the last feedback to this one.
+                        acc.stopped_feedback =
+                            Some(last_fb_tick.map_or(f64::INFINITY, |t| (arm + k - t) as f64));
+                    } else {
+                        acc.stopped_feedback =
+                            Some(acc.last_feedback.map_or(f64::INFINITY, |at| {
+                                now.saturating_duration_since(at).as_secs_f64() * 1e3
+                            }));
+                        acc.hold_lateness_ms = Some(
+                            now.saturating_duration_since(pacing.deadline(arm + k, 1000))
+                                .as_secs_f64()
+                                * 1e3,
+                        );
+                    }
                     break;
                 }
                 // The command: the profile, or the quarter car driven by the measured force.
@@ -689,7 +788,7 @@ pub fn bench_on<'a>(
                         // a delay in the loop (and enough of it destabilises the wheel hop), so wait
                         // for it a little; a tick that runs late (catching up) waits the same way,
                         // which keeps the loop at one tick of delay in simulated time.
-                        if k > 0 && acc.feedback_frames == fb_at_send {
+                        if k > 0 && acc.feedback_frames == fb_at_send && o.lockstep.is_none() {
                             // Sleep on the rig's bus (a simulated rig may share the CPU).
                             let until = Instant::now() + o.hil_wait;
                             let rig_bus: &mut dyn FrameBus = match rig.as_deref_mut() {
@@ -756,6 +855,26 @@ pub fn bench_on<'a>(
                     send_logged(&*damper, &mut log, t_us, hc_frame)?;
                     ctr_hc = (ctr_hc + 1) & 0x0F;
                 }
+                if let Some(lost) = o.lockstep {
+                    let step = LockstepStep {
+                        t_ms: arm + k,
+                        lost,
+                        log_t_us: t_us,
+                        in_window,
+                    };
+                    let (d, r) = (&mut *damper, rig.as_deref_mut());
+                    if lockstep_exchange(d, r, corner, &mut ctr_clock, &mut acc, &mut log, step)? {
+                        last_fb_tick = Some(arm + k);
+                    } else {
+                        fb_lost = true;
+                    }
+                }
+            }
+            if o.lockstep.is_some() {
+                // The end of the simulation, relayed by the rig to the firmware.
+                let end_us = last_fb_tick.map_or(0, |t| (t + 1) * 1000);
+                let end = sim_clock_frame(corner, &mut ctr_clock, end_us, true);
+                rig.as_deref().unwrap_or(&*damper).send_frame(&end)?;
             }
             Ok((pacing, arm))
         })?;
@@ -824,84 +943,264 @@ pub fn bench_on<'a>(
 /// timeout, above the jitter of a loaded machine.
 pub const OWN_TICK: Duration = Duration::from_millis(3);
 
+/// How long the simulated rig waits, after a first setpoint, for the SIM_CLOCK of a lockstep
+/// bench before it takes the bench for a real-time one (which sends its next setpoint 1 ms
+/// later: that decides it sooner). Long against a stall of the bench between its two frames.
+pub const DECIDE: Duration = Duration::from_millis(500);
+
+/// What `recd rig-sim` runs.
+#[derive(Debug, Clone)]
+pub struct RigSimOptions {
+    /// The damper's bus (the simulated stage and the firmware).
+    pub bus: String,
+    /// The rig's bus (None: the damper's).
+    pub rig_bus: Option<String>,
+    /// Corner.
+    pub corner: Corner,
+    /// Damper and stage parameters.
+    pub params: RunParams,
+    /// Lockstep: the longest the stage waits (wall time) for the firmware's LOAD_COMMAND.
+    pub command_wait: Duration,
+    /// Lockstep: a bench that sends no SIM_CLOCK for this long (wall time) is gone.
+    pub host_lost: Duration,
+}
+
+/// The simulated rig, damper and stage between their buses.
+struct RigSim {
+    damper: CanBus,
+    rig: Option<CanBus>,
+    corner: Corner,
+    stage: PowerStage,
+    kin: KinematicRig,
+    /// Where the actuator is (the last setpoint reached), m.
+    z_m: f64,
+    /// The damper's state at the end of the last rig tick (what the stage samples next, lockstep).
+    sample: PlantSample,
+    /// The setpoint of the tick under way.
+    setpoint_m: Option<f64>,
+    ctr_fb: AliveCounter,
+    ctr_clock: AliveCounter,
+    ticks: u64,
+    /// Lockstep: consecutive ticks whose LOAD_COMMAND did not come within the wait.
+    misses_in_row: u32,
+    /// Lockstep: the time of the last clock, µs.
+    last_clock_us: Option<u64>,
+    params: RunParams,
+}
+
+/// How `rig-sim` is being driven.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RigClock {
+    /// No bench yet (or the last lockstep bench ended): no tick.
+    Idle,
+    /// A first RIG_SETPOINT came, no SIM_CLOCK yet: lockstep if one follows, else real time.
+    Deciding {
+        /// When the setpoint came.
+        since: Instant,
+    },
+    /// A real-time bench: one rig tick per RIG_SETPOINT, own ticks after [`OWN_TICK`] without.
+    Setpoints {
+        /// When the last rig tick ran.
+        last: Instant,
+    },
+    /// A lockstep bench: one rig tick per SIM_CLOCK on the rig bus, at its time.
+    Simulation {
+        /// When the last clock came.
+        last: Instant,
+    },
+}
+
 /// Runs `recd rig-sim` until SIGINT/SIGTERM: the rig follows RIG_SETPOINT, the REC damper on it
 /// is loaded by the simulated power stage, which talks to the firmware on the damper bus.
 ///
-/// The simulated rig is setpoint-synchronous, as the firmware is sample-synchronous: each
-/// RIG_SETPOINT is one 1 ms rig tick (the actuator moves from the previous setpoint to this one),
-/// so the simulated physics does not depend on the delivery jitter of the frames. Without
-/// setpoints for [`OWN_TICK`] it ticks on its own clock, holding its position, so the stage
-/// keeps sampling within the firmware's sensor timeout (and shorts by itself if the firmware
-/// goes quiet).
-pub fn rig_sim(
-    bus: &str,
-    rig_bus: Option<&str>,
-    corner: Corner,
-    params: &RunParams,
-) -> Result<String, HostError> {
-    let (mut damper, mut rig) = open_buses(bus, rig_bus)?;
+/// **Real time** (a bench without SIM_CLOCK, as a real rig): the simulated rig is
+/// setpoint-synchronous, as the firmware is sample-synchronous: each RIG_SETPOINT is one 1 ms rig
+/// tick (the actuator moves from the previous setpoint to this one), so the simulated physics
+/// does not depend on the delivery jitter of the frames. Without setpoints for [`OWN_TICK`] it
+/// ticks on its own clock, holding its position, so the stage keeps sampling within the
+/// firmware's sensor timeout (and shorts by itself if the firmware goes quiet). The stage takes
+/// the LOAD_COMMANDs that have arrived, as a real stage does.
+///
+/// **Lockstep** (`recd bench --lockstep`: a SIM_CLOCK after each RIG_SETPOINT on the rig bus):
+/// the rig ticks at the clock's time, and its stage runs the closed loop's order
+/// ([`crate::closed_loop`]): it samples the damper at `t_k` and sends STAGE_STATUS, PHASE_VOLTAGE,
+/// PHASE_CURRENT and the clock (relayed to the firmware, which steps on it), waits for the
+/// tick's LOAD_COMMAND (up to `command_wait`; after three misses it stops waiting until one comes),
+/// applies the previous command over `[t_k, t_k+1]` (or short circuit after the stage's timeout,
+/// in simulation time), integrates, and answers RIG_FEEDBACK. Nothing then depends on how fast
+/// the processes run. The bench's end of simulation is relayed to the firmware.
+pub fn rig_sim(o: &RigSimOptions) -> Result<String, HostError> {
+    let (damper, rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
     let stop = crate::rt::stop_on_signals()?;
-    let mut stage = PowerStage::new(params.stage_params(), corner);
-    let mut kin = KinematicRig::new(params.models.rec, 4);
-    let mut z_prev = 0.0f64;
-    let mut ctr_fb = 0u8;
-    let mut k = 0u64;
-    let mut last_tick = Instant::now();
+    let mut sim = RigSim {
+        damper,
+        rig,
+        corner: o.corner,
+        stage: PowerStage::new(o.params.stage_params(), o.corner),
+        kin: KinematicRig::new(o.params.models.rec, 4),
+        z_m: 0.0,
+        sample: PlantSample::default(),
+        setpoint_m: None,
+        ctr_fb: AliveCounter::default(),
+        ctr_clock: AliveCounter::default(),
+        ticks: 0,
+        misses_in_row: 0,
+        last_clock_us: None,
+        params: o.params,
+    };
+    let mut clock = RigClock::Idle;
     eprintln!(
-        "recd rig-sim: damper bus {bus}, rig bus {}: ready",
-        rig_bus.unwrap_or(bus)
+        "recd rig-sim: damper bus {}, rig bus {}: ready",
+        o.bus,
+        o.rig_bus.as_deref().unwrap_or(&o.bus)
     );
     while !stop.load(Ordering::Relaxed) {
-        // Wait for the next setpoint (or the own-clock tick).
-        let mut setpoint = None;
-        let until = last_tick + OWN_TICK;
-        while setpoint.is_none() {
-            let left = until.saturating_duration_since(Instant::now());
-            let wait = left.min(Duration::from_millis(1));
-            let mut inbox: heapless::Vec<Frame, 64> = heapless::Vec::new();
-            let source = rig.as_mut().unwrap_or(&mut damper);
-            if let Some(BusEvent::Frame { frame, .. }) = source.recv(wait)? {
-                let _ = inbox.push(frame);
-            }
-            if rig.is_some() {
-                while let Some(ev) = damper.recv(Duration::ZERO)? {
-                    if let BusEvent::Frame { frame, .. } = ev {
-                        if inbox.push(frame).is_err() {
-                            break;
-                        }
-                    }
+        let lockstep = matches!(clock, RigClock::Simulation { .. });
+        let spin = if lockstep {
+            crate::canbus::LOCKSTEP_SPIN
+        } else {
+            Duration::ZERO
+        };
+        sim.damper.set_spin(spin);
+        if let Some(r) = &mut sim.rig {
+            r.set_spin(spin);
+        }
+        // Wait (at most 1 ms at a time, to notice a signal) for the rig bus.
+        let wait = match clock {
+            RigClock::Setpoints { last } => (last + OWN_TICK)
+                .saturating_duration_since(Instant::now())
+                .min(Duration::from_millis(1)),
+            _ => Duration::from_millis(1),
+        };
+        let event = sim.rig.as_mut().unwrap_or(&mut sim.damper).recv(wait)?;
+        if sim.rig.is_some() {
+            sim.take_damper_frames()?;
+        }
+        let frame = match event {
+            Some(BusEvent::Frame { frame, .. }) => Some(frame),
+            _ => None,
+        };
+        // A rig sharing the damper's bus: the LOAD_COMMANDs come this way.
+        if let (None, Some(f)) = (&sim.rig, &frame) {
+            let now_us = sim.ticks * 1000;
+            sim.stage_frame(f, now_us);
+        }
+        let message = frame
+            .and_then(|f| decode(&f, o.corner).ok())
+            .map(|d| d.message);
+        match (clock, message) {
+            (_, Some(Message::SimClock(c))) if c.end => {
+                if lockstep {
+                    let end = sim_clock_frame(o.corner, &mut sim.ctr_clock, c.time_us, true);
+                    sim.damper.send(&end)?;
                 }
+                clock = RigClock::Idle;
             }
-            for f in &inbox {
-                match Kind::from_id(f.id, corner) {
-                    Some(Kind::LoadCommand) => stage.on_frame(k * 1000, f),
-                    Some(Kind::RigSetpoint) => {
-                        if let Ok(Message::RigSetpoint(s)) = decode(f, corner).map(|d| d.message) {
-                            setpoint = Some(f64::from(s.displacement_m()));
-                        }
-                    }
-                    _ => {}
+            (_, Some(Message::SimClock(c))) => {
+                // A new lockstep run starts from rest with a fresh stage, as a power cycle does,
+                // so that it does not depend on what ran before.
+                let new_run = !lockstep || sim.last_clock_us.is_some_and(|t| c.time_us < t);
+                if new_run {
+                    sim.power_cycle();
                 }
+                clock = RigClock::Simulation {
+                    last: Instant::now(),
+                };
+                sim.lockstep_tick(c.time_us, o.command_wait)?;
             }
-            if left.is_zero() || stop.load(Ordering::Relaxed) {
-                break;
+            (RigClock::Simulation { .. }, Some(Message::RigSetpoint(sp))) => {
+                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
+            }
+            (RigClock::Simulation { last }, _) if last.elapsed() > o.host_lost => {
+                eprintln!(
+                    "recd rig-sim: no SIM_CLOCK from the bench for {:.1} s: lockstep ended",
+                    o.host_lost.as_secs_f64()
+                );
+                clock = RigClock::Idle;
+            }
+            (RigClock::Simulation { .. }, _) => {}
+            // The first setpoint: a lockstep bench follows it with its clock at once, a real-time
+            // bench with the next setpoint a tick later.
+            (RigClock::Idle, Some(Message::RigSetpoint(sp))) => {
+                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
+                clock = RigClock::Deciding {
+                    since: Instant::now(),
+                };
+            }
+            (_, Some(Message::RigSetpoint(sp))) => {
+                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
+                sim.realtime_tick()?;
+                clock = RigClock::Setpoints {
+                    last: Instant::now(),
+                };
+            }
+            (RigClock::Setpoints { last: since }, _) if since.elapsed() >= OWN_TICK => {
+                sim.realtime_tick()?;
+                clock = RigClock::Setpoints {
+                    last: Instant::now(),
+                };
+            }
+            (RigClock::Deciding { since }, _) if since.elapsed() >= DECIDE => {
+                sim.realtime_tick()?;
+                clock = RigClock::Setpoints {
+                    last: Instant::now(),
+                };
+            }
+            _ => {}
+        }
+    }
+    Ok(format!("recd rig-sim: {} rig ticks\n", sim.ticks))
+}
+
+impl RigSim {
+    /// The rig at rest with a fresh stage and damper (the setpoint under way kept).
+    fn power_cycle(&mut self) {
+        self.stage = PowerStage::new(self.params.stage_params(), self.corner);
+        self.kin = KinematicRig::new(self.params.models.rec, 4);
+        self.z_m = 0.0;
+        self.sample = PlantSample::default();
+        self.ctr_fb = AliveCounter::default();
+        self.ctr_clock = AliveCounter::default();
+        self.misses_in_row = 0;
+        self.last_clock_us = None;
+    }
+
+    /// A frame from the damper bus: a LOAD_COMMAND goes to the stage (true if it was one).
+    fn stage_frame(&mut self, f: &Frame, now_us: u64) -> bool {
+        if Kind::from_id(f.id, self.corner) == Some(Kind::LoadCommand) {
+            self.stage.on_frame(now_us, f);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Takes what has arrived on the damper bus (a rig bus of its own: the damper's is apart).
+    fn take_damper_frames(&mut self) -> Result<(), HostError> {
+        let now_us = self.ticks * 1000;
+        while let Some(ev) = self.damper.recv(Duration::ZERO)? {
+            if let BusEvent::Frame { frame, .. } = ev {
+                self.stage_frame(&frame, now_us);
             }
         }
-        last_tick = Instant::now();
-        let now_us = k * 1000;
-        let loads: PhaseLoads = stage.loads_for_interval(now_us);
-        // The actuator moves from the previous setpoint to this one over the tick.
-        let (z0, z1) = (z_prev, setpoint.unwrap_or(z_prev));
+        Ok(())
+    }
+
+    /// Moves the actuator from where it is to this tick's setpoint over `[t0, t0 + 1 ms]` with
+    /// the stage's loads, and answers RIG_FEEDBACK.
+    fn integrate(&mut self, now_us: u64) -> Result<(), HostError> {
+        let loads: PhaseLoads = self.stage.loads_for_interval(now_us);
+        let (z0, z1) = (self.z_m, self.setpoint_m.take().unwrap_or(self.z_m));
         let v = (z1 - z0) / 1e-3;
         let t0 = now_us as f64 * 1e-6;
-        let s = kin.step(
+        let s = self.kin.step(
             t0,
             1e-3,
             |t| (z0 + (z1 - z0) * ((t - t0) / 1e-3).clamp(0.0, 1.0), v),
             &loads,
         );
-        z_prev = z1;
-        let sample = PlantSample {
+        self.z_m = z1;
+        self.sample = PlantSample {
             piston_position_m: s.piston_position_m,
             piston_velocity_mps: s.piston_velocity_mps,
             damper_force_n: s.force_n,
@@ -914,21 +1213,63 @@ pub fn rig_sim(
             damper_power_w: s.force_n * s.piston_velocity_mps,
             ..PlantSample::default()
         };
-        for f in stage.sense(now_us, &sample) {
-            damper.send(&f)?;
-        }
-        stage.end_tick(1e-3, &sample);
         let fb = Message::RigFeedback(RigFeedback::from_si(
             s.force_n as f32,
             s.piston_position_m as f32,
         ));
-        rig.as_ref()
-            .unwrap_or(&damper)
-            .send(&encode(&fb, corner, ctr_fb))?;
-        ctr_fb = (ctr_fb + 1) & 0x0F;
-        k += 1;
+        self.rig.as_ref().unwrap_or(&self.damper).send(&encode(
+            &fb,
+            self.corner,
+            self.ctr_fb.advance(),
+        ))?;
+        self.ticks += 1;
+        Ok(())
     }
-    Ok(format!("recd rig-sim: {k} rig ticks\n"))
+
+    /// A real-time rig tick (its own time base: one tick a setpoint): integrate with the command
+    /// the stage holds, then sample the new state.
+    fn realtime_tick(&mut self) -> Result<(), HostError> {
+        let now_us = self.ticks * 1000;
+        self.integrate(now_us)?;
+        for f in self.stage.sense(now_us, &self.sample) {
+            self.damper.send(&f)?;
+        }
+        self.stage.end_tick(1e-3, &self.sample);
+        Ok(())
+    }
+
+    /// A lockstep rig tick at the bench's simulation time `now_us` (see [`rig_sim`]).
+    fn lockstep_tick(&mut self, now_us: u64, wait: Duration) -> Result<(), HostError> {
+        self.last_clock_us = Some(now_us);
+        for f in self.stage.sense(now_us, &self.sample) {
+            self.damper.send(&f)?;
+        }
+        let clock = sim_clock_frame(self.corner, &mut self.ctr_clock, now_us, false);
+        self.damper.send(&clock)?;
+        let wait = if self.misses_in_row >= 3 {
+            Duration::ZERO
+        } else {
+            wait
+        };
+        let until = Instant::now() + wait;
+        let mut got = false;
+        while !got {
+            let left = until.saturating_duration_since(Instant::now());
+            match self.damper.recv(left)? {
+                Some(BusEvent::Frame { frame, .. }) => got = self.stage_frame(&frame, now_us),
+                Some(_) => {}
+                None => break,
+            }
+        }
+        self.misses_in_row = if got {
+            0
+        } else {
+            self.misses_in_row.saturating_add(1)
+        };
+        self.integrate(now_us)?;
+        self.stage.end_tick(1e-3, &self.sample);
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -234,6 +234,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             }
             progress.finish();
         }
+        run.finish()?;
         let stats = run.stats();
         log = run.take_log();
         (run.sim().clone(), Some(stats), Some(controller.name()))
@@ -295,6 +296,8 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             .loop_lateness_us
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),
         bus_load_pct: stats.bus_load_pct,
+        sim_clock_frames: stats.sim_clock_frames,
+        sim_clock_load_pct: stats.sim_clock_load_pct,
         velocity_estimate_rms_error_mps: is_rec.then_some(stats.velocity_estimate_rms_error_mps),
         dropped_frames: stats.dropped_frames,
         missed_commands: stats.missed_commands,

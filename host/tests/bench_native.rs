@@ -58,26 +58,41 @@ fn linear_rig(end: ChannelBus, answer: u64) -> std::thread::JoinHandle<u64> {
     })
 }
 
-/// Runs `profile` against a [`linear_rig`] answering `answer` setpoints; returns the summary and
-/// the setpoints answered. A run that a stall of this machine disturbed (a tick more than 20 ms
-/// late: the feedback watchdog then rightly holds the rig, since it cannot tell a stalled host
-/// from a silent rig) is run again, three runs at most; the last one is returned either way.
+/// Runs `profile` against a [`linear_rig`] answering `answer` setpoints with `o`; returns the
+/// summary and the setpoints answered.
+fn bench_against_rig(o: &BenchOptions, answer: u64) -> (BenchSummary, u64) {
+    let (mut bench_end, rig_end) = ChannelBus::pair();
+    let rig = linear_rig(rig_end, answer);
+    let summary = bench_on(o, &mut bench_end, None).expect("bench runs");
+    drop(bench_end);
+    let answered = rig.join().expect("rig thread");
+    (summary, answered)
+}
+
+/// [`bench_against_rig`] in real time. A run that a stall of this machine disturbed (a tick more
+/// than 20 ms late: the feedback watchdog then rightly holds the rig, since it cannot tell a
+/// stalled host from a silent rig) is run again; every attempt's lateness is printed, and the test
+/// fails when two of (at most) three attempts were disturbed.
 fn undisturbed_bench(profile: &str, duration_s: f64, answer: u64) -> (BenchSummary, u64) {
-    let mut attempt = 0;
-    loop {
-        attempt += 1;
-        let (mut bench_end, rig_end) = ChannelBus::pair();
-        let rig = linear_rig(rig_end, answer);
-        let summary =
-            bench_on(&options(profile, duration_s), &mut bench_end, None).expect("bench runs");
-        drop(bench_end);
-        let answered = rig.join().expect("rig thread");
+    let mut disturbed = Vec::new();
+    for attempt in 1..=3 {
+        let (summary, answered) = bench_against_rig(&options(profile, duration_s), answer);
         let worst_ms = summary.loop_lateness_us.map_or(0.0, |l| l.max / 1e3);
-        if worst_ms < 20.0 || attempt == 3 {
-            break (summary, answered);
+        eprintln!(
+            "{profile}, attempt {attempt}: worst tick {worst_ms:.1} ms late, {} deadline misses",
+            summary.deadline_misses
+        );
+        if worst_ms < 20.0 {
+            return (summary, answered);
         }
-        eprintln!("{profile}: a tick ran {worst_ms:.0} ms late (this machine stalled): again");
+        disturbed.push(worst_ms);
+        assert!(
+            disturbed.len() < 2,
+            "{profile}: {} of {attempt} attempts disturbed by a stall of this machine (worst ticks {disturbed:?} ms late)",
+            disturbed.len()
+        );
     }
+    unreachable!("two disturbed attempts fail above")
 }
 
 fn options(profile: &str, duration_s: f64) -> BenchOptions {
@@ -95,6 +110,73 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
         seed: 7,
         quiet: true,
         hil_wait: host::rig_cmd::HIL_FEEDBACK_WAIT,
+        lockstep: None,
+    }
+}
+
+/// The model-in-the-loop reference of a quarter-car bench run: the same quarter car, road and
+/// seed, with the rig's linear damper inside the plant, for `duration_s`.
+fn model_in_the_loop(duration_s: f64) -> models::metrics::RideSummary {
+    let params = RunParams::default().models;
+    let mut mil = Simulation::new(SimConfig {
+        params,
+        road_class: RoadClass::C,
+        speed: SpeedProfile::Constant { speed_kmh: 35.0 },
+        duration_s,
+        seed: 7,
+        damper: DamperModel::Linear {
+            damping_ns_per_m: DAMPING_NS_PER_M,
+        },
+    });
+    let loads = models::PhaseLoads::SHORT;
+    while !mil.finished() {
+        mil.tick(&loads);
+    }
+    mil.summary()
+}
+
+/// The bench on the simulation clock (`--lockstep`), in process: each tick waits for the force
+/// that answers its setpoint, so the HIL ride is the same on any machine, run after run, and no
+/// tick integrates an old force; it equals the model-in-the-loop ride within 1.5%. When the rig
+/// goes silent the bench holds it at the next tick (2 ms of simulation time after the last
+/// feedback: the silent tick, then the hold).
+#[test]
+fn lockstep_bench_is_deterministic_and_holds_a_silent_rig() {
+    let _one = one_bench();
+    let o = BenchOptions {
+        lockstep: Some(Duration::from_millis(500)),
+        ..options("quarter-car:C:35", 6.0)
+    };
+    let (first, answered) = bench_against_rig(&o, 4000);
+    let (second, _) = bench_against_rig(&o, 4000);
+    assert_eq!(first, second, "two lockstep runs differ");
+    assert_eq!(answered, 4000);
+    assert_eq!(first.stopped_after_feedback_loss_ms, Some(2.0));
+    assert_eq!(first.loop_lateness_us, None);
+    let q = first.quarter_car.expect("quarter-car report");
+    assert_eq!(q.stale_force_ticks, 0);
+    // No firmware: arming waits 300 ticks for a FW_STATUS, each answered by the rig.
+    assert_eq!(first.arming_ms, host::rig_cmd::NO_FIRMWARE_MS);
+    let in_loop = q.hil_time_s + first.arming_ms as f64 * 1e-3;
+    assert!((in_loop - 4.0).abs() < 0.0015, "{in_loop}");
+    let reference = model_in_the_loop(q.hil_time_s);
+    for (what, hil, mil) in [
+        (
+            "rms piston speed",
+            q.rms_piston_speed_mps,
+            reference.rms_piston_speed_mps,
+        ),
+        (
+            "rms road holding",
+            q.rms_road_holding,
+            reference.rms_road_holding,
+        ),
+    ] {
+        eprintln!("lockstep {what}: HIL {hil:.5}, model in the loop {mil:.5}");
+        assert!(
+            (hil / mil - 1.0).abs() < 0.015,
+            "{what}: HIL {hil} vs model in the loop {mil}"
+        );
     }
 }
 
@@ -138,23 +220,7 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
     let in_loop = q.hil_time_s + summary.arming_ms as f64 * 1e-3;
     assert!((in_loop - 4.0).abs() < 0.015, "{in_loop}");
 
-    // The model-in-the-loop reference: the same quarter car, road and seed, the damper inside.
-    let params = RunParams::default().models;
-    let mut mil = Simulation::new(SimConfig {
-        params,
-        road_class: RoadClass::C,
-        speed: SpeedProfile::Constant { speed_kmh: 35.0 },
-        duration_s: q.hil_time_s,
-        seed: 7,
-        damper: DamperModel::Linear {
-            damping_ns_per_m: DAMPING_NS_PER_M,
-        },
-    });
-    let loads = models::PhaseLoads::SHORT;
-    while !mil.finished() {
-        mil.tick(&loads);
-    }
-    let reference = mil.summary();
+    let reference = model_in_the_loop(q.hil_time_s);
     for (what, hil, mil) in [
         (
             "rms piston speed",

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 fn recd(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_recd"))
@@ -27,14 +27,55 @@ fn json(o: &Output) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
 }
 
+/// A Python with the independent readers (the `mcap` package and python-can): the system's if
+/// it has them, else a virtual environment under `target/` that this makes once with pip (where
+/// the system Python refuses `pip install`, a venv still takes it), so that the README's test
+/// command needs no set-up step of its own.
+fn python_with_readers() -> &'static Path {
+    static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PYTHON.get_or_init(|| {
+        let has_readers = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import mcap, can"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        let system = PathBuf::from("python3");
+        if has_readers(&system) {
+            return system;
+        }
+        let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-readers");
+        let py = venv.join("bin").join("python3");
+        if has_readers(&py) {
+            return py;
+        }
+        eprintln!(
+            "logging tests: installing the mcap and python-can readers into {}",
+            venv.display()
+        );
+        let run = |cmd: &mut Command| {
+            let out = cmd.output().expect("python3 runs");
+            assert!(
+                out.status.success(),
+                "{cmd:?} failed (the tests need Python 3 with venv and pip, and PyPI): {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        };
+        run(Command::new("python3").args(["-m", "venv", s(&venv)]));
+        run(Command::new(&py).args(["-m", "pip", "install", "--quiet", "mcap", "python-can"]));
+        assert!(has_readers(&py), "{} still lacks mcap or can", py.display());
+        py
+    })
+}
+
 fn python(code: &str, arg: &Path) -> String {
-    let out = Command::new("python3")
+    let out = Command::new(python_with_readers())
         .args(["-c", code, s(arg)])
         .output()
         .expect("python3 runs");
     assert!(
         out.status.success(),
-        "python failed (are the `mcap` and `python-can` packages installed? .ci/run installs them): {}",
+        "python failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
@@ -73,9 +114,12 @@ fn ten_minute_nedc_log_replays_and_is_readable_by_others() {
         let r = json(&o);
         assert_eq!(r["mismatches"], 0, "{r}");
         assert_eq!(r["ticks"], 600_000);
-        // Every frame the host sent and received is in the log.
-        let frames =
-            run["frames_sent"].as_u64().expect("n") + run["frames_received"].as_u64().expect("n");
+        // Every frame the host sent and received is in the log, its clock frames (one a tick)
+        // included.
+        assert_eq!(run["sim_clock_frames"], 600_000);
+        let frames = run["frames_sent"].as_u64().expect("n")
+            + run["frames_received"].as_u64().expect("n")
+            + run["sim_clock_frames"].as_u64().expect("n");
         assert_eq!(
             r["frames_in"].as_u64().expect("n") + r["frames_out"].as_u64().expect("n"),
             frames
@@ -213,15 +257,18 @@ fn sigkilled_run_loses_at_most_the_last_second() {
         .stdout(std::process::Stdio::null())
         .spawn()
         .expect("starts");
-    let started = Instant::now();
+    // Let it log for three seconds (the run itself would take days).
     std::thread::sleep(Duration::from_millis(3000));
+    assert!(
+        child.try_wait().expect("status").is_none(),
+        "the run ended before it was killed"
+    );
     let kill_wall = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .expect("clock")
         .as_secs_f64();
     child.kill().expect("SIGKILL");
     let _ = child.wait();
-    assert!(started.elapsed() >= Duration::from_secs(3));
     let r = json(&recd(&["replay", s(&mcap), "--json"]));
     assert!(
         r["truncated"].is_string(),

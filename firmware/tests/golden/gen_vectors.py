@@ -53,6 +53,10 @@ for corner, t, dc, hs, ctr in [(0, 253, 480, 0, 6), (1, -400, 0, 1, 14)]:
 add(0x300, struct.pack("<ih", -4500, 424), 0, 2, "corner=0 RIG_SETPOINT displacement_um=-4500 velocity_mmps=424")
 add(0x301, struct.pack("<hi", -1500, 4500), 0, 8, "corner=0 RIG_FEEDBACK force_n=-1500 displacement_um=4500")
 
+# SIM_CLOCK (simulation only, extends section 3): time u48 in us; end of simulation in bit 4.
+for corner, t, end, ctr in [(0, 0, 0, 0), (1, 1180000000, 1, 11), (0, 2**48 - 1, 0, 15)]:
+    add(0x230 + corner, struct.pack("<Q", t)[:6], end, ctr, f"corner={corner} SIM_CLOCK time_us={t} end={end}")
+
 here = os.path.dirname(os.path.abspath(__file__))
 with open(os.path.join(here, "vectors.log"), "w") as log, open(os.path.join(here, "vectors.expect"), "w") as exp:
     for k, (can_id, payload, expect) in enumerate(vectors):
