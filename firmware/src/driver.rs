@@ -19,7 +19,8 @@
 //!   the control tick is the ADC sample interrupt; on the bus, the stage's PHASE_CURRENT (the
 //!   last frame of its part of the tick) marks a sample, and the node steps at
 //!   `previous tick + 1 ms`. Without a sample for `fallback_us` of wall time it steps on its own
-//!   clock, at `previous tick + elapsed wall time`, so silences are detected as on hardware.
+//!   clock, at `previous tick + elapsed wall time`, so silences are detected as on hardware
+//!   (from the second sample on: see below).
 //! - **Idle**: before any traffic, and after a simulation ended. The node does not tick (the power
 //!   stage powers up shorted, so a silent firmware is safe); it keeps what arrives. A SIM_CLOCK
 //!   starts a simulation; a PHASE_CURRENT starts sample mode and is its first tick.
@@ -27,7 +28,9 @@
 //! So the first tick of a lockstep run is stepped on its PHASE_CURRENT, before the node has seen
 //! a clock: that tick's inputs are all in by then (the sample is the last of them but the clock),
 //! so it is the tick the clock would have stepped. The clock that follows, at the time of that
-//! tick, then only switches the node to simulation mode. In general a SIM_CLOCK at the time of
+//! tick, then only switches the node to simulation mode; until a second sample the own clock
+//! does not run, so that a host stalled between its sample and its clock is not taken for a
+//! silent stage. In general a SIM_CLOCK at the time of
 //! the last tick repeats that tick (also: a host re-sending its first tick until a firmware
 //! answers): it and the frames kept since are dropped, so no tick is stepped twice.
 //!
@@ -92,6 +95,8 @@ pub struct Node {
     /// Firmware time and wall time of the last tick.
     last: Option<(u64, u64)>,
     inbox: Inbox,
+    /// Ticks stepped on samples since the node left idle (the own clock runs from the second).
+    sample_ticks: u32,
     last_clock_wall: u64,
     ending: Option<Ending>,
     simulations: u32,
@@ -110,6 +115,7 @@ impl Node {
             clock: ClockSource::Idle,
             last: None,
             inbox: Inbox::new(),
+            sample_ticks: 0,
             last_clock_wall: 0,
             ending: None,
             simulations: 0,
@@ -176,6 +182,7 @@ impl Node {
         if kind == Some(Kind::PhaseCurrent) {
             match self.clock {
                 ClockSource::Samples => {
+                    self.sample_ticks = self.sample_ticks.saturating_add(1);
                     let now = self.next_now();
                     return Some(self.step(now, wall_us));
                 }
@@ -224,6 +231,7 @@ impl Node {
             self.power_cycle();
         }
         self.clock = ClockSource::Samples;
+        self.sample_ticks = 1;
         let now = self.next_now();
         self.step(now, wall_us)
     }
@@ -259,6 +267,9 @@ impl Node {
     pub fn deadline_us(&self) -> Option<u64> {
         match self.clock {
             ClockSource::Idle => None,
+            // Not after the first sample alone: it may be a lockstep run's first tick, whose clock
+            // is on its way (a host stalled between the two must not see an own tick).
+            ClockSource::Samples if self.sample_ticks < 2 => None,
             ClockSource::Samples => Some(self.last.map_or(0, |(_, w)| w) + self.fallback_us),
             ClockSource::Simulation => Some(self.last_clock_wall.saturating_add(self.host_lost_us)),
         }
@@ -371,6 +382,7 @@ mod tests {
             Some((0, 2))
         );
         assert_eq!(n.clock(), ClockSource::Samples);
+        assert_eq!(n.deadline_us(), None, "no own clock after one sample");
         // Fast samples: one tick per PHASE_CURRENT, 1 ms apart in firmware time.
         for k in 1..10u8 {
             let [v, i] = pair(k);
@@ -489,6 +501,24 @@ mod tests {
         assert_eq!((t.now_us, t.inbound.len()), (0, 3));
         assert_eq!(n.firmware().counters().frames_received, 3);
         assert_eq!(n.simulations(), 2);
+    }
+
+    /// A host stalled for seconds between the first tick's sample and its clock: no own tick
+    /// meanwhile; the clock then only switches to simulation.
+    #[test]
+    fn a_host_stalled_before_its_first_clock_gets_no_own_tick() {
+        let mut n = node(2_000);
+        assert!(n.on_frame(0, &host(0), 0).is_none());
+        assert!(n.on_frame(0, &pair(0)[0], 0).is_none());
+        assert!(n.on_frame(0, &pair(0)[1], 0).is_some());
+        assert_eq!(n.deadline_us(), None);
+        assert!(n.poll(3_000_000).is_none());
+        assert!(n.on_frame(3_000_000, &clock(0, false, 0), 0).is_none());
+        assert_eq!(n.clock(), ClockSource::Simulation);
+        let t = lockstep_tick(&mut n, 3_000_100, 1).expect("tick 1");
+        assert_eq!(t.now_us, 1000);
+        assert_eq!(n.simulations(), 1);
+        assert_eq!(n.firmware().counters().e2e_errors, 0);
     }
 
     /// The first tick re-sent (a host waiting for its firmware to come up) is stepped once.

@@ -9,11 +9,14 @@ cd "$(dirname "$0")/../.."
 R=target/release/recd
 TICKS=${TICKS:-5000}
 secs=$(python3 -c "print($TICKS/1000)")
-$R firmware --bus vcan0 --sample-timeout-ms 1000 > /dev/null 2>&1 &
+# The recd host runs lockstep on the simulation clock: the firmware needs no flags.
+$R firmware --bus vcan0 > /dev/null 2>&1 &
 FW=$!
 sleep 0.5
 rust=$($R sim --bus vcan0 --firmware external --duration "$secs" --json | python3 -c 'import json,sys; d=json.load(sys.stdin); print(json.dumps({"p50": d["round_trip_us"]["p50"], "p99": d["round_trip_us"]["p99"], "max": d["round_trip_us"]["max"], "rtf": d["realtime_factor"], "missed": d["missed_commands"]}))')
 kill -TERM $FW; wait $FW || true
+# The python-can host sends no clock: the firmware ticks on its samples, with a long own-clock
+# fallback so that the guest's stalls do not trip its sensor timeout.
 $R firmware --bus vcan0 --sample-timeout-ms 1000 > /dev/null 2>&1 &
 FW=$!
 sleep 0.5

@@ -286,10 +286,17 @@ mod tests {
         assert_eq!(e.exit_code(), 2);
         assert!(e.to_string().contains("nosuchcan9") && e.to_string().contains("does not exist"));
         assert!(check_interface("../etc").is_err());
-        // `lo` exists and is up but is not CAN: opening says so (or, without AF_CAN, fails clearly).
-        if check_interface("lo").is_ok() {
-            let e = CanBus::open("lo").err().expect("lo is not CAN");
-            assert!(e.to_string().contains("lo"), "{e}");
+        // `lo` exists: up, it is not CAN, and opening says so (or, without AF_CAN, fails
+        // clearly); down, the check says that.
+        match check_interface("lo") {
+            Ok(()) => {
+                let e = CanBus::open("lo").err().expect("lo is not CAN");
+                assert!(e.to_string().contains("`lo`"), "{e}");
+            }
+            Err(e) => assert!(
+                e.to_string().contains("`lo`") && e.to_string().contains("down"),
+                "{e}"
+            ),
         }
     }
 }

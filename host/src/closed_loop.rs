@@ -778,8 +778,12 @@ impl ClosedLoop {
         let resend_first = resend_first && internal.is_none();
         if let Some((sock, node)) = internal {
             if !firmware_dead && !out.is_empty() {
-                // Serve the in-process firmware until it has ticked on this sample.
-                let deadline = Instant::now() + *wait;
+                // Serve the in-process firmware until it has ticked on this tick's frames (in
+                // real time: not past the end of the tick).
+                let deadline = match tick_end {
+                    Some(end) => end.min(Instant::now() + *wait),
+                    None => Instant::now() + *wait,
+                };
                 loop {
                     let left = deadline.saturating_duration_since(Instant::now());
                     if left.is_zero() {

@@ -1,6 +1,6 @@
 //! The host side of the REC damper HIL system: the `recd` command.
 //!
-//! It owns every clock, file, terminal and (later) socket and thread; the physics is in
+//! It owns every clock, file, terminal, socket and thread; the physics is in
 //! `models` and is called as pure functions of state, inputs and time. What it must never do:
 //! panic or print a backtrace on bad input (every error is a [`error::HostError`] with an exit
 //! status), or allocate/block inside the per-tick loop.

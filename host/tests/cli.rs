@@ -388,3 +388,86 @@ fn stage_timeout_from_params_takes_effect() {
         assert!(stderr(&o).contains("stage"), "{name}: {}", stderr(&o));
     }
 }
+
+/// The lockstep and host-loss options of the bus processes are checked before any bus is
+/// opened (so this runs without CAN): a bound of zero, and a lockstep bench without a rig bus of
+/// its own, are bad input naming the option.
+#[test]
+fn bad_lockstep_options_exit_2() {
+    assert_bad_input(
+        &recd(&["firmware", "--bus", "vcan0", "--host-lost-ms", "0"]),
+        &["--host-lost-ms"],
+    );
+    assert_bad_input(
+        &recd(&["firmware", "--bus", "vcan0", "--sample-timeout-ms=-1"]),
+        &["--sample-timeout-ms"],
+    );
+    let bench = ["bench", "--bus", "vcan0", "--profile", "sine:4.5:15"];
+    assert_bad_input(
+        &recd(&[&bench[..], &["--lockstep"]].concat()),
+        &["--lockstep", "--rig-bus"],
+    );
+    assert_bad_input(
+        &recd(&[&bench[..], &["--lockstep", "--rig-bus", "vcan0"]].concat()),
+        &["--lockstep", "--rig-bus"],
+    );
+    assert_bad_input(
+        &recd(&[&bench[..], &["--rig-bus", "vcan1", "--rig-lost-ms", "0"]].concat()),
+        &["--rig-lost-ms"],
+    );
+    assert_bad_input(
+        &recd(&["rig-sim", "--bus", "vcan0", "--command-wait-ms", "0"]),
+        &["--command-wait-ms"],
+    );
+    assert_bad_input(
+        &recd(&["rig-sim", "--bus", "vcan0", "--host-lost-ms", "nan"]),
+        &["--host-lost-ms"],
+    );
+}
+
+/// In lockstep the host ends its part of every tick with SIM_CLOCK carrying the tick's time
+/// (read back from the candump log with the protocol's decoder); a real-time run sends none.
+#[test]
+fn lockstep_announces_each_tick_last() {
+    use firmware::protocol::{decode, Kind, Message};
+    let log = temp_file("clock.log", "");
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "0.05",
+        "--candump",
+        log.to_str().expect("utf8"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["sim_clock_frames"], 50);
+    let corner = firmware::Corner::default();
+    let text = std::fs::read_to_string(&log).expect("log");
+    let mut clocks = Vec::new();
+    let mut host_frames_since_clock = 0;
+    let mut t0 = None;
+    for line in text.lines() {
+        let (t_us, frame) = host::replay_cmd::parse_candump_line(line).expect("candump");
+        let kind = Kind::from_id(frame.id, corner).expect("a frame of ours");
+        if kind == Kind::SimClock {
+            let Ok(Message::SimClock(c)) = decode(&frame, corner).map(|d| d.message) else {
+                panic!("a bad clock frame: {line}");
+            };
+            let t0 = *t0.get_or_insert(t_us);
+            assert_eq!(c.time_us, t_us - t0, "the clock carries its tick's time");
+            assert!(!c.end);
+            assert!(
+                host_frames_since_clock >= 2,
+                "the sample precedes the clock"
+            );
+            clocks.push(c.time_us);
+            host_frames_since_clock = 0;
+        } else if kind.firmware_input() {
+            host_frames_since_clock += 1;
+        }
+    }
+    let expected: Vec<u64> = (0..50).map(|k| k * 1000).collect();
+    assert_eq!(clocks, expected);
+    assert_eq!(host_frames_since_clock, 0, "every tick ends with its clock");
+}
