@@ -938,6 +938,29 @@ mod tests {
         }
     }
 
+    /// SIM_CLOCK carries 48 bits of µs: later times saturate; its flag nibble takes 0 or 1 only.
+    #[test]
+    fn sim_clock_saturates_and_checks_its_flag() {
+        let late = SimClock {
+            time_us: u64::MAX,
+            end: false,
+        };
+        let f = encode(&Message::SimClock(late), C0, 0);
+        assert_eq!(&f.data[..6], &[0xFF; 6]);
+        let d = decode(&f, C0).expect("decodes");
+        assert_eq!(
+            d.message,
+            Message::SimClock(SimClock {
+                time_us: SIM_TIME_MAX_US,
+                end: false
+            })
+        );
+        let mut f = encode(&Message::SimClock(SimClock::default()), C0, 0);
+        f.data[6] = 0x20; // flag nibble 2
+        f.data[7] = crc_of(f.id, &f.data[..7]);
+        assert_eq!(decode(&f, C0), Err(DecodeError::OutOfRange));
+    }
+
     #[test]
     fn out_of_range_fields_are_rejected() {
         let mut f = encode(&Message::HostControl(HostControl::default()), C0, 0);

@@ -16,7 +16,7 @@ fn arb_frame() -> impl Strategy<Value = Frame> {
 /// A frame on one of the firmware's own identifiers with valid CRC but arbitrary fields.
 fn arb_valid_frame() -> impl Strategy<Value = Frame> {
     (
-        prop::sample::select(vec![0x110u16, 0x120, 0x200, 0x220]),
+        prop::sample::select(vec![0x110u16, 0x120, 0x200, 0x220, 0x230]),
         any::<[u8; 7]>(),
     )
         .prop_map(|(id, first7)| {
@@ -97,6 +97,56 @@ proptest! {
             prop_assert_eq!(cmd.state, state.wire());
             if state != State::Active {
                 prop_assert_eq!(cmd.load, [LoadResistance::SHORT; 3]);
+            }
+        }
+    }
+
+    #[test]
+    fn sim_clock_round_trips(time_us in 0u64..(1 << 48), end: bool, ctr in 0u8..16, corner in 0u8..4) {
+        let corner = Corner::new(corner).expect("corner");
+        let m = Message::SimClock(SimClock { time_us, end });
+        let f = encode(&m, corner, ctr);
+        prop_assert_eq!(f.id.raw(), 0x230 + u16::from(corner.raw()));
+        let d = decode(&f, corner).expect("decodes");
+        prop_assert_eq!(d.message, m);
+        prop_assert_eq!(d.counter, ctr);
+    }
+
+    /// The firmware on a bus, fed any mix of frames (clock frames with any time and flag among
+    /// them) and polled at any wall time: no panic, and every tick's LOAD_COMMAND (its last frame)
+    /// carries the state and is short circuit outside Active, whichever clock drives it.
+    #[test]
+    fn the_node_never_leaves_short_outside_active(
+        events in prop::collection::vec(
+            prop_oneof![
+                3 => prop_oneof![arb_frame(), arb_valid_frame()].prop_map(Some),
+                2 => (0u64..100_000, any::<bool>(), 0u8..16).prop_map(|(t, end, k)| {
+                    Some(encode(&Message::SimClock(SimClock { time_us: t, end: end && t % 7 == 0 }), Corner::default(), k))
+                }),
+                1 => Just(None),
+            ],
+            1..300,
+        ),
+        steps in prop::collection::vec(0u64..10_000, 300),
+    ) {
+        let mut node = firmware::driver::Node::new(Firmware::new(config()), 1000, 2_000, 50_000);
+        let mut wall = 0u64;
+        for (event, dt) in events.into_iter().zip(steps) {
+            wall += dt;
+            let tick = match event {
+                Some(f) => node.on_frame(wall, &f, 0),
+                None => node.poll(wall),
+            };
+            if let Some(t) = tick {
+                let last = t.out.last().expect("a LOAD_COMMAND every tick");
+                let Ok(Decoded { message: Message::LoadCommand(cmd), .. }) = decode(last, Corner::default()) else {
+                    panic!("the last frame of a tick is its LOAD_COMMAND");
+                };
+                let state = node.firmware().state();
+                prop_assert_eq!(cmd.state, state.wire());
+                if state != State::Active {
+                    prop_assert_eq!(cmd.load, [LoadResistance::SHORT; 3]);
+                }
             }
         }
     }
