@@ -12,12 +12,7 @@ pub fn run(args: &CalibrateArgs) -> Result<CalibrationReport, HostError> {
         ("--amplitude-mm", args.amplitude_mm),
         ("--pole-pitch-mm", args.pole_pitch_mm),
     ] {
-        if !(value.is_finite() && value > 0.0) {
-            return Err(HostError::BadValue {
-                option,
-                why: format!("{value} must be positive"),
-            });
-        }
+        crate::error::positive(option, value)?;
     }
     let text = std::fs::read_to_string(&args.file).map_err(|source| HostError::Io {
         path: args.file.clone(),

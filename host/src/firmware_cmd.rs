@@ -154,17 +154,8 @@ fn send_logged(bus: &CanBus, log: Option<&mut LogSink>, tick: &Tick) -> Result<(
 pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let params = RunParams::load(args.params.as_deref())?;
     let corner = crate::error::parse_corner(args.corner)?;
-    for (option, ms) in [
-        ("--sample-timeout-ms", args.sample_timeout_ms),
-        ("--host-lost-ms", args.host_lost_ms),
-    ] {
-        if !(ms.is_finite() && ms > 0.0) {
-            return Err(HostError::BadValue {
-                option,
-                why: format!("{ms} must be positive"),
-            });
-        }
-    }
+    let fallback = crate::error::positive_ms("--sample-timeout-ms", args.sample_timeout_ms)?;
+    let host_lost = crate::error::positive_ms("--host-lost-ms", args.host_lost_ms)?;
     let mut bus = CanBus::open(&args.bus)?;
     // A real-time process: the log drops (and counts) rather than block the loop.
     let mut log = LogSink::start(
@@ -187,8 +178,8 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let mut logged_transitions = 0u32;
     let stop = crate::rt::stop_on_signals()?;
     let fw = Firmware::new(params.firmware_config(corner));
-    let us = |ms: f64| (ms * 1000.0).round() as u64;
-    let mut node = Node::new(fw, 1000, us(args.sample_timeout_ms), us(args.host_lost_ms));
+    let us = |d: Duration| d.as_micros() as u64;
+    let mut node = Node::new(fw, 1000, us(fallback), us(host_lost));
     let started = Instant::now();
     let mut bus_errors = 0u32;
     eprintln!(

@@ -101,17 +101,8 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                     why: format!("{} must be in 0–100", args.hil_wait_ms),
                 });
             }
-            for (option, ms) in [
-                ("--feedback-timeout-ms", args.feedback_timeout_ms),
-                ("--rig-lost-ms", args.rig_lost_ms),
-            ] {
-                if !(ms.is_finite() && ms > 0.0) {
-                    return Err(HostError::BadValue {
-                        option,
-                        why: format!("{ms} must be positive"),
-                    });
-                }
-            }
+            error::positive("--feedback-timeout-ms", args.feedback_timeout_ms)?;
+            let rig_lost = error::positive_ms("--rig-lost-ms", args.rig_lost_ms)?;
             let s = rig_cmd::bench(&rig_cmd::BenchOptions {
                 bus: args.bus.clone(),
                 rig_bus: args.rig_bus.clone(),
@@ -126,9 +117,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
                 seed: args.seed,
                 quiet: args.json,
                 hil_wait: std::time::Duration::from_secs_f64(args.hil_wait_ms * 1e-3),
-                lockstep: args
-                    .lockstep
-                    .then(|| std::time::Duration::from_secs_f64(args.rig_lost_ms * 1e-3)),
+                lockstep: args.lockstep.then_some(rig_lost),
             })?;
             let out = if args.json {
                 json(&s)
@@ -164,23 +153,13 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
         Command::RigSim(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
             let params = params::RunParams::load(args.params.as_deref())?;
-            let ms = |option: &'static str, ms: f64| {
-                if ms.is_finite() && ms > 0.0 {
-                    Ok(std::time::Duration::from_secs_f64(ms * 1e-3))
-                } else {
-                    Err(HostError::BadValue {
-                        option,
-                        why: format!("{ms} must be positive"),
-                    })
-                }
-            };
             rig_cmd::rig_sim(&rig_cmd::RigSimOptions {
                 bus: args.bus.clone(),
                 rig_bus: args.rig_bus.clone(),
                 corner,
                 params,
-                command_wait: ms("--command-wait-ms", args.command_wait_ms)?,
-                host_lost: ms("--host-lost-ms", args.host_lost_ms)?,
+                command_wait: error::positive_ms("--command-wait-ms", args.command_wait_ms)?,
+                host_lost: error::positive_ms("--host-lost-ms", args.host_lost_ms)?,
             })
         }
         Command::Params => Ok(format!(

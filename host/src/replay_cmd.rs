@@ -674,12 +674,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
             }
         }
         Some(iface) => {
-            if !(args.wait_ms.is_finite() && args.wait_ms > 0.0) {
-                return Err(HostError::BadValue {
-                    option: "--wait-ms",
-                    why: format!("{} must be positive", args.wait_ms),
-                });
-            }
+            let wait = crate::error::positive_ms("--wait-ms", args.wait_ms)?;
             summary.params_source = format!("the firmware on {iface}");
             let mut bus = CanBus::open(iface)?;
             if args.realtime {
@@ -773,7 +768,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                     last_t_us = t_us;
                     // Collect this corner's outbound frames until the tick's count is in, or the
                     // wait is over.
-                    let deadline = Instant::now() + Duration::from_secs_f64(args.wait_ms * 1e-3);
+                    let deadline = Instant::now() + wait;
                     let mut got: Vec<Frame> = Vec::with_capacity(logged.len());
                     while got.len() < logged.len() {
                         let left = deadline.saturating_duration_since(Instant::now());

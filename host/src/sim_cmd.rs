@@ -13,7 +13,6 @@ use models::cycle::DriveCycle;
 use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
-use std::time::Duration;
 use std::time::Instant;
 
 /// Parses `--damper`.
@@ -160,12 +159,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             why: "only the REC damper has a firmware and a bus: use `--damper rec`".into(),
         });
     }
-    if !(args.command_wait_ms.is_finite() && args.command_wait_ms > 0.0) {
-        return Err(HostError::BadValue {
-            option: "--command-wait-ms",
-            why: format!("{} must be positive", args.command_wait_ms),
-        });
-    }
+    let command_wait = crate::error::positive_ms("--command-wait-ms", args.command_wait_ms)?;
     let bus_name = bus.name().to_string();
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
     let stop = crate::rt::stop_on_signals()?;
@@ -198,7 +192,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             corner,
             injections,
             bus,
-            command_wait: Duration::from_secs_f64(args.command_wait_ms * 1e-3),
+            command_wait,
             realtime: args.realtime,
         })?;
         if let Some(sink) = log.take() {
