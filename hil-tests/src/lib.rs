@@ -36,24 +36,72 @@ pub fn recd(args: &[&str]) -> Output {
 }
 
 /// Starts `recd ARGS` in the background (stdout piped for its JSON).
-pub fn spawn_recd(args: &[&str]) -> Child {
-    Command::new(recd_path())
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("recd starts")
+pub fn spawn_recd(args: &[&str]) -> Server {
+    Server(Some(
+        Command::new(recd_path())
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("recd starts"),
+    ))
 }
 
-/// Starts `recd ARGS` (a server: `firmware`, `rig-sim`) and returns once it has printed its
-/// `ready` line on stderr (its sockets are open); the rest of its stderr is passed on.
-pub fn spawn_ready(args: &[&str]) -> Child {
-    let mut child = Command::new(recd_path())
-        .args(args)
+/// A `recd` process a test started in the background (a server such as `firmware` or `rig-sim`, or
+/// a run): killed when dropped, so that a test that fails half-way leaves no process behind on
+/// the bus for the next one.
+#[derive(Debug)]
+pub struct Server(Option<Child>);
+
+impl Server {
+    /// Its pid.
+    pub fn id(&self) -> u32 {
+        self.0.as_ref().map_or(0, Child::id)
+    }
+
+    /// Sends it `sig` (e.g. "-KILL", "-STOP").
+    pub fn signal(&self, sig: &str) {
+        signal(self.id(), sig);
+    }
+
+    /// Waits for it to end; its output.
+    pub fn wait(mut self) -> Output {
+        self.0
+            .take()
+            .expect("running")
+            .wait_with_output()
+            .expect("output")
+    }
+
+    /// Stops it with SIGTERM; its output.
+    pub fn terminate(mut self) -> Output {
+        terminate(self.0.take().expect("running"))
+    }
+
+    /// Waits for it to end by itself (a `--once` firmware after its run), at most `bound`; kills
+    /// it and fails after that.
+    pub fn wait_exit(mut self, bound: Duration) -> Output {
+        wait_exit(self.0.take().expect("running"), bound)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.0.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// Starts `command` (a server) and returns once it has printed a `…: ready` line on stderr (its
+/// sockets are open); the rest of its stderr is passed on.
+pub fn spawn_ready_command(command: &mut Command) -> Server {
+    let mut child = command
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("recd starts");
+        .expect("the server starts");
     let stderr = child.stderr.take().expect("stderr");
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
@@ -67,16 +115,25 @@ pub fn spawn_ready(args: &[&str]) -> Child {
             }
         }
     });
+    let server = Server(Some(child));
     // A generous bound: only a broken build or machine takes this long.
-    if rx.recv_timeout(Duration::from_secs(60)).is_err() {
-        let _ = child.kill();
-        panic!("recd {args:?} never said it was ready");
-    }
-    child
+    assert!(
+        rx.recv_timeout(Duration::from_secs(60)).is_ok(),
+        "{command:?} never said it was ready"
+    );
+    server
+}
+
+/// Starts `recd ARGS` (a server: `firmware`, `rig-sim`) once it is ready (see
+/// [`spawn_ready_command`]).
+pub fn spawn_ready(args: &[&str]) -> Server {
+    let mut c = Command::new(recd_path());
+    c.args(args);
+    spawn_ready_command(&mut c)
 }
 
 /// Starts `recd firmware` on `iface` for `corner` with `extra` options, once it listens.
-pub fn start_firmware_with(iface: &str, corner: u8, extra: &[&str]) -> Child {
+pub fn start_firmware_with(iface: &str, corner: u8, extra: &[&str]) -> Server {
     let c = corner.to_string();
     let mut args = vec!["firmware", "--bus", iface, "--corner", &c, "--json"];
     args.extend_from_slice(extra);
@@ -85,7 +142,7 @@ pub fn start_firmware_with(iface: &str, corner: u8, extra: &[&str]) -> Child {
 
 /// Starts `recd firmware --once` on `iface` for `corner` (default flags otherwise), once it
 /// listens: it serves one lockstep run and exits when that run ends.
-pub fn start_firmware(iface: &str, corner: u8) -> Child {
+pub fn start_firmware(iface: &str, corner: u8) -> Server {
     start_firmware_with(iface, corner, &["--once"])
 }
 
@@ -245,9 +302,15 @@ pub struct Plan {
     pub status: i32,
 }
 
-/// `command` with each `--option value` of `extra` in place of the command's own, or appended.
+/// `command` with each `--option value` of `extra` in place of the command's own, or appended;
+/// appended inside a closing `'` (a `guest-run bash -c '…'` line), so that the options reach the
+/// last command of the quoted script.
 pub fn with_options(command: &str, extra: &str) -> String {
-    let mut words: Vec<String> = command.split(' ').map(str::to_string).collect();
+    let (body, quote) = match command.strip_suffix('\'') {
+        Some(body) => (body, "'"),
+        None => (command, ""),
+    };
+    let mut words: Vec<String> = body.split(' ').map(str::to_string).collect();
     let extra: Vec<&str> = extra.split_whitespace().collect();
     for pair in extra.chunks(2) {
         match words.iter().position(|w| w == pair[0]) {
@@ -255,7 +318,7 @@ pub fn with_options(command: &str, extra: &str) -> String {
             _ => words.extend(pair.iter().map(|w| w.to_string())),
         }
     }
-    words.join(" ")
+    words.join(" ") + quote
 }
 
 /// Runs the README's examples `selected` (those `covers` says are this test's) in README order in
@@ -295,7 +358,7 @@ pub fn run_readme_examples(
         c.args(["-c", command]).current_dir(cwd).env("PATH", &path);
         c
     };
-    let mut background: Vec<Child> = Vec::new();
+    let mut background: Vec<Server> = Vec::new();
     let mut outputs = Vec::new();
     for e in &examples {
         let plan = plans
@@ -305,30 +368,7 @@ pub fn run_readme_examples(
         let command = with_options(plan.command, plan.extra);
         eprintln!("  README line {}: {command}", e.line);
         if e.background {
-            let mut c = shell(&format!("exec {command}"));
-            let mut child = c
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .expect("starts");
-            let stderr = child.stderr.take().expect("stderr");
-            let (tx, rx) = std::sync::mpsc::channel();
-            std::thread::spawn(move || {
-                let mut tx = Some(tx);
-                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                    eprintln!("{line}");
-                    if line.ends_with(": ready") {
-                        if let Some(tx) = tx.take() {
-                            let _ = tx.send(());
-                        }
-                    }
-                }
-            });
-            assert!(
-                rx.recv_timeout(Duration::from_secs(60)).is_ok(),
-                "`{command}` never said it was ready"
-            );
-            background.push(child);
+            background.push(spawn_ready_command(&mut shell(&format!("exec {command}"))));
         } else {
             let t = Instant::now();
             let out = shell(&command).output().expect("bash runs");
@@ -347,8 +387,8 @@ pub fn run_readme_examples(
             outputs.push((plan.command.to_string(), out));
         }
     }
-    for child in background {
-        let out = terminate(child);
+    for server in background {
+        let out = server.terminate();
         assert!(
             out.status.success(),
             "a background README example ended with {}",
@@ -356,4 +396,29 @@ pub fn run_readme_examples(
         );
     }
     outputs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::with_options;
+
+    #[test]
+    fn options_replace_or_are_added_inside_a_closing_quote() {
+        assert_eq!(
+            with_options("recd sim --duration 30 --bus vcan0", "--duration 5"),
+            "recd sim --duration 5 --bus vcan0"
+        );
+        assert_eq!(
+            with_options("recd sim --bus vcan0", "--duration 5 --seed 2"),
+            "recd sim --bus vcan0 --duration 5 --seed 2"
+        );
+        assert_eq!(
+            with_options(
+                "guest-run bash -c 'a & recd sim --bus vcan0'",
+                "--duration 5"
+            ),
+            "guest-run bash -c 'a & recd sim --bus vcan0 --duration 5'"
+        );
+        assert_eq!(with_options("recd sim", ""), "recd sim");
+    }
 }

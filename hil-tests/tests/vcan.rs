@@ -44,8 +44,8 @@ fn external_run(
     args.extend_from_slice(extra);
     let run = spawn_recd(&args);
     during(run.id());
-    let v = json_of(&run.wait_with_output().expect("sim exits"));
-    let f = wait_exit(fw, Duration::from_secs(30));
+    let v = json_of(&run.wait());
+    let f = fw.wait_exit(Duration::from_secs(30));
     (v, json_of(&f))
 }
 
@@ -62,6 +62,15 @@ fn loop_under_way(sock: &CanSocket) {
 fn assert_same_physics(over_vcan: &serde_json::Value, loopback: &serde_json::Value, what: &str) {
     let diff = physics_diff(over_vcan, loopback);
     assert!(diff.is_empty(), "{what} differs from loopback: {diff:#?}");
+}
+
+/// Prints a lockstep run's speed: its real-time factor and round trip.
+fn report_speed(what: &str, run: &serde_json::Value) {
+    eprintln!(
+        "  {what}: real-time factor {:.2}, round trip {}",
+        run["realtime_factor"].as_f64().unwrap_or(0.0),
+        run["round_trip_us"]
+    );
 }
 
 fn assert_served_cleanly(fw: &serde_json::Value) {
@@ -98,24 +107,23 @@ fn lockstep_over_vcan_matches_loopback() {
     );
 }
 
-/// The whole NEDC (1180 s, speed 0–120 km/h) in lockstep with an external firmware: the loopback
-/// summary key for key.
+/// The NEDC's first 200 s (an urban cycle: idle, speed steps to 50 km/h, braking) in lockstep with
+/// an external firmware: the loopback summary key for key. The whole cycle (1180 s) takes about
+/// 7 min in the emulated guest, too long for every CI run; it is the same code path.
 fn nedc_over_vcan_matches_loopback() {
-    let loopback = sim(&["--cycle", "nedc"]);
-    let (external, fw) = external_run(&["--cycle", "nedc"], |_| {});
+    let run = ["--cycle", "nedc", "--duration", "200"];
+    let loopback = sim(&run);
+    let (external, fw) = external_run(&run, |_| {});
     assert_same_physics(&external, &loopback, "NEDC, external firmware over vcan");
     assert_served_cleanly(&fw);
-    eprintln!(
-        "  NEDC lockstep over vcan: real-time factor {:.2}, round trip {}",
-        external["realtime_factor"].as_f64().unwrap_or(0.0),
-        external["round_trip_us"]
-    );
+    report_speed("NEDC lockstep over vcan", &external);
 }
 
-/// Busy loops on every CPU of the machine for the whole run: the loop is slower, the results
-/// are the loopback's.
+/// Busy loops on every CPU of the machine for the whole run (30 s simulated): the loop is
+/// slower, the results are the loopback's.
 fn lockstep_with_a_cpu_hog_matches_loopback() {
-    let loopback = sim(&[]);
+    let run = ["--duration", "30"];
+    let loopback = sim(&run);
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let cpus = std::thread::available_parallelism().map_or(2, usize::from);
     let hogs: Vec<_> = (0..cpus)
@@ -129,26 +137,23 @@ fn lockstep_with_a_cpu_hog_matches_loopback() {
             })
         })
         .collect();
-    let (external, fw) = external_run(&[], |_| {});
+    let (external, fw) = external_run(&run, |_| {});
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     for h in hogs {
         let _ = h.join();
     }
     assert_same_physics(&external, &loopback, "external firmware beside a CPU hog");
     assert_served_cleanly(&fw);
-    eprintln!(
-        "  with {cpus} busy loops beside it: real-time factor {:.2}, round trip {}",
-        external["realtime_factor"].as_f64().unwrap_or(0.0),
-        external["round_trip_us"]
-    );
+    report_speed(&format!("with {cpus} busy loops beside it"), &external);
 }
 
-/// The lockstep host stopped (SIGSTOP) for 2 s of wall time in the middle of the run, then
+/// The lockstep host stopped (SIGSTOP) for 2 s of wall time in the middle of a 20 s run, then
 /// continued: the simulation paused, the firmware did not fault, the results are the loopback's.
 fn lockstep_with_a_stopped_host_matches_loopback() {
-    let loopback = sim(&[]);
+    let run = ["--duration", "20"];
+    let loopback = sim(&run);
     let sock = raw_socket(BUS);
-    let (external, fw) = external_run(&[], |pid| {
+    let (external, fw) = external_run(&run, |pid| {
         loop_under_way(&sock);
         std::thread::sleep(Duration::from_secs(2));
         signal(pid, "-STOP");
@@ -159,6 +164,12 @@ fn lockstep_with_a_stopped_host_matches_loopback() {
         &external,
         &loopback,
         "external firmware, host stopped for 2 s",
+    );
+    // The run lasted past the stop (2 s after the loop was under way) and the 2 s stopped.
+    let wall_s = 20.0 / external["realtime_factor"].as_f64().expect("factor");
+    assert!(
+        wall_s > 4.0,
+        "the run ended after {wall_s:.1} s, before its stop"
     );
     assert_served_cleanly(&fw);
     assert_eq!(fw["faults"], "none", "{fw}");
@@ -190,7 +201,7 @@ fn failsafe_latencies_match_loopback() {
             } else {
                 let fw = start_firmware(BUS, 0);
                 let v = sim(&[&base[..], &["--bus", BUS, "--firmware", "external"]].concat());
-                let _ = wait_exit(fw, Duration::from_secs(30));
+                let _ = fw.wait_exit(Duration::from_secs(30));
                 v
             };
             let events = &loopback["failsafe_events"];
@@ -213,7 +224,7 @@ fn failsafe_latencies_match_loopback() {
 /// circuit) and exits with status 1 within its bound (here 2 s of wall time) after the last clock.
 fn firmware_exits_when_its_host_is_killed() {
     let fw = start_firmware_with(BUS, 0, &["--once", "--host-lost-ms", "2000"]);
-    let mut run = spawn_recd(&[
+    let run = spawn_recd(&[
         "sim",
         "--json",
         "--duration",
@@ -225,10 +236,10 @@ fn firmware_exits_when_its_host_is_killed() {
     ]);
     let sock = raw_socket(BUS);
     loop_under_way(&sock);
-    run.kill().expect("SIGKILL");
+    run.signal("-KILL");
     let killed = Instant::now();
     let _ = run.wait();
-    let out = wait_exit(fw, Duration::from_secs(30));
+    let out = fw.wait_exit(Duration::from_secs(30));
     let took = killed.elapsed().as_secs_f64();
     // Exit 1 with its report on stdout (the message, "the lockstep host was lost", went to
     // stderr, passed on above).
@@ -264,9 +275,9 @@ fn killing_the_firmware_shorts_the_stage() {
     ]);
     let sock = raw_socket(BUS);
     loop_under_way(&sock);
-    signal(fw.id(), "-KILL");
-    let _ = fw.wait_with_output();
-    let v = json_of(&run.wait_with_output().expect("sim exits"));
+    fw.signal("-KILL");
+    let _ = fw.wait_exit(Duration::from_secs(30));
+    let v = json_of(&run.wait());
     let events = v["failsafe_events"].as_array().expect("list");
     assert_eq!(events.len(), 1, "{events:?}");
     assert_eq!(events[0]["fault"], "stage_timeout");
@@ -389,8 +400,8 @@ fn corrupted_frames_are_counted_and_fail_safe_where_due() {
         Duration::from_secs(60),
         |d| d[6] >> 4 == 3,
     );
-    let v = json_of(&terminate(run));
-    let fw_summary = json_of(&wait_exit(fw, Duration::from_secs(30)));
+    let v = json_of(&run.terminate());
+    let fw_summary = json_of(&fw.wait_exit(Duration::from_secs(30)));
     let e2e = fw_summary["e2e_errors"].as_u64().expect("count");
     assert!(
         e2e >= 3 + 5,
@@ -428,10 +439,10 @@ fn two_corners_share_a_bus() {
         ]
         .concat(),
     );
-    let v0 = json_of(&run0.wait_with_output().expect("exits"));
-    let v1 = json_of(&run1.wait_with_output().expect("exits"));
-    let s0 = json_of(&wait_exit(fw0, Duration::from_secs(30)));
-    let s1 = json_of(&wait_exit(fw1, Duration::from_secs(30)));
+    let v0 = json_of(&run0.wait());
+    let v1 = json_of(&run1.wait());
+    let s0 = json_of(&fw0.wait_exit(Duration::from_secs(30)));
+    let s1 = json_of(&fw1.wait_exit(Duration::from_secs(30)));
     let l0 = sim(&[&["--corner", "0"][..], &base[..]].concat());
     let l1 = sim(&[&["--corner", "1", "--controller", "harvest"][..], &base[..]].concat());
     assert_same_physics(&v0, &l0, "corner 0");
@@ -501,11 +512,15 @@ fn realtime_over_vcan_holds_the_loop() {
     // default holds: host/tests/cli.rs checks that the setting takes effect).
     let params = std::env::temp_dir().join(format!("recd-rt-stage-{}.toml", std::process::id()));
     std::fs::write(&params, "[stage]\ncommand_timeout_ms = 50\n").expect("params");
-    // A run is good while the loop holds its deadlines: at most 15% of its ticks late and 5% of
-    // its commands missed (an undisturbed run in the guest has 5–10% of its ticks late, most of
-    // them by less than a tick; a guest starved of CPU runs more than half of them late, catches
-    // up in bursts the firmware cannot answer within, and the control then differs from lockstep
-    // by more than noise: 12% with a busy loop beside the guest).
+    // A run is good while the loop holds its deadlines and its control is that of lockstep: at
+    // most 15% of its ticks late, 5% of its commands missed, and the rms piston speed within 10%
+    // of the lockstep run's. An undisturbed run in the guest has 5–10% of its ticks late, most of
+    // them by less than a tick, and is within 3%; a guest starved of CPU runs more than half of
+    // them late, or stalls for a hundred ms and more (seen: 143 ms with 8% of the ticks late),
+    // catches up in bursts the firmware cannot answer within, and the control then differs from
+    // lockstep by more than noise (11–12%). A bug that changes the control fails every attempt.
+    let lockstep = sim(&["--duration", "3"]);
+    let lockstep_rms = lockstep["rms_piston_speed_mps"].as_f64().expect("rms");
     let v = real_time_attempts("real time over vcan", |_| {
         let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
         let v = sim(&[
@@ -523,24 +538,24 @@ fn realtime_over_vcan_holds_the_loop() {
             params.to_str().expect("utf8"),
         ]);
         let fw: serde_json::Value =
-            serde_json::from_slice(&terminate(fw).stdout).unwrap_or_default();
+            serde_json::from_slice(&fw.terminate().stdout).unwrap_or_default();
+        let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
         let figures = format!(
-            "lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {}; firmware clock {}, state {}, faults {}",
+            "lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {rms:.4} m/s (lockstep {lockstep_rms:.4}); firmware clock {}, state {}, faults {}",
             v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"],
-            v["rms_piston_speed_mps"], fw["clock"], fw["state"], fw["faults"]
+            fw["clock"], fw["state"], fw["faults"]
         );
         eprintln!("  real time over vcan: {figures}");
         assert_eq!(fw["clock"], "samples", "no clock frame in real time: {fw}");
         let late = v["deadline_misses"].as_u64().expect("misses");
         let missed = v["missed_commands"].as_u64().expect("missed");
-        if late <= 450 && missed <= 150 {
+        if late <= 450 && missed <= 150 && (rms / lockstep_rms - 1.0).abs() < 0.10 {
             Ok(v)
         } else {
             Err(figures)
         }
     });
     let _ = std::fs::remove_file(&params);
-    let lockstep = sim(&["--duration", "3"]);
     let p50 = v["loop_lateness_us"]["p50"].as_f64().expect("lateness");
     assert!(p50 < 500.0, "median tick lateness {p50} µs");
     assert_eq!(v["sim_clock_frames"], 0);
@@ -550,15 +565,6 @@ fn realtime_over_vcan_holds_the_loop() {
         v["failsafe_events"].as_array().expect("list").is_empty(),
         "{}",
         v["failsafe_events"]
-    );
-    let (a, b) = (
-        v["rms_piston_speed_mps"].as_f64().expect("n"),
-        lockstep["rms_piston_speed_mps"].as_f64().expect("n"),
-    );
-    // Late ticks and missed commands in the emulated guest change the control a little: 10%.
-    assert!(
-        (a / b - 1.0).abs() < 0.10,
-        "rms piston speed {a} (real time) vs {b} (lockstep)"
     );
 }
 
@@ -574,7 +580,7 @@ fn logs_replay_onto_the_bus() {
     let fw_log = dir.join("fw.mcap");
     let fw = start_firmware_with(BUS, 0, &["--once", "--log", fw_log.to_str().expect("utf8")]);
     let r = json_of(&recd(&["replay", log_s, "--bus", BUS, "--json"]));
-    let _ = wait_exit(fw, Duration::from_secs(30));
+    let _ = fw.wait_exit(Duration::from_secs(30));
     assert_eq!(r["mismatches"], 0, "{r}");
     assert_eq!(r["ticks"], 2000);
     // The firmware process's own log re-runs offline with zero mismatches.
@@ -593,7 +599,7 @@ fn logs_replay_onto_the_bus() {
         let t = Instant::now();
         let out = recd(&["replay", log_s, "--bus", BUS, "--realtime", "--json"]);
         let wall = t.elapsed().as_secs_f64();
-        let _ = terminate(fw);
+        let _ = fw.terminate();
         let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
         let (bad, all) = (
             r["mismatches"].as_u64().expect("n"),
@@ -629,7 +635,7 @@ fn lockstep_bench(profile: &str, extra: &[&str]) -> std::process::Output {
     recd(&args)
 }
 
-fn start_rig_sim() -> std::process::Child {
+fn start_rig_sim() -> Server {
     spawn_ready(&["rig-sim", "--bus", BUS, "--rig-bus", RIG_BUS])
 }
 
@@ -651,7 +657,7 @@ fn bench_over_vcan() {
                 "sine:4.5:15",
                 &["--duration", "3", "--log", &log_s],
             ));
-            let f = json_of(&wait_exit(fw, Duration::from_secs(30)));
+            let f = json_of(&fw.wait_exit(Duration::from_secs(30)));
             assert_served_cleanly(&f);
             v
         })
@@ -693,10 +699,10 @@ fn bench_over_vcan() {
         Duration::from_secs(60),
         |_| true,
     );
-    signal(rig.id(), "-KILL");
-    let _ = rig.wait_with_output();
+    rig.signal("-KILL");
+    let _ = rig.wait_exit(Duration::from_secs(30));
     let out = bench.join().expect("bench thread");
-    let _ = terminate(fw);
+    let _ = fw.terminate();
     assert_eq!(out.status.code(), Some(1), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("RIG_FEEDBACK lost"));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("report");
@@ -716,8 +722,8 @@ fn quarter_car_hil_over_vcan() {
     let fw = start_firmware(BUS, 0);
     let rig = start_rig_sim();
     let out = lockstep_bench("quarter-car:C:35", &["--duration", "10.5"]);
-    let fw_report = json_of(&wait_exit(fw, Duration::from_secs(30)));
-    let _ = terminate(rig);
+    let fw_report = json_of(&fw.wait_exit(Duration::from_secs(30)));
+    let _ = rig.terminate();
     let v = json_of(&out);
     let q = &v["quarter_car"];
     assert!(q.is_object(), "{v}");

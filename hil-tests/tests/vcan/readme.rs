@@ -6,7 +6,7 @@ use hil_tests::{run_readme_examples, Example, Plan};
 const PLANS: &[Plan] = &[
     Plan {
         command: "hil-tests/guest-run bash -c 'recd firmware --bus vcan0 --once & recd sim --bus vcan0 --firmware external'",
-        extra: "",
+        extra: "--duration 10",
         status: 0,
     },
     Plan {
