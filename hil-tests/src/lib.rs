@@ -5,6 +5,8 @@
 //! What it must never do: pass a test that did not run. Without vcan the tests re-run
 //! themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot, they fail.
 
+pub mod log_read;
+
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket};
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;

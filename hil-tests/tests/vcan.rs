@@ -655,7 +655,14 @@ fn bench_over_vcan() {
             let fw = start_firmware(BUS, 0);
             let v = json_of(&lockstep_bench(
                 "sine:4.5:15",
-                &["--duration", "3", "--log", &log_s],
+                &[
+                    "--duration",
+                    "3",
+                    "--log",
+                    &log_s,
+                    "--controller",
+                    "blend:0.5",
+                ],
             ));
             let f = json_of(&fw.wait_exit(Duration::from_secs(30)));
             assert_served_cleanly(&f);
@@ -670,6 +677,21 @@ fn bench_over_vcan() {
         r["messages_recovered"].as_u64().expect("n") > 2 * 3000,
         "{r}"
     );
+    // HOST_CONTROL asks for blend 0.5: 127 or 128 of 255 (SPEC §3), body velocity 0 (no body).
+    let controls = log_read::host_controls(&log, Corner::default());
+    assert!(
+        controls.len() >= 290,
+        "{} HOST_CONTROL frames",
+        controls.len()
+    );
+    for (t_us, h) in &controls {
+        assert!(
+            h.blend_weight == 127 || h.blend_weight == 128,
+            "blend weight {} at {t_us} µs",
+            h.blend_weight
+        );
+        assert_eq!(h.body_velocity_mmps, 0);
+    }
     let rms = v["rms_piston_speed_mps"].as_f64().expect("rms");
     assert!(
         (rms / expected_rms - 1.0).abs() < 0.03,
@@ -713,17 +735,47 @@ fn bench_over_vcan() {
 
 /// True HIL over vcan on the simulation clock: `bench --profile quarter-car --lockstep`
 /// integrates the quarter car with the force that `rig-sim` measures on its REC damper (under
-/// `firmware`), and commands the rig with the piston displacement. Every tick waits for the force
-/// that answers its setpoint, so no tick integrates an old force, and on the same road (class C,
-/// 35 km/h, seed 1) the ride equals the model-in-the-loop run of `recd sim` (the same REC damper
-/// and firmware, integrated inside the plant) within 2%: the difference is the force arriving
-/// one rig tick late (in process the same loop is within 1.5%, `host/tests/bench_native.rs`).
+/// `firmware`), and commands the rig with the piston displacement. Every tick waits for the
+/// force that answers its setpoint, so no tick integrates an old force, and on the same road
+/// (class C, 35 km/h, seed 1) the ride equals the model-in-the-loop run of `recd sim` (the same
+/// REC damper and firmware, integrated inside the plant) within 2%: the difference is the force
+/// arriving one rig tick late (in process the same loop is within 1.5%,
+/// `host/tests/bench_native.rs`). Under skyhook, HOST_CONTROL carries the quarter car's body
+/// velocity (checked in the bench's log).
 fn quarter_car_hil_over_vcan() {
     let fw = start_firmware(BUS, 0);
     let rig = start_rig_sim();
     let out = lockstep_bench("quarter-car:C:35", &["--duration", "10.5"]);
     let fw_report = json_of(&fw.wait_exit(Duration::from_secs(30)));
+    // Skyhook on the same chain: HOST_CONTROL carries the quarter car's body velocity (its ride
+    // is not compared with MIL here: skyhook's force follows the body, and the rig's one tick of
+    // force delay moves its weighted body acceleration 2.3% from MIL's, beyond this test's 2%).
+    let fw = start_firmware(BUS, 0);
+    let log = std::env::temp_dir().join(format!("recd-hil-{}.mcap", std::process::id()));
+    let sky = json_of(&lockstep_bench(
+        "quarter-car:C:35",
+        &[
+            "--duration",
+            "3",
+            "--controller",
+            "skyhook",
+            "--log",
+            log.to_str().expect("utf8"),
+        ],
+    ));
+    assert_served_cleanly(&json_of(&fw.wait_exit(Duration::from_secs(30))));
     let _ = rig.terminate();
+    assert_eq!(
+        sky["firmware_states"],
+        serde_json::json!(["Active"]),
+        "{sky}"
+    );
+    let checked = log_read::assert_body_velocity_sent(&log, Corner::default());
+    assert!(
+        checked >= 150,
+        "{checked} HOST_CONTROL frames beside a plant record"
+    );
+    let _ = std::fs::remove_file(&log);
     let v = json_of(&out);
     let q = &v["quarter_car"];
     assert!(q.is_object(), "{v}");

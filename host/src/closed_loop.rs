@@ -40,73 +40,15 @@ use crate::stage::PowerStage;
 use crate::summary::FailsafeEvent;
 use firmware::driver::Node;
 use firmware::protocol::{
-    decode, encode, AliveCounter, Frame, FwStatus, HostControl, Kind, Message, SimClock, WireMode,
-    WireState, WORST_CASE_FRAME_BITS,
+    decode, encode, AliveCounter, Frame, FwStatus, Kind, Message, SimClock, WireState,
+    WORST_CASE_FRAME_BITS,
 };
 use firmware::{Corner, Faults, Firmware};
 use models::{PhaseLoads, PlantSample, SimConfig, Simulation};
 use std::time::{Duration, Instant};
 
-/// The controller the host asks the firmware for.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Controller {
-    /// Track the hydraulic reference curve.
-    Comfort,
-    /// `R_L = R_i`.
-    Harvest,
-    /// Blend with weight 0–1.
-    Blend(f64),
-    /// Skyhook.
-    Skyhook,
-}
-
-impl Controller {
-    /// Parses `comfort|harvest|blend:W|skyhook`.
-    pub fn parse(text: &str) -> Result<Self, HostError> {
-        let bad = |why: String| HostError::BadValue {
-            option: "--controller",
-            why,
-        };
-        match text {
-            "comfort" => Ok(Self::Comfort),
-            "harvest" => Ok(Self::Harvest),
-            "skyhook" => Ok(Self::Skyhook),
-            _ => {
-                let w = text.strip_prefix("blend:").ok_or_else(|| {
-                    bad(format!(
-                        "`{text}`: expected comfort, harvest, blend:W (0 ≤ W ≤ 1) or skyhook"
-                    ))
-                })?;
-                let w: f64 = w
-                    .parse()
-                    .map_err(|_| bad(format!("`{w}` in `{text}` is not a number")))?;
-                if !(0.0..=1.0).contains(&w) {
-                    return Err(bad(format!("blend weight {w} must be between 0 and 1")));
-                }
-                Ok(Self::Blend(w))
-            }
-        }
-    }
-
-    /// The name as given on the command line.
-    pub fn name(&self) -> String {
-        match self {
-            Self::Comfort => "comfort".into(),
-            Self::Harvest => "harvest".into(),
-            Self::Blend(w) => format!("blend:{w}"),
-            Self::Skyhook => "skyhook".into(),
-        }
-    }
-
-    fn wire(&self) -> (WireMode, u8) {
-        match self {
-            Self::Comfort => (WireMode::Comfort, 0),
-            Self::Harvest => (WireMode::Harvest, 0),
-            Self::Blend(w) => (WireMode::Blend, (w * 255.0).round() as u8),
-            Self::Skyhook => (WireMode::Skyhook, 0),
-        }
-    }
-}
+pub use crate::host_node::Controller;
+use crate::host_node::HostNode;
 
 /// Where the frames go and where the firmware runs.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -268,14 +210,13 @@ pub struct ClosedLoop {
     sim: Simulation,
     stage: PowerStage,
     transport: Transport,
-    controller: Controller,
     corner: Corner,
     injections: Vec<Injection>,
     next_injection: usize,
     pending_onsets: Vec<(u64, FaultKind)>,
     firmware_dead: bool,
     host_silent: bool,
-    host_counter: u8,
+    host: HostNode,
     host_status_e2e: firmware::e2e::E2eChannel,
     host_e2e_errors: u64,
     last_fw_status: Option<FwStatus>,
@@ -391,7 +332,6 @@ impl ClosedLoop {
             sim: Simulation::new(cfg.sim),
             stage: PowerStage::new(cfg.params.stage_params(), cfg.corner),
             transport,
-            controller: cfg.controller,
             corner: cfg.corner,
             // One onset per injection at most: never grows in the loop.
             pending_onsets: Vec::with_capacity(injections.len()),
@@ -399,7 +339,7 @@ impl ClosedLoop {
             next_injection: 0,
             firmware_dead: false,
             host_silent: false,
-            host_counter: 0,
+            host: HostNode::new(cfg.corner, cfg.controller),
             host_status_e2e: firmware::e2e::E2eChannel::new(),
             host_e2e_errors: 0,
             last_fw_status: None,
@@ -496,20 +436,7 @@ impl ClosedLoop {
         if self.host_silent || now_us % HOST_PERIOD_US != 0 {
             return None;
         }
-        let (mode, blend_weight) = self.controller.wire();
-        let body_mmps = (sample.state.sprung_velocity_mps * 1000.0)
-            .round()
-            .clamp(-32768.0, 32767.0) as i16;
-        let msg = Message::HostControl(HostControl {
-            mode,
-            blend_weight,
-            body_velocity_mmps: body_mmps,
-            enable: true,
-            fault_reset: false,
-        });
-        let f = encode(&msg, self.corner, self.host_counter);
-        self.host_counter = (self.host_counter + 1) & 0x0F;
-        Some(f)
+        Some(self.host.frame(sample.state.sprung_velocity_mps, false))
     }
 
     /// A frame arriving at the host side; returns true for this corner's LOAD_COMMAND.

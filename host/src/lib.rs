@@ -12,6 +12,7 @@ pub mod cli;
 pub mod closed_loop;
 pub mod error;
 pub mod firmware_cmd;
+pub mod host_node;
 pub mod inject;
 pub mod log;
 pub mod mcap_stream;
@@ -89,12 +90,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
         }
         Command::Bench(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
-            let controller = match closed_loop::Controller::parse(&args.controller)? {
-                closed_loop::Controller::Comfort => firmware::protocol::WireMode::Comfort,
-                closed_loop::Controller::Harvest => firmware::protocol::WireMode::Harvest,
-                closed_loop::Controller::Blend(_) => firmware::protocol::WireMode::Blend,
-                closed_loop::Controller::Skyhook => firmware::protocol::WireMode::Skyhook,
-            };
+            let controller = host_node::Controller::parse(&args.controller)?;
             if !(args.hil_wait_ms.is_finite() && (0.0..=100.0).contains(&args.hil_wait_ms)) {
                 return Err(HostError::BadValue {
                     option: "--hil-wait-ms",

@@ -11,13 +11,12 @@
 use crate::canbus::{BusEvent, CanBus, FrameBus};
 use crate::closed_loop::sim_clock_frame;
 use crate::error::HostError;
+use crate::host_node::{Controller, HostNode};
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::pacing::Pacing;
 use crate::params::RunParams;
 use crate::stage::PowerStage;
-use firmware::protocol::{
-    decode, encode, AliveCounter, HostControl, Kind, Message, RigFeedback, RigSetpoint, WireMode,
-};
+use firmware::protocol::{decode, encode, AliveCounter, Kind, Message, RigFeedback, RigSetpoint};
 use firmware::{Corner, Frame};
 use models::rig::KinematicRig;
 use models::{
@@ -306,8 +305,9 @@ pub struct BenchOptions {
     pub profile: String,
     /// Duration with the ramps, s.
     pub duration_s: f64,
-    /// Controller asked of the firmware.
-    pub controller: WireMode,
+    /// Controller asked of the firmware (HOST_CONTROL from [`HostNode`]: the quarter-car
+    /// profile sends its body's velocity, the other profiles 0, as for a body held fixed).
+    pub controller: Controller,
     /// Corner.
     pub corner: Corner,
     /// The longest the rig may move without RIG_FEEDBACK, ms: the hold goes out on the last tick
@@ -431,17 +431,6 @@ fn open_buses(bus: &str, rig_bus: Option<&str>) -> Result<(CanBus, Option<CanBus
 /// RIG_SETPOINT for a displacement and velocity.
 fn setpoint(z_m: f64, v_mps: f64) -> Message {
     Message::RigSetpoint(RigSetpoint::from_si(z_m as f32, v_mps as f32))
-}
-
-/// The bench's HOST_CONTROL: the firmware enabled in `mode`.
-fn host_control(mode: WireMode, fault_reset: bool) -> Message {
-    Message::HostControl(HostControl {
-        mode,
-        blend_weight: 0,
-        body_velocity_mmps: 0,
-        enable: true,
-        fault_reset,
-    })
 }
 
 /// Takes in one bus event: RIG_FEEDBACK and FW_STATUS go into the log (with their kernel
@@ -653,7 +642,8 @@ pub fn bench_on<'a>(
     let (result, _notes) =
         crate::rt::run(options, &stop, |ctx| -> Result<(Pacing, u64), HostError> {
             let mut pacing = Pacing::new();
-            let (mut ctr_sp, mut ctr_hc) = (0u8, 0u8);
+            let mut ctr_sp = 0u8;
+            let mut host = HostNode::new(corner, o.controller);
             let mut last_sent = (0.0f64, 0.0f64);
             // (t, z) where the quarter car let go.
             let mut hil_end: Option<(f64, f64)> = None;
@@ -692,12 +682,7 @@ pub fn bench_on<'a>(
                 ctr_sp = (ctr_sp + 1) & 0x0F;
                 if arm % 10 == 0 {
                     let reset = acc.fw_state == Some(firmware::protocol::WireState::Fault);
-                    damper.send_frame(&encode(
-                        &host_control(o.controller, reset),
-                        corner,
-                        ctr_hc,
-                    ))?;
-                    ctr_hc = (ctr_hc + 1) & 0x0F;
+                    damper.send_frame(&host.frame(0.0, reset))?;
                 }
                 if let Some(lost) = o.lockstep {
                     let step = LockstepStep {
@@ -782,6 +767,8 @@ pub fn bench_on<'a>(
                     break;
                 }
                 // The command: the profile, or the quarter car driven by the measured force.
+                // The quarter car's body velocity for HOST_CONTROL (0 without a body).
+                let mut body_mps = 0.0;
                 let (z, v) = match (&mut car, hil_end) {
                     (Some(car), None) if t < hil_end_s => {
                         // The force must answer the last setpoint: a force older than one tick is
@@ -810,6 +797,7 @@ pub fn bench_on<'a>(
                             }
                         }
                         let sample = car.tick_with_force(acc.force_n);
+                        body_mps = sample.state.sprung_velocity_mps;
                         if let Some(log) = &mut log {
                             log.push(Record::Plant {
                                 t_us,
@@ -851,9 +839,8 @@ pub fn bench_on<'a>(
                 fb_at_send = acc.feedback_frames;
                 ctr_sp = (ctr_sp + 1) & 0x0F;
                 if k % 10 == 0 {
-                    let hc_frame = encode(&host_control(o.controller, false), corner, ctr_hc);
+                    let hc_frame = host.frame(body_mps, false);
                     send_logged(&*damper, &mut log, t_us, hc_frame)?;
-                    ctr_hc = (ctr_hc + 1) & 0x0F;
                 }
                 if let Some(lost) = o.lockstep {
                     let step = LockstepStep {

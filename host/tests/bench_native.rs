@@ -6,8 +6,10 @@
 
 use firmware::protocol::{decode, encode, Message, RigFeedback, WireMode};
 use firmware::Corner;
+use hil_tests::log_read;
 use host::bus::ChannelBus;
 use host::canbus::FrameBus;
+use host::host_node::Controller;
 use host::params::RunParams;
 use host::rig_cmd::{bench_on, BenchOptions, BenchSummary};
 use models::{DamperModel, RoadClass, SimConfig, Simulation, SpeedProfile};
@@ -101,7 +103,7 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
         rig_bus: None,
         profile: profile.into(),
         duration_s,
-        controller: WireMode::Comfort,
+        controller: Controller::Comfort,
         corner: Corner::default(),
         feedback_timeout_ms: 10.0,
         log: None,
@@ -178,6 +180,60 @@ fn lockstep_bench_is_deterministic_and_holds_a_silent_rig() {
             "{what}: HIL {hil} vs model in the loop {mil}"
         );
     }
+}
+
+/// The bench's HOST_CONTROL comes from the one host node, read back from the bench's own MCAP log:
+/// `--controller blend:0.5` goes out as weight 127 or 128 of 255 (SPEC §3: W·255), body velocity
+/// 0 on a sine profile (no vehicle body); skyhook on the quarter-car profile sends the simulated
+/// body's velocity, the one input skyhook control has.
+#[test]
+fn bench_host_control_carries_the_controller_and_the_body_velocity() {
+    let _one = one_bench();
+    let dir = std::env::temp_dir().join(format!("recd-bench-hc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let corner = Corner::default();
+    let lockstep = Some(Duration::from_millis(500));
+    let blend_log = dir.join("blend.mcap");
+    let o = BenchOptions {
+        lockstep,
+        controller: Controller::parse("blend:0.5").expect("controller"),
+        log: Some(blend_log.clone()),
+        ..options("sine:4.5:15", 1.5)
+    };
+    bench_against_rig(&o, u64::MAX);
+    let controls = log_read::host_controls(&blend_log, corner);
+    // One every 10 ms of the 1.5 s profile.
+    assert!(
+        controls.len() >= 140,
+        "{} HOST_CONTROL frames",
+        controls.len()
+    );
+    for (t_us, h) in &controls {
+        assert_eq!(h.mode, WireMode::Blend, "at {t_us} µs");
+        assert!(
+            h.blend_weight == 127 || h.blend_weight == 128,
+            "blend weight {} at {t_us} µs",
+            h.blend_weight
+        );
+        assert_eq!(h.body_velocity_mmps, 0, "at {t_us} µs");
+    }
+    let sky_log = dir.join("skyhook.mcap");
+    let o = BenchOptions {
+        lockstep,
+        controller: Controller::Skyhook,
+        log: Some(sky_log.clone()),
+        ..options("quarter-car:C:35", 3.0)
+    };
+    bench_against_rig(&o, u64::MAX);
+    let checked = log_read::assert_body_velocity_sent(&sky_log, corner);
+    assert!(
+        checked >= 150,
+        "{checked} HOST_CONTROL frames beside a plant record"
+    );
+    assert!(log_read::host_controls(&sky_log, corner)
+        .iter()
+        .all(|(_, h)| h.mode == WireMode::Skyhook));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Quarter car on class C at 35 km/h for 6 s with a rig that answers 4000 setpoints: the ride of the

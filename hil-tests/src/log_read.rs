@@ -1,0 +1,90 @@
+//! Reads back what a run logged, through the `mcap` crate's reader (not the host's own code):
+//! the HOST_CONTROL frames a host sent and the plant's body velocity, by simulated time.
+
+use firmware::protocol::{decode, HostControl, Kind, Message};
+use firmware::{CanId, Corner, Frame};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn messages(path: &Path, topic: &str, mut each: impl FnMut(u64, &[u8], &[u8])) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let m = m.expect("a readable message");
+        if m.channel.topic == topic {
+            let schema = m.channel.schema.as_ref().map_or(&[][..], |s| &s.data[..]);
+            each(m.log_time / 1000, schema, &m.data);
+        }
+    }
+}
+
+/// `(t_us, HOST_CONTROL)` for each HOST_CONTROL of `corner` on `/can/host_to_firmware`
+/// (`recd/CanFrame`: id u16 LE, length, 8 data bytes).
+pub fn host_controls(path: &Path, corner: Corner) -> Vec<(u64, HostControl)> {
+    let mut out = Vec::new();
+    messages(path, "/can/host_to_firmware", |t_us, _, data| {
+        assert_eq!(data.len(), 11, "recd/CanFrame is 11 bytes");
+        let id = CanId::new(u16::from_le_bytes([data[0], data[1]])).expect("an 11-bit id");
+        if id != Kind::HostControl.id(corner) {
+            return;
+        }
+        let frame = Frame::new(id, &data[3..3 + usize::from(data[2])]).expect("a frame");
+        match decode(&frame, corner).map(|d| d.message) {
+            Ok(Message::HostControl(h)) => out.push((t_us, h)),
+            other => panic!("HOST_CONTROL at {t_us} µs does not decode: {other:?}"),
+        }
+    });
+    out
+}
+
+/// The body (sprung mass) velocity of each `/plant` record by `t_us`, m/s: the field
+/// `sprung_velocity_mps` found by name in the channel's `recd/PlantState` schema (float32
+/// scalars before it).
+pub fn body_velocities(path: &Path) -> BTreeMap<u64, f64> {
+    let mut out = BTreeMap::new();
+    messages(path, "/plant", |t_us, schema, data| {
+        let schema = std::str::from_utf8(schema).expect("a text schema");
+        let index = schema
+            .lines()
+            .position(|l| l == "float32 sprung_velocity_mps")
+            .expect("sprung_velocity_mps in recd/PlantState");
+        assert!(
+            schema
+                .lines()
+                .take(index)
+                .all(|l| l.starts_with("float32 ")),
+            "scalar float32 fields before it: {schema}"
+        );
+        let at = 4 * index;
+        let v = f32::from_le_bytes(data[at..at + 4].try_into().expect("4 bytes"));
+        out.insert(t_us, f64::from(v));
+    });
+    out
+}
+
+/// Checks that every HOST_CONTROL in the log at `path` carries the body velocity the plant logged
+/// at the same tick (mm/s, rounded: within 1 mm/s of the float32 record) and that the body moved
+/// (rms over 5 mm/s); returns the number of HOST_CONTROL frames checked against a plant record.
+pub fn assert_body_velocity_sent(path: &Path, corner: Corner) -> usize {
+    let body = body_velocities(path);
+    let controls = host_controls(path, corner);
+    let mut checked = 0;
+    let mut sum_sq = 0.0;
+    for (t_us, h) in &controls {
+        let Some(v) = body.get(t_us) else { continue };
+        let sent = f64::from(h.body_velocity_mmps);
+        assert!(
+            (sent - v * 1000.0).abs() <= 1.0,
+            "HOST_CONTROL at {t_us} µs: body velocity {sent} mm/s, the plant's {:.1} mm/s",
+            v * 1000.0
+        );
+        sum_sq += sent * sent;
+        checked += 1;
+    }
+    assert!(checked > 0, "no HOST_CONTROL at a plant record's time");
+    let rms = (sum_sq / checked as f64).sqrt();
+    assert!(
+        rms > 5.0,
+        "rms body velocity sent {rms:.2} mm/s: the body did not move"
+    );
+    checked
+}
