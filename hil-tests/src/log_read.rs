@@ -88,3 +88,110 @@ pub fn assert_body_velocity_sent(path: &Path, corner: Corner) -> usize {
     );
     checked
 }
+
+/// Where the JavaScript readers live: `target/tmp/js-readers` of this workspace.
+fn js_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/tmp/js-readers")
+}
+
+/// The npm packages of [`indexed_read`], at the versions checked.
+const JS_PACKAGES: &[&str] = &[
+    "@mcap/core@2",
+    "@mcap/nodejs@1",
+    "@mcap/support@1",
+    "@foxglove/rosmsg@5",
+    "@foxglove/rosmsg-serialization@2",
+];
+
+/// Installs Foxglove's MCAP readers with npm into `target/tmp/js-readers` once (a new user who
+/// runs only the README's test command gets them too); returns their `node_modules`. Inside the
+/// emulated guest (no network) they must have been provisioned before it booted.
+pub fn js_readers() -> std::path::PathBuf {
+    static ONCE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one = ONCE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = js_dir();
+    let modules = dir.join("node_modules");
+    if modules.join("@foxglove/rosmsg-serialization").is_dir() {
+        return modules;
+    }
+    assert!(
+        std::env::var_os("RECD_IN_GUEST").is_none(),
+        "the JavaScript readers were not provisioned before the guest booted (no network in it)"
+    );
+    std::fs::create_dir_all(&dir).expect("js-readers dir");
+    std::fs::write(dir.join("package.json"), "{\"private\": true}\n").expect("package.json");
+    eprintln!(
+        "log tests: installing Foxglove's MCAP readers (npm) into {}",
+        dir.display()
+    );
+    let out = std::process::Command::new("npm")
+        .args(["install", "--silent", "--no-audit", "--no-fund"])
+        .args(JS_PACKAGES)
+        .current_dir(&dir)
+        .output()
+        .unwrap_or_else(|e| panic!("npm does not run ({e}): the log tests need Node.js and npm"));
+    assert!(
+        out.status.success(),
+        "npm install {JS_PACKAGES:?} failed (the log tests need npm and its registry): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    modules
+}
+
+/// What [`indexed_read`] found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IndexedRead {
+    /// Messages read (every one decoded by its schema).
+    pub messages: u64,
+    /// The file's Statistics record's message count.
+    pub statistics_messages: u64,
+    /// Messages `readMessages` returned for the middle third of the time span.
+    pub in_range: u64,
+    /// Messages of the full pass within that range.
+    pub in_range_expected: u64,
+}
+
+/// Reads `path` as Foxglove does (`hil-tests/readers/indexed.cjs`: `@mcap/core`'s
+/// `McapIndexedReader`, each message decoded by `@foxglove/rosmsg-serialization` or as JSON);
+/// panics with the reader's message when it cannot.
+pub fn indexed_read(path: &Path) -> IndexedRead {
+    let modules = js_readers();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("readers/indexed.cjs");
+    let out = std::process::Command::new("node")
+        .arg(&script)
+        .arg(path)
+        .env("NODE_PATH", &modules)
+        .output()
+        .expect("node runs");
+    assert!(
+        out.status.success(),
+        "Foxglove's indexed reader cannot play {}: {}",
+        path.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the reader's JSON");
+    let n = |p: &str| v.pointer(p).and_then(serde_json::Value::as_u64).expect(p);
+    IndexedRead {
+        messages: n("/messages"),
+        statistics_messages: n("/statistics_messages"),
+        in_range: n("/range/messages"),
+        in_range_expected: n("/range/expected"),
+    }
+}
+
+/// [`indexed_read`], checked: every message of the Statistics record read and decoded, and the
+/// time-range read exactly the messages in the range (and some).
+pub fn assert_plays_in_foxglove(path: &Path) -> IndexedRead {
+    let r = indexed_read(path);
+    assert_eq!(
+        r.messages,
+        r.statistics_messages,
+        "{}: {r:?}",
+        path.display()
+    );
+    assert_eq!(r.in_range, r.in_range_expected, "{}: {r:?}", path.display());
+    assert!(r.in_range > 0, "{}: {r:?}", path.display());
+    r
+}

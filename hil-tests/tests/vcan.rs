@@ -592,6 +592,9 @@ fn logs_replay_onto_the_bus() {
     ]));
     assert_eq!(r["mismatches"], 0, "{r}");
     assert!(r["frames_compared"].as_u64().expect("n") >= 2000);
+    // …and plays in Foxglove's indexed reader, every message decoded.
+    let fox = log_read::assert_plays_in_foxglove(&fw_log);
+    eprintln!("  the firmware's log in Foxglove's reader: {fox:?}");
     // Real time: the original timing (2 s of log take about 2 s). A real-time test: the
     // firmware's own-clock fallback is long (see realtime_over_vcan_holds_the_loop).
     let (wall, bad, all) = real_time_attempts("real-time replay over vcan", |_| {
@@ -833,6 +836,8 @@ fn main() {
             eprintln!("vcan tests: inside the guest but {BUS} is missing");
             std::process::exit(1);
         }
+        // The guest has no network: the npm readers of the log checks are installed first.
+        hil_tests::log_read::js_readers();
         let runner = concat!(env!("CARGO_MANIFEST_DIR"), "/guest-run");
         eprintln!("vcan tests: this kernel has no {BUS}: running them in a qemu guest ({runner})");
         let status = std::process::Command::new(runner)

@@ -9,10 +9,15 @@
 //! The file follows the MCAP spec (<https://mcap.dev/spec>): magic, Header, the Schema and
 //! Channel records in the data section (before the first message that uses them, outside
 //! chunks, so a reader streaming a crashed file has them), zstd Chunks with their uncompressed
-//! CRC, DataEnd, then a summary section (schemas, channels, statistics, chunk indexes) and the
-//! Footer. Message indexes are not written: every reader streams or walks the chunk indexes,
-//! and a crashed file has no summary anyway. Data- and summary-section CRCs are 0 ("not
-//! computed", as the spec allows); chunk CRCs are computed.
+//! CRC, each followed by its Message Index records (one per channel in the chunk: log time and
+//! offset of each message), DataEnd, then a summary section (schemas, channels, statistics, chunk
+//! indexes pointing at those message indexes) and the Footer. The message indexes are what an
+//! indexed reader needs (`@mcap/core`'s `McapIndexedReader`, which Foxglove and Lichtblick use
+//! for a local file with chunk indexes, refuses a chunk index without them); they are not
+//! compressed, 16 bytes a message: the whole-NEDC log grows from 152 MB to 252 MB with them,
+//! while `sim --log` runs as fast as before (real-time factor 366/377 without, 366/354 with, in
+//! one run) and `replay --verify` skips them (0.82 s before, 0.78–0.80 s after). Data- and summary-section CRCs are 0 ("not computed", as the
+//! spec allows); chunk CRCs are computed.
 //!
 //! The compression level is zstd's fastest regular level's faster neighbour, `-1` (`--fast=1`):
 //! measured on a NEDC log it compresses at 770 MB/s against 470 MB/s for level 1, for a 2%
@@ -30,6 +35,7 @@ const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
+const OP_MESSAGE_INDEX: u8 = 0x07;
 const OP_CHUNK_INDEX: u8 = 0x08;
 const OP_STATISTICS: u8 = 0x0B;
 const OP_METADATA: u8 = 0x0C;
@@ -65,6 +71,9 @@ struct ChunkIndex {
     end_ns: u64,
     offset: u64,
     length: u64,
+    /// (channel id, file offset of its Message Index record), by channel id.
+    message_indexes: Vec<(u16, u64)>,
+    message_index_length: u64,
     compressed: u64,
     uncompressed: u64,
 }
@@ -77,6 +86,8 @@ pub struct McapStream<W: Write> {
     chunks: [OpenChunk; 2],
     chunk_target: usize,
     compressed: Vec<u8>,
+    /// Message Index records of the chunk just written (reused buffer).
+    index_records: Vec<u8>,
     channel_group: Vec<u8>,
     bulk: Vec<u16>,
     metadata: Vec<(u64, u64, String)>,
@@ -93,6 +104,9 @@ pub struct McapStream<W: Write> {
 struct OpenChunk {
     buf: Vec<u8>,
     times: Option<(u64, u64)>,
+    /// By channel id: (log time, offset in `buf`) of each of its messages in this chunk (the
+    /// vectors keep their capacity from chunk to chunk).
+    index: Vec<Vec<(u64, u64)>>,
 }
 
 impl OpenChunk {
@@ -100,6 +114,7 @@ impl OpenChunk {
         Self {
             buf: Vec::with_capacity(capacity),
             times: None,
+            index: Vec::new(),
         }
     }
 }
@@ -138,6 +153,7 @@ impl<W: Write> McapStream<W> {
                 OpenChunk::new(chunk_target + (64 << 10)),
             ],
             chunk_target,
+            index_records: Vec::new(),
             channel_group: Vec::new(),
             bulk: Vec::new(),
             metadata: Vec::new(),
@@ -261,8 +277,13 @@ impl<W: Write> McapStream<W> {
         };
         *count += 1;
         self.messages += 1;
-        let g = usize::from(self.channel_group[usize::from(channel_id)].min(1));
+        let ch = usize::from(channel_id);
+        let g = usize::from(self.channel_group[ch].min(1));
         let chunk = &mut self.chunks[g];
+        if chunk.index.len() <= ch {
+            chunk.index.resize_with(ch + 1, Vec::new);
+        }
+        chunk.index[ch].push((log_time_ns, chunk.buf.len() as u64));
         record(&mut chunk.buf, OP_MESSAGE, |b| {
             b.extend_from_slice(&channel_id.to_le_bytes());
             b.extend_from_slice(&sequence.to_le_bytes());
@@ -321,11 +342,34 @@ impl<W: Write> McapStream<W> {
         self.out.write_all(&self.compressed)?;
         let length = (head.len() + self.compressed.len()) as u64;
         self.pos += length;
+        // The chunk's Message Index records, right after it.
+        self.index_records.clear();
+        let mut message_indexes = Vec::new();
+        for (id, entries) in self.chunks[g].index.iter_mut().enumerate() {
+            if entries.is_empty() {
+                continue;
+            }
+            message_indexes.push((id as u16, self.pos + self.index_records.len() as u64));
+            record(&mut self.index_records, OP_MESSAGE_INDEX, |b| {
+                b.extend_from_slice(&(id as u16).to_le_bytes());
+                b.extend_from_slice(&((entries.len() * 16) as u32).to_le_bytes());
+                for (t, at) in entries.iter() {
+                    b.extend_from_slice(&t.to_le_bytes());
+                    b.extend_from_slice(&at.to_le_bytes());
+                }
+            });
+            entries.clear();
+        }
+        self.out.write_all(&self.index_records)?;
+        let message_index_length = self.index_records.len() as u64;
+        self.pos += message_index_length;
         self.chunk_indexes.push(ChunkIndex {
             start_ns,
             end_ns,
             offset,
             length,
+            message_indexes,
+            message_index_length,
             compressed: self.compressed.len() as u64,
             uncompressed,
         });
@@ -382,8 +426,12 @@ impl<W: Write> McapStream<W> {
                 b.extend_from_slice(&c.end_ns.to_le_bytes());
                 b.extend_from_slice(&c.offset.to_le_bytes());
                 b.extend_from_slice(&c.length.to_le_bytes());
-                b.extend_from_slice(&0u32.to_le_bytes()); // no message indexes
-                b.extend_from_slice(&0u64.to_le_bytes()); // message index length
+                b.extend_from_slice(&((c.message_indexes.len() * 10) as u32).to_le_bytes());
+                for (id, at) in &c.message_indexes {
+                    b.extend_from_slice(&id.to_le_bytes());
+                    b.extend_from_slice(&at.to_le_bytes());
+                }
+                b.extend_from_slice(&c.message_index_length.to_le_bytes());
                 put_str(b, "zstd");
                 b.extend_from_slice(&c.compressed.to_le_bytes());
                 b.extend_from_slice(&c.uncompressed.to_le_bytes());

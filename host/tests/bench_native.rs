@@ -233,6 +233,10 @@ fn bench_host_control_carries_the_controller_and_the_body_velocity() {
     assert!(log_read::host_controls(&sky_log, corner)
         .iter()
         .all(|(_, h)| h.mode == WireMode::Skyhook));
+    // Both bench logs play in Foxglove's indexed reader, every message decoded.
+    for log in [&blend_log, &sky_log] {
+        log_read::assert_plays_in_foxglove(log);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

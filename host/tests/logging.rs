@@ -357,3 +357,35 @@ fn streamed_and_whole_log_verification_agree() {
         assert_eq!(streamed.truncated.is_some(), log == &cut, "{streamed:?}");
     }
 }
+
+/// The logs of `recd sim` and of `recd replay --log` play in Foxglove's indexed reader
+/// (`@mcap/core`'s `McapIndexedReader`, npm): every message counted in the file's statistics is
+/// read and decoded by its schema, and a time-range read returns exactly the messages in the range
+/// (the bench's and the firmware's logs: `tests/bench_native.rs`, the vcan tests).
+#[test]
+fn sim_and_replay_logs_play_in_foxglove() {
+    let d = dir().join("foxglove");
+    std::fs::create_dir_all(&d).expect("dir");
+    let (run, rerun) = (d.join("run.mcap"), d.join("rerun.mcap"));
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "5",
+        "--inject",
+        "crc@2",
+        "--log",
+        s(&run),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = recd(&["replay", s(&run), "--verify", "--log", s(&rerun), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for log in [&run, &rerun] {
+        let r = hil_tests::log_read::assert_plays_in_foxglove(log);
+        eprintln!("{}: {r:?}", log.display());
+        // 5 s at 1 kHz, at least four frames a tick (PHASE_VOLTAGE, PHASE_CURRENT, SIM_CLOCK,
+        // LOAD_COMMAND).
+        assert!(r.messages > 4 * 5000, "{r:?}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
