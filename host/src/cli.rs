@@ -32,6 +32,21 @@ pub enum Command {
     Params,
 }
 
+impl Command {
+    /// The subcommand's name on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Sim(_) => "sim",
+            Self::Calibrate(_) => "calibrate",
+            Self::Replay(_) => "replay",
+            Self::Firmware(_) => "firmware",
+            Self::Bench(_) => "bench",
+            Self::RigSim(_) => "rig-sim",
+            Self::Params => "params",
+        }
+    }
+}
+
 /// `recd bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {

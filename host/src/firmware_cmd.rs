@@ -255,13 +255,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         bus_errors,
     );
     if let Some(log) = log {
-        let stats = log.finish_with_summary(&summary)?;
-        if stats.dropped > 0 {
-            eprintln!(
-                "recd firmware: the log writer fell behind: {} records dropped",
-                stats.dropped
-            );
-        }
+        log.finish_with_summary(&summary)?;
     }
     Ok(summary)
 }

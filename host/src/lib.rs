@@ -31,6 +31,18 @@ use error::HostError;
 
 /// Runs a parsed command line; returns what to print on stdout.
 pub fn run(cli: Cli) -> Result<String, HostError> {
+    let name = cli.command.name();
+    let _span = tracing::info_span!("recd", command = name).entered();
+    tracing::debug!(args = ?cli.command, "start");
+    let result = run_command(cli);
+    match &result {
+        Ok(_) => tracing::info!("done"),
+        Err(e) => tracing::info!(error = %e, exit = e.exit_code(), "failed"),
+    }
+    result
+}
+
+fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
         Command::Sim(args) => {
             let summary = sim_cmd::run(&args)?;

@@ -320,6 +320,13 @@ impl LogSink {
             Some(r) => r?,
             None => return Err(HostError::RunFailed("the log writer thread died".into())),
         };
+        if self.dropped > 0 {
+            tracing::warn!(
+                dropped = self.dropped,
+                "the log writer fell behind: records dropped (counted in the summary)"
+            );
+        }
+        tracing::debug!(dropped = self.dropped, "log closed");
         Ok(LogStats {
             dropped: self.dropped,
             ..stats

@@ -703,6 +703,7 @@ pub fn bench_on<'a>(
             }
             acc.arming = false;
             acc.state_at_start = acc.fw_state;
+            tracing::info!(arming_ms = arm, firmware = ?acc.fw_state, "armed: profile starts");
             let mut fb_at_send = acc.feedback_frames;
             acc.prev_fb = None;
             for k in 0..ticks {
@@ -764,6 +765,7 @@ pub fn bench_on<'a>(
                                 * 1e3,
                         );
                     }
+                    tracing::warn!(t_s = t, "RIG_FEEDBACK lost: rig held");
                     break;
                 }
                 // The command: the profile, or the quarter car driven by the measured force.
@@ -830,6 +832,7 @@ pub fn bench_on<'a>(
                 if violation.is_some() {
                     let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
                     send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, hold)?;
+                    tracing::warn!(t_s = t, ?violation, "rig limit: rig held");
                     acc.stopped_limit = violation;
                     break;
                 }
@@ -1099,8 +1102,8 @@ pub fn rig_sim(o: &RigSimOptions) -> Result<String, HostError> {
                 sim.setpoint_m = Some(f64::from(sp.displacement_m()));
             }
             (RigClock::Simulation { last }, _) if last.elapsed() > o.host_lost => {
-                eprintln!(
-                    "recd rig-sim: no SIM_CLOCK from the bench for {:.1} s: lockstep ended",
+                tracing::warn!(
+                    "no SIM_CLOCK from the bench for {:.1} s: lockstep ended",
                     o.host_lost.as_secs_f64()
                 );
                 clock = RigClock::Idle;

@@ -129,8 +129,11 @@ pub fn run<T: Send>(
         let (out, notes) = rt
             .join()
             .map_err(|_| HostError::RunFailed("the real-time thread panicked".into()))?;
-        for n in notes.iter().filter(|n| n.starts_with("warning")) {
-            eprintln!("recd: {n}");
+        for n in &notes {
+            match n.strip_prefix("warning: ") {
+                Some(w) => tracing::warn!("{w}"),
+                None => tracing::info!("{n}"),
+            }
         }
         Ok((out, notes))
     })

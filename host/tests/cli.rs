@@ -471,3 +471,33 @@ fn lockstep_announces_each_tick_last() {
     assert_eq!(clocks, expected);
     assert_eq!(host_frames_since_clock, 0, "every tick ends with its clock");
 }
+
+/// SPEC §5: RUST_LOG controls tracing output, on stderr; `--json` stays valid JSON on stdout.
+#[test]
+fn rust_log_traces_on_stderr_and_json_stays_clean() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(["sim", "--duration", "0.5", "--json"])
+        .env("RUST_LOG", "debug")
+        .output()
+        .expect("recd runs");
+    assert!(out.status.success(), "{out:?}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON on stdout");
+    assert_eq!(v["sim_time_s"], 0.5);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("DEBUG") && err.contains("command=\"sim\"") && err.contains("start"),
+        "{err}"
+    );
+    // Without RUST_LOG: only warnings, and a plain lockstep run has none.
+    let quiet = std::process::Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(["sim", "--duration", "0.5", "--json"])
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("recd runs");
+    assert!(quiet.status.success());
+    assert!(
+        quiet.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+}
