@@ -67,6 +67,18 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
             } else {
                 replay_cmd::to_text(&summary)
             };
+            if summary.verified && (summary.frames_out == 0 || summary.frames_compared == 0) {
+                // A check that compared nothing is no pass: a log without the firmware's frames.
+                return Err(HostError::FailedWithReport {
+                    stdout: out,
+                    message: format!(
+                        "replay: {}: the log holds no firmware frames to compare ({} messages, {} frames in): nothing was checked",
+                        args.log.display(),
+                        summary.messages_recovered,
+                        summary.frames_in
+                    ),
+                });
+            }
             if summary.mismatches > 0 {
                 return Err(HostError::FailedWithReport {
                     stdout: out,

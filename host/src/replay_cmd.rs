@@ -624,6 +624,19 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
         None => None,
     };
     let is_mcap = head[..head_len].starts_with(MCAP_MAGIC);
+    if head_len == 0 {
+        return Err(bad_log(&args.log, "the file is empty: not a log".into()));
+    }
+    let named_mcap = args
+        .log
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    if named_mcap && !is_mcap {
+        return Err(bad_log(
+            &args.log,
+            "named .mcap but it does not start with the MCAP magic: not an MCAP file".into(),
+        ));
+    }
     if is_mcap && streaming && args.verify && args.bus.is_none() {
         if let Some(summary) = verify_streaming(args, arg_corner, started)? {
             return Ok(summary);

@@ -315,6 +315,42 @@ fn bad_logs_are_bad_input() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/x.mcap"));
 }
 
+/// A verification that checked nothing does not pass: an empty file (or /dev/null) is not a log
+/// (exit 2), nor is a `.mcap` file without the MCAP magic; a log with no firmware frames to
+/// compare exits 1, saying so.
+#[test]
+fn verifying_nothing_fails() {
+    let d = dir();
+    let empty = d.join("EMPTY.mcap");
+    std::fs::write(&empty, b"").expect("write");
+    for log in [empty.as_path(), Path::new("/dev/null")] {
+        let o = recd(&["replay", s(log), "--verify"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{}: {err}", log.display());
+        assert!(err.contains("empty"), "{err}");
+    }
+    let text = d.join("text.mcap");
+    std::fs::write(&text, "(1700000000.000000) vcan0 110#0102030405060708\n").expect("write");
+    let o = recd(&["replay", s(&text), "--verify"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("MCAP magic"), "{err}");
+    // A candump log of HOST_CONTROL frames only: a log, but nothing the firmware sent.
+    let corner = firmware::Corner::default();
+    let mut lines = String::new();
+    for k in 0..5u8 {
+        let hc = host::host_node::host_control(host::host_node::Controller::Comfort, 0.0, false);
+        let f = firmware::protocol::encode(&hc, corner, k);
+        host::log::candump_line(&mut lines, u64::from(k) * 10_000_000, "vcan0", &f);
+    }
+    let host_only = d.join("host-only.log");
+    std::fs::write(&host_only, lines).expect("write");
+    let o = recd(&["replay", s(&host_only), "--verify"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("nothing was checked"), "{err}");
+}
+
 /// `--verify` re-runs the firmware while it reads the log (one pass, batches of ticks handed to
 /// a re-run thread); reading the whole log first (the path `--bus` takes) gives the same report:
 /// on a run with faults and resets in it, with another configuration (mismatches), and on a
