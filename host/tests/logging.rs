@@ -275,8 +275,14 @@ fn sigkilled_run_loses_at_most_the_last_second() {
         "a killed run has no footer: {r}"
     );
     let last = r["last_message_wall_s"].as_f64().expect("wall time");
+    // The writer closes its chunk and flushes every 0.5 s of wall time (and whenever a 1 MiB chunk
+    // fills): at most 1 s lost, however loaded the machine (measured here: 0.01–0.03 s).
+    eprintln!(
+        "SIGKILL: the last message recovered is {:.3} s older than the kill",
+        kill_wall - last
+    );
     assert!(
-        kill_wall - last <= 1.2,
+        kill_wall - last <= 1.0,
         "the last recovered message is {:.2} s older than the kill",
         kill_wall - last
     );
