@@ -240,6 +240,11 @@ impl AliveCounter {
         self.0 = (c + 1) & 0x0F;
         c
     }
+
+    /// The value for the next frame, without advancing (a sender whose counter is stuck).
+    pub const fn peek(self) -> u8 {
+        self.0
+    }
 }
 
 /// A per-phase load resistance on the wire: u16, 0.01 Ω/bit, 0 = short, 0xFFFF = open.

@@ -642,7 +642,7 @@ pub fn bench_on<'a>(
     let (result, _notes) =
         crate::rt::run(options, &stop, |ctx| -> Result<(Pacing, u64), HostError> {
             let mut pacing = Pacing::new();
-            let mut ctr_sp = 0u8;
+            let mut ctr_sp = AliveCounter::default();
             let mut host = HostNode::new(corner, o.controller);
             let mut last_sent = (0.0f64, 0.0f64);
             // (t, z) where the quarter car let go.
@@ -677,9 +677,8 @@ pub fn bench_on<'a>(
                 rig.as_deref().unwrap_or(&*damper).send_frame(&encode(
                     &setpoint(0.0, 0.0),
                     corner,
-                    ctr_sp,
+                    ctr_sp.advance(),
                 ))?;
-                ctr_sp = (ctr_sp + 1) & 0x0F;
                 if arm % 10 == 0 {
                     let reset = acc.fw_state == Some(firmware::protocol::WireState::Fault);
                     damper.send_frame(&host.frame(0.0, reset))?;
@@ -747,7 +746,7 @@ pub fn bench_on<'a>(
                 };
                 if lost {
                     // Hold where the rig was last sent, at once (before any HIL work of this tick).
-                    let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
+                    let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp.advance());
                     send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, hold)?;
                     let now = Instant::now();
                     if o.lockstep.is_some() {
@@ -830,17 +829,16 @@ pub fn bench_on<'a>(
                     None
                 };
                 if violation.is_some() {
-                    let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp);
+                    let hold = encode(&setpoint(last_sent.0, 0.0), corner, ctr_sp.advance());
                     send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, hold)?;
                     tracing::warn!(t_s = t, ?violation, "rig limit: rig held");
                     acc.stopped_limit = violation;
                     break;
                 }
                 last_sent = (z, v);
-                let sp_frame = encode(&setpoint(z, v), corner, ctr_sp);
+                let sp_frame = encode(&setpoint(z, v), corner, ctr_sp.advance());
                 send_logged(rig.as_deref().unwrap_or(&*damper), &mut log, t_us, sp_frame)?;
                 fb_at_send = acc.feedback_frames;
-                ctr_sp = (ctr_sp + 1) & 0x0F;
                 if k % 10 == 0 {
                     let hc_frame = host.frame(body_mps, false);
                     send_logged(&*damper, &mut log, t_us, hc_frame)?;

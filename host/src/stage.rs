@@ -12,7 +12,8 @@
 
 use firmware::e2e::E2eChannel;
 use firmware::protocol::{
-    decode, encode, Frame, Kind, Message, PhaseCurrent, PhaseVoltage, StageStatus, WireState,
+    decode, encode, AliveCounter, Frame, Kind, Message, PhaseCurrent, PhaseVoltage, StageStatus,
+    WireState,
 };
 use firmware::Corner;
 use models::thermal::{CoilThermal, ThermalParams};
@@ -78,9 +79,9 @@ pub struct PowerStage {
     hardware_short: bool,
     command_e2e: E2eChannel,
     e2e_errors: u64,
-    tx_voltage: u8,
-    tx_current: u8,
-    tx_status: u8,
+    tx_voltage: AliveCounter,
+    tx_current: AliveCounter,
+    tx_status: AliveCounter,
     next_status_us: u64,
     last_reported_band: u8,
     last_reported_short: bool,
@@ -103,9 +104,9 @@ impl PowerStage {
             hardware_short: true,
             command_e2e: E2eChannel::new(),
             e2e_errors: 0,
-            tx_voltage: 0,
-            tx_current: 0,
-            tx_status: 0,
+            tx_voltage: AliveCounter::default(),
+            tx_current: AliveCounter::default(),
+            tx_status: AliveCounter::default(),
             next_status_us: 0,
             last_reported_band: 0,
             last_reported_short: true,
@@ -197,8 +198,7 @@ impl PowerStage {
                 dc_link_decivolt: (self.params.dc_link_v * 10.0).round().clamp(0.0, 65535.0) as u16,
                 hardware_short: self.hardware_short,
             });
-            let _ = out.push(encode(&status, self.corner, self.tx_status));
-            self.tx_status = (self.tx_status + 1) & 0x0F;
+            let _ = out.push(encode(&status, self.corner, self.tx_status.advance()));
         }
         if !self.inject.sensor_silent {
             for msg in [Message::PhaseVoltage(v), Message::PhaseCurrent(i)] {
@@ -207,10 +207,12 @@ impl PowerStage {
                 } else {
                     &mut self.tx_current
                 };
-                let mut frame = encode(&msg, self.corner, *counter);
-                if !self.inject.stuck_counter {
-                    *counter = (*counter + 1) & 0x0F;
-                }
+                let value = if self.inject.stuck_counter {
+                    counter.peek()
+                } else {
+                    counter.advance()
+                };
+                let mut frame = encode(&msg, self.corner, value);
                 if self.inject.bad_crc {
                     frame.data[7] ^= 0x5A;
                 }
