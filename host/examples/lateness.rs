@@ -3,7 +3,7 @@
 //! the same work. `cargo run --release -p host --example lateness -- 60` (seconds per loop).
 
 use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
-use host::pacing::Pacing;
+use host::realtime::pacing::Pacing;
 use host::summary::LatencyHistogram;
 use models::RoadClass;
 use std::time::Duration;
@@ -84,7 +84,7 @@ fn main() {
     });
     print("tokio interval", &h, m);
     // 3. Absolute deadlines with mlockall + SCHED_FIFO (where permitted).
-    for note in host::pacing::enter_realtime(true) {
+    for note in host::realtime::pacing::enter_realtime(true) {
         println!("  {note}");
     }
     let (h, m) = paced(seconds);

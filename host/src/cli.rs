@@ -70,7 +70,7 @@ pub struct BenchArgs {
     /// Quarter-car: the longest a tick waits for the feedback to its last setpoint before it
     /// integrates with an older force, ms (longer than the 1 ms tick makes ticks late but keeps
     /// the loop's delay at one tick).
-    #[arg(long, default_value_t = crate::rig_cmd::HIL_FEEDBACK_WAIT.as_micros() as f64 / 1000.0)]
+    #[arg(long, default_value_t = crate::commands::bench::HIL_FEEDBACK_WAIT.as_micros() as f64 / 1000.0)]
     pub hil_wait_ms: f64,
     /// Duration including the 0.5 s ramps in and out, s.
     #[arg(long, default_value_t = 5.0)]

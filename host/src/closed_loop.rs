@@ -32,11 +32,11 @@
 //! onset: the injection time for injected faults, else the first tick that showed the fault.
 
 use crate::bus::LoopbackBus;
-use crate::canbus::{BusEvent, CanBus};
+use crate::bus::{BusEvent, CanBus};
+use crate::devices::inject::{FaultKind, Injection};
+use crate::devices::stage::PowerStage;
 use crate::error::HostError;
-use crate::inject::{FaultKind, Injection};
 use crate::params::RunParams;
-use crate::stage::PowerStage;
 use crate::summary::FailsafeEvent;
 use firmware::driver::Node;
 use firmware::protocol::{
@@ -47,8 +47,8 @@ use firmware::{Corner, Faults, Firmware};
 use models::{PhaseLoads, PlantSample, SimConfig, Simulation};
 use std::time::{Duration, Instant};
 
-pub use crate::host_node::Controller;
-use crate::host_node::HostNode;
+pub use crate::devices::host_node::Controller;
+use crate::devices::host_node::HostNode;
 
 /// Where the frames go and where the firmware runs.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -235,7 +235,7 @@ pub struct ClosedLoop {
     tick: u64,
     log: Option<crate::log::LogSink>,
     logged_state: WireState,
-    pacing: Option<crate::pacing::Pacing>,
+    pacing: Option<crate::realtime::pacing::Pacing>,
     /// Lockstep: announce the simulation time (SIM_CLOCK) every tick.
     sim_clock: bool,
     clock_counter: AliveCounter,
@@ -308,7 +308,7 @@ impl ClosedLoop {
                 }
                 let mut host = CanBus::open(iface)?;
                 if !cfg.realtime {
-                    host.set_spin(crate::canbus::LOCKSTEP_SPIN);
+                    host.set_spin(crate::bus::LOCKSTEP_SPIN);
                 }
                 let internal = if external {
                     None
@@ -356,7 +356,7 @@ impl ClosedLoop {
             tick: 0,
             log: None,
             logged_state: WireState::Boot,
-            pacing: cfg.realtime.then(crate::pacing::Pacing::new),
+            pacing: cfg.realtime.then(crate::realtime::pacing::Pacing::new),
             sim_clock: !cfg.realtime,
             clock_counter: AliveCounter::default(),
         })
@@ -806,7 +806,7 @@ impl ClosedLoop {
     pub fn deadline_misses(&self) -> u64 {
         self.pacing
             .as_ref()
-            .map_or(0, crate::pacing::Pacing::misses)
+            .map_or(0, crate::realtime::pacing::Pacing::misses)
     }
 
     /// The statistics so far (allocates: not for the per-tick path).

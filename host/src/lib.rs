@@ -6,24 +6,15 @@
 //! status), or allocate/block inside the per-tick loop.
 
 pub mod bus;
-pub mod calibrate_cmd;
-pub mod canbus;
 pub mod cli;
 pub mod closed_loop;
+pub mod commands;
+pub mod devices;
 pub mod error;
-pub mod firmware_cmd;
-pub mod host_node;
-pub mod inject;
 pub mod log;
-pub mod mcap_stream;
-pub mod pacing;
 pub mod params;
 pub mod progress;
-pub mod replay_cmd;
-pub mod rig_cmd;
-pub mod rt;
-pub mod sim_cmd;
-pub mod stage;
+pub mod realtime;
 pub mod summary;
 
 use cli::{Cli, Command};
@@ -45,7 +36,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
 fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
         Command::Sim(args) => {
-            let summary = sim_cmd::run(&args)?;
+            let summary = commands::sim::run(&args)?;
             Ok(if args.json {
                 json(&summary)
             } else {
@@ -53,19 +44,19 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
             })
         }
         Command::Calibrate(args) => {
-            let report = calibrate_cmd::run(&args)?;
+            let report = commands::calibrate::run(&args)?;
             Ok(if args.json {
                 json(&report)
             } else {
-                calibrate_cmd::to_text(&report)
+                commands::calibrate::to_text(&report)
             })
         }
         Command::Replay(args) => {
-            let summary = replay_cmd::run(&args)?;
+            let summary = commands::replay::run(&args)?;
             let out = if args.json {
                 json(&summary)
             } else {
-                replay_cmd::to_text(&summary)
+                commands::replay::to_text(&summary)
             };
             if summary.verified && (summary.frames_out == 0 || summary.frames_compared == 0) {
                 // A check that compared nothing is no pass: a log without the firmware's frames.
@@ -94,11 +85,11 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
             Ok(out)
         }
         Command::Firmware(args) => {
-            let summary = firmware_cmd::run(&args)?;
+            let summary = commands::firmware_process::run(&args)?;
             let out = if args.json {
                 json(&summary)
             } else {
-                firmware_cmd::to_text(&summary)
+                commands::firmware_process::to_text(&summary)
             };
             if args.once && summary.ending.as_deref() == Some("clock_lost") {
                 return Err(HostError::FailedWithReport {
@@ -114,7 +105,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         }
         Command::Bench(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
-            let controller = host_node::Controller::parse(&args.controller)?;
+            let controller = devices::host_node::Controller::parse(&args.controller)?;
             if !(args.hil_wait_ms.is_finite() && (0.0..=100.0).contains(&args.hil_wait_ms)) {
                 return Err(HostError::BadValue {
                     option: "--hil-wait-ms",
@@ -123,7 +114,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
             }
             error::positive("--feedback-timeout-ms", args.feedback_timeout_ms)?;
             let rig_lost = error::positive_ms("--rig-lost-ms", args.rig_lost_ms)?;
-            let s = rig_cmd::bench(&rig_cmd::BenchOptions {
+            let s = commands::bench::bench(&commands::bench::BenchOptions {
                 bus: args.bus.clone(),
                 rig_bus: args.rig_bus.clone(),
                 profile: args.profile.clone(),
@@ -173,7 +164,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         Command::RigSim(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
             let params = params::RunParams::load(args.params.as_deref())?;
-            rig_cmd::rig_sim(&rig_cmd::RigSimOptions {
+            commands::rig_sim::rig_sim(&commands::rig_sim::RigSimOptions {
                 bus: args.bus.clone(),
                 rig_bus: args.rig_bus.clone(),
                 corner,

@@ -3,8 +3,8 @@
 //! one TOML document. The firmware's damper constants are derived from the calibrated `[rec]` and
 //! `[hydraulic]` sections, never typed twice.
 
+use crate::devices::stage::StageParams;
 use crate::error::HostError;
-use crate::stage::StageParams;
 use firmware::{Config, Corner, DamperConstants, Limits, ReferenceCurve};
 use models::Params;
 use std::path::Path;

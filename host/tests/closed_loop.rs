@@ -2,7 +2,7 @@
 //! numbers and the fail-safe rules of SPEC §4.
 
 use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller, LoopStats};
-use host::inject::{FaultKind, Injection};
+use host::devices::inject::{FaultKind, Injection};
 use host::params::RunParams;
 use models::metrics::RideSummary;
 use models::RoadClass;

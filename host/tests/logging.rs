@@ -160,7 +160,7 @@ fn ten_minute_nedc_log_replays_and_is_readable_by_others() {
     let text = std::fs::read_to_string(&candump).expect("read");
     let mut n = 0;
     for (line, py_line) in text.lines().zip(py.lines()) {
-        let (t, f) = host::replay_cmd::parse_candump_line(line).expect("recd parses");
+        let (t, f) = host::commands::replay::parse_candump_line(line).expect("recd parses");
         let ours = format!(
             "{t} {:03X} {}",
             f.id.raw(),
@@ -345,7 +345,11 @@ fn verifying_nothing_fails() {
     let corner = firmware::Corner::default();
     let mut lines = String::new();
     for k in 0..5u8 {
-        let hc = host::host_node::host_control(host::host_node::Controller::Comfort, 0.0, false);
+        let hc = host::devices::host_node::host_control(
+            host::devices::host_node::Controller::Comfort,
+            0.0,
+            false,
+        );
         let f = firmware::protocol::encode(&hc, corner, k);
         host::log::candump_line(&mut lines, u64::from(k) * 10_000_000, "vcan0", &f);
     }
@@ -386,7 +390,7 @@ fn streamed_and_whole_log_verification_agree() {
         let extra: Vec<&str> = params.map_or(vec![], |p| vec!["--params", s(p)]);
         let args = host::cli::ReplayArgs::verify_json(log, &extra).expect("arguments");
         let timeless = |streaming| {
-            let mut r = host::replay_cmd::run_with(&args, streaming).expect("replays");
+            let mut r = host::commands::replay::run_with(&args, streaming).expect("replays");
             (r.wall_time_s, r.read_time_s, r.throughput) = (0.0, 0.0, 0.0);
             r
         };

@@ -6,7 +6,7 @@
 //! loop's (no log writer here: its ring push is a copy into preallocated slots).
 
 use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
-use host::inject::Injection;
+use host::devices::inject::Injection;
 use models::RoadClass;
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 use std::alloc::System;

@@ -76,7 +76,7 @@ impl ChannelBus {
     }
 }
 
-impl crate::canbus::FrameBus for ChannelBus {
+impl crate::bus::FrameBus for ChannelBus {
     fn send_frame(&self, frame: &Frame) -> Result<(), crate::error::HostError> {
         // The other end gone is a bus without listeners: the frame is lost, as on CAN.
         let _ = self.tx.send(*frame);
@@ -86,23 +86,23 @@ impl crate::canbus::FrameBus for ChannelBus {
     fn recv_wait(
         &mut self,
         timeout: std::time::Duration,
-    ) -> Result<Option<crate::canbus::BusEvent>, crate::error::HostError> {
+    ) -> Result<Option<crate::bus::BusEvent>, crate::error::HostError> {
         Ok(self
             .rx
             .recv_timeout(timeout)
             .ok()
-            .map(|frame| crate::canbus::BusEvent::Frame {
+            .map(|frame| crate::bus::BusEvent::Frame {
                 frame,
                 received: std::time::SystemTime::now(),
             }))
     }
 
-    fn try_recv(&mut self) -> Result<Option<crate::canbus::BusEvent>, crate::error::HostError> {
+    fn try_recv(&mut self) -> Result<Option<crate::bus::BusEvent>, crate::error::HostError> {
         Ok(self
             .rx
             .try_recv()
             .ok()
-            .map(|frame| crate::canbus::BusEvent::Frame {
+            .map(|frame| crate::bus::BusEvent::Frame {
                 frame,
                 received: std::time::SystemTime::now(),
             }))

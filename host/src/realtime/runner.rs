@@ -95,7 +95,7 @@ pub fn run<T: Send>(
         let rt = std::thread::Builder::new()
             .name("recd-rt".into())
             .spawn_scoped(scope, move || {
-                let notes = crate::pacing::enter_realtime(opts.fifo);
+                let notes = crate::realtime::pacing::enter_realtime(opts.fifo);
                 let mut ctx = RtContext {
                     stop,
                     status: producer,

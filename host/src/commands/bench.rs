@@ -1,29 +1,24 @@
 //! The bench: `recd bench` drives the rig actuator in real time over CAN (RIG_SETPOINT) and
 //! measures the damper (RIG_FEEDBACK), while the firmware controls the damper on its own bus;
-//! `recd rig-sim` is a simulated rig + REC damper + power stage on those buses, so that the
-//! whole bench path runs over vcan: `rig-sim` + `firmware` + `bench` as three processes.
+//! [`super::rig_sim`] stands in for the rig, so that the whole bench path runs over vcan:
+//! `rig-sim` + `firmware` + `bench` as three processes.
 //!
 //! Safety (bench): the profile's peak displacement, velocity and (sine) acceleration are checked
 //! against the rig limits before anything moves; amplitude ramps in and out (0.5 s each); if
 //! RIG_FEEDBACK stops for longer than the feedback timeout, the bench commands the rig to hold
 //! where it is (zero velocity) and exits with status 1, reporting how quickly it stopped.
 
-use crate::canbus::{BusEvent, CanBus, FrameBus};
+use crate::bus::{BusEvent, CanBus, FrameBus};
 use crate::closed_loop::sim_clock_frame;
+use crate::devices::host_node::{Controller, HostNode};
 use crate::error::HostError;
-use crate::host_node::{Controller, HostNode};
 use crate::log::{Backpressure, Dir, LogSink, Record};
-use crate::pacing::Pacing;
 use crate::params::RunParams;
-use crate::stage::PowerStage;
-use firmware::protocol::{decode, encode, AliveCounter, Kind, Message, RigFeedback, RigSetpoint};
+use crate::realtime::pacing::Pacing;
+use firmware::protocol::{decode, encode, AliveCounter, Kind, Message, RigSetpoint};
 use firmware::{Corner, Frame};
-use models::rig::KinematicRig;
-use models::{
-    DamperModel, PhaseLoads, PlantSample, RoadClass, SimConfig, Simulation, SpeedProfile,
-};
+use models::{DamperModel, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
 use serde::Serialize;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// A rig motion profile.
@@ -419,7 +414,10 @@ impl BenchAcc {
     }
 }
 
-fn open_buses(bus: &str, rig_bus: Option<&str>) -> Result<(CanBus, Option<CanBus>), HostError> {
+pub(crate) fn open_buses(
+    bus: &str,
+    rig_bus: Option<&str>,
+) -> Result<(CanBus, Option<CanBus>), HostError> {
     let damper = CanBus::open(bus)?;
     let rig = match rig_bus {
         Some(r) if r != bus => Some(CanBus::open(r)?),
@@ -529,7 +527,7 @@ fn lockstep_exchange<'o>(
     Ok(true)
 }
 
-/// Runs `recd bench`: the loop runs on the real-time thread ([`crate::rt`]).
+/// Runs `recd bench`: the loop runs on the real-time thread ([`crate::realtime::runner`]).
 pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     // Bad input is reported before any bus is opened.
     Profile::parse(&o.profile, &RigLimits::default())?;
@@ -547,9 +545,9 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     }
     let (mut damper, mut rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
     if o.lockstep.is_some() {
-        damper.set_spin(crate::canbus::LOCKSTEP_SPIN);
+        damper.set_spin(crate::bus::LOCKSTEP_SPIN);
         if let Some(r) = &mut rig {
-            r.set_spin(crate::canbus::LOCKSTEP_SPIN);
+            r.set_spin(crate::bus::LOCKSTEP_SPIN);
         }
     }
     bench_on(o, &mut damper, rig.as_mut().map(|r| r as &mut dyn FrameBus))
@@ -571,7 +569,7 @@ pub fn bench_on<'a>(
         });
     }
     let corner = o.corner;
-    let stop = crate::rt::stop_on_signals()?;
+    let stop = crate::realtime::runner::stop_on_signals()?;
     // A real-time loop: the log drops (and counts) rather than block.
     let mut log = LogSink::start(
         o.log.clone(),
@@ -628,7 +626,7 @@ pub fn bench_on<'a>(
         arming: true,
         state_at_start: None,
     };
-    let options = crate::rt::RtOptions {
+    let options = crate::realtime::runner::RtOptions {
         fifo: o.rt_priority && o.lockstep.is_none(),
         total_ticks: ticks,
         quiet: o.quiet,
@@ -640,7 +638,7 @@ pub fn bench_on<'a>(
     let mut fb_lost = false;
     let mut last_fb_tick: Option<u64> = None;
     let (result, _notes) =
-        crate::rt::run(options, &stop, |ctx| -> Result<(Pacing, u64), HostError> {
+        crate::realtime::runner::run(options, &stop, |ctx| -> Result<(Pacing, u64), HostError> {
             let mut pacing = Pacing::new();
             let mut ctr_sp = AliveCounter::default();
             let mut host = HostNode::new(corner, o.controller);
@@ -715,7 +713,7 @@ pub fn bench_on<'a>(
                 let t = k as f64 * 1e-3;
                 let t_us = k * 1000;
                 if k % 100 == 0 {
-                    ctx.report(crate::rt::Status {
+                    ctx.report(crate::realtime::runner::Status {
                         ticks: k,
                         deadline_misses: pacing.misses(),
                     });
@@ -925,339 +923,6 @@ pub fn bench_on<'a>(
         log.finish_with_summary(&summary)?;
     }
     Ok(summary)
-}
-
-/// Own-clock tick of the simulated rig without setpoints: below the firmware's 5 ms sensor
-/// timeout, above the jitter of a loaded machine.
-pub const OWN_TICK: Duration = Duration::from_millis(3);
-
-/// How long the simulated rig waits, after a first setpoint, for the SIM_CLOCK of a lockstep
-/// bench before it takes the bench for a real-time one (which sends its next setpoint 1 ms
-/// later: that decides it sooner). Long against a stall of the bench between its two frames.
-pub const DECIDE: Duration = Duration::from_millis(500);
-
-/// What `recd rig-sim` runs.
-#[derive(Debug, Clone)]
-pub struct RigSimOptions {
-    /// The damper's bus (the simulated stage and the firmware).
-    pub bus: String,
-    /// The rig's bus (None: the damper's).
-    pub rig_bus: Option<String>,
-    /// Corner.
-    pub corner: Corner,
-    /// Damper and stage parameters.
-    pub params: RunParams,
-    /// Lockstep: the longest the stage waits (wall time) for the firmware's LOAD_COMMAND.
-    pub command_wait: Duration,
-    /// Lockstep: a bench that sends no SIM_CLOCK for this long (wall time) is gone.
-    pub host_lost: Duration,
-}
-
-/// The simulated rig, damper and stage between their buses.
-struct RigSim {
-    damper: CanBus,
-    rig: Option<CanBus>,
-    corner: Corner,
-    stage: PowerStage,
-    kin: KinematicRig,
-    /// Where the actuator is (the last setpoint reached), m.
-    z_m: f64,
-    /// The damper's state at the end of the last rig tick (what the stage samples next, lockstep).
-    sample: PlantSample,
-    /// The setpoint of the tick under way.
-    setpoint_m: Option<f64>,
-    ctr_fb: AliveCounter,
-    ctr_clock: AliveCounter,
-    ticks: u64,
-    /// Lockstep: consecutive ticks whose LOAD_COMMAND did not come within the wait.
-    misses_in_row: u32,
-    /// Lockstep: the time of the last clock, µs.
-    last_clock_us: Option<u64>,
-    params: RunParams,
-}
-
-/// How `rig-sim` is being driven.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum RigClock {
-    /// No bench yet (or the last lockstep bench ended): no tick.
-    Idle,
-    /// A first RIG_SETPOINT came, no SIM_CLOCK yet: lockstep if one follows, else real time.
-    Deciding {
-        /// When the setpoint came.
-        since: Instant,
-    },
-    /// A real-time bench: one rig tick per RIG_SETPOINT, own ticks after [`OWN_TICK`] without.
-    Setpoints {
-        /// When the last rig tick ran.
-        last: Instant,
-    },
-    /// A lockstep bench: one rig tick per SIM_CLOCK on the rig bus, at its time.
-    Simulation {
-        /// When the last clock came.
-        last: Instant,
-    },
-}
-
-/// Runs `recd rig-sim` until SIGINT/SIGTERM: the rig follows RIG_SETPOINT, the REC damper on it
-/// is loaded by the simulated power stage, which talks to the firmware on the damper bus.
-///
-/// **Real time** (a bench without SIM_CLOCK, as a real rig): the simulated rig is
-/// setpoint-synchronous, as the firmware is sample-synchronous: each RIG_SETPOINT is one 1 ms rig
-/// tick (the actuator moves from the previous setpoint to this one), so the simulated physics
-/// does not depend on the delivery jitter of the frames. Without setpoints for [`OWN_TICK`] it
-/// ticks on its own clock, holding its position, so the stage keeps sampling within the
-/// firmware's sensor timeout (and shorts by itself if the firmware goes quiet). The stage takes
-/// the LOAD_COMMANDs that have arrived, as a real stage does.
-///
-/// **Lockstep** (`recd bench --lockstep`: a SIM_CLOCK after each RIG_SETPOINT on the rig bus):
-/// the rig ticks at the clock's time, and its stage runs the closed loop's order
-/// ([`crate::closed_loop`]): it samples the damper at `t_k` and sends STAGE_STATUS, PHASE_VOLTAGE,
-/// PHASE_CURRENT and the clock (relayed to the firmware, which steps on it), waits for the
-/// tick's LOAD_COMMAND (up to `command_wait`; after three misses it stops waiting until one comes),
-/// applies the previous command over `[t_k, t_k+1]` (or short circuit after the stage's timeout,
-/// in simulation time), integrates, and answers RIG_FEEDBACK. Nothing then depends on how fast
-/// the processes run. The bench's end of simulation is relayed to the firmware.
-pub fn rig_sim(o: &RigSimOptions) -> Result<String, HostError> {
-    let (damper, rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
-    let stop = crate::rt::stop_on_signals()?;
-    let mut sim = RigSim {
-        damper,
-        rig,
-        corner: o.corner,
-        stage: PowerStage::new(o.params.stage_params(), o.corner),
-        kin: KinematicRig::new(o.params.models.rec, 4),
-        z_m: 0.0,
-        sample: PlantSample::default(),
-        setpoint_m: None,
-        ctr_fb: AliveCounter::default(),
-        ctr_clock: AliveCounter::default(),
-        ticks: 0,
-        misses_in_row: 0,
-        last_clock_us: None,
-        params: o.params,
-    };
-    let mut clock = RigClock::Idle;
-    eprintln!(
-        "recd rig-sim: damper bus {}, rig bus {}: ready",
-        o.bus,
-        o.rig_bus.as_deref().unwrap_or(&o.bus)
-    );
-    while !stop.load(Ordering::Relaxed) {
-        let lockstep = matches!(clock, RigClock::Simulation { .. });
-        let spin = if lockstep {
-            crate::canbus::LOCKSTEP_SPIN
-        } else {
-            Duration::ZERO
-        };
-        sim.damper.set_spin(spin);
-        if let Some(r) = &mut sim.rig {
-            r.set_spin(spin);
-        }
-        // Wait (at most 1 ms at a time, to notice a signal) for the rig bus.
-        let wait = match clock {
-            RigClock::Setpoints { last } => (last + OWN_TICK)
-                .saturating_duration_since(Instant::now())
-                .min(Duration::from_millis(1)),
-            _ => Duration::from_millis(1),
-        };
-        let event = sim.rig.as_mut().unwrap_or(&mut sim.damper).recv(wait)?;
-        if sim.rig.is_some() {
-            sim.take_damper_frames()?;
-        }
-        let frame = match event {
-            Some(BusEvent::Frame { frame, .. }) => Some(frame),
-            _ => None,
-        };
-        // A rig sharing the damper's bus: the LOAD_COMMANDs come this way.
-        if let (None, Some(f)) = (&sim.rig, &frame) {
-            let now_us = sim.ticks * 1000;
-            sim.stage_frame(f, now_us);
-        }
-        let message = frame
-            .and_then(|f| decode(&f, o.corner).ok())
-            .map(|d| d.message);
-        match (clock, message) {
-            (_, Some(Message::SimClock(c))) if c.end => {
-                if lockstep {
-                    let end = sim_clock_frame(o.corner, &mut sim.ctr_clock, c.time_us, true);
-                    sim.damper.send(&end)?;
-                }
-                clock = RigClock::Idle;
-            }
-            (_, Some(Message::SimClock(c))) => {
-                // A new lockstep run starts from rest with a fresh stage, as a power cycle does,
-                // so that it does not depend on what ran before.
-                let new_run = !lockstep || sim.last_clock_us.is_some_and(|t| c.time_us < t);
-                if new_run {
-                    sim.power_cycle();
-                }
-                clock = RigClock::Simulation {
-                    last: Instant::now(),
-                };
-                sim.lockstep_tick(c.time_us, o.command_wait)?;
-            }
-            (RigClock::Simulation { .. }, Some(Message::RigSetpoint(sp))) => {
-                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
-            }
-            (RigClock::Simulation { last }, _) if last.elapsed() > o.host_lost => {
-                tracing::warn!(
-                    "no SIM_CLOCK from the bench for {:.1} s: lockstep ended",
-                    o.host_lost.as_secs_f64()
-                );
-                clock = RigClock::Idle;
-            }
-            (RigClock::Simulation { .. }, _) => {}
-            // The first setpoint: a lockstep bench follows it with its clock at once, a real-time
-            // bench with the next setpoint a tick later.
-            (RigClock::Idle, Some(Message::RigSetpoint(sp))) => {
-                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
-                clock = RigClock::Deciding {
-                    since: Instant::now(),
-                };
-            }
-            (_, Some(Message::RigSetpoint(sp))) => {
-                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
-                sim.realtime_tick()?;
-                clock = RigClock::Setpoints {
-                    last: Instant::now(),
-                };
-            }
-            (RigClock::Setpoints { last: since }, _) if since.elapsed() >= OWN_TICK => {
-                sim.realtime_tick()?;
-                clock = RigClock::Setpoints {
-                    last: Instant::now(),
-                };
-            }
-            (RigClock::Deciding { since }, _) if since.elapsed() >= DECIDE => {
-                sim.realtime_tick()?;
-                clock = RigClock::Setpoints {
-                    last: Instant::now(),
-                };
-            }
-            _ => {}
-        }
-    }
-    Ok(format!("recd rig-sim: {} rig ticks\n", sim.ticks))
-}
-
-impl RigSim {
-    /// The rig at rest with a fresh stage and damper (the setpoint under way kept).
-    fn power_cycle(&mut self) {
-        self.stage = PowerStage::new(self.params.stage_params(), self.corner);
-        self.kin = KinematicRig::new(self.params.models.rec, 4);
-        self.z_m = 0.0;
-        self.sample = PlantSample::default();
-        self.ctr_fb = AliveCounter::default();
-        self.ctr_clock = AliveCounter::default();
-        self.misses_in_row = 0;
-        self.last_clock_us = None;
-    }
-
-    /// A frame from the damper bus: a LOAD_COMMAND goes to the stage (true if it was one).
-    fn stage_frame(&mut self, f: &Frame, now_us: u64) -> bool {
-        if Kind::from_id(f.id, self.corner) == Some(Kind::LoadCommand) {
-            self.stage.on_frame(now_us, f);
-            true
-        } else {
-            false
-        }
-    }
-
-    /// Takes what has arrived on the damper bus (a rig bus of its own: the damper's is apart).
-    fn take_damper_frames(&mut self) -> Result<(), HostError> {
-        let now_us = self.ticks * 1000;
-        while let Some(ev) = self.damper.recv(Duration::ZERO)? {
-            if let BusEvent::Frame { frame, .. } = ev {
-                self.stage_frame(&frame, now_us);
-            }
-        }
-        Ok(())
-    }
-
-    /// Moves the actuator from where it is to this tick's setpoint over `[t0, t0 + 1 ms]` with
-    /// the stage's loads, and answers RIG_FEEDBACK.
-    fn integrate(&mut self, now_us: u64) -> Result<(), HostError> {
-        let loads: PhaseLoads = self.stage.loads_for_interval(now_us);
-        let (z0, z1) = (self.z_m, self.setpoint_m.take().unwrap_or(self.z_m));
-        let v = (z1 - z0) / 1e-3;
-        let t0 = now_us as f64 * 1e-6;
-        let s = self.kin.step(
-            t0,
-            1e-3,
-            |t| (z0 + (z1 - z0) * ((t - t0) / 1e-3).clamp(0.0, 1.0), v),
-            &loads,
-        );
-        self.z_m = z1;
-        self.sample = PlantSample {
-            piston_position_m: s.piston_position_m,
-            piston_velocity_mps: s.piston_velocity_mps,
-            damper_force_n: s.force_n,
-            emf_v: s.emf_v,
-            terminal_voltage_v: s.terminal_voltage_v,
-            current_a: s.current_a,
-            load_power_w: s.load_power_w,
-            coil_loss_w: s.coil_loss_w,
-            iron_loss_w: s.iron_loss_w,
-            damper_power_w: s.force_n * s.piston_velocity_mps,
-            ..PlantSample::default()
-        };
-        let fb = Message::RigFeedback(RigFeedback::from_si(
-            s.force_n as f32,
-            s.piston_position_m as f32,
-        ));
-        self.rig.as_ref().unwrap_or(&self.damper).send(&encode(
-            &fb,
-            self.corner,
-            self.ctr_fb.advance(),
-        ))?;
-        self.ticks += 1;
-        Ok(())
-    }
-
-    /// A real-time rig tick (its own time base: one tick a setpoint): integrate with the command
-    /// the stage holds, then sample the new state.
-    fn realtime_tick(&mut self) -> Result<(), HostError> {
-        let now_us = self.ticks * 1000;
-        self.integrate(now_us)?;
-        for f in self.stage.sense(now_us, &self.sample) {
-            self.damper.send(&f)?;
-        }
-        self.stage.end_tick(1e-3, &self.sample);
-        Ok(())
-    }
-
-    /// A lockstep rig tick at the bench's simulation time `now_us` (see [`rig_sim`]).
-    fn lockstep_tick(&mut self, now_us: u64, wait: Duration) -> Result<(), HostError> {
-        self.last_clock_us = Some(now_us);
-        for f in self.stage.sense(now_us, &self.sample) {
-            self.damper.send(&f)?;
-        }
-        let clock = sim_clock_frame(self.corner, &mut self.ctr_clock, now_us, false);
-        self.damper.send(&clock)?;
-        let wait = if self.misses_in_row >= 3 {
-            Duration::ZERO
-        } else {
-            wait
-        };
-        let until = Instant::now() + wait;
-        let mut got = false;
-        while !got {
-            let left = until.saturating_duration_since(Instant::now());
-            match self.damper.recv(left)? {
-                Some(BusEvent::Frame { frame, .. }) => got = self.stage_frame(&frame, now_us),
-                Some(_) => {}
-                None => break,
-            }
-        }
-        self.misses_in_row = if got {
-            0
-        } else {
-            self.misses_in_row.saturating_add(1)
-        };
-        self.integrate(now_us)?;
-        self.stage.end_tick(1e-3, &self.sample);
-        Ok(())
-    }
 }
 
 #[cfg(test)]

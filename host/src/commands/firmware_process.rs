@@ -10,7 +10,7 @@
 //! job never hangs on it. It maps controller error frames to the bus fault, and shuts down cleanly
 //! on SIGINT/SIGTERM, printing what it saw (frame counters, state, faults, transitions).
 
-use crate::canbus::{BusEvent, CanBus};
+use crate::bus::{BusEvent, CanBus};
 use crate::cli::FirmwareArgs;
 use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
@@ -176,7 +176,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
         log.run_params("firmware", &params, fields);
     }
     let mut logged_transitions = 0u32;
-    let stop = crate::rt::stop_on_signals()?;
+    let stop = crate::realtime::runner::stop_on_signals()?;
     let fw = Firmware::new(params.firmware_config(corner));
     let us = |d: Duration| d.as_micros() as u64;
     let mut node = Node::new(fw, 1000, us(fallback), us(host_lost));
@@ -189,7 +189,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     while !stop.load(Ordering::Relaxed) {
         // A lockstep host's next tick is polled for before sleeping; in real time, slept for.
         bus.set_spin(if node.clock() == ClockSource::Simulation {
-            crate::canbus::LOCKSTEP_SPIN
+            crate::bus::LOCKSTEP_SPIN
         } else {
             Duration::ZERO
         });

@@ -13,7 +13,7 @@
 //! about a second a standard MCAP reader recovers (the summary section is missing; readers that
 //! stream from the start do not need it).
 //!
-//! The MCAP file is written by [`crate::mcap_stream`] (zstd chunks of 1 MiB, level −1).
+//! The MCAP file is written by [`crate::log::mcap_stream`] (zstd chunks of 1 MiB, level −1).
 //!
 //! Topics (schemas are `ros1msg`, so Foxglove decodes them; plant signals are `float32`; the
 //! run's parameters and summary are JSON): `/can/host_to_firmware`, `/can/firmware_to_host` (`recd/CanFrame`), `/plant`
@@ -23,10 +23,12 @@
 //! the kernel's receive timestamp for frames read from SocketCAN, else the wall clock when the
 //! record was written.
 
+pub mod mcap_stream;
+
 use crate::error::HostError;
-use crate::mcap_stream::{McapStream, McapWriteError};
 use firmware::protocol::FwStatus;
 use firmware::Frame;
+use mcap_stream::{McapStream, McapWriteError};
 use models::{PhaseLoads, PlantSample};
 use std::collections::BTreeMap;
 use std::fs::File;

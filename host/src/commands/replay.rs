@@ -8,12 +8,12 @@
 //! A candump log has no direction: frames are sorted by kind (PHASE_*, HOST_CONTROL,
 //! STAGE_STATUS in; LOAD_COMMAND, FW_STATUS out) for the log's corner, others are ignored.
 
-use crate::canbus::{BusEvent, CanBus};
+use crate::bus::{BusEvent, CanBus};
 use crate::cli::ReplayArgs;
 use crate::closed_loop::sim_clock_frame;
 use crate::error::HostError;
+use crate::log::mcap_stream::Event;
 use crate::log::{ros1, Backpressure, Dir, LogSink};
-use crate::mcap_stream::Event;
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use firmware::protocol::{AliveCounter, Kind};
@@ -24,7 +24,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
 
-use crate::pacing::wait_until;
+use crate::realtime::pacing::wait_until;
 
 /// What a log holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,14 +208,14 @@ impl ChannelUse {
 /// [`LogContents::take_message`] makes of them, or `None` (the reading thread then takes the
 /// records one by one) for a record other than a Message, a channel not declared before the
 /// chunk, or more than one `/run/params`.
-fn digest_chunk(classes: &crate::mcap_stream::Classes, records: &[u8]) -> Option<LogContents> {
+fn digest_chunk(classes: &crate::log::mcap_stream::Classes, records: &[u8]) -> Option<LogContents> {
     let mut c = empty_mcap_contents(true);
     // A frame message is 42 bytes; most of a frames chunk is frames.
     let frames = records.len() / 42;
     c.ticks.inbound.reserve(frames * 2 / 3);
     c.ticks.outbound.reserve(frames / 3);
     c.ticks.spans.reserve(frames / 3);
-    for m in crate::mcap_stream::chunk_messages(records) {
+    for m in crate::log::mcap_stream::chunk_messages(records) {
         let m = m.ok()?;
         let usage = ChannelUse::of_class(*classes.get(usize::from(m.channel_id))?)?;
         if usage == ChannelUse::Params && c.params.is_some() {
@@ -292,7 +292,7 @@ pub enum ReadFailure {
 }
 
 /// Reads an MCAP log, stopping (and saying why) at a truncated end. zstd and uncompressed
-/// chunks (what `recd` writes) go through the streaming reader of [`crate::mcap_stream`]
+/// chunks (what `recd` writes) go through the streaming reader of [`crate::log::mcap_stream`]
 /// (the file is never held whole); any other file through the `mcap` crate.
 ///
 /// `frames_only`: leave the chunks of bulk channels (the plant state) undecoded where the log's
@@ -310,7 +310,7 @@ pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFail
                 ChannelUse::Frames(_) | ChannelUse::Params
             )
     };
-    let fast = crate::mcap_stream::read_messages_from(src, skip, |e| match e {
+    let fast = crate::log::mcap_stream::read_messages_from(src, skip, |e| match e {
         Event::Channel { id, topic } => {
             let id = usize::from(id);
             if uses.len() <= id {
@@ -333,7 +333,7 @@ pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFail
             out.ticks.finish();
             Ok(out)
         }
-        Err(crate::mcap_stream::McapReadError::Unsupported(_)) => {
+        Err(crate::log::mcap_stream::McapReadError::Unsupported(_)) => {
             let bytes = std::fs::read(path).map_err(ReadFailure::Io)?;
             read_mcap_with_crate(&bytes, frames_only).map_err(ReadFailure::Bad)
         }
@@ -718,14 +718,14 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                 };
                 // The playing loop on the real-time thread (memory locked; no SCHED_FIFO: the
                 // firmware under test may share the CPUs).
-                let options = crate::rt::RtOptions {
+                let options = crate::realtime::runner::RtOptions {
                     fifo: false,
                     total_ticks: ticks.spans.len() as u64,
                     quiet: args.json,
                 };
-                let stop = crate::rt::stop_on_signals()?;
+                let stop = crate::realtime::runner::stop_on_signals()?;
                 let (played, _notes) =
-                    crate::rt::run(options, &stop, |ctx| -> Result<(), HostError> {
+                    crate::realtime::runner::run(options, &stop, |ctx| -> Result<(), HostError> {
                         let t0 = Instant::now() + Duration::from_millis(5);
                         for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
                             if ctx.stop_requested() {
@@ -742,7 +742,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                                 bus.send(f)?;
                             }
                             if k % 100 == 0 {
-                                ctx.report(crate::rt::Status {
+                                ctx.report(crate::realtime::runner::Status {
                                     ticks: k as u64,
                                     deadline_misses: 0,
                                 });
@@ -1002,10 +1002,10 @@ struct Pass<'a> {
 }
 
 impl Pass<'_> {
-    fn on_piece(&mut self, piece: crate::mcap_stream::Piece<'_, LogContents>) {
+    fn on_piece(&mut self, piece: crate::log::mcap_stream::Piece<'_, LogContents>) {
         match piece {
-            crate::mcap_stream::Piece::Event(e) => self.on_event(e),
-            crate::mcap_stream::Piece::Digest(c) => self.on_digest(c),
+            crate::log::mcap_stream::Piece::Event(e) => self.on_event(e),
+            crate::log::mcap_stream::Piece::Digest(c) => self.on_digest(c),
         }
     }
 
@@ -1214,7 +1214,7 @@ fn verify_streaming(
             progress: Progress::new(file_mib, "MiB", args.json),
             bytes_read: &bytes_read,
         };
-        let end = crate::mcap_stream::read_digested_from(
+        let end = crate::log::mcap_stream::read_digested_from(
             src,
             skip,
             |topic| channel_use(topic).class(),
@@ -1227,7 +1227,7 @@ fn verify_streaming(
                 pass.contents.truncated = end.truncated;
                 pass.contents.chunks_skipped = end.chunks_skipped;
             }
-            Err(crate::mcap_stream::McapReadError::Unsupported(_)) => pass.give_up = true,
+            Err(crate::log::mcap_stream::McapReadError::Unsupported(_)) => pass.give_up = true,
             Err(e) => {
                 pass.error = Some(bad_log(&args.log, format!("not a readable MCAP file: {e}")))
             }
@@ -1333,7 +1333,8 @@ mod tests {
         let write = |name: &str, order: &[usize]| {
             let path = dir.join(name);
             let file = std::fs::File::create(&path).expect("create");
-            let mut w = crate::mcap_stream::McapStream::new(file, "test", 1 << 20).expect("new");
+            let mut w =
+                crate::log::mcap_stream::McapStream::new(file, "test", 1 << 20).expect("new");
             let schema = w
                 .add_schema("recd/CanFrame", "ros1msg", b"")
                 .expect("schema");

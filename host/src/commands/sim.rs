@@ -2,8 +2,8 @@
 
 use crate::cli::SimArgs;
 use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
+use crate::devices::inject::Injection;
 use crate::error::HostError;
-use crate::inject::Injection;
 use crate::log::{Backpressure, LogSink, Record};
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
@@ -162,7 +162,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
     let command_wait = crate::error::positive_ms("--command-wait-ms", args.command_wait_ms)?;
     let bus_name = bus.name().to_string();
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
-    let stop = crate::rt::stop_on_signals()?;
+    let stop = crate::realtime::runner::stop_on_signals()?;
     let stopped = || stop.load(Ordering::Relaxed);
     let mut log = LogSink::start(
         args.log.clone(),
@@ -200,23 +200,24 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         }
         if args.realtime {
             // The loop on the real-time thread; signals and the progress bar on tokio's side.
-            let options = crate::rt::RtOptions {
+            let options = crate::realtime::runner::RtOptions {
                 fifo: !args.no_rt_priority,
                 total_ticks: run.sim().total_ticks(),
                 quiet: args.json,
             };
-            let (result, notes) = crate::rt::run(options, &stop, |ctx| -> Result<(), HostError> {
-                while !ctx.stop_requested() && run.tick()? {
-                    let done = run.sim().ticks_done();
-                    if done % 100 == 0 {
-                        ctx.report(crate::rt::Status {
-                            ticks: done,
-                            deadline_misses: run.deadline_misses(),
-                        });
+            let (result, notes) =
+                crate::realtime::runner::run(options, &stop, |ctx| -> Result<(), HostError> {
+                    while !ctx.stop_requested() && run.tick()? {
+                        let done = run.sim().ticks_done();
+                        if done % 100 == 0 {
+                            ctx.report(crate::realtime::runner::Status {
+                                ticks: done,
+                                deadline_misses: run.deadline_misses(),
+                            });
+                        }
                     }
-                }
-                Ok(())
-            })?;
+                    Ok(())
+                })?;
             realtime_setup = notes;
             result?;
         } else {

@@ -5,11 +5,12 @@
 //! Opening checks the interface first, so that a missing or down interface is a clear bad-input
 //! error (exit 2) naming it, not an I/O error from the first write.
 
+use super::{BusEvent, FrameBus};
 use crate::error::HostError;
 use firmware::{BusError, Frame};
 use socketcan::{CanError, CanFrame, CanSocket, ErrorCause, Socket, SocketOptions};
 use std::io::ErrorKind;
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 /// Linux errno: no buffer space (transmit queue full).
 const ENOBUFS: i32 = 105;
@@ -22,22 +23,6 @@ const ENETDOWN: i32 = 100;
 /// of µs each in an emulated guest (the round trip over vcan in the qemu guest went from 770 to
 /// 300 µs); beyond this the process sleeps, so a stalled or dead peer costs no CPU.
 pub const LOCKSTEP_SPIN: Duration = Duration::from_millis(2);
-
-/// What a read produced.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum BusEvent {
-    /// A classic standard-ID data frame, with the kernel's receive time.
-    Frame {
-        /// The frame.
-        frame: Frame,
-        /// Receive timestamp (SO_TIMESTAMPNS).
-        received: SystemTime,
-    },
-    /// The controller reported a condition the firmware treats as a bus fault.
-    Error(BusError),
-    /// A frame of no interest (extended ID, remote, CAN FD, an error report that is not a fault).
-    Ignored,
-}
 
 /// A raw CAN socket bound to one interface.
 pub struct CanBus {
@@ -234,17 +219,6 @@ impl CanBus {
             ))),
         }
     }
-}
-
-/// What the bench loop needs of a bus: send a frame; take what has arrived, never waiting.
-/// [`CanBus`] on the bench and over vcan; [`crate::bus::ChannelBus`] in process (tests).
-pub trait FrameBus: Send {
-    /// Sends one frame.
-    fn send_frame(&self, frame: &Frame) -> Result<(), HostError>;
-    /// The next event already received, if any.
-    fn try_recv(&mut self) -> Result<Option<BusEvent>, HostError>;
-    /// Waits up to `timeout` (sleeping, not spinning) for the next event.
-    fn recv_wait(&mut self, timeout: Duration) -> Result<Option<BusEvent>, HostError>;
 }
 
 impl FrameBus for CanBus {

@@ -1,0 +1,8 @@
+//! The `recd` subcommands, one module each: parsed arguments in, a report (text or JSON) out.
+
+pub mod bench;
+pub mod calibrate;
+pub mod firmware_process;
+pub mod replay;
+pub mod rig_sim;
+pub mod sim;

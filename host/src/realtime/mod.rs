@@ -1,0 +1,5 @@
+//! Real time at the edges: the wall-clock pacing of a 1 kHz loop and the OS setup it asks for
+//! ([`pacing`]), and the runner that puts a loop on its own thread beside tokio ([`runner`]).
+
+pub mod pacing;
+pub mod runner;
