@@ -501,3 +501,64 @@ fn rust_log_traces_on_stderr_and_json_stays_clean() {
         String::from_utf8_lossy(&quiet.stderr)
     );
 }
+
+/// Real time where time is real (this machine, not the emulated guest): `recd sim --realtime` on
+/// the loopback bus keeps wall-clock pace (real-time factor 0.9–1.05), its median tick is less
+/// than 100 µs late and at most 5% of its ticks miss their deadline, no command is missed, and
+/// the physics is the lockstep run's bit for bit (the firmware is in process: lateness moves
+/// the ticks in wall time, not in simulated time). A run that a stall of this machine disturbed
+/// (a tick more than 20 ms late) is run again; every attempt is printed, two disturbed of at most
+/// three fail.
+#[test]
+fn realtime_loop_holds_its_deadlines() {
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["sim", "--duration", "2", "--json"];
+        args.extend_from_slice(extra);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_recd"))
+            .args(&args)
+            .output()
+            .expect("recd runs");
+        assert!(out.status.success(), "{out:?}");
+        serde_json::from_slice(&out.stdout).expect("json")
+    };
+    let lockstep = run(&[]);
+    let mut disturbed = Vec::new();
+    let v = loop {
+        let v = run(&["--realtime", "--no-rt-priority"]);
+        let worst_ms = v["loop_lateness_us"]["max"].as_f64().expect("max") / 1e3;
+        eprintln!(
+            "real time, attempt {}: lateness {} µs, {} deadline misses, {} missed commands",
+            disturbed.len() + 1,
+            v["loop_lateness_us"],
+            v["deadline_misses"],
+            v["missed_commands"]
+        );
+        if worst_ms < 20.0 {
+            break v;
+        }
+        disturbed.push(worst_ms);
+        assert!(
+            disturbed.len() < 2,
+            "{} attempts disturbed by stalls of this machine (worst ticks {disturbed:?} ms late)",
+            disturbed.len()
+        );
+    };
+    let rt = v["realtime_factor"].as_f64().expect("rtf");
+    assert!((0.9..1.05).contains(&rt), "real-time factor {rt}");
+    let p50 = v["loop_lateness_us"]["p50"].as_f64().expect("p50");
+    assert!(p50 < 100.0, "median tick {p50} µs late");
+    let misses = v["deadline_misses"].as_u64().expect("misses");
+    assert!(
+        misses <= 100,
+        "{misses} of 2000 ticks missed their deadline"
+    );
+    assert_eq!(v["missed_commands"], 0);
+    assert!(v["failsafe_events"].as_array().expect("list").is_empty());
+    for key in [
+        "rms_piston_speed_mps",
+        "rms_weighted_body_accel_mps2",
+        "harvested_energy_j",
+    ] {
+        assert_eq!(v[key], lockstep[key], "{key}");
+    }
+}
