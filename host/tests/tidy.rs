@@ -1,0 +1,198 @@
+//! Tidy (as rust-analyzer's): `host/src` stays a house one can find one's way in. A non-test
+//! function longer than 80 lines or a file longer than 800 fails, unless the allow-list below
+//! names it; an allowed one may shrink but never grow past its recorded size, and an entry that
+//! no longer needs its exception must be removed (so the list only gets shorter).
+
+use std::path::{Path, PathBuf};
+
+const MAX_FN_LINES: usize = 80;
+const MAX_FILE_LINES: usize = 800;
+
+/// (path under host/src, function name or "" for the file, lines today). Every entry is a
+/// command or reader body still waiting to be split into phases (the bench's arm/ramp/profile/
+/// hold, the replay's read/verify/play, the sim's set-up/run/report), or a file holding more
+/// than one concept.
+const ALLOWED: &[(&str, &str, usize)] = &[
+    ("closed_loop.rs", "", 869),
+    ("closed_loop.rs", "new", 81),
+    ("closed_loop.rs", "exchange_can", 126),
+    ("commands/bench.rs", "", 1006),
+    ("commands/bench.rs", "bench_on", 370),
+    ("commands/firmware_process.rs", "run", 108),
+    ("commands/replay.rs", "", 1406),
+    ("commands/replay.rs", "run_with", 211),
+    ("commands/replay.rs", "verify_streaming", 106),
+    ("commands/rig_sim.rs", "rig_sim", 122),
+    ("commands/sim.rs", "run", 198),
+    ("lib.rs", "run_command", 146),
+    ("log/mcap_stream.rs", "", 1441),
+    ("log/mcap_stream.rs", "read_items", 103),
+    ("log/mod.rs", "", 826),
+];
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).expect("host/src") {
+        let path = entry.expect("entry").path();
+        if path.is_dir() {
+            rust_files(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+}
+
+/// The line without its `//` comment and with string and char literals emptied, so that only
+/// code braces count.
+fn code_of(line: &str) -> String {
+    let mut out = String::new();
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '/' if chars.peek() == Some(&'/') => break,
+            '"' => {
+                while let Some(d) = chars.next() {
+                    match d {
+                        '\\' => {
+                            chars.next();
+                        }
+                        '"' => break,
+                        _ => {}
+                    }
+                }
+                out.push_str("\"\"");
+            }
+            '\'' => {
+                // A char literal ('{', '\n') or a lifetime ('a): skip a literal's body only.
+                let rest: String = chars.clone().take(3).collect();
+                if rest.starts_with('\\') || rest.chars().nth(1) == Some('\'') {
+                    for d in chars.by_ref() {
+                        if d == '\'' {
+                            break;
+                        }
+                    }
+                }
+                out.push('\'');
+            }
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
+/// The name of the function a line starts, if it does (`pub(crate) const fn name(` and so on).
+fn fn_name(code: &str) -> Option<&str> {
+    let mut words = code.trim_start();
+    for prefix in [
+        "pub(crate) ",
+        "pub(super) ",
+        "pub ",
+        "const ",
+        "async ",
+        "unsafe ",
+    ] {
+        words = words.strip_prefix(prefix).unwrap_or(words);
+    }
+    let rest = words.strip_prefix("fn ")?;
+    let end = rest.find(|c: char| !(c.is_alphanumeric() || c == '_'))?;
+    Some(&rest[..end])
+}
+
+/// (name, lines) of every function in `text` outside `#[cfg(test)]` modules.
+fn functions(text: &str) -> Vec<(String, usize)> {
+    let lines: Vec<String> = text.lines().map(code_of).collect();
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < lines.len() {
+        if lines[k].trim() == "#[cfg(test)]" {
+            break; // test modules sit at the end of a file
+        }
+        if let Some(name) = fn_name(&lines[k]) {
+            let (mut depth, mut opened, mut end) = (0i32, false, k);
+            for (j, line) in lines.iter().enumerate().skip(k) {
+                for c in line.chars() {
+                    match c {
+                        '{' => {
+                            depth += 1;
+                            opened = true;
+                        }
+                        '}' => depth -= 1,
+                        _ => {}
+                    }
+                }
+                end = j;
+                if (opened && depth <= 0) || (!opened && line.trim_end().ends_with(';')) {
+                    break;
+                }
+            }
+            out.push((name.to_string(), end - k + 1));
+        }
+        k += 1;
+    }
+    out
+}
+
+#[test]
+fn host_functions_and_files_stay_small() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&root, &mut files);
+    files.sort();
+    let mut problems = Vec::new();
+    let mut used = vec![false; ALLOWED.len()];
+    let mut check = |file: &str, name: &str, lines: usize, limit: usize| {
+        let allowed = ALLOWED
+            .iter()
+            .position(|(f, n, _)| *f == file && *n == name);
+        let what = if name.is_empty() {
+            file.to_string()
+        } else {
+            format!("{file}: fn {name}")
+        };
+        match allowed {
+            Some(i) => {
+                used[i] = true;
+                if lines > ALLOWED[i].2 {
+                    problems.push(format!(
+                        "{what} grew to {lines} lines (allowed: at most {}, and the aim is {limit})",
+                        ALLOWED[i].2
+                    ));
+                } else if lines <= limit {
+                    problems.push(format!(
+                        "{what} is down to {lines} lines: remove it from the allow-list"
+                    ));
+                }
+            }
+            None if lines > limit => {
+                problems.push(format!("{what} has {lines} lines (limit {limit})"))
+            }
+            None => {}
+        }
+    };
+    for path in &files {
+        let rel = path
+            .strip_prefix(&root)
+            .expect("under src")
+            .to_string_lossy()
+            .replace('\\', "/");
+        let text = std::fs::read_to_string(path).expect("read");
+        check(&rel, "", text.lines().count(), MAX_FILE_LINES);
+        for (name, lines) in functions(&text) {
+            check(&rel, &name, lines, MAX_FN_LINES);
+        }
+    }
+    for (i, (f, n, _)) in ALLOWED.iter().enumerate() {
+        if !used[i] {
+            problems.push(format!("allow-list entry {f} {n} names nothing: remove it"));
+        }
+    }
+    assert!(problems.is_empty(), "tidy:\n{}", problems.join("\n"));
+}
+
+#[test]
+fn the_counter_sees_functions_braces_and_literals() {
+    let text = "pub(crate) fn a(x: u8) -> u8 {\n    let s = \"}}{\";\n    let c = '}';\n    // }\n    x\n}\nfn b();\nconst fn c<'a>(s: &'a str) {\n}\n#[cfg(test)]\nfn t() {\n}\n";
+    assert_eq!(
+        functions(text),
+        vec![("a".into(), 6), ("b".into(), 1), ("c".into(), 2)]
+    );
+}
