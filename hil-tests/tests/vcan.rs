@@ -40,13 +40,18 @@ fn external_run(
     during: impl FnOnce(u32),
 ) -> (serde_json::Value, serde_json::Value) {
     let fw = start_firmware(BUS, 0);
-    let mut args = vec!["sim", "--json", "--bus", BUS, "--firmware", "external"];
-    args.extend_from_slice(extra);
-    let run = spawn_recd(&args);
+    let run = spawn_external_sim(extra);
     during(run.id());
     let v = json_of(&run.wait());
     let f = fw.wait_exit(Duration::from_secs(30));
     (v, json_of(&f))
+}
+
+/// `recd sim --json --bus vcan0 --firmware external EXTRA…`, started.
+fn spawn_external_sim(extra: &[&str]) -> Server {
+    let mut args = vec!["sim", "--json", "--bus", BUS, "--firmware", "external"];
+    args.extend_from_slice(extra);
+    spawn_recd(&args)
 }
 
 /// Waits until the firmware on vcan0 has answered (a LOAD_COMMAND on the bus): the loop runs.
@@ -224,16 +229,7 @@ fn failsafe_latencies_match_loopback() {
 /// circuit) and exits with status 1 within its bound (here 2 s of wall time) after the last clock.
 fn firmware_exits_when_its_host_is_killed() {
     let fw = start_firmware_with(BUS, 0, &["--once", "--host-lost-ms", "2000"]);
-    let run = spawn_recd(&[
-        "sim",
-        "--json",
-        "--duration",
-        "3600",
-        "--bus",
-        BUS,
-        "--firmware",
-        "external",
-    ]);
+    let run = spawn_external_sim(&["--duration", "3600"]);
     let sock = raw_socket(BUS);
     loop_under_way(&sock);
     run.signal("-KILL");
@@ -263,16 +259,7 @@ fn firmware_exits_when_its_host_is_killed() {
 /// simulation time, and the run goes on without it.
 fn killing_the_firmware_shorts_the_stage() {
     let fw = start_firmware(BUS, 0);
-    let run = spawn_recd(&[
-        "sim",
-        "--json",
-        "--duration",
-        "10",
-        "--bus",
-        BUS,
-        "--firmware",
-        "external",
-    ]);
+    let run = spawn_external_sim(&["--duration", "10"]);
     let sock = raw_socket(BUS);
     loop_under_way(&sock);
     fw.signal("-KILL");
@@ -341,16 +328,7 @@ fn send(sock: &CanSocket, id: u16, data: &[u8]) {
 fn corrupted_frames_are_counted_and_fail_safe_where_due() {
     let fw = start_firmware(BUS, 0);
     // A long run, ended by SIGTERM once the fault is in (the summary covers what ran).
-    let run = spawn_recd(&[
-        "sim",
-        "--json",
-        "--duration",
-        "3600",
-        "--bus",
-        BUS,
-        "--firmware",
-        "external",
-    ]);
+    let run = spawn_external_sim(&["--duration", "3600"]);
     let sock = raw_socket(BUS);
     loop_under_way(&sock);
     // Unknown identifiers (and another corner's) at the bus's full rate for a second.

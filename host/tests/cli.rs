@@ -14,6 +14,12 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// The JSON report of a run that must succeed.
+fn json_ok(o: &Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", stderr(o));
+    serde_json::from_slice(&o.stdout).expect("json")
+}
+
 fn temp_file(name: &str, body: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("recd-cli-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
@@ -90,8 +96,7 @@ fn sim_json_has_the_spec_keys() {
 #[test]
 fn nedc_cycle_runs_its_length() {
     let o = recd(&["sim", "--damper", "hydraulic", "--cycle", "nedc", "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = json_ok(&o);
     assert_eq!(v["sim_time_s"], 1180.0);
     assert_eq!(v["cycle"], "nedc");
     let km = v["distance_m"].as_f64().expect("number") / 1000.0;
@@ -105,8 +110,7 @@ fn user_cycle_csv_and_its_errors() {
         "time_s,speed_kmh,road_class\n0,0,B\n10,36,B\n20,36,D\n",
     );
     let o = recd(&["sim", "--cycle", good.to_str().expect("utf8"), "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = json_ok(&o);
     assert_eq!(v["sim_time_s"], 20.0);
     assert_eq!(v["cycle"], "trace.csv");
     for (body, needles) in [
@@ -167,8 +171,7 @@ fn calibrate_shipped_table_json_and_round_trip_into_sim() {
         "--out",
         out.to_str().expect("utf8"),
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = json_ok(&o);
     for key in [
         "k_e_vs_per_m",
         "c_iron_ns_per_m",
@@ -254,8 +257,7 @@ fn params_prints_parseable_defaults() {
 #[test]
 fn rec_closed_loop_from_the_command_line() {
     let o = recd(&["sim", "--duration", "3", "--inject", "crc@1.5", "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = json_ok(&o);
     assert_eq!(v["damper"], "rec");
     assert_eq!(v["controller"], "comfort");
     assert_eq!(v["bus"], "loopback");
@@ -323,8 +325,7 @@ fn firmware_limits_from_params_take_effect() {
         p.to_str().expect("utf8"),
         "--json",
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = json_ok(&o);
     let latency = v["failsafe_events"][0]["latency_ms"]
         .as_f64()
         .expect("event");
@@ -359,8 +360,7 @@ fn stage_timeout_from_params_takes_effect() {
         ];
         args.extend_from_slice(extra);
         let o = recd(&args);
-        assert!(o.status.success(), "{}", stderr(&o));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        let v = json_ok(&o);
         assert_eq!(v["failsafe_events"][0]["fault"], "stage_timeout", "{v}");
         v["failsafe_events"][0]["latency_ms"]
             .as_f64()
@@ -439,8 +439,7 @@ fn lockstep_announces_each_tick_last() {
         log.to_str().expect("utf8"),
         "--json",
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let v = json_ok(&o);
     assert_eq!(v["sim_clock_frames"], 50);
     let corner = firmware::Corner::default();
     let text = std::fs::read_to_string(&log).expect("log");
@@ -511,15 +510,10 @@ fn rust_log_traces_on_stderr_and_json_stays_clean() {
 /// three fail.
 #[test]
 fn realtime_loop_holds_its_deadlines() {
-    let run = |extra: &[&str]| -> serde_json::Value {
+    let run = |extra: &[&str]| {
         let mut args = vec!["sim", "--duration", "2", "--json"];
         args.extend_from_slice(extra);
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_recd"))
-            .args(&args)
-            .output()
-            .expect("recd runs");
-        assert!(out.status.success(), "{out:?}");
-        serde_json::from_slice(&out.stdout).expect("json")
+        json_ok(&recd(&args))
     };
     let lockstep = run(&[]);
     let mut disturbed = Vec::new();
