@@ -97,10 +97,35 @@ impl Faults {
 
     /// Name of the lowest set flag ("none" if empty).
     pub fn first_name(self) -> &'static str {
+        self.names().next().unwrap_or("none")
+    }
+
+    /// The names of the set flags, in bit order (bits without a name, from another firmware
+    /// version, are not listed).
+    pub fn names(self) -> impl Iterator<Item = &'static str> {
         Faults::NAMES
-            .iter()
-            .find(|(f, _)| self.contains(*f) && !f.is_empty())
-            .map_or("none", |(_, n)| n)
+            .into_iter()
+            .filter(move |(f, _)| self.contains(*f) && !f.is_empty())
+            .map(|(_, n)| n)
+    }
+}
+
+/// The set flags' names joined with `+` (`sensor_timeout+e2e`), or `none`: the one spelling of
+/// a fault set in reports and logs.
+impl core::fmt::Display for Faults {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let mut any = false;
+        for name in self.names() {
+            if any {
+                f.write_str("+")?;
+            }
+            f.write_str(name)?;
+            any = true;
+        }
+        if !any {
+            f.write_str("none")?;
+        }
+        Ok(())
     }
 }
 
@@ -232,6 +257,28 @@ impl StateMachine {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn shown(f: Faults) -> heapless::String<64> {
+        let mut s = heapless::String::new();
+        core::fmt::write(&mut s, format_args!("{f}")).expect("fits");
+        s
+    }
+
+    /// One spelling of a fault set: names in bit order joined with `+`, `none` when empty,
+    /// unnamed bits left out.
+    #[test]
+    fn fault_sets_print_their_names() {
+        assert_eq!(shown(Faults::NONE), "none");
+        assert_eq!(
+            shown(Faults::E2E.union(Faults::SENSOR_TIMEOUT)),
+            "sensor_timeout+e2e"
+        );
+        let with_warning = Faults::CLOCK_LOST.union(Faults::OVERTEMP_WARNING);
+        assert_eq!(shown(with_warning), "clock_lost+overtemp_warning");
+        assert_eq!(shown(with_warning.faults_only()), "clock_lost");
+        assert_eq!(shown(Faults::from_bits(1 << 12)), "none");
+        assert_eq!(Faults::BUS.union(Faults::E2E).first_name(), "e2e");
+    }
 
     #[test]
     fn transitions_follow_spec() {

@@ -269,15 +269,6 @@ const HOST_PERIOD_US: u64 = 10_000;
 /// until one arrives again.
 const MISSES_BEFORE_POLLING: u32 = 3;
 
-fn fault_names(faults: Faults) -> String {
-    let names: Vec<&str> = Faults::NAMES
-        .iter()
-        .filter(|(f, _)| faults.contains(*f) && !f.is_empty() && Faults::ALL_FAULTS.contains(*f))
-        .map(|(_, n)| *n)
-        .collect();
-    names.join("+")
-}
-
 impl ClosedLoop {
     /// Sets up the run (opens the CAN sockets for a SocketCAN transport).
     pub fn new(cfg: ClosedLoopConfig) -> Result<Self, HostError> {
@@ -826,7 +817,7 @@ impl ClosedLoop {
             .map(|e| FailsafeEvent {
                 t_s: e.t_us as f64 * 1e-6,
                 fault: match e.fault {
-                    EventFault::Faults(f) => fault_names(f),
+                    EventFault::Faults(f) => f.faults_only().to_string(),
                     EventFault::StageTimeout => "stage_timeout".to_string(),
                     EventFault::Pending => pending_kind
                         .flatten()

@@ -16,7 +16,7 @@ use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
 use firmware::driver::{ClockSource, Ending, Node, Tick};
-use firmware::{Faults, Firmware};
+use firmware::Firmware;
 use serde::Serialize;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -74,19 +74,6 @@ pub struct FirmwareSummary {
     pub transitions: Vec<TransitionReport>,
 }
 
-fn names(f: Faults) -> String {
-    let v: Vec<&str> = Faults::NAMES
-        .iter()
-        .filter(|(x, _)| f.contains(*x) && !x.is_empty())
-        .map(|(_, n)| *n)
-        .collect();
-    if v.is_empty() {
-        "none".into()
-    } else {
-        v.join("+")
-    }
-}
-
 fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> FirmwareSummary {
     let fw: &Firmware = node.firmware();
     let clock = match node.clock() {
@@ -104,7 +91,7 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
         corner,
         wall_time_s: wall,
         state: format!("{:?}", fw.state()),
-        faults: names(fw.faults()),
+        faults: fw.faults().to_string(),
         frames_received: c.frames_received,
         frames_accepted: c.frames_accepted,
         e2e_errors: c.e2e_errors,
@@ -122,7 +109,7 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
                 from: format!("{:?}", t.from),
                 to: format!("{:?}", t.to),
                 reason: match t.reason {
-                    firmware::safety::Event::Fault(f) => format!("fault: {}", names(f)),
+                    firmware::safety::Event::Fault(f) => format!("fault: {f}"),
                     other => format!("{other:?}"),
                 },
             })

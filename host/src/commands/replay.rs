@@ -616,13 +616,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
         }
         n
     };
-    let arg_corner = match args.corner {
-        Some(c) => Some(Corner::new(c).ok_or_else(|| HostError::BadValue {
-            option: "--corner",
-            why: format!("{c} is not a corner 0–3"),
-        })?),
-        None => None,
-    };
+    let arg_corner = args.corner.map(crate::error::parse_corner).transpose()?;
     let is_mcap = head[..head_len].starts_with(MCAP_MAGIC);
     if head_len == 0 {
         return Err(bad_log(&args.log, "the file is empty: not a log".into()));
