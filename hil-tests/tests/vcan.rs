@@ -483,8 +483,8 @@ fn real_time_attempts<T>(what: &str, mut attempt: impl FnMut(u32) -> Result<T, S
 /// samples, as on a bench): the loop keeps wall-clock pace and runs to the end without a fault.
 /// How well it holds its deadlines is real-time behaviour, tested natively where time is real
 /// (`host/tests/cli.rs`, `realtime_loop_holds_its_deadlines`): the emulated guest stalls for
-/// 100 ms and more now and then (seen: 8–30% of the ticks late, the worst 80–160 ms), so only
-/// what does not depend on its timing is judged here.
+/// 100 ms and more now and then (seen: 8–80% of the ticks late, the median 30–650 µs late, the
+/// worst 80–160 ms), so only what does not depend on its timing is judged here.
 fn realtime_over_vcan_holds_the_loop() {
     // The firmware's own-clock fallback is long (1 s): a stall of the emulated guest then delays
     // samples instead of tripping the sensor timeout, which a real 1 kHz stage would not do. The
@@ -520,8 +520,6 @@ fn realtime_over_vcan_holds_the_loop() {
     assert_eq!(v["sim_clock_frames"], 0);
     let rt = v["realtime_factor"].as_f64().expect("rtf");
     assert!((0.9..1.1).contains(&rt), "real-time factor {rt}");
-    let p50 = v["loop_lateness_us"]["p50"].as_f64().expect("lateness");
-    assert!(p50 < 500.0, "median tick lateness {p50} µs");
     assert!(
         v["failsafe_events"].as_array().expect("list").is_empty(),
         "{}",
