@@ -1,5 +1,6 @@
 //! The `recd` command line (SPEC §5).
 
+use crate::devices::host_node::Controller;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -77,7 +78,7 @@ pub struct BenchArgs {
     pub duration: f64,
     /// Controller the firmware is asked for: comfort, harvest, blend:W or skyhook.
     #[arg(long, default_value = "comfort")]
-    pub controller: String,
+    pub controller: Controller,
     /// Damper corner 0–3.
     #[arg(long, default_value_t = 0)]
     pub corner: u8,
@@ -190,7 +191,7 @@ pub struct SimArgs {
     pub damper: String,
     /// Controller for the REC damper: `comfort`, `harvest`, `blend:W` (0 ≤ W ≤ 1) or `skyhook`.
     #[arg(long, default_value = "comfort")]
-    pub controller: String,
+    pub controller: Controller,
     /// Damper corner 0–3 (offsets the CAN identifiers).
     #[arg(long, default_value_t = 0)]
     pub corner: u8,

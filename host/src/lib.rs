@@ -105,7 +105,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         }
         Command::Bench(args) => {
             let corner = crate::error::parse_corner(args.corner)?;
-            let controller = devices::host_node::Controller::parse(&args.controller)?;
+            let controller = args.controller;
             if !(args.hil_wait_ms.is_finite() && (0.0..=100.0).contains(&args.hil_wait_ms)) {
                 return Err(HostError::BadValue {
                     option: "--hil-wait-ms",

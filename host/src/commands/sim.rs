@@ -1,7 +1,7 @@
 //! `recd sim`: the lockstep simulation runner.
 
 use crate::cli::SimArgs;
-use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig, Controller};
+use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig};
 use crate::devices::inject::Injection;
 use crate::error::HostError;
 use crate::log::{Backpressure, LogSink, Record};
@@ -135,7 +135,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             why: "faults are injected into the firmware loop: use `--damper rec`".into(),
         });
     }
-    let controller = Controller::parse(&args.controller)?;
+    let controller = args.controller;
     let bus = match (args.bus.as_str(), args.firmware.as_str()) {
         ("loopback", "internal") => BusChoice::Loopback,
         ("loopback", other) => {
@@ -317,7 +317,7 @@ fn sim_fields(args: &SimArgs, params: &RunParams, bus: &str) -> serde_json::Valu
         "cycle": args.cycle,
         "duration_s": args.duration,
         "damper": args.damper,
-        "controller": args.controller,
+        "controller": args.controller.name(),
         "corner": args.corner,
         "seed": args.seed,
         "bus": bus,

@@ -12,7 +12,8 @@ use crate::error::HostError;
 use firmware::protocol::{encode, AliveCounter, Frame, HostControl, Message, WireMode};
 use firmware::Corner;
 
-/// The controller the host asks the firmware for.
+/// The controller the host asks the firmware for (`--controller`, parsed by clap through
+/// [`FromStr`](core::str::FromStr)).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Controller {
     /// Track the hydraulic reference curve.
@@ -25,32 +26,38 @@ pub enum Controller {
     Skyhook,
 }
 
-impl Controller {
-    /// Parses `comfort|harvest|blend:W|skyhook`.
-    pub fn parse(text: &str) -> Result<Self, HostError> {
-        let bad = |why: String| HostError::BadValue {
-            option: "--controller",
-            why,
-        };
+impl core::str::FromStr for Controller {
+    type Err = String;
+
+    /// Parses `comfort|harvest|blend:W|skyhook`; the error says what is wrong with the text.
+    fn from_str(text: &str) -> Result<Self, String> {
         match text {
             "comfort" => Ok(Self::Comfort),
             "harvest" => Ok(Self::Harvest),
             "skyhook" => Ok(Self::Skyhook),
             _ => {
                 let w = text.strip_prefix("blend:").ok_or_else(|| {
-                    bad(format!(
-                        "`{text}`: expected comfort, harvest, blend:W (0 ≤ W ≤ 1) or skyhook"
-                    ))
+                    format!("`{text}`: expected comfort, harvest, blend:W (0 ≤ W ≤ 1) or skyhook")
                 })?;
                 let w: f64 = w
                     .parse()
-                    .map_err(|_| bad(format!("`{w}` in `{text}` is not a number")))?;
+                    .map_err(|_| format!("`{w}` in `{text}` is not a number"))?;
                 if !(0.0..=1.0).contains(&w) {
-                    return Err(bad(format!("blend weight {w} must be between 0 and 1")));
+                    return Err(format!("blend weight {w} must be between 0 and 1"));
                 }
                 Ok(Self::Blend(w))
             }
         }
+    }
+}
+
+impl Controller {
+    /// Parses `comfort|harvest|blend:W|skyhook` (the error names `--controller`).
+    pub fn parse(text: &str) -> Result<Self, HostError> {
+        text.parse().map_err(|why| HostError::BadValue {
+            option: "--controller",
+            why,
+        })
     }
 
     /// The name as given on the command line.
