@@ -144,3 +144,183 @@ impl Config {
         }
     }
 }
+
+/// Length of a configuration image ([`Config::to_image`]), bytes.
+pub const CONFIG_IMAGE_LEN: usize = 82;
+
+impl Config {
+    /// The configuration as a fixed little-endian image: what a board keeps in flash or EEPROM,
+    /// and what the host hands the emulated Cortex-M4 (`firmware/cortex-m4`). Fields in
+    /// declaration order: the damper constants and the reference curve (f32 each), the limits
+    /// (f32, u32 and the one u8 as declared), then the corner (u8).
+    pub fn to_image(&self) -> [u8; CONFIG_IMAGE_LEN] {
+        let mut w = ImageWriter {
+            buf: [0; CONFIG_IMAGE_LEN],
+            at: 0,
+        };
+        let DamperConstants {
+            k_e_vs_per_m,
+            r_i_ohm,
+            c_iron_ns_per_m,
+            inductance_h,
+        } = self.damper;
+        let ReferenceCurve {
+            c1_ns_per_m,
+            blow_off_mps,
+            c2_ns_per_m,
+            c3_ns_per_m,
+        } = self.reference;
+        let Limits {
+            voltage_limit_v,
+            overvoltage_v,
+            max_current_a,
+            max_velocity_mps,
+            overtemp_c,
+            overtemp_warning_c,
+            sensor_timeout_ms,
+            host_timeout_ms,
+            watchdog_ms,
+            reset_quiet_ms,
+            e2e_fault_threshold,
+            skyhook_ns_per_m,
+            status_period_ms,
+        } = self.limits;
+        for x in [
+            k_e_vs_per_m,
+            r_i_ohm,
+            c_iron_ns_per_m,
+            inductance_h,
+            c1_ns_per_m,
+            blow_off_mps,
+            c2_ns_per_m,
+            c3_ns_per_m,
+            voltage_limit_v,
+            overvoltage_v,
+            max_current_a,
+            max_velocity_mps,
+            overtemp_c,
+            overtemp_warning_c,
+        ] {
+            w.put(&x.to_le_bytes());
+        }
+        for x in [
+            sensor_timeout_ms,
+            host_timeout_ms,
+            watchdog_ms,
+            reset_quiet_ms,
+        ] {
+            w.put(&x.to_le_bytes());
+        }
+        w.put(&[e2e_fault_threshold]);
+        w.put(&skyhook_ns_per_m.to_le_bytes());
+        w.put(&status_period_ms.to_le_bytes());
+        w.put(&[self.corner.raw()]);
+        w.buf
+    }
+
+    /// Reads an image made by [`Config::to_image`]; `None` if it is not [`CONFIG_IMAGE_LEN`]
+    /// bytes long or names no valid corner. The values are taken as they are: the host validated
+    /// them when it made the image.
+    pub fn from_image(image: &[u8]) -> Option<Self> {
+        if image.len() != CONFIG_IMAGE_LEN {
+            return None;
+        }
+        let mut r = ImageReader { buf: image, at: 0 };
+        let damper = DamperConstants {
+            k_e_vs_per_m: r.f32()?,
+            r_i_ohm: r.f32()?,
+            c_iron_ns_per_m: r.f32()?,
+            inductance_h: r.f32()?,
+        };
+        let reference = ReferenceCurve {
+            c1_ns_per_m: r.f32()?,
+            blow_off_mps: r.f32()?,
+            c2_ns_per_m: r.f32()?,
+            c3_ns_per_m: r.f32()?,
+        };
+        let limits = Limits {
+            voltage_limit_v: r.f32()?,
+            overvoltage_v: r.f32()?,
+            max_current_a: r.f32()?,
+            max_velocity_mps: r.f32()?,
+            overtemp_c: r.f32()?,
+            overtemp_warning_c: r.f32()?,
+            sensor_timeout_ms: r.u32()?,
+            host_timeout_ms: r.u32()?,
+            watchdog_ms: r.u32()?,
+            reset_quiet_ms: r.u32()?,
+            e2e_fault_threshold: r.u8()?,
+            skyhook_ns_per_m: r.f32()?,
+            status_period_ms: r.u32()?,
+        };
+        let corner = Corner::new(r.u8()?)?;
+        Some(Self {
+            damper,
+            reference,
+            limits,
+            corner,
+        })
+    }
+}
+
+struct ImageWriter {
+    buf: [u8; CONFIG_IMAGE_LEN],
+    at: usize,
+}
+
+impl ImageWriter {
+    fn put(&mut self, bytes: &[u8]) {
+        if let Some(dst) = self.buf.get_mut(self.at..self.at + bytes.len()) {
+            dst.copy_from_slice(bytes);
+        }
+        self.at += bytes.len();
+    }
+}
+
+struct ImageReader<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl ImageReader<'_> {
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let bytes = self.buf.get(self.at..self.at + N)?;
+        self.at += N;
+        bytes.try_into().ok()
+    }
+
+    fn f32(&mut self) -> Option<f32> {
+        self.take().map(f32::from_le_bytes)
+    }
+
+    fn u32(&mut self) -> Option<u32> {
+        self.take().map(u32::from_le_bytes)
+    }
+
+    fn u8(&mut self) -> Option<u8> {
+        self.take::<1>().map(|[b]| b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_round_trips_and_rejects_bad_input() {
+        let mut cfg = Config::example();
+        cfg.limits.e2e_fault_threshold = 7;
+        cfg.limits.status_period_ms = 20;
+        cfg.corner = Corner::new(3).expect("corner");
+        cfg.damper.inductance_h = 0.0;
+        let image = cfg.to_image();
+        assert_eq!(Config::from_image(&image), Some(cfg));
+        // The layout is fixed: K_e first, the corner last.
+        assert_eq!(image[..4], 180.67f32.to_le_bytes());
+        assert_eq!(image[CONFIG_IMAGE_LEN - 1], 3);
+        assert_eq!(Config::from_image(&image[..CONFIG_IMAGE_LEN - 1]), None);
+        let mut bad_corner = image;
+        bad_corner[CONFIG_IMAGE_LEN - 1] = 4;
+        assert_eq!(Config::from_image(&bad_corner), None);
+    }
+}

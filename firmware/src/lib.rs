@@ -22,7 +22,7 @@ pub mod protocol;
 pub mod safety;
 pub mod scheduler;
 
-pub use crate::config::{Config, DamperConstants, Limits, ReferenceCurve};
+pub use crate::config::{Config, DamperConstants, Limits, ReferenceCurve, CONFIG_IMAGE_LEN};
 pub use crate::core::{BusError, Counters, Firmware, Outbox};
 pub use crate::protocol::{CanId, Corner, Frame, LoadResistance};
 pub use crate::safety::{Faults, State};

@@ -630,6 +630,85 @@ pub struct Decoded {
     pub counter: u8,
 }
 
+/// A decoded frame in the text form of the golden candump vectors' `.expect` file
+/// (`firmware/tests/golden/`): `corner=C KIND field=raw … counter=N`, raw integer fields only, so
+/// that it reads the same on every target (the host, and the Cortex-M4 in `firmware/cortex-m4`).
+#[derive(Debug, Clone, Copy)]
+pub struct Described<'a> {
+    /// The frame's content.
+    pub decoded: &'a Decoded,
+    /// The corner it was decoded for.
+    pub corner: Corner,
+}
+
+impl core::fmt::Display for Described<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let b = u8::from;
+        write!(f, "corner={} ", self.corner.raw())?;
+        match &self.decoded.message {
+            Message::LoadCommand(c) => {
+                let [a, b2, c2] = c.load.map(|r| r.raw());
+                write!(
+                    f,
+                    "LOAD_COMMAND load_raw=[{a}, {b2}, {c2}] state={}",
+                    c.state as u8
+                )
+            }
+            Message::PhaseVoltage(v) => {
+                let [a, b2, c2] = v.raw;
+                write!(
+                    f,
+                    "PHASE_VOLTAGE raw=[{a}, {b2}, {c2}] saturated={}",
+                    b(v.saturated)
+                )
+            }
+            Message::PhaseCurrent(i) => {
+                let [a, b2, c2] = i.raw;
+                write!(
+                    f,
+                    "PHASE_CURRENT raw=[{a}, {b2}, {c2}] saturated={}",
+                    b(i.saturated)
+                )
+            }
+            Message::HostControl(h) => write!(
+                f,
+                "HOST_CONTROL mode={} blend_weight={} body_velocity_mmps={} enable={} fault_reset={}",
+                h.mode as u8,
+                h.blend_weight,
+                h.body_velocity_mmps,
+                b(h.enable),
+                b(h.fault_reset)
+            ),
+            Message::FwStatus(s) => write!(
+                f,
+                "FW_STATUS state={} faults={} velocity_mmps={} load_power_half_w={}",
+                s.state as u8, s.faults, s.velocity_mmps, s.load_power_half_w
+            ),
+            Message::StageStatus(s) => write!(
+                f,
+                "STAGE_STATUS coil_temp_decidegc={} dc_link_decivolt={} hardware_short={}",
+                s.coil_temp_decidegc,
+                s.dc_link_decivolt,
+                b(s.hardware_short)
+            ),
+            Message::RigSetpoint(r) => write!(
+                f,
+                "RIG_SETPOINT displacement_um={} velocity_mmps={}",
+                r.displacement_um, r.velocity_mmps
+            ),
+            Message::RigFeedback(r) => write!(
+                f,
+                "RIG_FEEDBACK force_n={} displacement_um={}",
+                r.force_n, r.displacement_um
+            ),
+            Message::SimClock(c) => {
+                write!(f, "SIM_CLOCK time_us={} end={}", c.time_us, b(c.end))
+            }
+        }?;
+        write!(f, " counter={}", self.decoded.counter)
+    }
+}
+
 fn crc_of(id: CanId, first7: &[u8]) -> u8 {
     let raw = id.raw();
     let c = crc::update(0xFF, &[(raw & 0xFF) as u8, (raw >> 8) as u8]);

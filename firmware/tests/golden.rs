@@ -2,7 +2,7 @@
 //! independent bit-wise CRC): every frame decodes to the expected fields and re-encodes to the
 //! same bytes.
 
-use firmware::protocol::{decode, encode, CanId, Frame, Message};
+use firmware::protocol::{decode, encode, CanId, Described, Frame};
 use firmware::Corner;
 
 fn parse_candump(line: &str) -> Frame {
@@ -21,51 +21,6 @@ fn parse_candump(line: &str) -> Frame {
     Frame::new(id, &bytes).expect("≤ 8 bytes")
 }
 
-fn describe(m: &Message, corner: u8, counter: u8) -> String {
-    let b = |x: bool| u8::from(x);
-    let body = match m {
-        Message::LoadCommand(c) => format!(
-            "LOAD_COMMAND load_raw={:?} state={}",
-            c.load.map(|r| r.raw()),
-            c.state as u8
-        ),
-        Message::PhaseVoltage(v) => {
-            format!("PHASE_VOLTAGE raw={:?} saturated={}", v.raw, b(v.saturated))
-        }
-        Message::PhaseCurrent(i) => {
-            format!("PHASE_CURRENT raw={:?} saturated={}", i.raw, b(i.saturated))
-        }
-        Message::HostControl(h) => format!(
-            "HOST_CONTROL mode={} blend_weight={} body_velocity_mmps={} enable={} fault_reset={}",
-            h.mode as u8,
-            h.blend_weight,
-            h.body_velocity_mmps,
-            b(h.enable),
-            b(h.fault_reset)
-        ),
-        Message::FwStatus(s) => format!(
-            "FW_STATUS state={} faults={} velocity_mmps={} load_power_half_w={}",
-            s.state as u8, s.faults, s.velocity_mmps, s.load_power_half_w
-        ),
-        Message::StageStatus(s) => format!(
-            "STAGE_STATUS coil_temp_decidegc={} dc_link_decivolt={} hardware_short={}",
-            s.coil_temp_decidegc,
-            s.dc_link_decivolt,
-            b(s.hardware_short)
-        ),
-        Message::RigSetpoint(r) => format!(
-            "RIG_SETPOINT displacement_um={} velocity_mmps={}",
-            r.displacement_um, r.velocity_mmps
-        ),
-        Message::RigFeedback(r) => format!(
-            "RIG_FEEDBACK force_n={} displacement_um={}",
-            r.force_n, r.displacement_um
-        ),
-        Message::SimClock(c) => format!("SIM_CLOCK time_us={} end={}", c.time_us, b(c.end)),
-    };
-    format!("corner={corner} {body} counter={counter}")
-}
-
 #[test]
 fn golden_vectors_decode_and_reencode() {
     let log = include_str!("golden/vectors.log");
@@ -80,7 +35,15 @@ fn golden_vectors_decode_and_reencode() {
             .expect("corner");
         let corner_id = Corner::new(corner).expect("corner");
         let d = decode(&frame, corner_id).unwrap_or_else(|e| panic!("{line}: {e:?}"));
-        assert_eq!(describe(&d.message, corner, d.counter), want, "{line}");
+        assert_eq!(
+            Described {
+                decoded: &d,
+                corner: corner_id
+            }
+            .to_string(),
+            want,
+            "{line}"
+        );
         assert_eq!(encode(&d.message, corner_id, d.counter), frame, "{line}");
         n += 1;
     }
