@@ -5,7 +5,10 @@
 //! What it must never do: pass a test that did not run. Without vcan the tests re-run
 //! themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot, they fail.
 
+pub mod cortex_m4;
 pub mod log_read;
+
+pub use cortex_m4::cortex_m4_elf;
 
 use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Frame as _, Socket};
 use std::io::{BufRead, BufReader};

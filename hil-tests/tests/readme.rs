@@ -33,6 +33,11 @@ const PLANS: &[Plan] = &[
     plan("recd sim --params rec.toml", 0),
     plan("recd params", 0),
     plan("recd sim --cycle nedc --json", 0),
+    plan("recd sim --duration 20 --log c35.mcap", 0),
+    plan(
+        "recd replay c35.mcap --m4 firmware/cortex-m4/target/thumbv7em-none-eabihf/release/replay",
+        0,
+    ),
 ];
 
 fn needs_no_bus(e: &Example) -> bool {
@@ -58,6 +63,10 @@ fn readme_examples_run_as_documented() {
     )
     .expect("trace");
     std::fs::write(dir.join("new.toml"), "[firmware]\nvoltage_limit_v = 20.0\n").expect("toml");
+    // The Cortex-M4 harness where the README's `cargo build` puts it.
+    let m4 = dir.join("firmware/cortex-m4/target/thumbv7em-none-eabihf/release");
+    std::fs::create_dir_all(&m4).expect("dir");
+    std::fs::copy(hil_tests::cortex_m4_elf("replay"), m4.join("replay")).expect("M4 ELF");
     let outputs = run_readme_examples(PLANS, needs_no_bus, &dir);
     // The JSON ones print the SPEC summary; the calibration wrote its parameters.
     for (command, out) in &outputs {

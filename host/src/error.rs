@@ -46,6 +46,10 @@ pub enum HostError {
         /// What is wrong.
         why: String,
     },
+    /// The emulated microcontroller could not run the firmware, or it stopped (a panic, a
+    /// HardFault, a report of failure).
+    #[error("Cortex-M4 emulator: {0}")]
+    Emulator(String),
     /// The run itself failed (diverged, bus error).
     #[error("run failed: {0}")]
     RunFailed(String),
@@ -64,7 +68,9 @@ impl HostError {
     /// The process exit status for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            HostError::RunFailed(_) | HostError::FailedWithReport { .. } => 1,
+            HostError::RunFailed(_)
+            | HostError::Emulator(_)
+            | HostError::FailedWithReport { .. } => 1,
             _ => 2,
         }
     }

@@ -8,23 +8,25 @@
 //! A candump log has no direction: frames are sorted by kind (PHASE_*, HOST_CONTROL,
 //! STAGE_STATUS in; LOAD_COMMAND, FW_STATUS out) for the log's corner, others are ignored.
 
-use crate::bus::{BusEvent, CanBus};
+mod bus;
+mod verdict;
+
+pub use verdict::{signal_diff, Mismatch};
+use verdict::{Compare, Verdict};
+
 use crate::cli::ReplayArgs;
-use crate::closed_loop::sim_clock_frame;
 use crate::error::HostError;
 use crate::log::mcap_stream::Event;
 use crate::log::{ros1, Backpressure, Dir, LogSink};
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
-use firmware::protocol::{AliveCounter, Kind};
+use firmware::protocol::Kind;
 use firmware::{CanId, Corner, Firmware, Frame};
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
-use std::time::{Duration, Instant};
-
-use crate::realtime::pacing::wait_until;
+use std::time::Instant;
 
 /// What a log holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -516,7 +518,7 @@ impl Ticks {
     }
 
     /// (time, inbound frames, logged outbound frames) of each tick.
-    fn iter(&self) -> impl Iterator<Item = (u64, &[Frame], &[Frame])> + '_ {
+    pub fn iter(&self) -> impl Iterator<Item = (u64, &[Frame], &[Frame])> + '_ {
         self.spans.iter().map(|s| {
             (
                 s.t_us,
@@ -525,19 +527,6 @@ impl Ticks {
             )
         })
     }
-}
-
-/// One difference between the log and the re-run.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Mismatch {
-    /// Tick time, s.
-    pub t_s: f64,
-    /// Identifier (hex).
-    pub id: String,
-    /// The logged payload (hex), or null if the re-run sent a frame the log lacks.
-    pub logged: Option<String>,
-    /// The re-run's payload (hex), or null if it did not send the logged frame.
-    pub replayed: Option<String>,
 }
 
 /// The report of `recd replay`.
@@ -583,10 +572,9 @@ pub struct ReplaySummary {
     pub read_time_s: f64,
     /// Simulated seconds re-run per wall second of the whole command.
     pub throughput: f64,
-}
-
-fn hex(f: &Frame) -> String {
-    f.payload().iter().map(|b| format!("{b:02X}")).collect()
+    /// With `--m4`: the Cortex-M4 build's memory, stack and instructions per tick.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub m4: Option<crate::devices::cortex_m4::M4Report>,
 }
 
 /// Runs `recd replay`.
@@ -631,13 +619,17 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
             "named .mcap but it does not start with the MCAP magic: not an MCAP file".into(),
         ));
     }
-    if is_mcap && streaming && args.verify && args.bus.is_none() {
+    if is_mcap && streaming && args.verify && args.bus.is_none() && args.m4.is_none() {
         if let Some(summary) = verify_streaming(args, arg_corner, started)? {
             return Ok(summary);
         }
     }
     let (contents, corner) = if is_mcap {
-        let c = read_mcap(&args.log, args.verify || args.bus.is_some()).map_err(|e| match e {
+        let c = read_mcap(
+            &args.log,
+            args.verify || args.bus.is_some() || args.m4.is_some(),
+        )
+        .map_err(|e| match e {
             ReadFailure::Io(source) => io(source),
             ReadFailure::Bad(why) => bad_log(&args.log, why),
         })?;
@@ -652,7 +644,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
     };
     let (params, params_source) = resolve_params(args, contents.params.as_ref())?;
     let mut summary = new_summary(args, &contents, params_source);
-    if !args.verify && args.bus.is_none() {
+    if !args.verify && args.bus.is_none() && args.m4.is_none() {
         return Ok(summary);
     }
     summary.verified = true;
@@ -663,7 +655,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
     summary.read_time_s = started.elapsed().as_secs_f64();
     let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", args.json);
     let mut log = start_out_log(args, &params, corner)?;
-    let mut verdict = Verdict::default();
+    let mut verdict = Verdict::new(corner);
     let mut compare =
         |verdict: &mut Verdict, t_us: u64, inbound: &[Frame], logged: &[Frame], got: &[Frame]| {
             log_tick(&mut log, t_us, inbound, got);
@@ -672,131 +664,35 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
                 progress.update(verdict.ticks);
             }
         };
-    match &args.bus {
-        None => {
+    match (&args.bus, &args.m4) {
+        (None, Some(elf)) => {
+            let cfg = params.firmware_config(corner);
+            let (outs, report) = crate::devices::cortex_m4::rerun(
+                elf,
+                &cfg,
+                ticks.iter().map(|(t_us, inbound, _)| (t_us, inbound)),
+            )?;
+            for ((t_us, inbound, logged), got) in ticks.iter().zip(&outs) {
+                compare(&mut verdict, t_us, inbound, logged, got);
+            }
+            summary.m4 = Some(report);
+        }
+        (None, None) => {
             let mut fw = Firmware::new(params.firmware_config(corner));
             for (t_us, inbound, logged) in ticks.iter() {
                 let got = fw.step(t_us, inbound);
                 compare(&mut verdict, t_us, inbound, logged, &got);
             }
         }
-        Some(iface) => {
-            let wait = crate::error::positive_ms("--wait-ms", args.wait_ms)?;
-            summary.params_source = format!("the firmware on {iface}");
-            let mut bus = CanBus::open(iface)?;
-            if args.realtime {
-                // Original timing: inbound frames at their absolute deadlines; what comes back is
-                // collected as a stream and compared in order with the logged outbound stream
-                // (a reply may cross a tick boundary on the wall clock).
-                // Room for every logged reply and then some: the loop does not allocate.
-                let mut got: Vec<Frame> = Vec::with_capacity(ticks.outbound_count() + 4096);
-                let collect = |bus: &mut CanBus,
-                               until: Instant,
-                               got: &mut Vec<Frame>|
-                 -> Result<(), HostError> {
-                    loop {
-                        let left = until.saturating_duration_since(Instant::now());
-                        match bus.recv(left)? {
-                            Some(BusEvent::Frame { frame, .. }) => {
-                                if direction(&frame, corner) == Some(Dir::FirmwareToHost) {
-                                    got.push(frame);
-                                }
-                            }
-                            Some(_) => {}
-                            None => return Ok(()),
-                        }
-                        if left.is_zero() {
-                            return Ok(());
-                        }
-                    }
-                };
-                // The playing loop on the real-time thread (memory locked; no SCHED_FIFO: the
-                // firmware under test may share the CPUs).
-                let options = crate::realtime::runner::RtOptions {
-                    fifo: false,
-                    total_ticks: ticks.spans.len() as u64,
-                    quiet: args.json,
-                };
-                let stop = crate::realtime::runner::stop_on_signals()?;
-                let (played, _notes) =
-                    crate::realtime::runner::run(options, &stop, |ctx| -> Result<(), HostError> {
-                        let t0 = Instant::now() + Duration::from_millis(5);
-                        for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
-                            if ctx.stop_requested() {
-                                break;
-                            }
-                            collect(&mut bus, t0 + Duration::from_micros(t_us), &mut got)?;
-                            wait_until(t0 + Duration::from_micros(t_us));
-                            // Real time: the firmware keeps its own clock, as on a bench; a
-                            // lockstep log's clock frames are not played.
-                            for f in inbound
-                                .iter()
-                                .filter(|f| Kind::from_id(f.id, corner) != Some(Kind::SimClock))
-                            {
-                                bus.send(f)?;
-                            }
-                            if k % 100 == 0 {
-                                ctx.report(crate::realtime::runner::Status {
-                                    ticks: k as u64,
-                                    deadline_misses: 0,
-                                });
-                            }
-                        }
-                        let end = t0
-                            + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
-                            + Duration::from_millis(100);
-                        collect(&mut bus, end, &mut got)
-                    })?;
-                played?;
-                let mut k = 0;
-                for (t_us, inbound, logged) in ticks.iter() {
-                    let n = logged.len().min(got.len().saturating_sub(k));
-                    compare(&mut verdict, t_us, inbound, logged, &got[k..k + n]);
-                    k += n;
-                }
-                // Frames beyond the log's are mismatches too.
-                for extra in &got[k.min(got.len())..] {
-                    verdict.compare_one(args.show, summary.sim_time_s, None, Some(extra));
-                }
-            } else {
-                // Lockstep: this replay is the firmware's host and announces the log's times
-                // (its own SIM_CLOCK after each tick's frames; a logged clock is not re-sent,
-                // and a log made in real time gets one too), then ends the simulation.
-                let mut clock = AliveCounter::default();
-                let mut last_t_us = 0;
-                for (t_us, inbound, logged) in ticks.iter() {
-                    for f in inbound
-                        .iter()
-                        .filter(|f| Kind::from_id(f.id, corner) != Some(Kind::SimClock))
-                    {
-                        bus.send(f)?;
-                    }
-                    bus.send(&sim_clock_frame(corner, &mut clock, t_us, false))?;
-                    last_t_us = t_us;
-                    // Collect this corner's outbound frames until the tick's count is in, or the
-                    // wait is over.
-                    let deadline = Instant::now() + wait;
-                    let mut got: Vec<Frame> = Vec::with_capacity(logged.len());
-                    while got.len() < logged.len() {
-                        let left = deadline.saturating_duration_since(Instant::now());
-                        if left.is_zero() {
-                            break;
-                        }
-                        match bus.recv(left)? {
-                            Some(BusEvent::Frame { frame, .. }) => {
-                                if direction(&frame, corner) == Some(Dir::FirmwareToHost) {
-                                    got.push(frame);
-                                }
-                            }
-                            Some(_) => {}
-                            None => break,
-                        }
-                    }
-                    compare(&mut verdict, t_us, inbound, logged, &got);
-                }
-                bus.send(&sim_clock_frame(corner, &mut clock, last_t_us, true))?;
-            }
-        }
+        (Some(iface), _) => bus::rerun(
+            args,
+            iface,
+            &ticks,
+            corner,
+            &mut summary,
+            &mut verdict,
+            &mut compare,
+        )?,
     }
     progress.finish();
     verdict.write_into(&mut summary);
@@ -825,6 +721,7 @@ fn new_summary(args: &ReplayArgs, contents: &LogContents, params_source: String)
         wall_time_s: 0.0,
         read_time_s: 0.0,
         throughput: 0.0,
+        m4: None,
     }
 }
 
@@ -907,48 +804,6 @@ fn log_tick(log: &mut Option<LogSink>, t_us: u64, inbound: &[Frame], got: &[Fram
     };
     log.frames_sent(t_us, Dir::HostToFirmware, inbound);
     log.frames_sent(t_us, Dir::FirmwareToHost, got);
-}
-
-/// The comparison of a re-run with the log: counts, and the first mismatches.
-#[derive(Debug, Default)]
-struct Verdict {
-    ticks: u64,
-    frames_compared: u64,
-    mismatches: u64,
-    first: Vec<Mismatch>,
-}
-
-impl Verdict {
-    /// A tick: the logged outbound frames against the re-run's, in order.
-    fn tick(&mut self, show: usize, t_us: u64, logged: &[Frame], got: &[Frame]) {
-        self.ticks += 1;
-        for i in 0..got.len().max(logged.len()) {
-            self.compare_one(show, t_us as f64 * 1e-6, logged.get(i), got.get(i));
-        }
-    }
-
-    /// One frame (either side may be missing).
-    fn compare_one(&mut self, show: usize, t_s: f64, logged: Option<&Frame>, got: Option<&Frame>) {
-        self.frames_compared += 1;
-        if logged != got {
-            self.mismatches += 1;
-            if self.first.len() < show {
-                self.first.push(Mismatch {
-                    t_s,
-                    id: format!("{:03X}", logged.or(got).map_or(0, |f| f.id.raw())),
-                    logged: logged.map(hex),
-                    replayed: got.map(hex),
-                });
-            }
-        }
-    }
-
-    fn write_into(self, s: &mut ReplaySummary) {
-        s.ticks = self.ticks;
-        s.frames_compared = self.frames_compared;
-        s.mismatches = self.mismatches;
-        s.first_mismatches = self.first;
-    }
 }
 
 /// Ticks per batch handed from the reading thread to the re-run, at least (2 s of a 1 kHz log,
@@ -1183,7 +1038,7 @@ fn verify_streaming(
             };
             let mut fw = Firmware::new(start.params.firmware_config(start.corner));
             let mut log = start_out_log(args, &start.params, start.corner)?;
-            let mut verdict = Verdict::default();
+            let mut verdict = Verdict::new(start.corner);
             for batch in batch_rx.iter() {
                 for (t_us, inbound, logged) in batch.iter() {
                     let got = fw.step(t_us, inbound);
@@ -1275,13 +1130,32 @@ pub fn to_text(s: &ReplaySummary) -> String {
         ));
         for m in &s.first_mismatches {
             out.push_str(&format!(
-                "  t = {:.3} s  id {}  logged {}  replayed {}\n",
+                "  t = {:.3} s  id {}  logged {}  replayed {}{}\n",
                 m.t_s,
                 m.id,
                 m.logged.as_deref().unwrap_or("(none)"),
-                m.replayed.as_deref().unwrap_or("(none)")
+                m.replayed.as_deref().unwrap_or("(none)"),
+                if m.signals.is_empty() {
+                    String::new()
+                } else {
+                    format!("  ({})", m.signals.join("; "))
+                }
             ));
         }
+    }
+    if let Some(m) = &s.m4 {
+        out.push_str(&format!(
+            "Cortex-M4F ({}, qemu mps2-an386): flash {} B, RAM {} B ({} static + stack high-water {} of {} B); {:.0} instructions per tick (max {:.0}); emulator {:.1} s\n",
+            m.elf,
+            m.flash_bytes,
+            m.ram_bytes,
+            m.static_ram_bytes,
+            m.stack_high_water_bytes,
+            m.stack_limit_bytes,
+            m.instructions_per_tick_mean,
+            m.instructions_per_tick_max,
+            m.emulator_wall_s
+        ));
     }
     out
 }

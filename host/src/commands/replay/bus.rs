@@ -1,0 +1,171 @@
+//! `recd replay --bus`: the logged inbound frames played to a `recd firmware` on a CAN
+//! interface, what comes back collected and compared like `--verify`.
+
+use super::{direction, Compare, Ticks, Verdict};
+use crate::bus::{BusEvent, CanBus};
+use crate::cli::ReplayArgs;
+use crate::closed_loop::sim_clock_frame;
+use crate::error::HostError;
+use crate::log::Dir;
+use crate::realtime::pacing::wait_until;
+use firmware::protocol::{AliveCounter, Kind};
+use firmware::{Corner, Frame};
+use std::time::{Duration, Instant};
+
+/// Plays `ticks` onto `iface` and compares what the firmware there sends with the log: lockstep
+/// (this replay is the firmware's host and announces the log's times), or with `--realtime` at
+/// the log's original timing.
+pub(super) fn rerun(
+    args: &ReplayArgs,
+    iface: &str,
+    ticks: &Ticks,
+    corner: Corner,
+    summary: &mut super::ReplaySummary,
+    verdict: &mut Verdict,
+    compare: &mut Compare<'_>,
+) -> Result<(), HostError> {
+    let wait = crate::error::positive_ms("--wait-ms", args.wait_ms)?;
+    summary.params_source = format!("the firmware on {iface}");
+    let mut bus = CanBus::open(iface)?;
+    if args.realtime {
+        realtime(args, &mut bus, ticks, corner, summary, verdict, compare)
+    } else {
+        lockstep(&mut bus, wait, ticks, corner, verdict, compare)
+    }
+}
+
+/// Original timing: inbound frames at their absolute deadlines; what comes back is collected
+/// as a stream and compared in order with the logged outbound stream (a reply may cross a
+/// tick boundary on the wall clock).
+fn realtime(
+    args: &ReplayArgs,
+    bus: &mut CanBus,
+    ticks: &Ticks,
+    corner: Corner,
+    summary: &super::ReplaySummary,
+    verdict: &mut Verdict,
+    compare: &mut Compare<'_>,
+) -> Result<(), HostError> {
+    // Room for every logged reply and then some: the loop does not allocate.
+    let mut got: Vec<Frame> = Vec::with_capacity(ticks.outbound_count() + 4096);
+    // The playing loop on the real-time thread (memory locked; no SCHED_FIFO: the
+    // firmware under test may share the CPUs).
+    let options = crate::realtime::runner::RtOptions {
+        fifo: false,
+        total_ticks: ticks.spans.len() as u64,
+        quiet: args.json,
+    };
+    let stop = crate::realtime::runner::stop_on_signals()?;
+    let (played, _notes) =
+        crate::realtime::runner::run(options, &stop, |ctx| -> Result<(), HostError> {
+            let t0 = Instant::now() + Duration::from_millis(5);
+            for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
+                if ctx.stop_requested() {
+                    break;
+                }
+                collect(bus, corner, t0 + Duration::from_micros(t_us), &mut got)?;
+                wait_until(t0 + Duration::from_micros(t_us));
+                // Real time: the firmware keeps its own clock, as on a bench; a
+                // lockstep log's clock frames are not played.
+                for f in inbound
+                    .iter()
+                    .filter(|f| Kind::from_id(f.id, corner) != Some(Kind::SimClock))
+                {
+                    bus.send(f)?;
+                }
+                if k % 100 == 0 {
+                    ctx.report(crate::realtime::runner::Status {
+                        ticks: k as u64,
+                        deadline_misses: 0,
+                    });
+                }
+            }
+            let end = t0
+                + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
+                + Duration::from_millis(100);
+            collect(bus, corner, end, &mut got)
+        })?;
+    played?;
+    let mut k = 0;
+    for (t_us, inbound, logged) in ticks.iter() {
+        let n = logged.len().min(got.len().saturating_sub(k));
+        compare(verdict, t_us, inbound, logged, &got[k..k + n]);
+        k += n;
+    }
+    // Frames beyond the log's are mismatches too.
+    for extra in &got[k.min(got.len())..] {
+        verdict.compare_one(args.show, summary.sim_time_s, None, Some(extra));
+    }
+    Ok(())
+}
+
+/// Collects this corner's outbound frames from `bus` until `until`.
+fn collect(
+    bus: &mut CanBus,
+    corner: Corner,
+    until: Instant,
+    got: &mut Vec<Frame>,
+) -> Result<(), HostError> {
+    loop {
+        let left = until.saturating_duration_since(Instant::now());
+        match bus.recv(left)? {
+            Some(BusEvent::Frame { frame, .. }) => {
+                if direction(&frame, corner) == Some(Dir::FirmwareToHost) {
+                    got.push(frame);
+                }
+            }
+            Some(_) => {}
+            None => return Ok(()),
+        }
+        if left.is_zero() {
+            return Ok(());
+        }
+    }
+}
+
+/// Lockstep: this replay is the firmware's host and announces the log's times (its own
+/// SIM_CLOCK after each tick's frames; a logged clock is not re-sent, and a log made in real
+/// time gets one too), then ends the simulation.
+fn lockstep(
+    bus: &mut CanBus,
+    wait: std::time::Duration,
+    ticks: &Ticks,
+    corner: Corner,
+    verdict: &mut Verdict,
+    compare: &mut Compare<'_>,
+) -> Result<(), HostError> {
+    let mut clock = AliveCounter::default();
+    let mut last_t_us = 0;
+    for (t_us, inbound, logged) in ticks.iter() {
+        for f in inbound
+            .iter()
+            .filter(|f| Kind::from_id(f.id, corner) != Some(Kind::SimClock))
+        {
+            bus.send(f)?;
+        }
+        bus.send(&sim_clock_frame(corner, &mut clock, t_us, false))?;
+        last_t_us = t_us;
+        // Collect this corner's outbound frames until the tick's count is in, or the
+        // wait is over.
+        let deadline = Instant::now() + wait;
+        let mut got: Vec<Frame> = Vec::with_capacity(logged.len());
+        while got.len() < logged.len() {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            match bus.recv(left)? {
+                Some(BusEvent::Frame { frame, .. }) => {
+                    if direction(&frame, corner) == Some(Dir::FirmwareToHost) {
+                        got.push(frame);
+                    }
+                }
+                Some(_) => {}
+                None => break,
+            }
+        }
+        compare(verdict, t_us, inbound, logged, &got);
+    }
+    bus.send(&sim_clock_frame(corner, &mut clock, last_t_us, true))?;
+    Ok(())
+}
