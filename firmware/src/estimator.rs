@@ -146,4 +146,156 @@ mod tests {
         }
         assert!(worst < 1e-3, "worst relative error {worst}");
     }
+
+    const L: DamperConstants = DamperConstants {
+        k_e_vs_per_m: 180.0,
+        r_i_ohm: 16.0,
+        c_iron_ns_per_m: 500.0,
+        inductance_h: 7.5e-3,
+    };
+
+    fn close(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
+        (0..3).all(|p| libm::fabsf(a[p] - b[p]) <= tol)
+    }
+
+    /// With currents that ramp linearly the backward difference is exact, so the EMF is
+    /// `V + R_i·i + L·di/dt` to rounding: each of the three terms is checked.
+    #[test]
+    fn emf_adds_the_resistive_and_inductive_drops() {
+        let mut est = Estimator::new();
+        let slope_a_per_s = [200.0f32, -100.0, -100.0];
+        let volts = [50.0f32, -20.0, -30.0];
+        let amps = |t_s: f32| [0, 1, 2].map(|p| 1.0 + slope_a_per_s[p] * t_s);
+        // First sample: no history, so no inductive drop.
+        est.update(10_000, volts, amps(0.0), &L);
+        let first = [0, 1, 2].map(|p| volts[p] + 16.0 * amps(0.0)[p]);
+        assert!(close(est.emf_v(), first, 1e-4), "{:?}", est.emf_v());
+        // 1 ms later: L·di/dt = 7.5e-3 · slope.
+        est.update(11_000, volts, amps(1e-3), &L);
+        let want = [0, 1, 2].map(|p| volts[p] + 16.0 * amps(1e-3)[p] + 7.5e-3 * slope_a_per_s[p]);
+        assert!(
+            close(est.emf_v(), want, 1e-3),
+            "{:?} vs {want:?}",
+            est.emf_v()
+        );
+        // 2 ms later: the difference is divided by the real gap.
+        est.update(13_000, volts, amps(3e-3), &L);
+        let want = [0, 1, 2].map(|p| volts[p] + 16.0 * amps(3e-3)[p] + 7.5e-3 * slope_a_per_s[p]);
+        assert!(
+            close(est.emf_v(), want, 1e-3),
+            "{:?} vs {want:?}",
+            est.emf_v()
+        );
+    }
+
+    /// Samples 5 ms apart are still differentiated; further apart, or not later, they are not
+    /// (a gap in the data is no current step).
+    #[test]
+    fn gaps_and_repeated_times_are_not_differentiated() {
+        let volts = [10.0f32, 0.0, -10.0];
+        let step = [[0.0f32; 3], [2.0, -1.0, -1.0]];
+        let resistive = [0, 1, 2].map(|p| volts[p] + 16.0 * step[1][p]);
+        for (gap_us, differentiated) in [(5_000u64, true), (5_001, false), (0, false)] {
+            let mut est = Estimator::new();
+            est.update(100_000, volts, step[0], &L);
+            est.update(100_000 + gap_us, volts, step[1], &L);
+            let want = if differentiated {
+                let dt_s = gap_us as f32 * 1e-6;
+                [0, 1, 2].map(|p| resistive[p] + 7.5e-3 * step[1][p] / dt_s)
+            } else {
+                resistive
+            };
+            assert!(
+                close(est.emf_v(), want, 1e-3),
+                "gap {gap_us}: {:?}",
+                est.emf_v()
+            );
+        }
+        // Time going back: no derivative either.
+        let mut est = Estimator::new();
+        est.update(100_000, volts, step[0], &L);
+        est.update(99_000, volts, step[1], &L);
+        assert!(close(est.emf_v(), resistive, 1e-3));
+    }
+
+    /// Open-circuit EMFs of piston speed `v` at electrical angle `theta`.
+    fn emf(v: f32, theta: f32) -> [f32; 3] {
+        [0, 1, 2].map(|p| {
+            D.k_e_vs_per_m * v * libm::sinf(theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0)
+        })
+    }
+
+    /// Drives the estimator with `n` samples of speed `v`, the first at angle `theta0`, each next
+    /// turned by `step_rad`; returns the last estimate.
+    fn drive(est: &mut Estimator, t0_us: u64, n: u64, v: f32, theta0: f32, step_rad: f32) -> f32 {
+        let mut out = 0.0;
+        for k in 0..n {
+            let theta = theta0 + step_rad * k as f32;
+            out = est.update(t0_us + 1000 * k, emf(v, theta), [0.0; 3], &D);
+        }
+        out
+    }
+
+    /// An estimator that has seen compression at 0.3 m/s (negative rotation) up to angle `theta`.
+    fn compressing_until(theta: f32) -> Estimator {
+        let mut est = Estimator::new();
+        let out = drive(&mut est, 0, 10, -0.3, theta + 9.0 * 0.05, -0.05);
+        assert!(out < 0.0, "{out}");
+        est
+    }
+
+    /// Angles all round the electrical period (the Clarke transform must give a vector that
+    /// turns evenly: any distortion slows it somewhere).
+    fn angles() -> impl Iterator<Item = f32> {
+        (0..126).map(|k| k as f32 * 0.05)
+    }
+
+    /// A reversal whose doubled-angle step is 1.5 times `MIN_ROTATION_RAD` flips the sign at the
+    /// first sample, at every angle, for a large EMF and for one just above `MIN_EMF_V`; an EMF
+    /// below `MIN_EMF_V` keeps it.
+    #[test]
+    fn a_resolved_rotation_flips_the_sign_at_every_angle() {
+        let step = 1.5 * MIN_ROTATION_RAD / 2.0;
+        for emf_peak_v in [54.0f32, 0.8] {
+            let v = emf_peak_v / D.k_e_vs_per_m;
+            for theta in angles() {
+                let mut est = compressing_until(theta);
+                let out = drive(&mut est, 10_000, 1, v, theta + step, step);
+                assert!(out > 0.0, "|e| {emf_peak_v} V at {theta} rad: {out}");
+                assert!((out - v).abs() < 1e-3 * v + 1e-6, "{out} vs {v}");
+            }
+        }
+        for theta in angles() {
+            let v = 0.4 / D.k_e_vs_per_m;
+            let mut est = compressing_until(theta);
+            let out = drive(&mut est, 10_000, 5, v, theta + 0.05, 0.05);
+            assert!(out < 0.0, "|e| 0.4 V at {theta} rad: {out}");
+        }
+    }
+
+    /// A doubled-angle step of 0.7 times `MIN_ROTATION_RAD` keeps the sign, at every angle.
+    #[test]
+    fn an_unresolved_rotation_keeps_the_sign_at_every_angle() {
+        let step = 0.7 * MIN_ROTATION_RAD / 2.0;
+        let v = 0.3;
+        for theta in angles() {
+            let mut est = compressing_until(theta);
+            let out = drive(&mut est, 10_000, 5, v, theta + step, step);
+            assert!(out < 0.0, "at {theta} rad: {out}");
+            assert!((out + v).abs() < 1e-3, "{out}");
+        }
+    }
+
+    /// A damper with no back-EMF constant gives speed 0, not a NaN or an infinity.
+    #[test]
+    fn zero_back_emf_constant_gives_zero_speed() {
+        let d = DamperConstants {
+            k_e_vs_per_m: 0.0,
+            ..D
+        };
+        let mut est = Estimator::new();
+        est.update(0, [1.0, 2.0, -3.0], [0.0; 3], &d);
+        assert_eq!(est.update(1000, [1.0, 2.0, -3.0], [0.0; 3], &d), 0.0);
+        assert_eq!(est.velocity_mps(), 0.0);
+    }
 }
