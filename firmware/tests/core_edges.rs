@@ -247,3 +247,68 @@ fn a_fault_is_not_reset_without_a_request() {
     }
     assert_eq!(b.fw.state(), State::Fault);
 }
+
+#[test]
+fn outbound_alive_counters_count_0_to_15_and_wrap() {
+    let mut fw = Firmware::new(config());
+    let (mut loads, mut statuses) = (Vec::new(), Vec::new());
+    for k in 0..400u64 {
+        for f in fw.tick(k * 1000) {
+            let d = decode(&f, Default::default()).expect("own frame decodes");
+            match d.message {
+                Message::LoadCommand(_) => loads.push(d.counter),
+                Message::FwStatus(_) => statuses.push(d.counter),
+                _ => {}
+            }
+        }
+    }
+    // 400 ticks: 400 LOAD_COMMANDs and 40 FW_STATUS, each counting on its own.
+    let expected = |n: usize| (0..n).map(|k| (k % 16) as u8).collect::<Vec<_>>();
+    assert_eq!(loads, expected(400));
+    assert_eq!(statuses, expected(40));
+}
+
+#[test]
+fn fw_status_carries_the_estimate_in_mm_per_s() {
+    let mut b = Bench::new();
+    let mut last_status = None;
+    for _ in 0..31 {
+        let theta = (b.now_us as f32) * 1e-6 * core::f32::consts::PI * -0.42 / 0.018;
+        let [v, i] = b.sensors(-0.42, theta);
+        let out = b.fw.step(b.now_us, &[v, i]);
+        b.now_us += 1000;
+        if let Some(s) = status(&out) {
+            last_status = Some((s, b.fw.estimated_velocity_mps()));
+        }
+    }
+    let (s, v) = last_status.expect("a status");
+    assert!((v + 0.42).abs() < 0.01, "{v}");
+    assert_eq!(s.velocity_mmps, (v * 1000.0) as i16);
+}
+
+#[test]
+fn an_implausible_speed_trips_above_the_limit() {
+    // The speed the estimator makes of one sample, as the limit: no fault at it.
+    let volts = PhaseVoltage::from_volts([500.0, -250.0, -250.0]).volts();
+    let speed = firmware::estimator::Estimator::new()
+        .update(0, volts, [0.0; 3], &config().damper)
+        .abs();
+    assert!(speed > 1.0, "{speed}");
+    for (limit, tripped) in [(speed, false), (speed * 0.999, true)] {
+        let mut cfg = config();
+        cfg.limits.max_velocity_mps = limit;
+        cfg.limits.overvoltage_v = 1000.0;
+        let mut b = Bench::new();
+        b.fw = Firmware::new(cfg);
+        let [v, i] = b.sensors_raw(
+            PhaseVoltage::from_volts([500.0, -250.0, -250.0]),
+            PhaseCurrent::from_amps([0.0; 3]),
+        );
+        b.step(&[v, i]);
+        assert_eq!(
+            b.fw.faults().contains(Faults::IMPLAUSIBLE),
+            tripped,
+            "limit {limit} m/s, speed {speed} m/s"
+        );
+    }
+}
