@@ -383,6 +383,15 @@ mod tests {
         );
         assert_eq!(n.clock(), ClockSource::Samples);
         assert_eq!(n.deadline_us(), None, "no own clock after one sample");
+        // From the second sample on the own clock runs: due `fallback` after the last sample.
+        let [v, i] = pair(1);
+        n.on_frame(10, &v, 0);
+        assert_eq!(n.on_frame(15, &i, 0).map(|t| t.now_us), Some(1000));
+        assert_eq!(n.deadline_us(), Some(15 + 2_000));
+        let mut n = node(2_000);
+        let [v, i] = pair(0);
+        n.on_frame(0, &v, 0);
+        n.on_frame(5, &i, 0);
         // Fast samples: one tick per PHASE_CURRENT, 1 ms apart in firmware time.
         for k in 1..10u8 {
             let [v, i] = pair(k);

@@ -910,6 +910,8 @@ mod tests {
         let fb = RigFeedback::from_si(-1234.4, -0.000_000_6);
         assert_eq!((fb.force_n, fb.displacement_um), (-1234, -1));
         assert_eq!(fb.force(), -1234.0);
+        let fb = RigFeedback::from_si(250.0, 0.012_345_6);
+        assert!((fb.displacement_m() - 0.012_346).abs() < 1e-9);
         assert_eq!(RigFeedback::from_si(1e9, 1e9).force_n, i16::MAX);
         assert_eq!(RigFeedback::from_si(0.0, 1e9).displacement_um, i32::MAX);
         assert_eq!(RigSetpoint::from_si(f32::NAN, f32::NAN).displacement_um, 0);
@@ -1055,6 +1057,119 @@ mod tests {
         f.data[6] = 0x70; // state 7
         f.data[7] = crc_of(f.id, &f.data[..7]);
         assert_eq!(decode(&f, C0), Err(DecodeError::OutOfRange));
+    }
+
+    /// SPEC §3's reserved bits and bytes must be zero: each one set alone is refused.
+    #[test]
+    fn reserved_bits_are_refused_one_by_one() {
+        let host = encode(&Message::HostControl(HostControl::default()), C0, 0);
+        let stage = encode(&Message::StageStatus(StageStatus::default()), C0, 0);
+        // (frame, byte, bit): HOST_CONTROL b4 bits 2–7, b5, the trailer's high nibble;
+        // STAGE_STATUS b4 bits 1–7, b5, the high nibble.
+        let cases = [
+            (host, 4, 0x04),
+            (host, 4, 0x80),
+            (host, 5, 0x01),
+            (host, 6, 0x10),
+            (stage, 4, 0x02),
+            (stage, 5, 0x01),
+            (stage, 6, 0x80),
+        ];
+        for (frame, byte, bit) in cases {
+            let mut f = frame;
+            f.data[byte] |= bit;
+            f.data[7] = crc_of(f.id, &f.data[..7]);
+            assert_eq!(
+                decode(&f, C0),
+                Err(DecodeError::OutOfRange),
+                "{:03X} byte {byte} bit {bit:#04x}",
+                f.id.raw()
+            );
+        }
+        // And the defined bits are accepted.
+        let mut f = host;
+        f.data[4] = 0x03;
+        f.data[7] = crc_of(f.id, &f.data[..7]);
+        assert!(decode(&f, C0).is_ok());
+    }
+
+    /// SPEC §3's table: periods, and which side sends each kind.
+    #[test]
+    fn kinds_know_their_period_and_direction() {
+        let period = |k: Kind| k.period_us();
+        for k in [Kind::LoadCommand, Kind::PhaseVoltage, Kind::PhaseCurrent] {
+            assert_eq!(period(k), 1_000, "{k:?}");
+        }
+        for k in [Kind::RigSetpoint, Kind::RigFeedback, Kind::SimClock] {
+            assert_eq!(period(k), 1_000, "{k:?}");
+        }
+        assert_eq!(period(Kind::HostControl), 10_000);
+        assert_eq!(period(Kind::FwStatus), 10_000);
+        assert_eq!(period(Kind::StageStatus), 100_000);
+        let inputs: heapless::Vec<Kind, 9> = Kind::ALL
+            .into_iter()
+            .filter(|k| k.firmware_input())
+            .collect();
+        assert_eq!(
+            inputs.as_slice(),
+            [
+                Kind::PhaseVoltage,
+                Kind::PhaseCurrent,
+                Kind::HostControl,
+                Kind::StageStatus,
+                Kind::SimClock
+            ]
+        );
+    }
+
+    #[test]
+    fn alive_counter_counts_0_to_15_and_peeks_without_advancing() {
+        let mut c = AliveCounter::default();
+        for k in 0..40u8 {
+            assert_eq!(c.peek(), k % 16);
+            assert_eq!(c.advance(), k % 16);
+        }
+        assert_eq!(c.peek(), 40 % 16);
+    }
+
+    #[test]
+    fn short_is_zero_and_unsafe_values_are_short() {
+        assert!(LoadResistance::SHORT.is_short());
+        assert!(!LoadResistance::from_ohm(5.0).is_short());
+        assert!(!LoadResistance::OPEN.is_short());
+        for bad in [f32::NAN, -1.0, 0.0, f32::NEG_INFINITY] {
+            assert!(LoadResistance::from_ohm(bad).is_short(), "{bad}");
+        }
+        // 0.004 Ω rounds to the 0.01 Ω grid's 0: short as well.
+        assert!(LoadResistance::from_ohm(0.004).is_short());
+        assert_eq!(LoadResistance::from_ohm(0.006).raw(), 1);
+    }
+
+    #[test]
+    fn any_saturated_phase_flags_the_frame() {
+        for p in 0..3 {
+            let mut amps = [0.5f32; 3];
+            amps[p] = 1e6;
+            assert!(PhaseCurrent::from_amps(amps).saturated, "current phase {p}");
+            let mut volts = [1.0f32; 3];
+            volts[p] = -1e6;
+            assert!(
+                PhaseVoltage::from_volts(volts).saturated,
+                "voltage phase {p}"
+            );
+        }
+        assert!(!PhaseCurrent::from_amps([0.5; 3]).saturated);
+    }
+
+    /// The rig's SI values round to the nearest µm and mm/s, on both sides of zero.
+    #[test]
+    fn rig_values_round_to_the_nearest_step() {
+        let sp = RigSetpoint::from_si(-1.6e-6, -0.0026);
+        assert_eq!((sp.displacement_um, sp.velocity_mmps), (-2, -3));
+        let sp = RigSetpoint::from_si(-1.4e-6, -0.0024);
+        assert_eq!((sp.displacement_um, sp.velocity_mmps), (-1, -2));
+        let sp = RigSetpoint::from_si(1.6e-6, 0.0024);
+        assert_eq!((sp.displacement_um, sp.velocity_mmps), (2, 2));
     }
 
     #[test]

@@ -238,6 +238,17 @@ mod tests {
         )[0]
         .ohm();
         assert!((damping(&c, r) / 1250.0 - 1.0).abs() < 1e-3);
+        // Body moving down while compressing: the same resistance, 2500·(−0.2)/(−0.4).
+        let r = schedule(
+            &c,
+            Mode::Skyhook {
+                body_velocity_mps: -0.2,
+            },
+            -0.4,
+            &[0.0; 3],
+        )[0]
+        .ohm();
+        assert!((damping(&c, r) / 1250.0 - 1.0).abs() < 1e-3);
         let r = schedule(
             &c,
             Mode::Skyhook {

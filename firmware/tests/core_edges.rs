@@ -312,3 +312,40 @@ fn an_implausible_speed_trips_above_the_limit() {
         );
     }
 }
+
+#[test]
+fn host_silence_trips_after_100_ms_not_at_it() {
+    let mut b = Bench::new();
+    let h = b.host(WireMode::Comfort, true, false);
+    let [v, i] = b.sensors(0.3, 0.2);
+    b.step(&[v, i, h]);
+    // Sensors every tick, HOST_CONTROL never again: at 100 ms still fine, at 101 ms a fault.
+    for _ in 1..=100 {
+        let [v, i] = b.sensors(0.3, 0.2);
+        b.step(&[v, i]);
+    }
+    assert_eq!(b.fw.faults(), Faults::NONE, "at {} µs", b.now_us - 1000);
+    let [v, i] = b.sensors(0.3, 0.2);
+    b.step(&[v, i]);
+    assert_eq!(b.fw.faults().faults_only(), Faults::HOST_TIMEOUT);
+}
+
+#[test]
+fn a_blend_weight_between_0_and_255_blends() {
+    let (half, b) = loads_with(WireMode::Blend, 128, 0);
+    let theta = ((b.now_us - 1000) as f32) * 1e-6 * core::f32::consts::PI * 0.5 / 0.018;
+    let e = [0, 1, 2]
+        .map(|p| 180.67 * 0.5 * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin());
+    let emf = PhaseVoltage::from_volts(e).volts();
+    let want = schedule(
+        &config(),
+        Mode::Blend {
+            weight: 128.0 / 255.0,
+        },
+        b.fw.estimated_velocity_mps(),
+        &emf,
+    );
+    assert_eq!(half, want);
+    assert_ne!(half, loads_with(WireMode::Harvest, 0, 0).0);
+    assert_ne!(half, loads_with(WireMode::Comfort, 0, 0).0);
+}

@@ -175,6 +175,7 @@ fn assert_within_targets(m: &M4Report) {
 fn closed_loop_log_reruns_bit_for_bit_on_the_cortex_m4() {
     let dir = scratch("c35");
     let log = dir.join("c35.mcap");
+    let candump = dir.join("c35.log");
     let sim = recd(&[
         "sim",
         "--road",
@@ -187,6 +188,8 @@ fn closed_loop_log_reruns_bit_for_bit_on_the_cortex_m4() {
         "20",
         "--log",
         log.to_str().expect("utf8"),
+        "--candump",
+        candump.to_str().expect("utf8"),
         "--json",
     ]);
     assert!(
@@ -194,6 +197,10 @@ fn closed_loop_log_reruns_bit_for_bit_on_the_cortex_m4() {
         "{}",
         String::from_utf8_lossy(&sim.stderr)
     );
+    // The candump log of the same run re-runs the same (its frames sorted by kind).
+    let c = rerun_on_m4(&candump);
+    assert_eq!(c["format"], "candump");
+    assert_eq!(c["frames_compared"], 22_000);
     let r = rerun_on_m4(&log);
     // 20,000 ticks: a LOAD_COMMAND each, and a FW_STATUS every 10 ms.
     assert_eq!(r["ticks"], 20_000);
