@@ -220,7 +220,7 @@ pub struct SimArgs {
     /// Inject a fault: `KIND@SECONDS` with KIND one of firmware-silent, sensor-silent,
     /// host-silent, crc, counter, overvoltage, overtemp, saturated, bus-off. Repeatable.
     #[arg(long = "inject", value_name = "FAULT@SECONDS")]
-    pub inject: Vec<String>,
+    pub inject: Vec<crate::devices::inject::Injection>,
     /// Road seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

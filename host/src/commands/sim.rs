@@ -2,7 +2,6 @@
 
 use crate::cli::SimArgs;
 use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig};
-use crate::devices::inject::Injection;
 use crate::error::HostError;
 use crate::log::{Backpressure, LogSink, Record};
 use crate::params::RunParams;
@@ -117,11 +116,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         SpeedProfile::Constant { .. } => None,
     };
     let corner = crate::error::parse_corner(args.corner)?;
-    let injections = args
-        .inject
-        .iter()
-        .map(|t| Injection::parse(t))
-        .collect::<Result<Vec<_>, _>>()?;
+    let injections = args.inject.clone();
     let is_rec = matches!(config.damper, DamperModel::Rec(_));
     if args.realtime && !is_rec {
         return Err(HostError::BadValue {
@@ -322,7 +317,7 @@ fn sim_fields(args: &SimArgs, params: &RunParams, bus: &str) -> serde_json::Valu
         "seed": args.seed,
         "bus": bus,
         "firmware": args.firmware,
-        "inject": args.inject,
+        "inject": args.inject.iter().map(ToString::to_string).collect::<Vec<_>>(),
         "tick_s": params.models.sim.tick_s,
     })
 }

@@ -57,34 +57,46 @@ pub struct Injection {
     pub at_s: f64,
 }
 
-impl Injection {
-    /// Parses `FAULT@SECONDS`.
-    pub fn parse(text: &str) -> Result<Self, HostError> {
-        let bad = |why: String| HostError::BadValue {
-            option: "--inject",
-            why,
-        };
+impl core::str::FromStr for Injection {
+    type Err = String;
+
+    /// Parses `FAULT@SECONDS` (what clap calls for `--inject`); the error says what is wrong.
+    fn from_str(text: &str) -> Result<Self, String> {
         let (name, at) = text
             .split_once('@')
-            .ok_or_else(|| bad(format!("`{text}`: expected FAULT@SECONDS, e.g. crc@10")))?;
+            .ok_or_else(|| format!("`{text}`: expected FAULT@SECONDS, e.g. crc@10"))?;
         let kind = FaultKind::ALL
             .iter()
             .find(|(_, n)| *n == name)
             .map(|(k, _)| *k)
             .ok_or_else(|| {
                 let names: Vec<&str> = FaultKind::ALL.iter().map(|(_, n)| *n).collect();
-                bad(format!(
-                    "unknown fault `{name}` (one of: {})",
-                    names.join(", ")
-                ))
+                format!("unknown fault `{name}` (one of: {})", names.join(", "))
             })?;
         let at_s: f64 = at
             .parse()
-            .map_err(|_| bad(format!("`{at}` in `{text}` is not a number of seconds")))?;
+            .map_err(|_| format!("`{at}` in `{text}` is not a number of seconds"))?;
         if !(at_s.is_finite() && at_s >= 0.0) {
-            return Err(bad(format!("onset {at_s} s must be ≥ 0")));
+            return Err(format!("onset {at_s} s must be ≥ 0"));
         }
         Ok(Self { kind, at_s })
+    }
+}
+
+impl core::fmt::Display for Injection {
+    /// `FAULT@SECONDS`, as on the command line.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}@{}", self.kind.name(), self.at_s)
+    }
+}
+
+impl Injection {
+    /// Parses `FAULT@SECONDS` (the error names `--inject`).
+    pub fn parse(text: &str) -> Result<Self, HostError> {
+        text.parse().map_err(|why| HostError::BadValue {
+            option: "--inject",
+            why,
+        })
     }
 }
 
@@ -98,8 +110,12 @@ mod tests {
             let i = Injection::parse(&format!("{name}@2.5")).expect("valid");
             assert_eq!((i.kind, i.at_s), (kind, 2.5));
         }
-        for bad in ["crc", "crc@", "crc@-1", "melt@3", "crc@x"] {
+        for bad in ["crc", "crc@", "crc@-1", "melt@3", "crc@x", "crc@inf"] {
             assert!(Injection::parse(bad).is_err(), "{bad}");
+        }
+        // Written back as given.
+        for text in ["crc@10", "sensor-silent@2.5", "bus-off@0"] {
+            assert_eq!(Injection::parse(text).expect("valid").to_string(), text);
         }
     }
 }
