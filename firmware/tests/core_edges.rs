@@ -39,6 +39,14 @@ fn loads_with(mode: WireMode, weight: u8, body_mmps: i16) -> ([LoadResistance; 3
     (cmd.load, b)
 }
 
+/// The EMFs of the last tick of [`loads_with`] (open circuit: the phase voltages as sent).
+fn last_emf(b: &Bench) -> [f32; 3] {
+    let theta = ((b.now_us - 1000) as f32) * 1e-6 * core::f32::consts::PI * 0.5 / 0.018;
+    let e = [0, 1, 2]
+        .map(|p| 180.67 * 0.5 * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin());
+    PhaseVoltage::from_volts(e).volts()
+}
+
 #[test]
 fn blend_weight_and_body_velocity_are_scaled_from_the_wire() {
     let (harvest, _) = loads_with(WireMode::Harvest, 0, 0);
@@ -52,10 +60,7 @@ fn blend_weight_and_body_velocity_are_scaled_from_the_wire() {
     );
     // Skyhook: 500 mm/s on the wire is 0.5 m/s for the scheduler.
     let (sky, b) = loads_with(WireMode::Skyhook, 0, 500);
-    let theta = ((b.now_us - 1000) as f32) * 1e-6 * core::f32::consts::PI * 0.5 / 0.018;
-    let e = [0, 1, 2]
-        .map(|p| 180.67 * 0.5 * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin());
-    let emf = PhaseVoltage::from_volts(e).volts();
+    let emf = last_emf(&b);
     let want = schedule(
         &config(),
         Mode::Skyhook {
@@ -333,10 +338,7 @@ fn host_silence_trips_after_100_ms_not_at_it() {
 #[test]
 fn a_blend_weight_between_0_and_255_blends() {
     let (half, b) = loads_with(WireMode::Blend, 128, 0);
-    let theta = ((b.now_us - 1000) as f32) * 1e-6 * core::f32::consts::PI * 0.5 / 0.018;
-    let e = [0, 1, 2]
-        .map(|p| 180.67 * 0.5 * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin());
-    let emf = PhaseVoltage::from_volts(e).volts();
+    let emf = last_emf(&b);
     let want = schedule(
         &config(),
         Mode::Blend {

@@ -117,43 +117,12 @@ fn rerun_on_m4(log: &Path) -> serde_json::Value {
 }
 
 fn report(r: &serde_json::Value) -> M4Report {
-    let m = &r["m4"];
-    let u = |k: &str| m[k].as_u64().unwrap_or_else(|| panic!("m4.{k}: {m}"));
-    let f = |k: &str| m[k].as_f64().unwrap_or_else(|| panic!("m4.{k}: {m}"));
-    M4Report {
-        elf: m["elf"].as_str().unwrap_or_default().to_string(),
-        flash_bytes: u("flash_bytes"),
-        static_ram_bytes: u("static_ram_bytes"),
-        stack_high_water_bytes: u("stack_high_water_bytes"),
-        stack_limit_bytes: u("stack_limit_bytes"),
-        ram_bytes: u("ram_bytes"),
-        ticks: u("ticks"),
-        frames_in: u("frames_in"),
-        frames_out: u("frames_out"),
-        bad_frames: u("bad_frames"),
-        dropped_frames: u("dropped_frames"),
-        tape_truncated: m["tape_truncated"].as_bool().unwrap_or(true),
-        instructions_per_tick_mean: f("instructions_per_tick_mean"),
-        instructions_per_tick_max: f("instructions_per_tick_max"),
-        instructions_per_count: f("instructions_per_count"),
-        emulator_wall_s: f("emulator_wall_s"),
-    }
+    serde_json::from_value(r["m4"].clone()).unwrap_or_else(|e| panic!("m4 report: {e}: {r}"))
 }
 
 /// The issue's targets: flash ≤ 32 KiB, RAM ≤ 8 KiB with the stack, ≤ 5,000 instructions a tick.
 fn assert_within_targets(m: &M4Report) {
-    eprintln!(
-        "cortex_m4: flash {} B, RAM {} B ({} static + stack high-water {} B of {} B), \
-         {:.0} instructions per tick (max {:.0}), {:.2} s in the emulator",
-        m.flash_bytes,
-        m.ram_bytes,
-        m.static_ram_bytes,
-        m.stack_high_water_bytes,
-        m.stack_limit_bytes,
-        m.instructions_per_tick_mean,
-        m.instructions_per_tick_max,
-        m.emulator_wall_s
-    );
+    eprintln!("cortex_m4: {m}");
     assert!(m.flash_bytes > 4096 && m.flash_bytes <= 32 * 1024, "{m:?}");
     assert!(m.ram_bytes <= 8 * 1024, "{m:?}");
     // The painted stack was really used (the firmware core lives on it) and never reached .bss.

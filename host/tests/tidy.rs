@@ -19,7 +19,7 @@ const ALLOWED: &[(&str, &str, usize)] = &[
     ("commands/bench.rs", "", 1006),
     ("commands/bench.rs", "bench_on", 370),
     ("commands/firmware_process.rs", "run", 108),
-    ("commands/replay/mod.rs", "", 1273),
+    ("commands/replay/mod.rs", "", 1262),
     ("commands/replay/mod.rs", "run_with", 113),
     ("commands/replay/mod.rs", "verify_streaming", 106),
     ("commands/rig_sim.rs", "rig_sim", 122),

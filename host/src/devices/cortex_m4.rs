@@ -13,7 +13,7 @@
 
 use crate::error::HostError;
 use firmware::{CanId, Config, Frame};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -29,7 +29,7 @@ const CODEC_MAGIC: &[u8; 8] = b"RECDM4C1";
 const FRAME_BYTES: usize = 11;
 
 /// Memory, stack and time of one emulated run.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct M4Report {
     /// The ELF that ran.
     pub elf: String,
@@ -65,6 +65,26 @@ pub struct M4Report {
     pub instructions_per_count: f64,
     /// Wall time of the emulator, s.
     pub emulator_wall_s: f64,
+}
+
+impl std::fmt::Display for M4Report {
+    /// One line: flash, RAM (static + stack), instructions per tick, emulator time.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Cortex-M4F ({}, qemu mps2-an386): flash {} B, RAM {} B ({} static + stack \
+             high-water {} of {} B); {:.0} instructions per tick (max {:.0}); emulator {:.2} s",
+            self.elf,
+            self.flash_bytes,
+            self.ram_bytes,
+            self.static_ram_bytes,
+            self.stack_high_water_bytes,
+            self.stack_limit_bytes,
+            self.instructions_per_tick_mean,
+            self.instructions_per_tick_max,
+            self.emulator_wall_s
+        )
+    }
 }
 
 fn emulator_error(why: impl Into<String>) -> HostError {

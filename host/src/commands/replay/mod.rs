@@ -1144,18 +1144,7 @@ pub fn to_text(s: &ReplaySummary) -> String {
         }
     }
     if let Some(m) = &s.m4 {
-        out.push_str(&format!(
-            "Cortex-M4F ({}, qemu mps2-an386): flash {} B, RAM {} B ({} static + stack high-water {} of {} B); {:.0} instructions per tick (max {:.0}); emulator {:.1} s\n",
-            m.elf,
-            m.flash_bytes,
-            m.ram_bytes,
-            m.static_ram_bytes,
-            m.stack_high_water_bytes,
-            m.stack_limit_bytes,
-            m.instructions_per_tick_mean,
-            m.instructions_per_tick_max,
-            m.emulator_wall_s
-        ));
+        out.push_str(&format!("{m}\n"));
     }
     out
 }
