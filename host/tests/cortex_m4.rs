@@ -55,14 +55,11 @@ fn json(o: &Output) -> serde_json::Value {
     })
 }
 
+/// A golden vector's frame, read with the host's candump reader (the one `recd replay` uses).
 fn parse_candump(line: &str) -> Frame {
-    let frame = line.split_whitespace().nth(2).expect("ID#DATA");
-    let (id, data) = frame.split_once('#').expect("ID#DATA");
-    let id = CanId::new(u16::from_str_radix(id, 16).expect("hex id")).expect("11-bit id");
-    let bytes: Vec<u8> = (0..data.len() / 2)
-        .map(|i| u8::from_str_radix(&data[2 * i..2 * i + 2], 16).expect("hex"))
-        .collect();
-    Frame::new(id, &bytes).expect("≤ 8 bytes")
+    host::commands::replay::parse_candump_line(line)
+        .unwrap_or_else(|e| panic!("{line}: {e}"))
+        .1
 }
 
 #[test]
