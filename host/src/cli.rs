@@ -29,6 +29,9 @@ pub enum Command {
     Bench(BenchArgs),
     /// A simulated rig, REC damper and power stage on the buses (to test the bench over vcan).
     RigSim(RigSimArgs),
+    /// Run a grid of `recd sim` cases on all cores into one table; `--shard I/N` (or a Slurm
+    /// array / Kubernetes Indexed Job) runs a part of it; `recd sweep merge DIR` joins the parts.
+    Sweep(SweepArgs),
     /// Print the default parameters as TOML.
     Params,
 }
@@ -43,9 +46,55 @@ impl Command {
             Self::Firmware(_) => "firmware",
             Self::Bench(_) => "bench",
             Self::RigSim(_) => "rig-sim",
+            Self::Sweep(_) => "sweep",
             Self::Params => "params",
         }
     }
+}
+
+/// `recd sweep`.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    /// `merge DIR`: join the shard files in DIR into DIR/results.csv.
+    #[command(subcommand)]
+    pub action: Option<SweepAction>,
+    /// The sweep file (TOML: `[sweep]`, `[fixed]`, `[axes]`; see the README).
+    #[arg(required = true, value_name = "SWEEP.toml")]
+    pub file: Option<PathBuf>,
+    /// The folder for the table (`results.csv`, or `shard-I-of-N.csv` for a shard).
+    #[arg(long, required = true, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Run only the cases whose index is I modulo N and write `shard-I-of-N.csv` (default: from
+    /// SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX with RECD_SHARDS; else every case).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<crate::commands::sweep::table::Shard>,
+    /// Worker threads (default: SLURM_CPUS_PER_TASK in a Slurm job, else every core).
+    #[arg(long)]
+    pub jobs: Option<std::num::NonZeroUsize>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `recd sweep` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum SweepAction {
+    /// Join the shard files in DIR into DIR/results.csv (exit 2 on a missing or foreign shard).
+    Merge(SweepMergeArgs),
+}
+
+/// `recd sweep merge`.
+#[derive(Debug, Args)]
+pub struct SweepMergeArgs {
+    /// The folder holding `shard-I-of-N.csv`.
+    pub dir: PathBuf,
+    /// The sweep file the shards must have been made from (default: the shards must agree).
+    #[arg(long, value_name = "SWEEP.toml")]
+    pub sweep: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `recd bench`.

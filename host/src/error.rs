@@ -38,6 +38,26 @@ pub enum HostError {
         /// Why.
         source: models::params::ParamsError,
     },
+    /// A sweep file is malformed, or one of its cases is not a valid `recd sim` run.
+    #[error("{path}: line {line}{}: {why}", if key.is_empty() { String::new() } else { format!(", `{key}`") })]
+    Sweep {
+        /// The sweep file.
+        path: PathBuf,
+        /// Its line (1-based; 0 when unknown).
+        line: usize,
+        /// The key at fault (empty when none).
+        key: String,
+        /// What is wrong.
+        why: String,
+    },
+    /// `recd sweep merge` refuses the shards.
+    #[error("sweep merge {dir}: {why}")]
+    Merge {
+        /// The folder of shards.
+        dir: PathBuf,
+        /// What is missing or foreign.
+        why: String,
+    },
     /// A command-line value is out of range or malformed.
     #[error("invalid value for {option}: {why}")]
     BadValue {

@@ -173,10 +173,8 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
                 host_lost: error::positive_ms("--host-lost-ms", args.host_lost_ms)?,
             })
         }
-        Command::Params => Ok(format!(
-            "# recd default parameters (REC values: calibration of the shipped FE table)\n{}\n",
-            params::RunParams::default().to_toml()
-        )),
+        Command::Sweep(args) => commands::sweep::command(&args),
+        Command::Params => Ok(params::RunParams::default_document()),
     }
 }
 

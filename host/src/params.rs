@@ -100,6 +100,14 @@ impl RunParams {
         Self::from_toml(path, &text)
     }
 
+    /// What `recd params` prints: the defaults as a commented TOML document.
+    pub fn default_document() -> String {
+        format!(
+            "# recd default parameters (REC values: calibration of the shipped FE table)\n{}\n",
+            Self::default().to_toml()
+        )
+    }
+
     /// The TOML form (what `recd params` prints).
     pub fn to_toml(&self) -> String {
         #[derive(serde::Serialize)]

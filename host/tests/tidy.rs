@@ -23,7 +23,6 @@ const ALLOWED: &[(&str, &str, usize)] = &[
     ("commands/replay/mod.rs", "run_with", 113),
     ("commands/replay/mod.rs", "verify_streaming", 106),
     ("commands/rig_sim.rs", "rig_sim", 122),
-    ("commands/sim.rs", "run", 198),
     ("lib.rs", "run_command", 146),
     ("log/mcap_stream.rs", "", 1441),
     ("log/mcap_stream.rs", "read_items", 103),

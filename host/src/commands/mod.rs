@@ -6,3 +6,4 @@ pub mod firmware_process;
 pub mod replay;
 pub mod rig_sim;
 pub mod sim;
+pub mod sweep;

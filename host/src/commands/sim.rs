@@ -63,7 +63,15 @@ pub fn load_cycle(text: &str) -> Result<DriveCycle, HostError> {
 
 /// Builds the run from the command line.
 pub fn config_from_args(args: &SimArgs) -> Result<(SimConfig, String, RunParams), HostError> {
-    let run_params = RunParams::load(args.params.as_deref())?;
+    config_with_params(args, RunParams::load(args.params.as_deref())?)
+}
+
+/// Builds the run from the command line with the parameters already loaded (`args.params` is
+/// not read): `recd sweep` builds each case's parameters in memory.
+pub fn config_with_params(
+    args: &SimArgs,
+    run_params: RunParams,
+) -> Result<(SimConfig, String, RunParams), HostError> {
     let params = run_params.models;
     let road_class = RoadClass::parse(&args.road).ok_or_else(|| HostError::BadValue {
         option: "--road",
@@ -108,15 +116,30 @@ pub fn config_from_args(args: &SimArgs) -> Result<(SimConfig, String, RunParams)
     ))
 }
 
-/// Runs `recd sim` and returns its summary.
-pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
-    let (config, damper_name, run_params) = config_from_args(args)?;
-    let cycle_name = match &config.speed {
-        SpeedProfile::Cycle(c) => Some(c.name().to_string()),
-        SpeedProfile::Constant { .. } => None,
-    };
+/// A `recd sim` command line checked and resolved: everything the run needs before its first
+/// tick. `recd sweep` builds one per case up front, so a bad case stops the sweep before any runs.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The simulation.
+    pub config: SimConfig,
+    /// The damper's name in the summary.
+    pub damper_name: String,
+    /// Physics, firmware and stage parameters.
+    pub run_params: RunParams,
+    /// The damper corner.
+    pub corner: firmware::Corner,
+    /// Whether the damper is the REC damper under the firmware (a closed loop).
+    pub is_rec: bool,
+    /// The bus of the closed loop.
+    pub bus: BusChoice,
+    /// Lockstep wait for each LOAD_COMMAND over SocketCAN.
+    pub command_wait: std::time::Duration,
+}
+
+/// Checks a `recd sim` command line against its parameters and resolves it.
+pub fn plan(args: &SimArgs, run_params: RunParams) -> Result<Plan, HostError> {
+    let (config, damper_name, run_params) = config_with_params(args, run_params)?;
     let corner = crate::error::parse_corner(args.corner)?;
-    let injections = args.inject.clone();
     let is_rec = matches!(config.damper, DamperModel::Rec(_));
     if args.realtime && !is_rec {
         return Err(HostError::BadValue {
@@ -124,13 +147,12 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             why: "the real-time loop paces the firmware closed loop: use `--damper rec`".into(),
         });
     }
-    if !is_rec && !injections.is_empty() {
+    if !is_rec && !args.inject.is_empty() {
         return Err(HostError::BadValue {
             option: "--inject",
             why: "faults are injected into the firmware loop: use `--damper rec`".into(),
         });
     }
-    let controller = args.controller;
     let bus = match (args.bus.as_str(), args.firmware.as_str()) {
         ("loopback", "internal") => BusChoice::Loopback,
         ("loopback", other) => {
@@ -155,28 +177,50 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         });
     }
     let command_wait = crate::error::positive_ms("--command-wait-ms", args.command_wait_ms)?;
-    let bus_name = bus.name().to_string();
+    Ok(Plan {
+        config,
+        damper_name,
+        run_params,
+        corner,
+        is_rec,
+        bus,
+        command_wait,
+    })
+}
+
+/// Runs `recd sim` and returns its summary.
+pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
+    let run_params = RunParams::load(args.params.as_deref())?;
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
     let stop = crate::realtime::runner::stop_on_signals()?;
+    run_with(args, run_params, &stop)
+}
+
+/// Runs `recd sim` with its parameters loaded and a stop flag of the caller's (set, the run
+/// ends at its next tick with a summary of what ran): `recd sweep` runs many on threads.
+pub fn run_with(
+    args: &SimArgs,
+    run_params: RunParams,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<SimSummary, HostError> {
+    let Plan {
+        config,
+        damper_name,
+        run_params,
+        corner,
+        is_rec,
+        bus,
+        command_wait,
+    } = plan(args, run_params)?;
+    let cycle_name = match &config.speed {
+        SpeedProfile::Cycle(c) => Some(c.name().to_string()),
+        SpeedProfile::Constant { .. } => None,
+    };
+    let injections = args.inject.clone();
+    let controller = args.controller;
+    let bus_name = bus.name().to_string();
     let stopped = || stop.load(Ordering::Relaxed);
-    let mut log = LogSink::start(
-        args.log.clone(),
-        args.candump.clone(),
-        if bus_name == "loopback" {
-            "loopback"
-        } else {
-            &bus_name
-        },
-        std::time::SystemTime::now(),
-        if args.realtime {
-            Backpressure::Drop
-        } else {
-            Backpressure::Block
-        },
-    )?;
-    if let Some(log) = &mut log {
-        log.run_params("sim", &run_params, sim_fields(args, &run_params, &bus_name));
-    }
+    let mut log = start_log(args, &run_params, &bus_name)?;
     let mut realtime_setup = Vec::new();
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
@@ -193,62 +237,130 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         if let Some(sink) = log.take() {
             run.attach_log(sink);
         }
-        if args.realtime {
-            // The loop on the real-time thread; signals and the progress bar on tokio's side.
-            let options = crate::realtime::runner::RtOptions {
-                fifo: !args.no_rt_priority,
-                total_ticks: run.sim().total_ticks(),
-                quiet: args.json,
-            };
-            let (result, notes) =
-                crate::realtime::runner::run(options, &stop, |ctx| -> Result<(), HostError> {
-                    while !ctx.stop_requested() && run.tick()? {
-                        let done = run.sim().ticks_done();
-                        if done % 100 == 0 {
-                            ctx.report(crate::realtime::runner::Status {
-                                ticks: done,
-                                deadline_misses: run.deadline_misses(),
-                            });
-                        }
-                    }
-                    Ok(())
-                })?;
-            realtime_setup = notes;
-            result?;
-        } else {
-            let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
-            while !stopped() && run.tick()? {
-                if run.sim().ticks_done() & CHECK_MASK == 0 {
-                    progress.update(run.sim().ticks_done());
-                }
-            }
-            progress.finish();
-        }
+        realtime_setup = drive(&mut run, args, stop)?;
         run.finish()?;
         let stats = run.stats();
         log = run.take_log();
         (run.sim().clone(), Some(stats), Some(controller.name()))
     } else {
-        let mut sim = Simulation::new(config);
-        let mut progress = Progress::new(sim.total_ticks(), "ticks", args.json);
-        // Passive dampers have no power stage: the loads are not used.
-        let loads = PhaseLoads::SHORT;
-        while !sim.finished() && !stopped() {
-            let sample = *sim.tick(&loads);
-            if let Some(log) = &mut log {
-                log.push(Record::Plant {
-                    t_us: (sim.time_s() * 1e6).round() as u64,
-                    plant: crate::log::plant_record(&sample, &loads),
-                });
-            }
-            if sim.ticks_done() & CHECK_MASK == 0 {
-                progress.update(sim.ticks_done());
+        (
+            run_passive(config, &mut log, args.json, &stopped),
+            None,
+            None,
+        )
+    };
+    let mut summary = summarize(
+        Ran {
+            sim,
+            stats: stats.unwrap_or_default(),
+            controller: controller_name,
+            wall_time_s: started.elapsed().as_secs_f64(),
+            realtime_setup,
+        },
+        cycle_name,
+        damper_name,
+        &bus_name,
+        is_rec,
+    )?;
+    if let Some(log) = log {
+        let stats = log.finish_with_summary(&summary)?;
+        summary.log_dropped_records = stats.dropped;
+    }
+    Ok(summary)
+}
+
+/// Runs the closed loop to its end (or the stop flag): paced on the real-time thread with
+/// `--realtime`, else as fast as it goes. Returns the real-time set-up notes.
+fn drive(
+    run: &mut ClosedLoop,
+    args: &SimArgs,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Vec<String>, HostError> {
+    if args.realtime {
+        // The loop on the real-time thread; signals and the progress bar on tokio's side.
+        let options = crate::realtime::runner::RtOptions {
+            fifo: !args.no_rt_priority,
+            total_ticks: run.sim().total_ticks(),
+            quiet: args.json,
+        };
+        let (result, notes) =
+            crate::realtime::runner::run(options, stop, |ctx| -> Result<(), HostError> {
+                while !ctx.stop_requested() && run.tick()? {
+                    let done = run.sim().ticks_done();
+                    if done % 100 == 0 {
+                        ctx.report(crate::realtime::runner::Status {
+                            ticks: done,
+                            deadline_misses: run.deadline_misses(),
+                        });
+                    }
+                }
+                Ok(())
+            })?;
+        result?;
+        Ok(notes)
+    } else {
+        let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
+        while !stop.load(Ordering::Relaxed) && run.tick()? {
+            if run.sim().ticks_done() & CHECK_MASK == 0 {
+                progress.update(run.sim().ticks_done());
             }
         }
         progress.finish();
-        (sim, None, None)
-    };
-    let wall_time_s = started.elapsed().as_secs_f64();
+        Ok(Vec::new())
+    }
+}
+
+/// The run's log (MCAP and/or candump), with its parameters written first, when asked for.
+fn start_log(
+    args: &SimArgs,
+    run_params: &RunParams,
+    bus_name: &str,
+) -> Result<Option<LogSink>, HostError> {
+    let mut log = LogSink::start(
+        args.log.clone(),
+        args.candump.clone(),
+        if bus_name == "loopback" {
+            "loopback"
+        } else {
+            bus_name
+        },
+        std::time::SystemTime::now(),
+        if args.realtime {
+            Backpressure::Drop
+        } else {
+            Backpressure::Block
+        },
+    )?;
+    if let Some(log) = &mut log {
+        log.run_params("sim", run_params, sim_fields(args, run_params, bus_name));
+    }
+    Ok(log)
+}
+
+/// What the loop left for the summary.
+struct Ran {
+    sim: Simulation,
+    stats: crate::closed_loop::LoopStats,
+    controller: Option<String>,
+    wall_time_s: f64,
+    realtime_setup: Vec<String>,
+}
+
+/// The run's summary (its log's counts are added by the caller); a diverged run is an error.
+fn summarize(
+    ran: Ran,
+    cycle_name: Option<String>,
+    damper_name: String,
+    bus_name: &str,
+    is_rec: bool,
+) -> Result<SimSummary, HostError> {
+    let Ran {
+        sim,
+        stats,
+        controller: controller_name,
+        wall_time_s,
+        realtime_setup,
+    } = ran;
     let ride = sim.summary();
     if !ride.rms_piston_speed_mps.is_finite() || !ride.max_road_holding.is_finite() {
         return Err(HostError::RunFailed(
@@ -256,8 +368,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         ));
     }
     let sim_time_s = sim.time_s();
-    let stats = stats.unwrap_or_default();
-    let mut summary = SimSummary {
+    Ok(SimSummary {
         sim_time_s,
         wall_time_s,
         realtime_factor: if wall_time_s > 0.0 {
@@ -272,7 +383,7 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
         },
         cycle: cycle_name,
         damper: damper_name,
-        bus: controller_name.as_ref().map(|_| bus_name.clone()),
+        bus: controller_name.as_ref().map(|_| bus_name.to_string()),
         controller: controller_name,
         seed: sim.config().seed,
         distance_m: sim.distance_m(),
@@ -296,12 +407,33 @@ pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),
         log_dropped_records: 0,
         realtime_setup,
-    };
-    if let Some(log) = log {
-        let stats = log.finish_with_summary(&summary)?;
-        summary.log_dropped_records = stats.dropped;
+    })
+}
+
+/// A passive damper on the road: no power stage (the loads are not used), no bus.
+fn run_passive(
+    config: SimConfig,
+    log: &mut Option<LogSink>,
+    quiet: bool,
+    stopped: &dyn Fn() -> bool,
+) -> Simulation {
+    let mut sim = Simulation::new(config);
+    let mut progress = Progress::new(sim.total_ticks(), "ticks", quiet);
+    let loads = PhaseLoads::SHORT;
+    while !sim.finished() && !stopped() {
+        let sample = *sim.tick(&loads);
+        if let Some(log) = log {
+            log.push(Record::Plant {
+                t_us: (sim.time_s() * 1e6).round() as u64,
+                plant: crate::log::plant_record(&sample, &loads),
+            });
+        }
+        if sim.ticks_done() & CHECK_MASK == 0 {
+            progress.update(sim.ticks_done());
+        }
     }
-    Ok(summary)
+    progress.finish();
+    sim
 }
 
 /// The run's own fields of its `/run/params` document.
