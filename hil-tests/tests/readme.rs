@@ -38,6 +38,22 @@ const PLANS: &[Plan] = &[
         "recd replay c35.mcap --m4 firmware/cortex-m4/target/thumbv7em-none-eabihf/release/replay",
         0,
     ),
+    plan(
+        "recd sweep cluster/sweeps/paper-fig11-12.toml --out fig11",
+        0,
+    ),
+    plan(
+        "recd sweep cluster/sweeps/smoke-40.toml --out smoke --shard 0/2",
+        0,
+    ),
+    plan(
+        "recd sweep cluster/sweeps/smoke-40.toml --out smoke --shard 1/2",
+        0,
+    ),
+    plan(
+        "recd sweep merge smoke --sweep cluster/sweeps/smoke-40.toml",
+        0,
+    ),
 ];
 
 fn needs_no_bus(e: &Example) -> bool {
@@ -62,6 +78,15 @@ fn readme_examples_run_as_documented() {
         "time_s,speed_kmh,road_class\n0,0,B\n10,50,B\n20,50,C\n30,0,C\n",
     )
     .expect("trace");
+    // The shipped sweep files, where the README's lines find them.
+    std::fs::create_dir_all(dir.join("cluster/sweeps")).expect("dir");
+    for name in ["paper-fig11-12.toml", "smoke-40.toml"] {
+        std::fs::copy(
+            format!("{}/../cluster/sweeps/{name}", env!("CARGO_MANIFEST_DIR")),
+            dir.join("cluster/sweeps").join(name),
+        )
+        .expect("sweep file");
+    }
     std::fs::write(dir.join("new.toml"), "[firmware]\nvoltage_limit_v = 20.0\n").expect("toml");
     // The Cortex-M4 harness where the README's `cargo build` puts it.
     let m4 = dir.join("firmware/cortex-m4/target/thumbv7em-none-eabihf/release");
@@ -76,8 +101,70 @@ fn readme_examples_run_as_documented() {
             assert!(v["rms_piston_speed_mps"].as_f64().is_some(), "{command}");
         }
     }
+    paper_figures_11_and_12(&dir.join("fig11/results.csv"));
+    // The merged halves are the whole sweep: 40 rows.
+    let merged = std::fs::read_to_string(dir.join("smoke/results.csv")).expect("merged table");
+    assert_eq!(merged.lines().count(), 41, "{merged}");
     assert!(std::fs::read_to_string(dir.join("rec.toml"))
         .expect("rec.toml")
         .contains("[rec]"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The shipped Fig. 11/12 sweep gives the paper's numbers (§3.2, Fig. 12): rms piston speed of
+/// the REC damper under comfort within 10% of 0.135 m/s (B, 100 km/h), 0.31 m/s (C, 100 km/h)
+/// and 0.17 m/s (C, 35 km/h), the mean of its road seeds; harvest on C at 35 km/h between 10
+/// and 25 W; road holding below 1 on B and C up to 100 km/h for every damper; and harvest
+/// harvesting more than comfort at every speed from 10 km/h.
+fn paper_figures_11_and_12(table: &std::path::Path) {
+    let text = std::fs::read_to_string(table).expect("fig11/results.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let (road, speed, setup) = (col("road"), col("speed"), col("setup"));
+    let mean = |r: &str, v: &str, s: &str, key: &str| {
+        let k = col(key);
+        let xs: Vec<f64> = rows
+            .iter()
+            .filter(|x| x[road] == r && x[speed] == v && x[setup] == s)
+            .map(|x| x[k].parse::<f64>().expect(key))
+            .collect();
+        assert!(!xs.is_empty(), "no rows for {r} {v} {s}");
+        xs.iter().sum::<f64>() / xs.len() as f64
+    };
+    for (r, v, paper) in [("B", "100", 0.135), ("C", "100", 0.31), ("C", "35", 0.17)] {
+        let got = mean(r, v, "rec-comfort", "rms_piston_speed_mps");
+        eprintln!("  Fig. 12: {r} at {v} km/h: rms piston speed {got:.4} m/s, paper {paper}");
+        assert!(
+            (got / paper - 1.0).abs() < 0.10,
+            "{r} {v}: {got} vs {paper}"
+        );
+    }
+    let harvest = mean("C", "35", "rec-harvest", "mean_load_power_w");
+    assert!(
+        (10.0..=25.0).contains(&harvest),
+        "harvest on C at 35 km/h: {harvest} W"
+    );
+    for x in &rows {
+        let v: f64 = x[speed].parse().expect("speed");
+        let rh: f64 = x[col("rms_road_holding")].parse().expect("road holding");
+        if v <= 100.0 {
+            assert!(
+                rh < 1.0,
+                "road holding {rh} on {} at {v} km/h ({})",
+                x[road],
+                x[setup]
+            );
+        }
+        if v >= 10.0 && x[setup] == "rec-harvest" {
+            let s = x[speed];
+            let r = x[road];
+            assert!(
+                mean(r, s, "rec-harvest", "mean_load_power_w")
+                    > mean(r, s, "rec-comfort", "mean_load_power_w"),
+                "{r} at {s} km/h: harvest harvests no more than comfort"
+            );
+        }
+    }
 }

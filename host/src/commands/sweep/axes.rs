@@ -39,7 +39,11 @@ pub(super) const REFUSED: &[(&str, &str)] = &[
 #[derive(Debug, Clone)]
 pub(super) struct Setting {
     pub(super) key: String,
+    /// The value given to `recd sim` (a relative cycle file resolved from the sweep's folder).
     pub(super) value: toml::Value,
+    /// The value as written: the table cell and what the case id covers, so that neither
+    /// depends on the folder the sweep is run from.
+    pub(super) cell: String,
     pub(super) line: usize,
 }
 
@@ -144,37 +148,7 @@ pub(super) fn setting(
     let name = key.get_ref().as_str();
     let mut value = value.get_ref().clone();
     if let Some((section, field)) = name.split_once('.') {
-        let Some(default) = base
-            .get(section)
-            .and_then(toml::Value::as_table)
-            .and_then(|t| t.get(field))
-        else {
-            return Err(at.err(
-                line,
-                name,
-                "not a key of `recd params` (section.key, e.g. rec.r_i_ohm)",
-            ));
-        };
-        // An integer where the parameter is a float (`r_i_ohm = 16`) means that number.
-        if let (toml::Value::Integer(i), toml::Value::Float(_)) = (&value, default) {
-            value = toml::Value::Float(*i as f64);
-        }
-        if std::mem::discriminant(&value) != std::mem::discriminant(default) {
-            return Err(at.err(
-                line,
-                name,
-                format!(
-                    "`{value}` is a {}, the parameter is a {}",
-                    value.type_str(),
-                    default.type_str()
-                ),
-            ));
-        }
-        return Ok(Setting {
-            key: name.to_string(),
-            value,
-            line,
-        });
+        return param_setting(at, line, (name, section, field), value, base);
     }
     if let Some((_, why)) = REFUSED.iter().find(|(k, _)| *k == name.replace('-', "_")) {
         return Err(at.err(line, name, format!("not in a sweep: {why}")));
@@ -200,6 +174,7 @@ pub(super) fn setting(
             ))
         }
     }
+    let written = cell(&value);
     if let (toml::Value::String(c), "cycle") = (&value, name) {
         if !c.eq_ignore_ascii_case("nedc") && Path::new(c).is_relative() {
             value = toml::Value::String(dir.join(c).display().to_string());
@@ -207,6 +182,49 @@ pub(super) fn setting(
     }
     Ok(Setting {
         key: name.to_string(),
+        value,
+        cell: written,
+        line,
+    })
+}
+
+/// A `recd params` key (`section.key`): it must exist, and its value have the default's type.
+fn param_setting(
+    at: &At<'_>,
+    line: usize,
+    (name, section, field): (&str, &str, &str),
+    mut value: toml::Value,
+    base: &toml::Table,
+) -> Result<Setting, HostError> {
+    let Some(default) = base
+        .get(section)
+        .and_then(toml::Value::as_table)
+        .and_then(|t| t.get(field))
+    else {
+        return Err(at.err(
+            line,
+            name,
+            "not a key of `recd params` (section.key, e.g. rec.r_i_ohm)",
+        ));
+    };
+    // An integer where the parameter is a float (`r_i_ohm = 16`) means that number.
+    if let (toml::Value::Integer(i), toml::Value::Float(_)) = (&value, default) {
+        value = toml::Value::Float(*i as f64);
+    }
+    if std::mem::discriminant(&value) != std::mem::discriminant(default) {
+        return Err(at.err(
+            line,
+            name,
+            format!(
+                "`{value}` is a {}, the parameter is a {}",
+                value.type_str(),
+                default.type_str()
+            ),
+        ));
+    }
+    Ok(Setting {
+        key: name.to_string(),
+        cell: cell(&value),
         value,
         line,
     })
@@ -225,7 +243,7 @@ pub(super) fn axis_levels(
     let single = |v: toml::Value| -> Result<Level, HostError> {
         let s = setting(at, key, &Spanned::new(value.span(), v), base, dir)?;
         Ok(Level {
-            label: cell(&s.value),
+            label: s.cell.clone(),
             settings: vec![s],
         })
     };
@@ -284,7 +302,7 @@ pub(super) fn zipped_level(
     let label = label.unwrap_or_else(|| {
         settings
             .iter()
-            .map(|s| format!("{}={}", s.key, cell(&s.value)))
+            .map(|s| format!("{}={}", s.key, s.cell))
             .collect::<Vec<_>>()
             .join(" ")
     });

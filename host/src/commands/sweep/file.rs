@@ -144,6 +144,20 @@ pub fn parse(path: &Path, text: &str) -> Result<Sweep, HostError> {
     let mut hasher = Fnv::new();
     hasher.write(concat!("recd ", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
     hasher.write(base.to_toml().as_bytes());
+    // A drive-cycle file's content, not only its name: an edited trace is another sweep.
+    let cycles: std::collections::BTreeSet<String> = fixed
+        .iter()
+        .chain(
+            levels
+                .iter()
+                .flat_map(|(_, ls)| ls.iter().flat_map(|l| &l.settings)),
+        )
+        .filter(|s| s.key == "cycle" && !s.cell.eq_ignore_ascii_case("nedc"))
+        .map(|s| cell(&s.value))
+        .collect();
+    for c in &cycles {
+        hasher.write(&std::fs::read(c).unwrap_or_default());
+    }
     for_each_combination(&levels, &mut |chosen: &[&Level]| -> Result<(), HostError> {
         for replicate in 0..replicates {
             let case = build_case(
@@ -284,7 +298,7 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, HostError> {
     }
     let mut id = Fnv::new();
     for (k, s) in settings.iter().filter(|(k, _)| **k != "seed") {
-        id.write(format!("{k}={}\n", cell(&s.value)).as_bytes());
+        id.write(format!("{k}={}\n", s.cell).as_bytes());
     }
     id.write(format!("seed={seed}\n").as_bytes());
     Ok(Case {
@@ -388,7 +402,7 @@ fn axis_cells(spec: &CaseSpec<'_>) -> Vec<String> {
     for (name, level) in spec.axis_names.iter().zip(spec.chosen) {
         cells.insert(name, level.label.clone());
         for s in &level.settings {
-            cells.insert(&s.key, cell(&s.value));
+            cells.insert(&s.key, s.cell.clone());
         }
     }
     spec.axis_columns
@@ -526,6 +540,31 @@ mod tests {
         assert_eq!(a.hash, c.hash);
         let d = sweep("[fixed]\nduration = 3\n[axes]\nroad = [\"B\", \"C\"]\ndamper = [\"rec\", \"hydraulic\"]\n");
         assert_ne!(a.hash, d.hash);
+    }
+
+    /// A relative cycle file is read from the sweep's folder; the case id does not depend on the
+    /// path the sweep was named by, and the sweep hash follows the file's content.
+    #[test]
+    fn cycle_files_are_found_beside_the_sweep_and_hashed_by_content() {
+        let dir = std::env::temp_dir().join(format!("recd-sweep-cycle-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("sub")).expect("dir");
+        let trace = dir.join("sub/trace.csv");
+        std::fs::write(&trace, "time_s,speed_kmh\n0,0\n10,50\n20,0\n").expect("trace");
+        let text = "[axes]\ncycle = [\"trace.csv\", \"nedc\"]\n";
+        let sweep = dir.join("sub/s.toml");
+        let a = parse(&sweep, text).expect("sweep");
+        let b = parse(&dir.join("sub/../sub/s.toml"), text).expect("sweep");
+        assert_eq!(a.cases[0].id, b.cases[0].id);
+        assert_eq!(a.hash, b.hash);
+        assert_eq!(values(&a, "cycle"), ["trace.csv", "nedc"]);
+        assert_eq!(
+            a.cases[0].args.cycle.as_deref(),
+            Some(trace.to_str().expect("utf-8"))
+        );
+        std::fs::write(&trace, "time_s,speed_kmh\n0,0\n10,60\n20,0\n").expect("trace");
+        let c = parse(&sweep, text).expect("sweep");
+        assert_ne!(a.hash, c.hash);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

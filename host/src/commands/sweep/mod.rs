@@ -13,6 +13,9 @@
 //!   Indexed Job takes `I = JOB_COMPLETION_INDEX` with `N` from `RECD_SHARDS` (Kubernetes does
 //!   not put the completion count in the environment; the shipped manifest sets it). With none of
 //!   them, the process runs every case and writes `results.csv`.
+//! - **Re-submitting one task**: `sbatch --array=2` is an array of one task (count 1), so with
+//!   `RECD_SHARDS=N` in its environment a Slurm task is shard `SLURM_ARRAY_TASK_ID` of N as
+//!   numbered: `sbatch --array=2 --export=ALL,RECD_SHARDS=4 …` re-runs shard 2 of 4.
 //! - **Threads**: `--jobs`, else `SLURM_CPUS_PER_TASK` inside a Slurm job (the CPUs it was
 //!   given), else every core the process may use.
 //! - **A failed case** (a diverged simulation) fills its row's `error` cell and the sweep goes
@@ -238,6 +241,9 @@ pub fn shard_from_env(get: &dyn Fn(&str) -> Option<String>) -> Result<Option<Sha
     };
     if let Some(id) = get("SLURM_ARRAY_TASK_ID") {
         let id = num("SLURM_ARRAY_TASK_ID", id)?;
+        if let Some(n) = get("RECD_SHARDS") {
+            return shard(id, num("RECD_SHARDS", n)?, "SLURM_ARRAY_TASK_ID").map(Some);
+        }
         let count = get("SLURM_ARRAY_TASK_COUNT").ok_or(HostError::BadValue {
             option: "SLURM_ARRAY_TASK_COUNT",
             why: "not set beside SLURM_ARRAY_TASK_ID (give --shard I/N)".into(),
@@ -330,6 +336,17 @@ mod tests {
         ];
         assert_eq!(
             shard_from_env(&env(&stepped)).expect("slurm"),
+            Shard::new(2, 4)
+        );
+        // One task re-submitted (`--array=2`, a count of 1) with the sweep's shard count.
+        let again = [
+            ("SLURM_ARRAY_TASK_ID", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "2"),
+            ("RECD_SHARDS", "4"),
+        ];
+        assert_eq!(
+            shard_from_env(&env(&again)).expect("slurm"),
             Shard::new(2, 4)
         );
         let k8s = [("JOB_COMPLETION_INDEX", "1"), ("RECD_SHARDS", "5")];

@@ -198,9 +198,15 @@ pub struct ShardMeta {
 
 impl ShardMeta {
     fn line(&self) -> String {
+        // One line: a name with line breaks (a TOML string may hold them) gets spaces.
+        let name: String = self
+            .name
+            .chars()
+            .map(|c| if c.is_control() { ' ' } else { c })
+            .collect();
         format!(
-            "# recd-sweep shard={} hash={} cases={} total={} name={}\n",
-            self.shard, self.hash, self.cases, self.total, self.name
+            "# recd-sweep shard={} hash={} cases={} total={} name={name}\n",
+            self.shard, self.hash, self.cases, self.total
         )
     }
 
