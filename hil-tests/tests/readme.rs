@@ -38,6 +38,8 @@ const PLANS: &[Plan] = &[
         "recd replay c35.mcap --m4 firmware/cortex-m4/target/thumbv7em-none-eabihf/release/replay",
         0,
     ),
+    plan("recd test plans/paper.toml --out paper-results", 0),
+    plan("recd test plans/faults.toml --out fault-results", 0),
     plan(
         "recd sweep cluster/sweeps/paper-fig11-12.toml --out fig11",
         0,
@@ -78,7 +80,15 @@ fn readme_examples_run_as_documented() {
         "time_s,speed_kmh,road_class\n0,0,B\n10,50,B\n20,50,C\n30,0,C\n",
     )
     .expect("trace");
-    // The shipped sweep files, where the README's lines find them.
+    // The shipped plans and sweep files, where the README's lines find them.
+    std::fs::create_dir_all(dir.join("plans")).expect("dir");
+    for name in ["paper.toml", "faults.toml"] {
+        std::fs::copy(
+            format!("{}/../plans/{name}", env!("CARGO_MANIFEST_DIR")),
+            dir.join("plans").join(name),
+        )
+        .expect("plan");
+    }
     std::fs::create_dir_all(dir.join("cluster/sweeps")).expect("dir");
     for name in ["paper-fig11-12.toml", "smoke-40.toml"] {
         std::fs::copy(
@@ -102,6 +112,9 @@ fn readme_examples_run_as_documented() {
         }
     }
     paper_figures_11_and_12(&dir.join("fig11/results.csv"));
+    for out in ["paper-results", "fault-results"] {
+        assert!(dir.join(out).join("junit.xml").is_file(), "{out}/junit.xml");
+    }
     // The merged halves are the whole sweep: 40 rows.
     let merged = std::fs::read_to_string(dir.join("smoke/results.csv")).expect("merged table");
     assert_eq!(merged.lines().count(), 41, "{merged}");

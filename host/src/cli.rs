@@ -32,6 +32,9 @@ pub enum Command {
     /// Run a grid of `recd sim` cases on all cores into one table; `--shard I/N` (or a Slurm
     /// array / Kubernetes Indexed Job) runs a part of it; `recd sweep merge DIR` joins the parts.
     Sweep(SweepArgs),
+    /// Run a test plan: steps (`recd` runs with faults inserted) and checks on their summaries;
+    /// writes DIR/junit.xml, DIR/results.json and each step's log (exit 1 when a check fails).
+    Test(TestArgs),
     /// Print the default parameters as TOML.
     Params,
 }
@@ -47,9 +50,24 @@ impl Command {
             Self::Bench(_) => "bench",
             Self::RigSim(_) => "rig-sim",
             Self::Sweep(_) => "sweep",
+            Self::Test(_) => "test",
             Self::Params => "params",
         }
     }
+}
+
+/// `recd test`.
+#[derive(Debug, Args)]
+pub struct TestArgs {
+    /// The plan (TOML: `[[step]]` tables with `run`, options named as the flags, and `checks`).
+    #[arg(value_name = "PLAN.toml")]
+    pub plan: PathBuf,
+    /// Folder for junit.xml, results.json and the steps' logs (default: test-results/PLAN-NAME).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object (results.json) instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `recd sweep`.

@@ -50,6 +50,18 @@ pub enum HostError {
         /// What is wrong.
         why: String,
     },
+    /// A test plan is malformed.
+    #[error("{path}: line {line}{}: {why}", if key.is_empty() { String::new() } else { format!(", `{key}`") })]
+    Plan {
+        /// The plan file.
+        path: PathBuf,
+        /// Its line (1-based).
+        line: usize,
+        /// The key at fault (empty when none).
+        key: String,
+        /// What is wrong.
+        why: String,
+    },
     /// `recd sweep merge` refuses the shards.
     #[error("sweep merge {dir}: {why}")]
     Merge {

@@ -161,19 +161,9 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
             }
             Ok(out)
         }
-        Command::RigSim(args) => {
-            let corner = crate::error::parse_corner(args.corner)?;
-            let params = params::RunParams::load(args.params.as_deref())?;
-            commands::rig_sim::rig_sim(&commands::rig_sim::RigSimOptions {
-                bus: args.bus.clone(),
-                rig_bus: args.rig_bus.clone(),
-                corner,
-                params,
-                command_wait: error::positive_ms("--command-wait-ms", args.command_wait_ms)?,
-                host_lost: error::positive_ms("--host-lost-ms", args.host_lost_ms)?,
-            })
-        }
+        Command::RigSim(args) => commands::rig_sim::command(&args),
         Command::Sweep(args) => commands::sweep::command(&args),
+        Command::Test(args) => commands::test_plan::command(&args),
         Command::Params => Ok(params::RunParams::default_document()),
     }
 }

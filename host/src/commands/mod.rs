@@ -7,3 +7,4 @@ pub mod replay;
 pub mod rig_sim;
 pub mod sim;
 pub mod sweep;
+pub mod test_plan;

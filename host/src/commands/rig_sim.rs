@@ -16,6 +16,19 @@ use models::{PhaseLoads, PlantSample};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
+/// `recd rig-sim`: checks the arguments and serves rigs until stopped.
+pub fn command(args: &crate::cli::RigSimArgs) -> Result<String, HostError> {
+    use crate::error::{parse_corner, positive_ms};
+    rig_sim(&RigSimOptions {
+        bus: args.bus.clone(),
+        rig_bus: args.rig_bus.clone(),
+        corner: parse_corner(args.corner)?,
+        params: RunParams::load(args.params.as_deref())?,
+        command_wait: positive_ms("--command-wait-ms", args.command_wait_ms)?,
+        host_lost: positive_ms("--host-lost-ms", args.host_lost_ms)?,
+    })
+}
+
 /// Own-clock tick of the simulated rig without setpoints: below the firmware's 5 ms sensor
 /// timeout, above the jitter of a loaded machine.
 pub const OWN_TICK: Duration = Duration::from_millis(3);

@@ -1,0 +1,96 @@
+//! JUnit XML of a plan's results, as CI systems read it: one `<testsuite>` per step, one
+//! `<testcase>` per check, a `<failure>` with the measured value and the limit for a check that
+//! failed, and the step's command line and log in `<system-out>`.
+
+use super::{StepResult, TestReport};
+
+/// XML text escaping (attributes and content).
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&apos;"),
+            // XML 1.0 has no other control characters.
+            c if (c as u32) < 0x20 && !matches!(c, '\n' | '\r' | '\t') => o.push(' '),
+            c => o.push(c),
+        }
+    }
+    o
+}
+
+fn suite(plan: &str, s: &StepResult) -> String {
+    let failures = s.checks.iter().filter(|c| !c.outcome.passed).count();
+    let per_check = s.wall_time_s / s.checks.len().max(1) as f64;
+    let mut x = format!(
+        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"0\" time=\"{:.3}\">\n",
+        esc(&s.name),
+        s.checks.len(),
+        s.wall_time_s
+    );
+    for c in &s.checks {
+        x.push_str(&format!(
+            "    <testcase classname=\"{}.{}\" name=\"{}\" time=\"{per_check:.3}\"",
+            esc(plan),
+            esc(&s.name),
+            esc(&c.check)
+        ));
+        if c.outcome.passed {
+            x.push_str("/>\n");
+        } else {
+            let message = format!("measured {}, limit {}", c.outcome.measured, c.outcome.limit);
+            let detail = s
+                .error
+                .as_deref()
+                .map_or(String::new(), |e| format!("the step failed: {e}"));
+            x.push_str(&format!(
+                ">\n      <failure type=\"check\" message=\"{}\">{}</failure>\n    </testcase>\n",
+                esc(&message),
+                esc(&detail)
+            ));
+        }
+    }
+    x.push_str(&format!(
+        "    <system-out>recd {}\nexit status {}\nlog {}</system-out>\n  </testsuite>\n",
+        esc(&s.command.join(" ")),
+        s.exit_status
+            .map_or_else(|| "none (killed)".into(), |c| c.to_string()),
+        esc(&s
+            .log
+            .as_ref()
+            .map_or_else(|| "-".into(), |p| p.display().to_string()))
+    ));
+    x
+}
+
+/// The whole document.
+pub fn document(r: &TestReport) -> String {
+    let mut x = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"{}\" tests=\"{}\" failures=\"{}\" errors=\"0\" time=\"{:.3}\">\n",
+        esc(&r.plan),
+        r.checks,
+        r.failed,
+        r.wall_time_s
+    );
+    for s in &r.steps {
+        x.push_str(&suite(&r.plan, s));
+    }
+    x.push_str("</testsuites>\n");
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_is_escaped() {
+        assert_eq!(
+            esc("a < 1 & \"b\" > 'c'\u{1}"),
+            "a &lt; 1 &amp; &quot;b&quot; &gt; &apos;c&apos; "
+        );
+    }
+}

@@ -1,0 +1,287 @@
+//! `recd test` as a user runs it: the shipped plans pass, the JUnit XML reads back with an
+//! independent reader (Python's `junitparser`) with the plan's counts, a failing limit exits 1
+//! naming the check, and malformed plans exit 2 naming the line and key.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn recd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(args)
+        .output()
+        .expect("recd runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("recd-plan-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn shipped(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../plans")
+        .join(name)
+}
+
+/// A Python with `junitparser`: the system's if it has it, else a virtual environment under
+/// `target/` made once with pip, so the README's test command needs no set-up of its own.
+fn python() -> &'static Path {
+    static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PYTHON.get_or_init(|| {
+        let has = |py: &Path| {
+            Command::new(py)
+                .args(["-c", "import junitparser"])
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
+        let system = PathBuf::from("python3");
+        if has(&system) {
+            return system;
+        }
+        let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-junit");
+        let py = venv.join("bin/python3");
+        if !has(&py) {
+            eprintln!("test plans: installing junitparser into {}", venv.display());
+            for cmd in [
+                Command::new("python3")
+                    .args(["-m", "venv", s(&venv)])
+                    .output(),
+                Command::new(&py)
+                    .args(["-m", "pip", "install", "--quiet", "junitparser"])
+                    .output(),
+            ] {
+                let o = cmd.expect("python3 runs");
+                assert!(
+                    o.status.success(),
+                    "the tests need Python 3 with venv and pip, and PyPI: {}",
+                    stderr(&o)
+                );
+            }
+        }
+        assert!(has(&py), "{} lacks junitparser", py.display());
+        py
+    })
+}
+
+/// (suites, tests, failures) and each failure's message, as junitparser reads the file.
+fn junit(path: &Path) -> (usize, usize, usize, Vec<String>) {
+    let code = r#"
+import sys
+from junitparser import JUnitXml, Failure
+xml = JUnitXml.fromfile(sys.argv[1])
+suites = list(xml)
+tests = sum(1 for s in suites for c in s)
+fails = [r.message for s in suites for c in s for r in c.result if isinstance(r, Failure)]
+print(len(suites)); print(tests); print(len(fails))
+for m in fails: print(m)
+"#;
+    let o = Command::new(python())
+        .args(["-c", code, s(path)])
+        .output()
+        .expect("python runs");
+    assert!(o.status.success(), "junitparser: {}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let mut lines = text.lines();
+    let mut n = || lines.next().and_then(|l| l.parse().ok()).expect("count");
+    let (a, b, c) = (n(), n(), n());
+    (a, b, c, text.lines().skip(3).map(String::from).collect())
+}
+
+fn checks_in_plan(plan: &Path) -> (usize, usize) {
+    let t: toml::Table = std::fs::read_to_string(plan)
+        .expect("plan")
+        .parse()
+        .expect("toml");
+    let steps = t["step"].as_array().expect("steps");
+    let checks = steps
+        .iter()
+        .map(|s| s["checks"].as_array().map_or(0, Vec::len))
+        .sum();
+    (steps.len(), checks)
+}
+
+/// Runs a shipped plan; it must pass, and its JUnit and JSON agree with the plan.
+fn shipped_plan_passes(name: &str) -> serde_json::Value {
+    let plan = shipped(name);
+    let out = temp_dir(name);
+    let o = recd(&["test", s(&plan), "--out", s(&out)]);
+    let table = String::from_utf8_lossy(&o.stdout).into_owned();
+    eprintln!("{table}");
+    assert!(o.status.success(), "{name}: {}\n{table}", stderr(&o));
+    let (steps, checks) = checks_in_plan(&plan);
+    let (suites, tests, failures, _) = junit(&out.join("junit.xml"));
+    assert_eq!((suites, tests, failures), (steps, checks, 0), "{name}");
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results.json"))
+            .expect("json");
+    assert_eq!(results["checks"], checks);
+    assert_eq!(results["failed"], 0);
+    // Every sim step left its log in the folder.
+    for step in results["steps"].as_array().expect("steps") {
+        if step["run"] == "sim" {
+            let log = PathBuf::from(step["log"].as_str().expect("log"));
+            assert!(log.starts_with(&out) && log.is_file(), "{}", log.display());
+        }
+    }
+    // The logs are large (a 600 s run is about 140 MB): not kept.
+    let _ = std::fs::remove_dir_all(&out);
+    results
+}
+
+#[test]
+fn the_paper_plan_passes_with_junit_counts_that_match() {
+    let r = shipped_plan_passes("paper.toml");
+    eprintln!(
+        "paper plan: {:.1} s",
+        r["wall_time_s"].as_f64().unwrap_or(0.0)
+    );
+}
+
+#[test]
+fn the_fault_plan_passes_every_kind_at_two_onsets() {
+    let r = shipped_plan_passes("faults.toml");
+    // Nine kinds, two onsets each, every one with a fail-safe event.
+    let steps = r["steps"].as_array().expect("steps");
+    assert_eq!(steps.len(), 18);
+    for st in steps {
+        let events = st["summary"]["failsafe_events"].as_array().expect("events");
+        assert_eq!(events.len(), 1, "{}", st["name"]);
+    }
+}
+
+#[test]
+fn a_failing_limit_exits_1_and_names_the_check() {
+    let dir = temp_dir("failing");
+    let plan = dir.join("p.toml");
+    std::fs::write(
+        &plan,
+        "[[step]]\nname = \"short\"\nrun = \"sim\"\nduration = 2\nchecks = [\"rms_road_holding < 1\", \"rms_piston_speed_mps > 5\"]\n\n[[step]]\nname = \"again\"\nrun = \"replay\"\nlog = \"short\"\nchecks = [\"mismatches == 0\"]\n",
+    )
+    .expect("plan");
+    let out = dir.join("out");
+    let o = recd(&["test", s(&plan), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("1 of 3 checks failed")
+            && err.contains("step `short`, check `rms_piston_speed_mps > 5`"),
+        "{err}"
+    );
+    let (suites, tests, failures, messages) = junit(&out.join("junit.xml"));
+    assert_eq!((suites, tests, failures), (2, 3, 1));
+    assert!(
+        messages[0].starts_with("measured 0.") && messages[0].ends_with("limit > 5"),
+        "{messages:?}"
+    );
+}
+
+#[test]
+fn malformed_plans_exit_2_naming_line_and_key() {
+    let dir = temp_dir("malformed");
+    let ok_step = "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 1\nchecks = [\"rms_road_holding < 1\"]\n";
+    for (i, (text, needle)) in [
+        (
+            "[[step]]\nname = \"a\"\nrun = \"simulate\"\nchecks = [\"x < 1\"]\n".to_string(),
+            "line 3, `run`: unknown step kind `simulate`",
+        ),
+        (
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nchecks = [\"rms_speed < 1\"]\n".into(),
+            "line 4, `checks`: `rms_speed < 1`: unknown summary key `rms_speed`",
+        ),
+        (
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nchecks = [\"mismatches == 0\"]\n".into(),
+            "a `sim` step does not produce it",
+        ),
+        (
+            format!("{ok_step}\n[[step]]\nname = \"b\"\nrun = \"replay\"\nlog = \"a\"\nchecks = [\"rms_road_holding < 1\"]\n"),
+            "line 11, `checks`: `rms_road_holding < 1`: a limit on `rms_road_holding`: a `replay` step does not produce it",
+        ),
+        (
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nspeed = 400\nchecks = [\"rms_road_holding < 1\"]\n".into(),
+            "line 4, `speed`",
+        ),
+        (
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nwheels = 4\nchecks = [\"rms_road_holding < 1\"]\n".into(),
+            "line 4, `wheels`",
+        ),
+        (
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\n".into(),
+            "`checks`: a step without checks",
+        ),
+        (
+            "[[step]]\nname = \"b\"\nrun = \"replay\"\nlog = \"nothing\"\nchecks = [\"mismatches == 0\"]\n".into(),
+            "line 4, `log`: `nothing` is neither an earlier step nor a file",
+        ),
+        (format!("{ok_step}\n{ok_step}"), "line 8, `name`: a second step named `a`"),
+        (
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nlog = \"x.mcap\"\nchecks = [\"rms_road_holding < 1\"]\n".into(),
+            "line 4, `log`: the plan sets this itself",
+        ),
+        ("[plan]\nname = \"x\"\n".into(), "`step`: the plan has no [[step]]"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let plan = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&plan, text).expect("plan");
+        let out = dir.join(format!("out{i}"));
+        let o = recd(&["test", s(&plan), "--out", s(&out)]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{text}\n{err}");
+        assert!(err.contains(needle), "{text}\n`{needle}` not in: {err}");
+        assert!(!out.join("junit.xml").exists(), "a malformed plan ran");
+    }
+}
+
+/// The key lists a plan is checked against are the keys the runs print: a renamed or new
+/// summary key cannot leave them stale.
+#[test]
+fn the_plan_keys_are_the_summaries_keys() {
+    use host::commands::test_plan::plan::{ALL_KEYS, REPLAY_KEYS, SIM_KEYS};
+    let dir = temp_dir("keys");
+    let log = dir.join("a.mcap");
+    let keys = |o: &Output| -> Vec<String> {
+        assert!(o.status.success(), "{}", stderr(o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        let mut k: Vec<String> = v.as_object().expect("object").keys().cloned().collect();
+        k.push("exit_status".into());
+        k.sort();
+        k
+    };
+    let sorted = |l: &[&str]| {
+        let mut v: Vec<String> = l.iter().map(|s| s.to_string()).collect();
+        v.sort();
+        v
+    };
+    let sim = keys(&recd(&[
+        "sim",
+        "--duration",
+        "0.5",
+        "--json",
+        "--log",
+        s(&log),
+    ]));
+    assert_eq!(sim, sorted(SIM_KEYS));
+    let replay = keys(&recd(&["replay", s(&log), "--verify", "--json"]));
+    assert_eq!(replay, sorted(REPLAY_KEYS));
+    for k in SIM_KEYS.iter().chain(REPLAY_KEYS) {
+        assert!(ALL_KEYS.contains(k), "{k}");
+    }
+    assert_eq!(
+        ALL_KEYS.len(),
+        sorted(ALL_KEYS)
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    );
+}
