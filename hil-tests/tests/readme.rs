@@ -40,6 +40,7 @@ const PLANS: &[Plan] = &[
     ),
     plan("recd test plans/paper.toml --out paper-results", 0),
     plan("recd test plans/faults.toml --out fault-results", 0),
+    plan("recd report fault-results --out report.html", 0),
     plan(
         "recd sweep cluster/sweeps/paper-fig11-12.toml --out fig11",
         0,
@@ -115,6 +116,8 @@ fn readme_examples_run_as_documented() {
     for out in ["paper-results", "fault-results"] {
         assert!(dir.join(out).join("junit.xml").is_file(), "{out}/junit.xml");
     }
+    let page = std::fs::read_to_string(dir.join("report.html")).expect("report.html");
+    assert!(page.contains("Plan faults") && page.matches("<svg").count() > 50);
     // The merged halves are the whole sweep: 40 rows.
     let merged = std::fs::read_to_string(dir.join("smoke/results.csv")).expect("merged table");
     assert_eq!(merged.lines().count(), 41, "{merged}");

@@ -35,6 +35,9 @@ pub enum Command {
     /// Run a test plan: steps (`recd` runs with faults inserted) and checks on their summaries;
     /// writes DIR/junit.xml, DIR/results.json and each step's log (exit 1 when a check fails).
     Test(TestArgs),
+    /// One self-contained HTML page: plan verdicts, logged runs' time series and the paper's
+    /// figures reproduced from this code (inline SVG; each figure's data as CSV beside it).
+    Report(ReportArgs),
     /// Print the default parameters as TOML.
     Params,
 }
@@ -51,9 +54,24 @@ impl Command {
             Self::RigSim(_) => "rig-sim",
             Self::Sweep(_) => "sweep",
             Self::Test(_) => "test",
+            Self::Report(_) => "report",
             Self::Params => "params",
         }
     }
+}
+
+/// `recd report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Plan folders (`recd test --out DIR`: verdicts and logs) and MCAP logs to show.
+    #[arg(value_name = "DIR|LOG.mcap")]
+    pub inputs: Vec<PathBuf>,
+    /// The page to write; the figures' CSVs go to `<stem>-data/` beside it.
+    #[arg(long, value_name = "report.html")]
+    pub out: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `recd test`.

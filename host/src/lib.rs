@@ -164,6 +164,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         Command::RigSim(args) => commands::rig_sim::command(&args),
         Command::Sweep(args) => commands::sweep::command(&args),
         Command::Test(args) => commands::test_plan::command(&args),
+        Command::Report(args) => commands::report::command(&args),
         Command::Params => Ok(params::RunParams::default_document()),
     }
 }

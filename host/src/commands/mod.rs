@@ -4,6 +4,7 @@ pub mod bench;
 pub mod calibrate;
 pub mod firmware_process;
 pub mod replay;
+pub mod report;
 pub mod rig_sim;
 pub mod sim;
 pub mod sweep;

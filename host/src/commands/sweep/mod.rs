@@ -188,8 +188,13 @@ pub fn merge(args: &SweepMergeArgs) -> Result<table::MergeReport, HostError> {
     table::merge(&args.dir, expect.as_deref())
 }
 
-/// Runs the cases on `jobs` threads; outcomes in the cases' order.
-fn run_cases(cases: &[&file::Case], jobs: usize, stop: &AtomicBool, quiet: bool) -> Vec<Outcome> {
+/// Runs the cases on `jobs` threads; outcomes in the cases' order (also the report's sweep).
+pub fn run_cases(
+    cases: &[&file::Case],
+    jobs: usize,
+    stop: &AtomicBool,
+    quiet: bool,
+) -> Vec<Outcome> {
     let next = AtomicUsize::new(0);
     let mut outcomes: Vec<Option<Outcome>> = vec![None; cases.len()];
     let mut progress = Progress::new(cases.len() as u64, "cases", quiet);

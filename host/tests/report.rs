@@ -1,0 +1,329 @@
+//! `recd report`: the page opens in a real browser (headless Chromium, network off) with every
+//! figure drawn and no console error, and the figures' CSVs hold the paper's and the textbook's
+//! numbers (independent of the code that drew them).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn recd(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(args)
+        .output()
+        .expect("recd runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// The report of a short fault plan, made once for all tests of this file.
+fn report() -> &'static (PathBuf, PathBuf) {
+    static REPORT: std::sync::OnceLock<(PathBuf, PathBuf)> = std::sync::OnceLock::new();
+    REPORT.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("recd-report-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let plan = dir.join("plan.toml");
+        std::fs::write(
+            &plan,
+            "[plan]\nname = \"report test\"\n[[step]]\nname = \"crc at 1 s\"\nrun = \"sim\"\nduration = 2\ninject = [\"crc@1\"]\nchecks = [\"failsafe e2e <= 10 ms\", \"rms_road_holding < 1\"]\n",
+        )
+        .expect("plan");
+        let results = dir.join("results");
+        let o = recd(&["test", s(&plan), "--out", s(&results)]);
+        assert!(o.status.success(), "{}", text(&o));
+        let page = dir.join("report.html");
+        let o = recd(&["report", s(&results), "--out", s(&page), "--json"]);
+        assert!(o.status.success(), "{}", text(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        eprintln!("report: {v}");
+        (page, dir.join("report-data"))
+    })
+}
+
+/// `chart → series → points` of a figure's CSV.
+type Charts = BTreeMap<String, BTreeMap<String, Vec<(f64, f64)>>>;
+
+fn figure(name: &str) -> Charts {
+    let path = report().1.join(format!("{name}.csv"));
+    let mut r = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut out: Charts = BTreeMap::new();
+    for row in r.records() {
+        let row = row.expect("row");
+        let (x, y): (f64, f64) = (row[2].parse().expect("x"), row[3].parse().expect("y"));
+        out.entry(row[0].to_string())
+            .or_default()
+            .entry(row[1].to_string())
+            .or_default()
+            .push((x, y));
+    }
+    out
+}
+
+fn chart<'a>(f: &'a Charts, starts: &str) -> &'a BTreeMap<String, Vec<(f64, f64)>> {
+    f.iter()
+        .find(|(k, _)| k.starts_with(starts))
+        .map(|(_, v)| v)
+        .unwrap_or_else(|| panic!("no chart `{starts}` in {:?}", f.keys().collect::<Vec<_>>()))
+}
+
+/// A value of `recd params` (the calibrated defaults), read as a user reads them.
+fn param(section: &str, key: &str) -> f64 {
+    let o = recd(&["params"]);
+    let t: toml::Table = String::from_utf8_lossy(&o.stdout)
+        .parse()
+        .expect("params toml");
+    t[section][key].as_float().expect(key)
+}
+
+/// Fig. 10b: the load power peaks at R_L = R_i = 16.667 Ω (the paper) within 5%; the damping at
+/// short circuit is c_iron + 1.5·K_e²/R_i within 0.5%.
+#[test]
+fn fig10b_power_peaks_at_the_internal_resistance_and_short_circuit_damping_is_analytic() {
+    let f = figure("fig10b-damping-power-vs-load");
+    let power = &chart(&f, "Cycle-averaged load power")["model"];
+    let peak = power.iter().copied().fold(
+        (0.0, f64::NEG_INFINITY),
+        |a, p| if p.1 > a.1 { p } else { a },
+    );
+    assert!(
+        (peak.0 / 16.667 - 1.0).abs() < 0.05,
+        "power peak at {} Ω",
+        peak.0
+    );
+    let damping = &chart(&f, "Cycle-equivalent damping")["model"];
+    let at_short = damping.iter().find(|p| p.0 == 0.0).expect("R_L = 0").1;
+    let (k_e, r_i, c_iron) = (
+        param("rec", "k_e_vs_per_m"),
+        param("rec", "r_i_ohm"),
+        param("rec", "c_iron_ns_per_m"),
+    );
+    let analytic = c_iron + 1.5 * k_e * k_e / r_i;
+    assert!(
+        (at_short / analytic - 1.0).abs() < 0.005,
+        "{at_short} vs {analytic}"
+    );
+    // The FE table's points are there too.
+    assert!(chart(&f, "Cycle-averaged load power")["FE table"].len() >= 5);
+}
+
+/// Fig. 11: rms road holding below 1 on B and C up to 100 km/h, for both dampers.
+#[test]
+fn fig11_road_holding_stays_below_1_up_to_100_kmh() {
+    let f = figure("fig11-comfort-road-holding");
+    let rh = chart(&f, "rms road holding");
+    assert_eq!(rh.len(), 4, "{:?}", rh.keys().collect::<Vec<_>>());
+    for (series, pts) in rh {
+        let upto: Vec<_> = pts.iter().filter(|p| p.0 <= 100.0).collect();
+        assert!(upto.len() >= 10, "{series}");
+        for p in upto {
+            assert!(p.1 < 1.0 && p.1 > 0.0, "{series} at {} km/h: {}", p.0, p.1);
+        }
+    }
+}
+
+/// Fig. 15: the body resonance of the lightest damping lies within 5% of the body natural
+/// frequency of the Table 1 quarter car (m_s 333.54 kg, m_u 41.46 kg, k_s 21,600 N/m,
+/// k_t 194,400 N/m: the lower root of det(K − ω²M) = 0).
+#[test]
+fn fig15_body_peak_is_at_the_body_natural_frequency() {
+    let (ms, mu, ks, kt): (f64, f64, f64, f64) = (333.54, 41.46, 21_600.0, 194_400.0);
+    let (a, b, c) = (ms * mu, -(ks * mu + (ks + kt) * ms), ks * kt);
+    let w1 = ((-b - (b * b - 4.0 * a * c).sqrt()) / (2.0 * a)).sqrt();
+    let f_body = w1 / (2.0 * std::f64::consts::PI);
+    let f = figure("fig15-body-transfer");
+    let tf = chart(&f, "|z_s / z_r|");
+    let lightest = tf
+        .iter()
+        .min_by_key(|(name, _)| {
+            name.trim_start_matches("c = ")
+                .split(' ')
+                .next()
+                .and_then(|c| c.parse::<f64>().ok())
+                .map_or(u64::MAX, |c| c as u64)
+        })
+        .expect("series");
+    let peak = lightest
+        .1
+        .iter()
+        .filter(|p| p.0 < 4.0)
+        .fold((0.0, 0.0), |a, p| if p.1 > a.1 { *p } else { a });
+    assert!(
+        (peak.0 / f_body - 1.0).abs() < 0.05,
+        "{}: peak at {} Hz, body natural frequency {f_body} Hz",
+        lightest.0,
+        peak.0
+    );
+}
+
+/// Chromium, installed with apt-get if missing (root), as `.ci/run` does.
+fn chromium() -> PathBuf {
+    let has = |c: &str| {
+        Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !has("chromium") {
+        eprintln!("report: installing Debian's chromium");
+        let install = || {
+            Command::new("apt-get")
+                .args([
+                    "install",
+                    "-y",
+                    "-qq",
+                    "--no-install-recommends",
+                    "chromium",
+                ])
+                .env("DEBIAN_FRONTEND", "noninteractive")
+                .output()
+        };
+        if !install().is_ok_and(|o| o.status.success()) {
+            let _ = Command::new("apt-get").args(["update", "-qq"]).output();
+            let _ = install();
+        }
+    }
+    assert!(
+        has("chromium"),
+        "the report test needs Debian's chromium (apt-get install chromium, as root)"
+    );
+    PathBuf::from("chromium")
+}
+
+/// Headless Chromium with the network off (no proxy, every host unresolvable).
+fn browse(extra: &[&str], page: &Path) -> Output {
+    let mut c = Command::new(chromium());
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--no-proxy-server",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--enable-logging=stderr",
+        "--v=0",
+        "--virtual-time-budget=10000",
+        "--window-size=1280,2400",
+    ]);
+    c.args(extra);
+    c.arg(format!("file://{}", page.display()));
+    c.output().expect("chromium runs")
+}
+
+/// The page loads in a real browser from disk with the network off: no console message or
+/// failed load, nothing fetched, every figure's SVG drawn with a non-empty bounding box; one
+/// screenshot is kept as a CI artifact (`target/report-screenshot.png`).
+#[test]
+fn the_page_renders_in_chromium_without_errors() {
+    let (page, _) = report();
+    let html = std::fs::read_to_string(page).expect("page");
+    assert!(!html.contains("<script"), "the page carries a script");
+    for remote in ["src=\"http", "href=\"http", "url(http", "@import"] {
+        assert!(!html.contains(remote), "the page refers to `{remote}`");
+    }
+    let svgs = html.matches("<svg").count();
+    assert!(svgs >= 10, "{svgs} charts");
+    // A copy with a checker that writes each SVG's bounding box and what was fetched into the DOM.
+    let probe = page.with_file_name("probe.html");
+    let checker = "<script>window.addEventListener('load',()=>{const r=[...document.querySelectorAll('svg')].map(s=>{const b=s.getBBox();return b.width+'x'+b.height});const p=document.createElement('pre');p.id='probe';p.textContent='BOXES '+r.join(' ')+' FETCHED '+performance.getEntriesByType('resource').length;document.body.appendChild(p)});</script>";
+    std::fs::write(
+        &probe,
+        html.replace("</body>", &format!("{checker}</body>")),
+    )
+    .expect("probe");
+    let o = browse(&["--dump-dom"], &probe);
+    let dom = String::from_utf8_lossy(&o.stdout);
+    let line = dom
+        .lines()
+        .find(|l| l.contains("<pre id=\"probe\">"))
+        .unwrap_or_else(|| panic!("the checker did not run: {}", text(&o)));
+    let boxes: Vec<&str> = line
+        .split("BOXES ")
+        .nth(1)
+        .and_then(|r| r.split(" FETCHED").next())
+        .unwrap_or_default()
+        .split(' ')
+        .collect();
+    assert_eq!(boxes.len(), svgs, "{line}");
+    for b in &boxes {
+        let (w, h) = b.split_once('x').expect("WxH");
+        let (w, h): (f64, f64) = (w.parse().expect("w"), h.parse().expect("h"));
+        assert!(w > 100.0 && h > 100.0, "an empty figure: {b}");
+    }
+    assert!(
+        line.contains("FETCHED 0"),
+        "the page fetched something: {line}"
+    );
+    let shot = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/report-screenshot.png");
+    let o = browse(&[&format!("--screenshot={}", shot.display())], page);
+    let log = String::from_utf8_lossy(&o.stderr);
+    for bad in ["CONSOLE", "Uncaught", "Failed to load resource", "ERR_"] {
+        assert!(!log.contains(bad), "the browser logged `{bad}`:\n{log}");
+    }
+    let png = std::fs::read(&shot).expect("screenshot");
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 50_000,
+        "{} bytes",
+        png.len()
+    );
+    eprintln!(
+        "report: screenshot {} ({} bytes)",
+        shot.display(),
+        png.len()
+    );
+}
+
+/// The README's figure is the one this build draws (regenerate it with
+/// `recd report --out r.html && cp r-data/fig10b-damping-power-vs-load-3.svg docs/fig10b-load-power.svg`).
+#[test]
+fn the_readme_figure_is_the_current_one() {
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/fig10b-load-power.svg");
+    let drawn = report().1.join("fig10b-damping-power-vs-load-3.svg");
+    assert_eq!(
+        std::fs::read_to_string(&committed).expect("docs/fig10b-load-power.svg"),
+        std::fs::read_to_string(&drawn).expect("drawn"),
+        "docs/fig10b-load-power.svg is stale"
+    );
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
+            .expect("README");
+    assert!(readme.contains("](docs/fig10b-load-power.svg)"));
+}
+
+/// Bad inputs exit 2 naming the file, and write no page.
+#[test]
+fn bad_inputs_exit_2_naming_them() {
+    let dir = std::env::temp_dir().join(format!("recd-report-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file at all").expect("junk");
+    let notes = dir.join("notes.txt");
+    std::fs::write(&notes, "x").expect("notes");
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).expect("empty dir");
+    for (input, needle) in [
+        (junk.clone(), "not a readable MCAP log"),
+        (notes, "neither a plan folder nor an .mcap log"),
+        (
+            dir.join("absent.mcap"),
+            "neither a plan folder nor an .mcap log",
+        ),
+        (empty, "without results.json or .mcap logs"),
+    ] {
+        let page = dir.join("page.html");
+        let o = recd(&["report", s(&input), "--out", s(&page)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(s(&input)) && err.contains(needle), "{err}");
+        assert!(!page.exists(), "a page was written for {}", input.display());
+    }
+}
