@@ -697,6 +697,35 @@ fn bench_over_vcan() {
     assert_eq!(v["stopped_after_feedback_loss_ms"], 2.0, "{v}");
 }
 
+/// The shipped bench acceptance plan (`plans/bench-acceptance.toml`) as a user runs it:
+/// `recd test` starts `rig-sim` and `firmware` itself for each step, kills the firmware for the
+/// second, and passes every check (rms piston speed 0.300 m/s ± 3% both times; short-circuit
+/// damping 3497 N·s/m ± 2% with the firmware dead); its JUnit has one test case per check.
+fn bench_acceptance_plan() {
+    let plan = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../plans/bench-acceptance.toml"
+    );
+    let out = std::env::temp_dir().join(format!("recd-bench-plan-{}", std::process::id()));
+    let o = recd(&["test", plan, "--out", out.to_str().expect("utf-8")]);
+    let table = String::from_utf8_lossy(&o.stdout);
+    eprintln!("{table}");
+    assert!(
+        o.status.success(),
+        "{}\n{table}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let junit = std::fs::read_to_string(out.join("junit.xml")).expect("junit.xml");
+    assert_eq!(junit.matches("<testcase ").count(), 4, "{junit}");
+    assert!(!junit.contains("<failure"), "{junit}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
+            .expect("json");
+    let killed = &r["steps"][1]["summary"];
+    assert_ne!(killed["firmware_at_start"], "Active", "{killed}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 /// True HIL over vcan on the simulation clock: `bench --profile quarter-car --lockstep`
 /// integrates the quarter car with the force that `rig-sim` measures on its REC damper (under
 /// `firmware`), and commands the rig with the piston displacement. Every tick waits for the
@@ -822,7 +851,7 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with('-'))
         .collect();
-    let tests: [(&str, fn()); 16] = [
+    let tests: [(&str, fn()); 17] = [
         (
             "lockstep_over_vcan_matches_loopback",
             lockstep_over_vcan_matches_loopback,
@@ -870,6 +899,7 @@ fn main() {
         ),
         ("logs_replay_onto_the_bus", logs_replay_onto_the_bus),
         ("bench_over_vcan", bench_over_vcan),
+        ("bench_acceptance_plan", bench_acceptance_plan),
         ("quarter_car_hil_over_vcan", quarter_car_hil_over_vcan),
         ("readme_examples_over_vcan", readme::examples_over_vcan),
     ];

@@ -7,6 +7,9 @@
 //! - A step that fails to run (exit 1 or 2 without a summary) fails every check that needs its
 //!   summary, naming its error; the plan goes on with the next step. A `replay` of a log that a
 //!   failed step did not write fails the same way.
+//! - A step's services are started in order, each awaited (60 s at most) until it prints its
+//!   `…: ready` line, and stopped after the step (SIGTERM, then SIGKILL after 10 s); a service
+//!   that never gets ready fails the step's checks, naming it.
 //! - The output folder defaults to `test-results/<plan name>`; files already there are
 //!   replaced.
 //! - Exit status: 0 when every check passes, 1 when any fails, 2 for a malformed plan (before
@@ -15,6 +18,7 @@
 pub mod check;
 pub mod junit;
 pub mod plan;
+mod services;
 
 use crate::cli::TestArgs;
 use crate::error::HostError;
@@ -181,7 +185,14 @@ fn run_step(exe: &Path, out: &Path, step: &Step, earlier: &[StepResult]) -> Step
     command.push("--json".into());
     let _span = tracing::info_span!("step", name = %step.name).entered();
     let t = Instant::now();
-    let output = std::process::Command::new(exe).args(&command).output();
+    let services = services::start(exe, &step.services, &step.kill);
+    let output = match &services {
+        Ok(_) => std::process::Command::new(exe).args(&command).output(),
+        Err(why) => Err(std::io::Error::other(why.clone())),
+    };
+    if let Ok(running) = services {
+        services::stop(running);
+    }
     let wall_time_s = t.elapsed().as_secs_f64();
     let (exit_status, stdout, stderr) = match output {
         Ok(o) => (
@@ -189,11 +200,7 @@ fn run_step(exe: &Path, out: &Path, step: &Step, earlier: &[StepResult]) -> Step
             o.stdout,
             String::from_utf8_lossy(&o.stderr).into_owned(),
         ),
-        Err(e) => (
-            None,
-            Vec::new(),
-            format!("cannot start {}: {e}", exe.display()),
-        ),
+        Err(e) => (None, Vec::new(), format!("the step did not run: {e}")),
     };
     let mut summary: serde_json::Value = serde_json::from_slice(&stdout)
         .ok()

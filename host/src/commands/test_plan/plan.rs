@@ -6,7 +6,7 @@
 //!
 //! [[step]]
 //! name = "C at 35 km/h, comfort"    # unique; a JUnit test suite
-//! run = "sim"                       # sim | replay
+//! run = "sim"                       # sim | replay | bench
 //! road = "C"                        # any option of `recd <run>`, named as its flag
 //! speed = 35
 //! duration = 600
@@ -20,8 +20,10 @@
 //! checks = ["mismatches == 0", "frames_compared > 0"]
 //! ```
 //!
-//! Every `sim` step logs its MCAP into the output folder (`NN-slug.mcap`); a `replay` step
-//! re-runs a log with `--verify`. The plan owns `--json`, `--log` and `--verify`. Checks are
+//! Every `sim` and `bench` step logs its MCAP into the output folder (`NN-slug.mcap`); a
+//! `replay` step re-runs a log with `--verify`. A step's `services` (`recd firmware …`,
+//! `recd rig-sim …` command lines) run beside it: a `sim` on a bus with an external firmware,
+//! a `bench` against `rig-sim`. The plan owns `--json`, `--log` and `--verify`. Checks are
 //! described in [`super::check`]; every step also has the key `exit_status`. Each step's command
 //! line is parsed as `recd` parses it and each check against the keys its kind produces, when the
 //! plan is read: a malformed plan exits 2 naming the line and key, before any step runs.
@@ -35,7 +37,7 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 
 /// Step kinds.
-pub const KINDS: &[&str] = &["sim", "replay"];
+pub const KINDS: &[&str] = &["sim", "replay", "bench"];
 
 /// The keys of a `sim` step's summary (SPEC §5).
 pub const SIM_KEYS: &[&str] = &[
@@ -98,6 +100,27 @@ pub const REPLAY_KEYS: &[&str] = &[
     "wall_time_s",
     "read_time_s",
     "throughput",
+    "exit_status",
+];
+
+/// The keys of a `bench` step's summary.
+pub const BENCH_KEYS: &[&str] = &[
+    "profile",
+    "duration_s",
+    "rms_piston_speed_mps",
+    "equivalent_damping_ns_per_m",
+    "mean_harvested_power_w",
+    "force_velocity",
+    "feedback_frames",
+    "firmware_states",
+    "loop_lateness_us",
+    "deadline_misses",
+    "stopped_after_feedback_loss_ms",
+    "hold_lateness_ms",
+    "stopped_on_rig_limit",
+    "arming_ms",
+    "firmware_at_start",
+    "quarter_car",
     "exit_status",
 ];
 
@@ -186,6 +209,12 @@ pub struct Step {
     pub log: StepLog,
     /// The checks, with their text.
     pub checks: Vec<(String, Check)>,
+    /// `recd` servers the step needs (a `firmware`, a `rig-sim`): started before it, each
+    /// awaited until it says it is ready, stopped after it.
+    pub services: Vec<Vec<String>>,
+    /// Indexes of services SIGKILLed once all are ready, before the step runs (`kill =
+    /// ["firmware"]`: a dead firmware).
+    pub kill: Vec<usize>,
 }
 
 /// A step's log.
@@ -323,7 +352,11 @@ fn parse_step(
             ),
         ));
     }
-    let keys = if kind == "sim" { SIM_KEYS } else { REPLAY_KEYS };
+    let keys = match kind.as_str() {
+        "sim" => SIM_KEYS,
+        "bench" => BENCH_KEYS,
+        _ => REPLAY_KEYS,
+    };
     let checks = parse_checks(at, t, keys, &kind, start)?;
     let (args, log) = command_of(at, t, index, &name, &kind, earlier, dir)?;
     if kind == "replay" && matches!(log, StepLog::Writes(_)) {
@@ -334,12 +367,16 @@ fn parse_step(
         ));
     }
     check_command_line(at, t, start, &kind, &args)?;
+    let services = services_of(at, t)?;
+    let kill = kill_of(at, t, &services)?;
     Ok(Step {
         name,
         kind,
         args,
         log,
         checks,
+        services,
+        kill,
     })
 }
 
@@ -357,7 +394,7 @@ fn command_of(
     let mut log = StepLog::Writes(format!("{:02}-{}.mcap", index + 1, slug(name)));
     for (key, value) in t {
         let k = key.get_ref().as_str();
-        if ["name", "run", "checks"].contains(&k) {
+        if ["name", "run", "checks", "services", "kill"].contains(&k) {
             continue;
         }
         let line = at.line(key.span().start);
@@ -422,11 +459,11 @@ fn replay_log(
         ));
     };
     if let Some(i) = earlier.iter().position(|s| s.name == name) {
-        if earlier[i].kind != "sim" {
+        if earlier[i].kind == "replay" {
             return Err(at.err(
                 line,
                 "log",
-                format!("step `{name}` writes no log (only `sim` steps do)"),
+                format!("step `{name}` writes no log (only `sim` and `bench` steps do)"),
             ));
         }
         return Ok(StepLog::OfStep(i));
@@ -528,6 +565,80 @@ fn check_command_line(
         }
     }
     Ok(())
+}
+
+/// `services = ["firmware --bus vcan0 --once", "rig-sim --bus vcan0 --rig-bus vcan1"]`: each a
+/// `recd` command line of a server (`firmware` or `rig-sim`), parsed as `recd` parses it.
+fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, HostError> {
+    let Some((value, off, _)) = get(t, "services") else {
+        return Ok(Vec::new());
+    };
+    let line = at.line(off);
+    let items = value.as_array().ok_or_else(|| {
+        at.err(
+            line,
+            "services",
+            "`services` is an array of `recd` command lines",
+        )
+    })?;
+    items
+        .iter()
+        .map(|item| {
+            let text = item
+                .as_str()
+                .ok_or_else(|| at.err(line, "services", format!("`{item}` is not a string")))?;
+            let args: Vec<String> = text.split_whitespace().map(String::from).collect();
+            if !matches!(
+                args.first().map(String::as_str),
+                Some("firmware" | "rig-sim")
+            ) {
+                return Err(at.err(
+                    line,
+                    "services",
+                    format!("`{text}`: a service is `firmware …` or `rig-sim …`"),
+                ));
+            }
+            let argv = std::iter::once("recd".to_string()).chain(args.iter().cloned());
+            Cli::try_parse_from(argv).map_err(|e| {
+                let why = e.to_string();
+                let why = why
+                    .lines()
+                    .next()
+                    .unwrap_or_default()
+                    .trim_start_matches("error: ")
+                    .to_string();
+                at.err(line, "services", format!("`{text}`: {why}"))
+            })?;
+            Ok(args)
+        })
+        .collect()
+}
+
+/// `kill = ["firmware"]`: the services of those names, to be SIGKILLed before the step.
+fn kill_of(at: &At<'_>, t: &Table, services: &[Vec<String>]) -> Result<Vec<usize>, HostError> {
+    let Some((value, off, _)) = get(t, "kill") else {
+        return Ok(Vec::new());
+    };
+    let line = at.line(off);
+    let names = value
+        .as_array()
+        .ok_or_else(|| at.err(line, "kill", "`kill` is an array of service names"))?;
+    let mut out = Vec::new();
+    for n in names {
+        let n = n.as_str().unwrap_or_default();
+        let found: Vec<usize> = (0..services.len())
+            .filter(|&i| services[i][0] == n)
+            .collect();
+        if found.is_empty() {
+            return Err(at.err(
+                line,
+                "kill",
+                format!("`{n}` is not one of the step's services"),
+            ));
+        }
+        out.extend(found);
+    }
+    Ok(out)
 }
 
 /// A step name as a file name: lower-case letters, digits and dashes.
