@@ -172,6 +172,22 @@ fn notes(ticks: usize, step: usize, summary: &str) -> String {
     paper
 }
 
+/// The state as a step line: the first status, one point on each side of every change, the
+/// last status (a 100 Hz status stream of a long run, without its thousands of repeats).
+fn steps(states: &[(f64, f64, u16)]) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for (i, s) in states.iter().enumerate() {
+        let changed = i > 0 && states[i - 1].1 != s.1;
+        if changed {
+            out.push((s.0, states[i - 1].1));
+        }
+        if i == 0 || changed || i + 1 == states.len() {
+            out.push((s.0, s.1));
+        }
+    }
+    out
+}
+
 /// One logged tick: (t, piston speed, R_L of phases a/b/c, load power).
 type Tick = (f64, f64, [f64; 3], f64);
 
@@ -186,10 +202,12 @@ pub fn time_series(path: &Path) -> Result<Figure, HostError> {
         style: Style::Line,
     };
     let ohm = |x: f64| if x.is_finite() { x } else { OPEN_DRAWN_OHM };
+    // Where a fault is first latched (and again after a reset), not every status after it.
     let faults: Vec<(f64, f64)> = states
         .iter()
-        .filter(|s| s.2 != 0)
-        .map(|s| (s.0, s.1))
+        .zip(std::iter::once(&(0.0, 0.0, 0u16)).chain(&states))
+        .filter(|(s, before)| s.2 != 0 && before.2 == 0)
+        .map(|(s, _)| (s.0, s.1))
         .collect();
     let name = path
         .file_name()
@@ -232,7 +250,7 @@ pub fn time_series(path: &Path) -> Result<Figure, HostError> {
                 vec![
                     Series {
                         name: "state".into(),
-                        points: states.iter().map(|s| (s.0, s.1)).collect(),
+                        points: steps(&states),
                         style: Style::Line,
                     },
                     Series {
@@ -244,4 +262,34 @@ pub fn time_series(path: &Path) -> Result<Figure, HostError> {
             ),
         ],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_state_line_keeps_its_changes_only() {
+        let states = [
+            (0.0, 1.0, 0),
+            (0.01, 1.0, 0),
+            (0.02, 2.0, 0),
+            (0.03, 2.0, 0),
+            (0.04, 3.0, 4),
+            (0.05, 3.0, 4),
+        ];
+        assert_eq!(
+            steps(&states),
+            [
+                (0.0, 1.0),
+                (0.02, 1.0),
+                (0.02, 2.0),
+                (0.04, 2.0),
+                (0.04, 3.0),
+                (0.05, 3.0)
+            ]
+        );
+        assert_eq!(steps(&[]), []);
+        assert_eq!(steps(&[(1.0, 2.0, 0)]), [(1.0, 2.0)]);
+    }
 }
