@@ -57,6 +57,7 @@ const PLANS: &[Plan] = &[
         "recd sweep merge smoke --sweep cluster/sweeps/smoke-40.toml",
         0,
     ),
+    plan("recd report fig11 --out fig11.html", 0),
 ];
 
 fn needs_no_bus(e: &Example) -> bool {
@@ -113,6 +114,16 @@ fn readme_examples_run_as_documented() {
         }
     }
     paper_figures_11_and_12(&dir.join("fig11/results.csv"));
+    // The report drew Figs. 11-12 from that table: its three setups on both roads.
+    let fig12 =
+        std::fs::read_to_string(dir.join("fig11-data/fig12-piston-speed.csv")).expect("fig12");
+    for series in [
+        "hydraulic, ISO B",
+        "rec-comfort, ISO C",
+        "rec-harvest, ISO C",
+    ] {
+        assert!(fig12.contains(series), "no `{series}` in Fig. 12");
+    }
     for out in ["paper-results", "fault-results"] {
         assert!(dir.join(out).join("junit.xml").is_file(), "{out}/junit.xml");
     }

@@ -154,6 +154,8 @@ pub struct LoopStats {
     pub round_trip_us: Option<(f64, f64, f64)>,
     /// Real-time runs: lateness of each tick's start against its deadline, µs.
     pub loop_lateness_us: Option<(f64, f64, f64)>,
+    /// Real-time runs: the lateness histogram's non-empty bins (bin start µs, ticks).
+    pub loop_lateness_histogram_us: Vec<(f64, u64)>,
     /// Real-time runs: ticks later than half a period.
     pub deadline_misses: u64,
 }
@@ -852,6 +854,7 @@ impl ClosedLoop {
         s.round_trip_us = self.rtt.summary().map(|l| (l.p50, l.p99, l.max));
         if let Some(p) = &self.pacing {
             s.loop_lateness_us = p.lateness().map(|l| (l.p50, l.p99, l.max));
+            s.loop_lateness_histogram_us = p.histogram().nonzero_bins_us();
             s.deadline_misses = p.misses();
         }
         s

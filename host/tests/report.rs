@@ -312,12 +312,9 @@ fn bad_inputs_exit_2_naming_them() {
     std::fs::create_dir_all(&empty).expect("empty dir");
     for (input, needle) in [
         (junk.clone(), "not a readable MCAP log"),
-        (notes, "neither a plan folder nor an .mcap log"),
-        (
-            dir.join("absent.mcap"),
-            "neither a plan folder nor an .mcap log",
-        ),
-        (empty, "without results.json or .mcap logs"),
+        (notes, "nor an .mcap log"),
+        (dir.join("absent.mcap"), "nor an .mcap log"),
+        (empty, "without results.json, results.csv or .mcap logs"),
     ] {
         let page = dir.join("page.html");
         let o = recd(&["report", s(&input), "--out", s(&page)]);
@@ -326,4 +323,104 @@ fn bad_inputs_exit_2_naming_them() {
         assert!(err.contains(s(&input)) && err.contains(needle), "{err}");
         assert!(!page.exists(), "a page was written for {}", input.display());
     }
+}
+
+/// A sweep folder feeds Figs. 11–12: one series per (setup, road) of its table, each point the
+/// mean of its replicates as the table gives them.
+#[test]
+fn a_sweep_table_feeds_figures_11_and_12() {
+    let dir = std::env::temp_dir().join(format!("recd-report-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let sweep = dir.join("s.toml");
+    std::fs::write(
+        &sweep,
+        "[sweep]\nreplicates = 2\n[fixed]\nduration = 5\n[axes]\nroad = [\"B\", \"C\"]\nspeed = [30, 90]\nsetup = [{ label = \"hyd\", damper = \"hydraulic\" }, { label = \"harvest\", damper = \"rec\", controller = \"harvest\" }]\n",
+    )
+    .expect("sweep");
+    let out = dir.join("sweep");
+    let o = recd(&["sweep", s(&sweep), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let page = dir.join("r.html");
+    let o = recd(&["report", s(&out), "--out", s(&page)]);
+    assert!(o.status.success(), "{}", text(&o));
+    // The table's own mean of piston speed for harvest on C at 90 km/h.
+    let mut r = csv::Reader::from_path(out.join("results.csv")).expect("table");
+    let h = r.headers().expect("header").clone();
+    let c = |n: &str| h.iter().position(|x| x == n).expect(n);
+    let xs: Vec<f64> = r
+        .records()
+        .map(|x| x.expect("row"))
+        .filter(|x| &x[c("setup")] == "harvest" && &x[c("road")] == "C" && &x[c("speed")] == "90")
+        .map(|x| x[c("rms_piston_speed_mps")].parse().expect("number"))
+        .collect();
+    assert_eq!(xs.len(), 2);
+    let mean = (xs[0] + xs[1]) / 2.0;
+    let f = std::fs::read_to_string(dir.join("r-data/fig12-piston-speed.csv")).expect("fig12");
+    let row = f
+        .lines()
+        .find(|l| l.contains("\"harvest, ISO C\",90,"))
+        .unwrap_or_else(|| panic!("no harvest C 90 row:\n{f}"));
+    let y: f64 = row.rsplit(',').next().expect("y").parse().expect("y");
+    assert!((y - mean).abs() < 1e-12, "{y} vs {mean}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A real-time run's log gets its loop-lateness histogram: one count per tick of the run.
+#[test]
+fn a_real_time_run_gets_its_lateness_histogram() {
+    let dir = std::env::temp_dir().join(format!("recd-report-rt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let log = dir.join("rt.mcap");
+    let o = recd(&[
+        "sim",
+        "--realtime",
+        "--no-rt-priority",
+        "--duration",
+        "1",
+        "--log",
+        s(&log),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let page = dir.join("r.html");
+    let o = recd(&["report", s(&log), "--out", s(&page)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(dir.join("r-data/run-rt.csv")).expect("run csv");
+    let ticks: f64 = csv
+        .lines()
+        .filter(|l| l.starts_with("\"Loop lateness (real time)"))
+        .map(|l| {
+            l.rsplit(',')
+                .next()
+                .and_then(|y| y.parse::<f64>().ok())
+                .expect("count")
+        })
+        .sum();
+    assert_eq!(ticks, 1000.0, "ticks in the lateness histogram");
+    assert!(std::fs::read_to_string(&page)
+        .expect("page")
+        .contains("Loop lateness (real time)"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A log without plant state (a replay's re-run log, like a bench log: frames only) is shown
+/// with what it has and a note, not refused.
+#[test]
+fn a_log_without_plant_state_is_shown_with_a_note() {
+    let dir = std::env::temp_dir().join(format!("recd-report-frames-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (log, rerun) = (dir.join("a.mcap"), dir.join("rerun.mcap"));
+    let o = recd(&["sim", "--duration", "1", "--log", s(&log), "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = recd(&["replay", s(&log), "--verify", "--log", s(&rerun), "--json"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let page = dir.join("r.html");
+    let o = recd(&["report", s(&rerun), "--out", s(&page)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let html = std::fs::read_to_string(&page).expect("page");
+    assert!(html.contains("No plant state in this log"), "no note");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -16,7 +16,7 @@ const ALLOWED: &[(&str, &str, usize)] = &[
     ("closed_loop.rs", "", 869),
     ("closed_loop.rs", "new", 81),
     ("closed_loop.rs", "exchange_can", 126),
-    ("commands/bench.rs", "", 1006),
+    ("commands/bench.rs", "", 949),
     ("commands/bench.rs", "bench_on", 370),
     ("commands/firmware_process.rs", "run", 108),
     ("commands/replay/mod.rs", "", 1262),

@@ -18,8 +18,9 @@ use crate::realtime::pacing::Pacing;
 use firmware::protocol::{decode, encode, AliveCounter, Kind, Message, RigSetpoint};
 use firmware::{Corner, Frame};
 use models::{DamperModel, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
-use serde::Serialize;
 use std::time::{Duration, Instant};
+
+pub use super::bench_report::{BenchSummary, QuarterCarReport};
 
 /// A rig motion profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,71 +225,6 @@ fn envelope(t: f64, d: f64) -> (f64, f64) {
     }
 }
 
-/// The bench summary.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct BenchSummary {
-    /// Profile as given.
-    pub profile: String,
-    /// Duration, s.
-    pub duration_s: f64,
-    /// rms piston speed from the measured displacement (between the ramps), m/s.
-    pub rms_piston_speed_mps: f64,
-    /// Equivalent damping `∮F·dz / ∫v²dt` from the measurements (between the ramps), N·s/m.
-    pub equivalent_damping_ns_per_m: f64,
-    /// Mean load power the firmware reported (FW_STATUS), W.
-    pub mean_harvested_power_w: f64,
-    /// Measured force against velocity: bins of 0.05 m/s with the mean force in each.
-    pub force_velocity: Vec<(f64, f64)>,
-    /// RIG_FEEDBACK frames received.
-    pub feedback_frames: u64,
-    /// Firmware states seen in FW_STATUS (e.g. ["Active"] or ["Fault"]).
-    pub firmware_states: Vec<String>,
-    /// Tick lateness, µs.
-    pub loop_lateness_us: Option<crate::summary::Lateness>,
-    /// Ticks more than half a period late.
-    pub deadline_misses: u64,
-    /// Set when the run stopped on lost feedback: ms from the last feedback to the hold command.
-    /// At most the feedback timeout plus [`BenchSummary::hold_lateness_ms`].
-    pub stopped_after_feedback_loss_ms: Option<f64>,
-    /// Set with `stopped_after_feedback_loss_ms`: how late, ms, the tick that sent the hold ran
-    /// after its deadline (the operating system's scheduling delay; microseconds under
-    /// SCHED_FIFO, up to tens of milliseconds on a loaded machine without it).
-    pub hold_lateness_ms: Option<f64>,
-    /// Set when the run stopped because a command would break a rig limit (quarter-car).
-    pub stopped_on_rig_limit: Option<String>,
-    /// How long the bench waited for the firmware before the profile started, ms (see
-    /// [`ARM_MAX_MS`]).
-    pub arming_ms: u64,
-    /// The firmware's state when the profile started (null: no FW_STATUS, a dead firmware).
-    pub firmware_at_start: Option<String>,
-    /// The quarter car's ride (profile `quarter-car`), from the HIL integration.
-    pub quarter_car: Option<QuarterCarReport>,
-}
-
-/// The ride of a `quarter-car` bench run (the quarter car integrated with the measured force).
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct QuarterCarReport {
-    /// Road class.
-    pub road_class: String,
-    /// Speed, km/h.
-    pub speed_kmh: f64,
-    /// Road seed.
-    pub seed: u64,
-    /// Simulated time in the loop (the final ramp back to centre excluded), s.
-    pub hil_time_s: f64,
-    /// rms piston speed of the quarter car, m/s.
-    pub rms_piston_speed_mps: f64,
-    /// rms ISO 2631 weighted body acceleration, m/s².
-    pub rms_weighted_body_accel_mps2: f64,
-    /// rms road-holding index.
-    pub rms_road_holding: f64,
-    /// Largest |road-holding index|.
-    pub max_road_holding: f64,
-    /// Ticks integrated with a force older than the last setpoint (its feedback had not come
-    /// within the HIL wait, [`HIL_FEEDBACK_WAIT`] by default).
-    pub stale_force_ticks: u64,
-}
-
 /// What `recd bench` runs.
 #[derive(Debug, Clone)]
 pub struct BenchOptions {
@@ -361,6 +297,19 @@ struct BenchAcc {
     arming: bool,
     /// The firmware's state when the profile started.
     state_at_start: Option<firmware::protocol::WireState>,
+}
+
+impl BenchAcc {
+    /// The mean force of each non-empty velocity bin, (bin centre m/s, N).
+    fn force_velocity(&self) -> Vec<(f64, f64)> {
+        let centre = |b: usize| (b as f64 - (BINS / 2) as f64) * BIN_MPS;
+        self.bins
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, n))| *n > 0)
+            .map(|(b, (f, n))| (centre(b), f / *n as f64))
+            .collect()
+    }
 }
 
 /// The longest the bench waits, before the profile, for the firmware to report Active (it asks
@@ -901,16 +850,11 @@ pub fn bench_on<'a>(
         } else {
             0.0
         },
-        force_velocity: acc
-            .bins
-            .iter()
-            .enumerate()
-            .filter(|(_, (_, n))| *n > 0)
-            .map(|(b, (f, n))| ((b as f64 - (BINS / 2) as f64) * BIN_MPS, f / *n as f64))
-            .collect(),
+        force_velocity: acc.force_velocity(),
         feedback_frames: acc.feedback_frames,
         firmware_states: acc.states.iter().map(|s| format!("{s:?}")).collect(),
         loop_lateness_us: pacing.lateness(),
+        loop_lateness_histogram_us: pacing.histogram().nonzero_bins_us(),
         deadline_misses: pacing.misses(),
         stopped_after_feedback_loss_ms: acc.stopped_feedback,
         hold_lateness_ms: acc.hold_lateness_ms,

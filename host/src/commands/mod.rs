@@ -1,6 +1,7 @@
 //! The `recd` subcommands, one module each: parsed arguments in, a report (text or JSON) out.
 
 pub mod bench;
+pub mod bench_report;
 pub mod calibrate;
 pub mod firmware_process;
 pub mod replay;

@@ -396,6 +396,7 @@ fn summarize(
         loop_lateness_us: stats
             .loop_lateness_us
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),
+        loop_lateness_histogram_us: stats.loop_lateness_histogram_us,
         bus_load_pct: stats.bus_load_pct,
         sim_clock_frames: stats.sim_clock_frames,
         sim_clock_load_pct: stats.sim_clock_load_pct,

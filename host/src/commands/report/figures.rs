@@ -11,7 +11,9 @@
 //!   rows (points).
 //! - Figs. 11, 12: rms ISO 2631 weighted body acceleration, rms road holding and rms piston
 //!   speed against speed (1–130 km/h) on ISO B and C, hydraulic reference and REC damper under
-//!   the comfort controller: a sweep of `recd sim` cases run here (60 s each, 2 road seeds).
+//!   the comfort controller: a sweep of `recd sim` cases run here (60 s each, 2 road seeds), or
+//!   the table of a `recd sweep` folder given to the report (`cluster/sweeps/paper-fig11-12.toml`:
+//!   3 seeds, and the harvest controller too).
 //! - Fig. 15: the body's transfer function |z_s/z_r|(f) of the Table 1 quarter car for a range
 //!   of linear damping (analytic).
 
@@ -330,7 +332,7 @@ pub fn damping_and_power(p: &RunParams) -> Result<Figure, HostError> {
 
 /// The sweep behind Figs. 11 and 12: (setup, road, speed) → mean of (body accel, road holding,
 /// piston speed) over the seeds.
-type Ride = std::collections::BTreeMap<(String, String, i64), (f64, f64, f64)>;
+pub type Ride = std::collections::BTreeMap<(String, String, i64), (f64, f64, f64)>;
 
 const SPEEDS: [i64; 15] = [
     1, 10, 20, 30, 35, 40, 50, 60, 70, 80, 90, 100, 110, 120, 130,
@@ -375,11 +377,13 @@ pub fn ride_sweep() -> Result<Ride, HostError> {
 
 fn ride_series(ride: &Ride, pick: impl Fn(&(f64, f64, f64)) -> f64) -> Vec<Series> {
     let mut out = Vec::new();
-    for setup in ["hydraulic reference", "REC comfort"] {
-        for road in ["B", "C"] {
+    let setups: std::collections::BTreeSet<&String> = ride.keys().map(|(s, _, _)| s).collect();
+    let roads: std::collections::BTreeSet<&String> = ride.keys().map(|(_, r, _)| r).collect();
+    for setup in setups {
+        for road in &roads {
             let pts = ride
                 .iter()
-                .filter(|((s, r, _), _)| s == setup && r == road)
+                .filter(|((s, r, _), _)| s == setup && r == *road)
                 .map(|((_, _, v), m)| (*v as f64, pick(m)))
                 .collect();
             out.push(line(&format!("{setup}, ISO {road}"), pts));
@@ -389,14 +393,17 @@ fn ride_series(ride: &Ride, pick: impl Fn(&(f64, f64, f64)) -> f64) -> Vec<Serie
 }
 
 /// Fig. 11.
-pub fn comfort_and_road_holding(ride: &Ride) -> Figure {
+pub fn comfort_and_road_holding(ride: &Ride, source: &str) -> Figure {
     Figure {
         id: "fig11-comfort-road-holding".into(),
         title: "Fig. 11: comfort and road holding against speed, ISO B and C".into(),
         paper: "Paper: the REC damper under the comfort controller matches the hydraulic reference's comfort \
                 and road holding within a few per cent at every speed; road holding stays below 1 (the tyre \
-                stays on the road) on B and C up to 100 km/h. Here: the mean of 2 road seeds, 60 s each."
-            .into(),
+                stays on the road) on B and C up to 100 km/h."
+            .to_string()
+            + " Here: "
+            + source
+            + ".",
         charts: vec![
             Chart {
                 title: "rms weighted body acceleration (ISO 2631)".into(),

@@ -1,14 +1,18 @@
 //! `recd report [DIR|LOG.mcap]… --out report.html`: one self-contained HTML page a person opens
 //! in a browser: the verdict table of each plan folder (`recd test`'s `results.json`), time
 //! series of each logged run (piston speed, R_L per phase, harvested power, the firmware state
-//! with its faults), and the paper's figures reproduced from this code beside the paper's values
+//! with its faults, and a real-time run's loop-lateness histogram), and the paper's figures reproduced from this code beside the paper's values
 //! ([`figures`]). Every chart is inline SVG drawn with `plotters`: no script, no font and nothing
 //! else is fetched. Each figure's data goes out as CSV in `<out stem>-data/` beside the page,
 //! with each chart as an SVG file of its own (`<figure>-<n>.svg`).
 //!
+//! A sweep folder (`recd sweep --out DIR`, with road, speed and setup axes) given as an input
+//! supplies Figs. 11–12 instead of the report's own 60 s runs.
+//!
 //! Choices: a folder's `*.mcap` logs are all plotted; a time series keeps at most 1,500 points
-//! (every k-th tick); an open phase (R_L = ∞) is drawn at 1,000 Ω; the loop-lateness of a
-//! real-time run is shown as its summary's p50/p99/max (the log holds no per-tick lateness).
+//! (every k-th tick); an open phase (R_L = ∞) is drawn at 1,000 Ω; the loop lateness of a
+//! real-time run is the histogram its summary carries (`loop_lateness_histogram_us`: the log
+//! has no per-tick lateness), drawn bin by bin.
 
 pub mod figures;
 mod html;
@@ -63,8 +67,20 @@ pub fn command(args: &ReportArgs) -> Result<String, HostError> {
         figures::phase_voltages(&params),
         figures::damping_and_power(&params)?,
     ];
-    let ride = figures::ride_sweep()?;
-    paper.push(figures::comfort_and_road_holding(&ride));
+    let ride = match &inputs.sweep {
+        Some(table) => runs::ride_from_sweep(table)?,
+        None => figures::ride_sweep()?,
+    };
+    let source = inputs.sweep.as_ref().map_or_else(
+        || "the mean of 2 road seeds of 60 s per point, run for this report".to_string(),
+        |t| {
+            format!(
+                "the mean of the replicates of the sweep table {}",
+                t.display()
+            )
+        },
+    );
+    paper.push(figures::comfort_and_road_holding(&ride, &source));
     paper.push(figures::piston_speed(&ride));
     paper.push(figures::body_transfer_function(&params));
     let run_figures: Vec<figures::Figure> = inputs

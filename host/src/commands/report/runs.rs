@@ -25,6 +25,8 @@ pub struct Inputs {
     pub plans: Vec<PlanVerdicts>,
     /// MCAP logs.
     pub logs: Vec<PathBuf>,
+    /// A sweep's table (`recd sweep --out DIR`'s `results.csv`) for Figs. 11–12.
+    pub sweep: Option<PathBuf>,
 }
 
 fn bad(path: &Path, why: &str) -> HostError {
@@ -53,14 +55,24 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
                 .filter(|f| f.extension().is_some_and(|x| x == "mcap"))
                 .collect();
             logs.sort();
-            if logs.is_empty() && !results.is_file() {
-                return Err(bad(p, "a folder without results.json or .mcap logs"));
+            let table = p.join("results.csv");
+            if table.is_file() {
+                if out.sweep.is_some() {
+                    return Err(bad(p, "a second sweep table (give one sweep folder)"));
+                }
+                out.sweep = Some(table.clone());
+            }
+            if logs.is_empty() && !results.is_file() && !table.is_file() {
+                return Err(bad(
+                    p,
+                    "a folder without results.json, results.csv or .mcap logs",
+                ));
             }
             out.logs.extend(logs);
         } else if p.extension().is_some_and(|x| x == "mcap") && p.is_file() {
             out.logs.push(p.clone());
         } else {
-            return Err(bad(p, "neither a plan folder nor an .mcap log"));
+            return Err(bad(p, "neither a plan or sweep folder nor an .mcap log"));
         }
     }
     Ok(out)
@@ -91,6 +103,64 @@ fn verdicts(path: &Path) -> Result<PlanVerdicts, HostError> {
         dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
         rows,
     })
+}
+
+/// Figs. 11–12 from a sweep's table: the mean over its rows (replicates) of the weighted body
+/// acceleration, road holding and piston speed per (setup, road, speed). The table needs the
+/// columns `road`, `speed` and `setup` (a zipped axis of the dampers, as in
+/// `cluster/sweeps/paper-fig11-12.toml`); rows whose case failed are left out.
+pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, HostError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| bad(path, &e.to_string()))?;
+    let header = r.headers().map_err(|e| bad(path, &e.to_string()))?.clone();
+    let col = |name: &str| {
+        header.iter().position(|h| h == name).ok_or_else(|| {
+            bad(
+                path,
+                &format!("no `{name}` column (Figs. 11-12 need road, speed, setup)"),
+            )
+        })
+    };
+    let cols = [
+        col("setup")?,
+        col("road")?,
+        col("speed")?,
+        col("rms_weighted_body_accel_mps2")?,
+        col("rms_road_holding")?,
+        col("rms_piston_speed_mps")?,
+        col("error")?,
+    ];
+    let mut sums: BTreeMap<(String, String, i64), [f64; 4]> = BTreeMap::new();
+    for (i, row) in r.records().enumerate() {
+        let row = row.map_err(|e| bad(path, &e.to_string()))?;
+        if !row[cols[6]].is_empty() {
+            continue;
+        }
+        let num = |k: usize| -> Result<f64, HostError> {
+            row[cols[k]].parse().map_err(|_| {
+                bad(
+                    path,
+                    &format!("row {}: `{}` is not a number", i + 2, &row[cols[k]]),
+                )
+            })
+        };
+        let key = (
+            row[cols[0]].to_string(),
+            row[cols[1]].to_string(),
+            num(2)?.round() as i64,
+        );
+        let e = sums.entry(key).or_default();
+        e[0] += num(3)?;
+        e[1] += num(4)?;
+        e[2] += num(5)?;
+        e[3] += 1.0;
+    }
+    if sums.is_empty() {
+        return Err(bad(path, "no case of the sweep ran"));
+    }
+    Ok(sums
+        .into_iter()
+        .map(|(k, e)| (k, (e[0] / e[3], e[1] / e[3], e[2] / e[3])))
+        .collect())
 }
 
 /// Points kept per series.
@@ -143,9 +213,6 @@ fn read_log(path: &Path) -> Result<LogData, HostError> {
         }
     })
     .map_err(|e| bad(path, &format!("not a readable MCAP log: {e}")))?;
-    if plant.is_empty() {
-        return Err(bad(path, "the log has no /plant messages to plot"));
-    }
     Ok((plant, states, summary))
 }
 
@@ -188,6 +255,18 @@ fn steps(states: &[(f64, f64, u16)]) -> Vec<(f64, f64)> {
     out
 }
 
+/// The summary's lateness histogram (`loop_lateness_histogram_us`), when it has bins.
+fn lateness_histogram(summary: &str) -> Option<Vec<(f64, f64)>> {
+    let v: serde_json::Value = serde_json::from_str(summary).ok()?;
+    let bins: Vec<(f64, f64)> = v
+        .get("loop_lateness_histogram_us")?
+        .as_array()?
+        .iter()
+        .filter_map(|b| Some((b.get(0)?.as_f64()?, b.get(1)?.as_f64()?)))
+        .collect();
+    (!bins.is_empty()).then_some(bins)
+}
+
 /// One logged tick: (t, piston speed, R_L of phases a/b/c, load power).
 type Tick = (f64, f64, [f64; 3], f64);
 
@@ -195,72 +274,116 @@ type Tick = (f64, f64, [f64; 3], f64);
 pub fn time_series(path: &Path) -> Result<Figure, HostError> {
     let (plant, states, summary) = read_log(path)?;
     let step = plant.len().div_ceil(MAX_POINTS).max(1);
-    let kept: Vec<_> = plant.iter().step_by(step).collect();
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let mut paper = notes(plant.len(), step, &summary);
+    if plant.is_empty() {
+        paper.insert_str(
+            0,
+            "No plant state in this log (a bench log holds the bus frames). ",
+        );
+    }
+    // A bench log holds frames, not the plant: only what a log has is drawn.
+    let mut charts = plant_charts(&plant, step);
+    charts.extend(state_chart(&states));
+    charts.extend(lateness_chart(&summary));
+    Ok(Figure {
+        id: format!("run-{}", name.trim_end_matches(".mcap")),
+        title: format!("Run {name}"),
+        paper,
+        charts,
+    })
+}
+
+fn time_chart(title: &str, y: &str, series: Vec<Series>) -> Chart {
+    Chart {
+        title: title.into(),
+        x_label: "time (s)".into(),
+        y_label: y.into(),
+        log_x: false,
+        series,
+    }
+}
+
+/// Piston speed, R_L per phase, harvested power: every `step`-th tick.
+fn plant_charts(plant: &[Tick], step: usize) -> Vec<Chart> {
+    if plant.is_empty() {
+        return Vec::new();
+    }
+    let kept: Vec<&Tick> = plant.iter().step_by(step).collect();
     let series = |name: &str, f: &dyn Fn(&Tick) -> f64| Series {
         name: name.into(),
         points: kept.iter().map(|p| (p.0, f(p))).collect(),
         style: Style::Line,
     };
     let ohm = |x: f64| if x.is_finite() { x } else { OPEN_DRAWN_OHM };
-    // Where a fault is first latched (and again after a reset), not every status after it.
+    vec![
+        time_chart(
+            "Piston speed",
+            "piston velocity (m/s)",
+            vec![series("piston velocity", &|p| p.1)],
+        ),
+        time_chart(
+            "Load resistance per phase (open drawn at 1000 Ω)",
+            "R_L (Ω)",
+            vec![
+                series("phase a", &|p| ohm(p.2[0])),
+                series("phase b", &|p| ohm(p.2[1])),
+                series("phase c", &|p| ohm(p.2[2])),
+            ],
+        ),
+        time_chart(
+            "Harvested power",
+            "load power (W)",
+            vec![series("load power", &|p| p.3)],
+        ),
+    ]
+}
+
+/// The firmware state as a step line, faults marked where first latched (and again after a
+/// reset), not at every status after.
+fn state_chart(states: &[(f64, f64, u16)]) -> Option<Chart> {
+    if states.is_empty() {
+        return None;
+    }
     let faults: Vec<(f64, f64)> = states
         .iter()
-        .zip(std::iter::once(&(0.0, 0.0, 0u16)).chain(&states))
+        .zip(std::iter::once(&(0.0, 0.0, 0u16)).chain(states))
         .filter(|(s, before)| s.2 != 0 && before.2 == 0)
         .map(|(s, _)| (s.0, s.1))
         .collect();
-    let name = path
-        .file_name()
-        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let paper = notes(plant.len(), step, &summary);
-    let time = |title: &str, y: &str, series: Vec<Series>| Chart {
-        title: title.into(),
-        x_label: "time (s)".into(),
-        y_label: y.into(),
-        log_x: false,
-        series,
-    };
-    Ok(Figure {
-        id: format!("run-{}", name.trim_end_matches(".mcap")),
-        title: format!("Run {name}"),
-        paper,
-        charts: vec![
-            time(
-                "Piston speed",
-                "piston velocity (m/s)",
-                vec![series("piston velocity", &|p| p.1)],
-            ),
-            time(
-                "Load resistance per phase (open drawn at 1000 Ω)",
-                "R_L (Ω)",
-                vec![
-                    series("phase a", &|p| ohm(p.2[0])),
-                    series("phase b", &|p| ohm(p.2[1])),
-                    series("phase c", &|p| ohm(p.2[2])),
-                ],
-            ),
-            time(
-                "Harvested power",
-                "load power (W)",
-                vec![series("load power", &|p| p.3)],
-            ),
-            time(
-                "Firmware state (faults marked)",
-                "state",
-                vec![
-                    Series {
-                        name: "state".into(),
-                        points: steps(&states),
-                        style: Style::Line,
-                    },
-                    Series {
-                        name: "fault latched".into(),
-                        points: faults,
-                        style: Style::Points,
-                    },
-                ],
-            ),
+    Some(time_chart(
+        "Firmware state (faults marked)",
+        "state",
+        vec![
+            Series {
+                name: "state".into(),
+                points: steps(states),
+                style: Style::Line,
+            },
+            Series {
+                name: "fault latched".into(),
+                points: faults,
+                style: Style::Points,
+            },
         ],
+    ))
+}
+
+/// A real-time run's tick lateness histogram, from the summary at the end of the log.
+fn lateness_chart(summary: &str) -> Option<Chart> {
+    let bins = lateness_histogram(summary)?;
+    Some(Chart {
+        title: "Loop lateness (real time)".into(),
+        x_label: "tick start after its deadline (µs)".into(),
+        y_label: "ticks".into(),
+        log_x: false,
+        series: vec![Series {
+            name: "ticks per 1 µs bin".into(),
+            points: bins,
+            style: Style::Points,
+        }],
     })
 }
 

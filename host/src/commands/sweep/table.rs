@@ -5,7 +5,8 @@
 //! (empty for a case that ran), then every SPEC §5 summary key that a setting column does not
 //! already hold. A row is a function of the sweep file and the recd build alone: the wall-clock
 //! keys (`wall_time_s`, `realtime_factor`, `realtime_setup`) are left out, so a case gives the
-//! same cells on a laptop, on any shard of a cluster, and in a re-run; lists and objects
+//! same cells on a laptop, on any shard of a cluster, and in a re-run (the lateness histogram of
+//! a real-time run is wall-clock too, and a sweep runs none); lists and objects
 //! (`failsafe_events`, `loop_lateness_us`) are compact JSON in their cell, null is empty, and
 //! numbers are written in the shortest form that reads back to the same f64.
 //!
@@ -57,7 +58,12 @@ pub const SUMMARY_COLUMNS: &[&str] = &[
 ];
 
 /// Summary keys that are wall-clock measurements, not results: not in the table.
-pub const WALL_CLOCK_KEYS: &[&str] = &["wall_time_s", "realtime_factor", "realtime_setup"];
+pub const WALL_CLOCK_KEYS: &[&str] = &[
+    "wall_time_s",
+    "realtime_factor",
+    "realtime_setup",
+    "loop_lateness_histogram_us",
+];
 
 /// The leading columns of every row.
 const CASE_COLUMNS: &[&str] = &["case", "case_id", "replicate", "seed"];
