@@ -247,7 +247,7 @@ fn malformed_plans_exit_2_naming_line_and_key() {
 /// summary key cannot leave them stale.
 #[test]
 fn the_plan_keys_are_the_summaries_keys() {
-    use host::commands::test_plan::plan::{ALL_KEYS, REPLAY_KEYS, SIM_KEYS};
+    use host::commands::test_plan::plan::{all_keys, sim_keys, REPLAY_KEYS};
     let dir = temp_dir("keys");
     let log = dir.join("a.mcap");
     let keys = |o: &Output| -> Vec<String> {
@@ -271,17 +271,11 @@ fn the_plan_keys_are_the_summaries_keys() {
         "--log",
         s(&log),
     ]));
-    assert_eq!(sim, sorted(SIM_KEYS));
+    assert_eq!(sim, sorted(&sim_keys()));
     let replay = keys(&recd(&["replay", s(&log), "--verify", "--json"]));
     assert_eq!(replay, sorted(REPLAY_KEYS));
-    for k in SIM_KEYS.iter().chain(REPLAY_KEYS) {
-        assert!(ALL_KEYS.contains(k), "{k}");
+    let all = all_keys();
+    for k in sim_keys().iter().chain(REPLAY_KEYS) {
+        assert!(all.contains(k), "{k}");
     }
-    assert_eq!(
-        ALL_KEYS.len(),
-        sorted(ALL_KEYS)
-            .iter()
-            .collect::<std::collections::BTreeSet<_>>()
-            .len()
-    );
 }

@@ -138,7 +138,7 @@ impl Check {
             let top = key.split('.').next().unwrap_or(key);
             if keys.contains(&top) {
                 Ok(key.to_string())
-            } else if super::plan::ALL_KEYS.contains(&top) {
+            } else if super::plan::all_keys().contains(&top) {
                 Err(format!(
                     "a limit on `{top}`: a `{kind}` step does not produce it"
                 ))

@@ -39,46 +39,18 @@ use toml::Spanned;
 /// Step kinds.
 pub const KINDS: &[&str] = &["sim", "replay", "bench"];
 
-/// The keys of a `sim` step's summary (SPEC §5).
-pub const SIM_KEYS: &[&str] = &[
-    "sim_time_s",
-    "wall_time_s",
-    "realtime_factor",
-    "road_class",
-    "speed_kmh",
-    "cycle",
-    "damper",
-    "controller",
-    "bus",
-    "seed",
-    "distance_m",
-    "rms_piston_speed_mps",
-    "rms_weighted_body_accel_mps2",
-    "rms_road_holding",
-    "max_road_holding",
-    "mean_load_power_w",
-    "mean_coil_loss_w",
-    "mean_iron_loss_w",
-    "mean_damper_power_w",
-    "harvested_energy_j",
-    "frames_sent",
-    "frames_received",
-    "e2e_errors",
-    "failsafe_events",
-    "deadline_misses",
-    "loop_lateness_us",
-    "loop_lateness_histogram_us",
-    "bus_load_pct",
-    "sim_clock_frames",
-    "sim_clock_load_pct",
-    "velocity_estimate_rms_error_mps",
-    "dropped_frames",
-    "missed_commands",
-    "round_trip_us",
-    "realtime_setup",
-    "log_dropped_records",
-    "exit_status",
-];
+/// The keys of a `sim` step's summary (SPEC §5): the sweep table's columns, the wall-clock
+/// keys it leaves out, the seed, and the step's exit status.
+pub fn sim_keys() -> Vec<&'static str> {
+    use crate::commands::sweep::table::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
+    let mut keys: Vec<&'static str> = SUMMARY_COLUMNS
+        .iter()
+        .chain(WALL_CLOCK_KEYS)
+        .copied()
+        .collect();
+    keys.extend(["seed", "exit_status"]);
+    keys
+}
 
 /// The keys of a `replay` step's summary.
 pub const REPLAY_KEYS: &[&str] = &[
@@ -127,62 +99,13 @@ pub const BENCH_KEYS: &[&str] = &[
 ];
 
 /// Every key of every kind (to tell a key of another kind from an unknown one).
-pub const ALL_KEYS: &[&str] = &[
-    "sim_time_s",
-    "wall_time_s",
-    "realtime_factor",
-    "road_class",
-    "speed_kmh",
-    "cycle",
-    "damper",
-    "controller",
-    "bus",
-    "seed",
-    "distance_m",
-    "rms_piston_speed_mps",
-    "rms_weighted_body_accel_mps2",
-    "rms_road_holding",
-    "max_road_holding",
-    "mean_load_power_w",
-    "mean_coil_loss_w",
-    "mean_iron_loss_w",
-    "mean_damper_power_w",
-    "harvested_energy_j",
-    "frames_sent",
-    "frames_received",
-    "e2e_errors",
-    "failsafe_events",
-    "deadline_misses",
-    "loop_lateness_us",
-    "loop_lateness_histogram_us",
-    "bus_load_pct",
-    "sim_clock_frames",
-    "sim_clock_load_pct",
-    "velocity_estimate_rms_error_mps",
-    "dropped_frames",
-    "missed_commands",
-    "round_trip_us",
-    "realtime_setup",
-    "log_dropped_records",
-    "exit_status",
-    "log",
-    "format",
-    "messages_recovered",
-    "chunks_skipped",
-    "truncated",
-    "last_message_wall_s",
-    "frames_in",
-    "frames_out",
-    "verified",
-    "ticks",
-    "frames_compared",
-    "mismatches",
-    "first_mismatches",
-    "params_source",
-    "streamed",
-    "read_time_s",
-    "throughput",
-];
+pub fn all_keys() -> Vec<&'static str> {
+    let mut keys = sim_keys();
+    keys.extend(REPLAY_KEYS.iter().chain(BENCH_KEYS));
+    keys.sort_unstable();
+    keys.dedup();
+    keys
+}
 
 /// Options the plan sets itself.
 const OWNED: &[&str] = &["json", "log", "verify", "candump"];
@@ -356,11 +279,11 @@ fn parse_step(
         ));
     }
     let keys = match kind.as_str() {
-        "sim" => SIM_KEYS,
-        "bench" => BENCH_KEYS,
-        _ => REPLAY_KEYS,
+        "sim" => sim_keys(),
+        "bench" => BENCH_KEYS.to_vec(),
+        _ => REPLAY_KEYS.to_vec(),
     };
-    let checks = parse_checks(at, t, keys, &kind, start)?;
+    let checks = parse_checks(at, t, &keys, &kind, start)?;
     let (args, log) = command_of(at, t, index, &name, &kind, earlier, dir)?;
     if kind == "replay" && matches!(log, StepLog::Writes(_)) {
         return Err(at.err(
