@@ -1,8 +1,50 @@
 //! The `recd` command line (SPEC §5).
 
+use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
 use clap::{Args, Parser, Subcommand};
+use firmware::Corner;
 use std::path::PathBuf;
+
+/// clap value parsers for the checks that `FromStr` of a plain number does not make: each says
+/// why a value is refused, and clap's message names the option (exit 2).
+pub mod value {
+    /// A damper corner 0–3.
+    pub fn corner(text: &str) -> Result<firmware::Corner, String> {
+        let n: u8 = text
+            .parse()
+            .map_err(|_| format!("`{text}` is not a corner 0–3"))?;
+        firmware::Corner::new(n).ok_or_else(|| format!("{n} is not a corner 0–3"))
+    }
+
+    /// A finite number.
+    fn number(text: &str) -> Result<f64, String> {
+        text.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{text}` is not a finite number"))
+    }
+
+    /// A finite positive number (a timeout, a wait, a frequency).
+    pub fn positive(text: &str) -> Result<f64, String> {
+        let v = number(text)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{v} must be positive"))
+        }
+    }
+
+    /// A wait of 0–100 ms.
+    pub fn wait_0_100_ms(text: &str) -> Result<f64, String> {
+        let v = number(text)?;
+        if (0.0..=100.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("{v} must be in 0–100"))
+        }
+    }
+}
 
 /// recd: hardware-in-the-loop controller and simulator for a regenerative eddy-current damper.
 #[derive(Debug, Parser)]
@@ -146,7 +188,7 @@ pub struct BenchArgs {
     /// `quarter-car[:CLASS[:KMH]]` (true HIL: the quarter car on an ISO 8608 road, default C at
     /// 35 km/h, integrated with the measured damper force; the rig follows its piston).
     #[arg(long)]
-    pub profile: String,
+    pub profile: ProfileSpec,
     /// Parameter file for the quarter car and the road (TOML; any subset of `recd params`).
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -156,7 +198,7 @@ pub struct BenchArgs {
     /// Quarter-car: the longest a tick waits for the feedback to its last setpoint before it
     /// integrates with an older force, ms (longer than the 1 ms tick makes ticks late but keeps
     /// the loop's delay at one tick).
-    #[arg(long, default_value_t = crate::commands::bench::HIL_FEEDBACK_WAIT.as_micros() as f64 / 1000.0)]
+    #[arg(long, default_value_t = crate::commands::bench::HIL_FEEDBACK_WAIT.as_micros() as f64 / 1000.0, value_parser = value::wait_0_100_ms)]
     pub hil_wait_ms: f64,
     /// Duration including the 0.5 s ramps in and out, s.
     #[arg(long, default_value_t = 5.0)]
@@ -165,11 +207,11 @@ pub struct BenchArgs {
     #[arg(long, default_value = "comfort")]
     pub controller: Controller,
     /// Damper corner 0–3.
-    #[arg(long, default_value_t = 0)]
-    pub corner: u8,
+    #[arg(long, default_value = "0", value_parser = value::corner)]
+    pub corner: Corner,
     /// The longest the rig may move without RIG_FEEDBACK, ms: the bench commands a hold on the
     /// last 1 ms tick before this (and exits 1).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = value::positive)]
     pub feedback_timeout_ms: f64,
     /// Do not ask for SCHED_FIFO (when the rig simulator or firmware share the CPUs).
     #[arg(long)]
@@ -182,7 +224,7 @@ pub struct BenchArgs {
     pub lockstep: bool,
     /// With --lockstep: a rig that sends no RIG_FEEDBACK for this long (wall time, ms) is lost;
     /// the bench holds it and exits 1.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS)]
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub rig_lost_ms: f64,
     /// Log the bench frames (setpoints and host control out; feedback and firmware status in,
     /// with their receive times) and the summary to this MCAP file.

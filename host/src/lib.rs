@@ -103,64 +103,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
             }
             Ok(out)
         }
-        Command::Bench(args) => {
-            let corner = crate::error::parse_corner(args.corner)?;
-            let controller = args.controller;
-            if !(args.hil_wait_ms.is_finite() && (0.0..=100.0).contains(&args.hil_wait_ms)) {
-                return Err(HostError::BadValue {
-                    option: "--hil-wait-ms",
-                    why: format!("{} must be in 0–100", args.hil_wait_ms),
-                });
-            }
-            error::positive("--feedback-timeout-ms", args.feedback_timeout_ms)?;
-            let rig_lost = error::positive_ms("--rig-lost-ms", args.rig_lost_ms)?;
-            let s = commands::bench::bench(&commands::bench::BenchOptions {
-                bus: args.bus.clone(),
-                rig_bus: args.rig_bus.clone(),
-                profile: args.profile.clone(),
-                duration_s: args.duration,
-                controller,
-                corner,
-                feedback_timeout_ms: args.feedback_timeout_ms,
-                log: args.log.clone(),
-                rt_priority: !args.no_rt_priority,
-                params: params::RunParams::load(args.params.as_deref())?,
-                seed: args.seed,
-                quiet: args.json,
-                hil_wait: std::time::Duration::from_secs_f64(args.hil_wait_ms * 1e-3),
-                lockstep: args.lockstep.then_some(rig_lost),
-            })?;
-            let out = if args.json {
-                json(&s)
-            } else {
-                let mut text = format!(
-                    "{}: rms piston speed {:.4} m/s, equivalent damping {:.0} N·s/m, harvested {:.2} W, firmware {:?}\n",
-                    s.profile, s.rms_piston_speed_mps, s.equivalent_damping_ns_per_m, s.mean_harvested_power_w, s.firmware_states
-                );
-                if let Some(q) = &s.quarter_car {
-                    text.push_str(&format!(
-                        "quarter car (class {} at {} km/h, {:.1} s in the loop): rms piston speed {:.4} m/s, rms weighted body accel {:.3} m/s², rms road holding {:.3}, max {:.3}\n",
-                        q.road_class, q.speed_kmh, q.hil_time_s, q.rms_piston_speed_mps, q.rms_weighted_body_accel_mps2, q.rms_road_holding, q.max_road_holding
-                    ));
-                }
-                text
-            };
-            if let Some(why) = &s.stopped_on_rig_limit {
-                return Err(HostError::FailedWithReport {
-                    stdout: out,
-                    message: format!(
-                        "rig limit: the rig was told to hold before a command with {why}"
-                    ),
-                });
-            }
-            if let Some(ms) = s.stopped_after_feedback_loss_ms {
-                return Err(HostError::FailedWithReport {
-                    stdout: out,
-                    message: format!("RIG_FEEDBACK lost: the rig was told to hold {ms:.1} ms after the last feedback"),
-                });
-            }
-            Ok(out)
-        }
+        Command::Bench(args) => commands::bench::command(&args),
         Command::RigSim(args) => commands::rig_sim::command(&args),
         Command::Sweep(args) => commands::sweep::command(&args),
         Command::Test(args) => commands::test_plan::command(&args),

@@ -101,7 +101,7 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
     BenchOptions {
         bus: "in-process".into(),
         rig_bus: None,
-        profile: profile.into(),
+        profile: profile.parse().expect("profile"),
         duration_s,
         controller: Controller::Comfort,
         corner: Corner::default(),

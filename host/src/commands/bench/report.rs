@@ -69,3 +69,36 @@ pub struct QuarterCarReport {
     /// within the HIL wait, [`HIL_FEEDBACK_WAIT`] by default).
     pub stale_force_ticks: u64,
 }
+
+impl crate::commands::Report for BenchSummary {
+    fn to_text(&self) -> String {
+        let s = self;
+        let mut text = format!(
+            "{}: rms piston speed {:.4} m/s, equivalent damping {:.0} N·s/m, harvested {:.2} W, firmware {:?}\n",
+            s.profile, s.rms_piston_speed_mps, s.equivalent_damping_ns_per_m, s.mean_harvested_power_w, s.firmware_states
+        );
+        if let Some(q) = &s.quarter_car {
+            text.push_str(&format!(
+                "quarter car (class {} at {} km/h, {:.1} s in the loop): rms piston speed {:.4} m/s, rms weighted body accel {:.3} m/s², rms road holding {:.3}, max {:.3}\n",
+                q.road_class, q.speed_kmh, q.hil_time_s, q.rms_piston_speed_mps, q.rms_weighted_body_accel_mps2, q.rms_road_holding, q.max_road_holding
+            ));
+        }
+        text
+    }
+}
+
+impl BenchSummary {
+    /// Why the run failed although it has a report: the rig was held (exit 1).
+    pub fn failure(&self) -> Option<String> {
+        if let Some(why) = &self.stopped_on_rig_limit {
+            return Some(format!(
+                "rig limit: the rig was told to hold before a command with {why}"
+            ));
+        }
+        self.stopped_after_feedback_loss_ms.map(|ms| {
+            format!(
+                "RIG_FEEDBACK lost: the rig was told to hold {ms:.1} ms after the last feedback"
+            )
+        })
+    }
+}
