@@ -35,6 +35,37 @@ pub mod value {
         }
     }
 
+    /// An ISO 8608 road class A..H.
+    pub fn road(text: &str) -> Result<models::RoadClass, String> {
+        models::RoadClass::parse(text)
+            .ok_or_else(|| format!("`{text}` is not an ISO 8608 class A..H"))
+    }
+
+    /// A vehicle speed of 0–300 km/h.
+    pub fn speed_kmh(text: &str) -> Result<f64, String> {
+        let v = number(text)?;
+        if (0.0..=300.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("{v} km/h must be between 0 and 300"))
+        }
+    }
+
+    /// A simulated duration: positive, at most 1e7 s.
+    pub fn duration_s(text: &str) -> Result<f64, String> {
+        let v = number(text)?;
+        if v > 0.0 && v <= 1e7 {
+            Ok(v)
+        } else {
+            Err(format!("{v} s must be positive and at most 1e7 s"))
+        }
+    }
+
+    /// A duration given in ms (already checked by one of the parsers above).
+    pub fn ms(ms: f64) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(ms * 1e-3)
+    }
+
     /// A wait of 0–100 ms.
     pub fn wait_0_100_ms(text: &str) -> Result<f64, String> {
         let v = number(text)?;
@@ -245,18 +276,18 @@ pub struct RigSimArgs {
     #[arg(long)]
     pub rig_bus: Option<String>,
     /// Damper corner 0–3.
-    #[arg(long, default_value_t = 0)]
-    pub corner: u8,
+    #[arg(long, default_value = "0", value_parser = value::corner)]
+    pub corner: Corner,
     /// Parameter file (the `[rec]` section sets the simulated damper).
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Lockstep (a bench that sends SIM_CLOCK): how long the stage waits (wall time) for each
     /// tick's LOAD_COMMAND before the tick counts as missed, ms.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS)]
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
     pub command_wait_ms: f64,
     /// Lockstep: a bench that sends no SIM_CLOCK for this long (wall time, ms) is gone; the rig
     /// then waits for the next bench.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS)]
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub host_lost_ms: f64,
 }
 
@@ -267,19 +298,19 @@ pub struct FirmwareArgs {
     #[arg(long)]
     pub bus: String,
     /// Damper corner 0–3.
-    #[arg(long, default_value_t = 0)]
-    pub corner: u8,
+    #[arg(long, default_value = "0", value_parser = value::corner)]
+    pub corner: Corner,
     /// Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used).
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Real time (no SIM_CLOCK on the bus): tick on the firmware's own clock when no sample
     /// (PHASE_CURRENT) arrived for this long, ms. Lockstep hosts are not affected: their clock
     /// frame is the firmware's clock.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = value::positive)]
     pub sample_timeout_ms: f64,
     /// Lockstep: a host that sends no SIM_CLOCK for this long (wall time, ms) is gone for good:
     /// the firmware faults (`clock_lost`, short circuit) and the simulation ends.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS)]
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub host_lost_ms: f64,
     /// Serve one lockstep run, then exit: status 0 when the host ends it, 1 when the host is
     /// lost (see --host-lost-ms).
@@ -297,43 +328,91 @@ pub struct FirmwareArgs {
     pub json: bool,
 }
 
+/// `--bus` of `recd sim`: the in-process loopback bus or a SocketCAN interface.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BusArg {
+    /// `loopback`.
+    Loopback,
+    /// An interface name such as `vcan0` or `can0`.
+    Can(String),
+}
+
+impl core::str::FromStr for BusArg {
+    type Err = String;
+
+    /// `loopback`, or an interface name as Linux allows it (1–15 bytes, no `/`, no white space).
+    fn from_str(text: &str) -> Result<Self, String> {
+        if text == "loopback" {
+            return Ok(Self::Loopback);
+        }
+        if text.is_empty()
+            || text.len() > 15
+            || text.contains(['/', ':'])
+            || text.chars().any(char::is_whitespace)
+        {
+            return Err(format!(
+                "`{text}` is neither `loopback` nor a CAN interface name (1–15 characters, no `/`, `:` or spaces)"
+            ));
+        }
+        Ok(Self::Can(text.to_string()))
+    }
+}
+
+/// `--firmware` of `recd sim`: where the firmware of a SocketCAN run is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FirmwareSide {
+    /// In this process.
+    Internal,
+    /// A `recd firmware` process on the bus.
+    External,
+}
+
+impl core::fmt::Display for FirmwareSide {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Self::Internal => "internal",
+            Self::External => "external",
+        })
+    }
+}
+
 /// `recd sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
     /// ISO 8608 road class, A..H.
-    #[arg(long, default_value = "C")]
-    pub road: String,
+    #[arg(long, default_value = "C", value_parser = value::road)]
+    pub road: models::RoadClass,
     /// Constant vehicle speed, km/h (conflicts with --cycle).
-    #[arg(long, conflicts_with = "cycle")]
+    #[arg(long, conflicts_with = "cycle", value_parser = value::speed_kmh)]
     pub speed: Option<f64>,
     /// Drive cycle: `nedc` or a CSV file with `time_s,speed_kmh[,road_class]`.
     #[arg(long)]
     pub cycle: Option<String>,
     /// Simulated duration, s (default: 60 s, or one pass of the cycle).
-    #[arg(long)]
+    #[arg(long, value_parser = value::duration_s)]
     pub duration: Option<f64>,
     /// Damper: `rec` (the REC damper under the firmware, over the loopback bus), `hydraulic`
     /// (the paper's reference) or `passive:C` (C in N·s/m).
     #[arg(long, default_value = "rec")]
-    pub damper: String,
+    pub damper: crate::commands::sim::DamperChoice,
     /// Controller for the REC damper: `comfort`, `harvest`, `blend:W` (0 ≤ W ≤ 1) or `skyhook`.
     #[arg(long, default_value = "comfort")]
     pub controller: Controller,
     /// Damper corner 0–3 (offsets the CAN identifiers).
-    #[arg(long, default_value_t = 0)]
-    pub corner: u8,
+    #[arg(long, default_value = "0", value_parser = value::corner)]
+    pub corner: Corner,
     /// Bus: `loopback` (in-process) or a SocketCAN interface such as `vcan0`.
     #[arg(long, default_value = "loopback")]
-    pub bus: String,
+    pub bus: BusArg,
     /// With a SocketCAN bus: run the firmware in this process (`internal`) or expect a
     /// `recd firmware` process on the bus (`external`).
-    #[arg(long, default_value = "internal")]
-    pub firmware: String,
+    #[arg(long, value_enum, default_value_t = FirmwareSide::Internal)]
+    pub firmware: FirmwareSide,
     /// With a SocketCAN bus: how long to wait (wall time) for each tick's LOAD_COMMAND before the
     /// tick counts as missed, ms (lockstep; after three misses in a row the host stops waiting
     /// until a command arrives again). The simulation waits meanwhile: a firmware that stalls for
     /// less than this changes nothing.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS)]
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
     pub command_wait_ms: f64,
     /// Pace the loop at the tick rate on the wall clock (absolute deadlines) instead of running
     /// as fast as possible; over SocketCAN the host then never waits for a LOAD_COMMAND past the
@@ -395,11 +474,11 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub realtime: bool,
     /// With --bus, lockstep: how long to wait (wall time) for a tick's frames, ms.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS)]
+    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
     pub wait_ms: f64,
     /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
-    #[arg(long)]
-    pub corner: Option<u8>,
+    #[arg(long, value_parser = value::corner)]
+    pub corner: Option<Corner>,
     /// Log the re-run (frames in and out, parameters, report) to this MCAP file; it replays
     /// like any other log.
     #[arg(long = "log", id = "out_log", value_name = "FILE.mcap")]
@@ -444,12 +523,12 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub json: bool,
     /// Frequency of the FE sinusoidal test, Hz.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = value::positive)]
     pub frequency_hz: f64,
     /// Displacement amplitude of the FE sinusoidal test, mm.
-    #[arg(long, default_value_t = 4.5)]
+    #[arg(long, default_value_t = 4.5, value_parser = value::positive)]
     pub amplitude_mm: f64,
     /// Pole pitch to write with the parameters, mm.
-    #[arg(long, default_value_t = 18.0)]
+    #[arg(long, default_value_t = 18.0, value_parser = value::positive)]
     pub pole_pitch_mm: f64,
 }

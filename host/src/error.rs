@@ -107,28 +107,3 @@ impl HostError {
         }
     }
 }
-
-/// Parses `--corner` (0–3).
-pub fn parse_corner(corner: u8) -> Result<firmware::Corner, HostError> {
-    firmware::Corner::new(corner).ok_or_else(|| HostError::BadValue {
-        option: "--corner",
-        why: format!("{corner} is not a corner 0–3"),
-    })
-}
-
-/// `value` of `option` when it is finite and positive, else the bad-input error naming it.
-pub fn positive(option: &'static str, value: f64) -> Result<f64, HostError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(HostError::BadValue {
-            option,
-            why: format!("{value} must be positive"),
-        })
-    }
-}
-
-/// A positive duration given in ms as `option` (see [`positive`]).
-pub fn positive_ms(option: &'static str, ms: f64) -> Result<std::time::Duration, HostError> {
-    positive(option, ms).map(|ms| std::time::Duration::from_secs_f64(ms * 1e-3))
-}

@@ -35,74 +35,10 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
 
 fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
-        Command::Sim(args) => {
-            let summary = commands::sim::run(&args)?;
-            Ok(if args.json {
-                json(&summary)
-            } else {
-                summary.to_text()
-            })
-        }
-        Command::Calibrate(args) => {
-            let report = commands::calibrate::run(&args)?;
-            Ok(if args.json {
-                json(&report)
-            } else {
-                commands::calibrate::to_text(&report)
-            })
-        }
-        Command::Replay(args) => {
-            let summary = commands::replay::run(&args)?;
-            let out = if args.json {
-                json(&summary)
-            } else {
-                commands::replay::to_text(&summary)
-            };
-            if summary.verified && (summary.frames_out == 0 || summary.frames_compared == 0) {
-                // A check that compared nothing is no pass: a log without the firmware's frames.
-                return Err(HostError::FailedWithReport {
-                    stdout: out,
-                    message: format!(
-                        "replay: {}: the log holds no firmware frames to compare ({} messages, {} frames in): nothing was checked",
-                        args.log.display(),
-                        summary.messages_recovered,
-                        summary.frames_in
-                    ),
-                });
-            }
-            if summary.mismatches > 0 {
-                return Err(HostError::FailedWithReport {
-                    stdout: out,
-                    message: format!(
-                        "replay --verify: {} of {} frames differ from the log (first at t = {:.3} s, id {})",
-                        summary.mismatches,
-                        summary.frames_compared,
-                        summary.first_mismatches.first().map_or(0.0, |m| m.t_s),
-                        summary.first_mismatches.first().map_or("-", |m| m.id.as_str())
-                    ),
-                });
-            }
-            Ok(out)
-        }
-        Command::Firmware(args) => {
-            let summary = commands::firmware_process::run(&args)?;
-            let out = if args.json {
-                json(&summary)
-            } else {
-                commands::firmware_process::to_text(&summary)
-            };
-            if args.once && summary.ending.as_deref() == Some("clock_lost") {
-                return Err(HostError::FailedWithReport {
-                    stdout: out,
-                    message: format!(
-                        "recd firmware --once: the lockstep host was lost (no SIM_CLOCK for {} ms of wall time); the firmware faulted (clock_lost, short circuit) at t = {:.3} s",
-                        args.host_lost_ms,
-                        summary.last_tick_s.unwrap_or(0.0)
-                    ),
-                });
-            }
-            Ok(out)
-        }
+        Command::Sim(args) => commands::sim::command(&args),
+        Command::Calibrate(args) => commands::calibrate::command(&args),
+        Command::Replay(args) => commands::replay::command(&args),
+        Command::Firmware(args) => commands::firmware_process::command(&args),
         Command::Bench(args) => commands::bench::command(&args),
         Command::RigSim(args) => commands::rig_sim::command(&args),
         Command::Sweep(args) => commands::sweep::command(&args),
@@ -110,9 +46,4 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         Command::Report(args) => commands::report::command(&args),
         Command::Params => Ok(params::RunParams::default_document()),
     }
-}
-
-fn json<T: serde::Serialize>(value: &T) -> String {
-    // Serialising plain structs of numbers and strings cannot fail; non-finite floats become null.
-    serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}")) + "\n"
 }

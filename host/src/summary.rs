@@ -203,9 +203,8 @@ pub struct SimSummary {
     pub log_dropped_records: u64,
 }
 
-impl SimSummary {
-    /// The human-readable form.
-    pub fn to_text(&self) -> String {
+impl crate::commands::Report for SimSummary {
+    fn to_text(&self) -> String {
         let r = &self.ride;
         let mut out = String::new();
         let cycle = self.cycle.as_deref().unwrap_or("-");

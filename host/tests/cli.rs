@@ -1,24 +1,9 @@
 //! The `recd` binary as a user runs it: exit statuses, messages, JSON schema.
 
+mod common;
+
+use common::{assert_bad_input, json_ok, recd, stderr};
 use std::path::PathBuf;
-use std::process::{Command, Output};
-
-fn recd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recd"))
-        .args(args)
-        .output()
-        .expect("recd runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// The JSON report of a run that must succeed.
-fn json_ok(o: &Output) -> serde_json::Value {
-    assert!(o.status.success(), "{}", stderr(o));
-    serde_json::from_slice(&o.stdout).expect("json")
-}
 
 fn temp_file(name: &str, body: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("recd-cli-test-{}", std::process::id()));
@@ -33,19 +18,6 @@ fn shipped_csv() -> String {
         "{}/../models/data/rec-damper-fe-10hz.csv",
         env!("CARGO_MANIFEST_DIR")
     )
-}
-
-/// Bad input: exit status 2, a message naming the problem, no panic.
-fn assert_bad_input(o: &Output, needles: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
-    for n in needles {
-        assert!(err.contains(n), "`{n}` not in: {err}");
-    }
-    assert!(
-        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
-        "{err}"
-    );
 }
 
 #[test]

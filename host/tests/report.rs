@@ -2,28 +2,12 @@
 //! figure drawn and no console error, and the figures' CSVs hold the paper's and the textbook's
 //! numbers (independent of the code that drew them).
 
+mod common;
+
+use common::{recd, s, text};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn recd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recd"))
-        .args(args)
-        .output()
-        .expect("recd runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
 
 /// The report of a short fault plan, made once for all tests of this file.
 fn report() -> &'static (PathBuf, PathBuf) {

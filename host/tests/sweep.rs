@@ -1,36 +1,12 @@
 //! `recd sweep` as a user runs it: rows that `recd sim` reproduces, threads and shards that do
 //! not change a cell, a shard killed mid-run, refusals.
 
+mod common;
+
+use common::{json_ok, recd, s, stderr, temp_dir};
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn recd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recd"))
-        .args(args)
-        .output()
-        .expect("recd runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn ok(o: &Output) -> serde_json::Value {
-    assert!(o.status.success(), "{}", stderr(o));
-    serde_json::from_slice(&o.stdout).expect("json")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("recd-sweep-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
+use std::path::Path;
+use std::process::{Command, Stdio};
 
 /// A header and rows of a CSV file (a plain reader, not the one `recd` writes with).
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
@@ -74,10 +50,10 @@ setup = [
 /// with the override as a parameter file, to the last bit.
 #[test]
 fn a_row_is_the_recd_sim_run_of_its_options() {
-    let dir = temp_dir("rows");
+    let dir = temp_dir("sweep-test", "rows");
     let sweep = dir.join("s.toml");
     std::fs::write(&sweep, SWEEP).expect("write");
-    let report = ok(&recd(&["sweep", s(&sweep), "--out", s(&dir), "--json"]));
+    let report = json_ok(&recd(&["sweep", s(&sweep), "--out", s(&dir), "--json"]));
     assert_eq!(report["total_cases"], 48);
     assert_eq!(report["failed"], 0);
     let (header, rows) = read_csv(&dir.join("results.csv"));
@@ -118,7 +94,7 @@ fn a_row_is_the_recd_sim_run_of_its_options() {
             args.extend(["--controller", &r[col("controller")]]);
         }
         let o = recd(&args);
-        let sim = ok(&o);
+        let sim = json_ok(&o);
         // The number as `recd sim` printed it (serde_json's own parse may be 1 ulp off).
         let text = String::from_utf8_lossy(&o.stdout).into_owned();
         let printed = |key: &str| -> f64 {
@@ -157,13 +133,13 @@ fn a_row_is_the_recd_sim_run_of_its_options() {
 /// One thread, all cores, four shards merged: the same bytes.
 #[test]
 fn threads_and_shards_do_not_change_a_cell() {
-    let dir = temp_dir("shards");
+    let dir = temp_dir("sweep-test", "shards");
     let sweep = dir.join("s.toml");
     std::fs::write(&sweep, SWEEP).expect("write");
     let one = dir.join("one");
     let all = dir.join("all");
     let sharded = dir.join("sharded");
-    ok(&recd(&[
+    json_ok(&recd(&[
         "sweep",
         s(&sweep),
         "--out",
@@ -172,10 +148,10 @@ fn threads_and_shards_do_not_change_a_cell() {
         "1",
         "--json",
     ]));
-    ok(&recd(&["sweep", s(&sweep), "--out", s(&all), "--json"]));
+    json_ok(&recd(&["sweep", s(&sweep), "--out", s(&all), "--json"]));
     let mut counted = 0;
     for i in 0..4 {
-        let r = ok(&recd(&[
+        let r = json_ok(&recd(&[
             "sweep",
             s(&sweep),
             "--out",
@@ -187,7 +163,7 @@ fn threads_and_shards_do_not_change_a_cell() {
         counted += r["cases"].as_u64().unwrap_or(0);
     }
     assert_eq!(counted, 48);
-    let m = ok(&recd(&[
+    let m = json_ok(&recd(&[
         "sweep",
         "merge",
         s(&sharded),
@@ -212,15 +188,15 @@ fn threads_and_shards_do_not_change_a_cell() {
 /// the merge is the same as the one-process sweep's.
 #[test]
 fn a_shard_killed_mid_run_and_run_again_merges_the_same() {
-    let dir = temp_dir("kill");
+    let dir = temp_dir("sweep-test", "kill");
     let sweep = dir.join("s.toml");
     // Long enough cases that the process is still running when the first one is done.
     std::fs::write(&sweep, SWEEP.replace("duration = 1.5", "duration = 40")).expect("write");
     let one = dir.join("one");
-    ok(&recd(&["sweep", s(&sweep), "--out", s(&one), "--json"]));
+    json_ok(&recd(&["sweep", s(&sweep), "--out", s(&one), "--json"]));
     let sharded = dir.join("sharded");
     for i in [0, 2, 3] {
-        ok(&recd(&[
+        json_ok(&recd(&[
             "sweep",
             s(&sweep),
             "--out",
@@ -272,7 +248,7 @@ fn a_shard_killed_mid_run_and_run_again_merges_the_same() {
         "{}",
         stderr(&refused)
     );
-    ok(&recd(&[
+    json_ok(&recd(&[
         "sweep",
         s(&sweep),
         "--out",
@@ -281,7 +257,7 @@ fn a_shard_killed_mid_run_and_run_again_merges_the_same() {
         "1/4",
         "--json",
     ]));
-    ok(&recd(&["sweep", "merge", s(&sharded), "--json"]));
+    json_ok(&recd(&["sweep", "merge", s(&sharded), "--json"]));
     assert_eq!(
         std::fs::read(one.join("results.csv")).expect("one"),
         std::fs::read(sharded.join("results.csv")).expect("merged")
@@ -291,7 +267,7 @@ fn a_shard_killed_mid_run_and_run_again_merges_the_same() {
 /// A diverging case fills its row's error cell; the others run; exit 1 with the table written.
 #[test]
 fn a_failed_case_is_a_row_with_its_error_and_exit_1() {
-    let dir = temp_dir("failed");
+    let dir = temp_dir("sweep-test", "failed");
     let sweep = dir.join("s.toml");
     std::fs::write(
         &sweep,
@@ -319,7 +295,7 @@ fn a_failed_case_is_a_row_with_its_error_and_exit_1() {
 /// Malformed sweeps: exit 2 with the file, line and key, and no case run (no table).
 #[test]
 fn malformed_sweeps_exit_2_naming_line_and_key_before_any_case_runs() {
-    let dir = temp_dir("bad");
+    let dir = temp_dir("sweep-test", "bad");
     for (i, (text, needle)) in [
         (
             "[axes]\nroad = [\"B\"]\nspeed = [10, 400]\n",

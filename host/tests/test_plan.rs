@@ -2,30 +2,11 @@
 //! independent reader (Python's `junitparser`) with the plan's counts, a failing limit exits 1
 //! naming the check, and malformed plans exit 2 naming the line and key.
 
+mod common;
+
+use common::{recd, s, stderr, temp_dir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-fn recd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recd"))
-        .args(args)
-        .output()
-        .expect("recd runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("recd-plan-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
 
 fn shipped(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -33,44 +14,10 @@ fn shipped(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// A Python with `junitparser`: the system's if it has it, else a virtual environment under
-/// `target/` made once with pip, so the README's test command needs no set-up of its own.
+/// A Python with `junitparser` (see [`common::python_with`]).
 fn python() -> &'static Path {
     static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    PYTHON.get_or_init(|| {
-        let has = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import junitparser"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        let system = PathBuf::from("python3");
-        if has(&system) {
-            return system;
-        }
-        let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-junit");
-        let py = venv.join("bin/python3");
-        if !has(&py) {
-            eprintln!("test plans: installing junitparser into {}", venv.display());
-            for cmd in [
-                Command::new("python3")
-                    .args(["-m", "venv", s(&venv)])
-                    .output(),
-                Command::new(&py)
-                    .args(["-m", "pip", "install", "--quiet", "junitparser"])
-                    .output(),
-            ] {
-                let o = cmd.expect("python3 runs");
-                assert!(
-                    o.status.success(),
-                    "the tests need Python 3 with venv and pip, and PyPI: {}",
-                    stderr(&o)
-                );
-            }
-        }
-        assert!(has(&py), "{} lacks junitparser", py.display());
-        py
-    })
+    PYTHON.get_or_init(|| common::python_with("junitparser", &["junitparser"], "py-junit"))
 }
 
 /// (suites, tests, failures) and each failure's message, as junitparser reads the file.
@@ -113,7 +60,7 @@ fn checks_in_plan(plan: &Path) -> (usize, usize) {
 /// Runs a shipped plan; it must pass, and its JUnit and JSON agree with the plan.
 fn shipped_plan_passes(name: &str) -> serde_json::Value {
     let plan = shipped(name);
-    let out = temp_dir(name);
+    let out = temp_dir("plan-test", name);
     let o = recd(&["test", s(&plan), "--out", s(&out)]);
     let table = String::from_utf8_lossy(&o.stdout).into_owned();
     eprintln!("{table}");
@@ -161,7 +108,7 @@ fn the_fault_plan_passes_every_kind_at_two_onsets() {
 
 #[test]
 fn a_failing_limit_exits_1_and_names_the_check() {
-    let dir = temp_dir("failing");
+    let dir = temp_dir("plan-test", "failing");
     let plan = dir.join("p.toml");
     std::fs::write(
         &plan,
@@ -187,7 +134,7 @@ fn a_failing_limit_exits_1_and_names_the_check() {
 
 #[test]
 fn malformed_plans_exit_2_naming_line_and_key() {
-    let dir = temp_dir("malformed");
+    let dir = temp_dir("plan-test", "malformed");
     let ok_step = "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 1\nchecks = [\"rms_road_holding < 1\"]\n";
     for (i, (text, needle)) in [
         (
@@ -248,7 +195,7 @@ fn malformed_plans_exit_2_naming_line_and_key() {
 #[test]
 fn the_plan_keys_are_the_summaries_keys() {
     use host::commands::test_plan::plan::{all_keys, sim_keys, REPLAY_KEYS};
-    let dir = temp_dir("keys");
+    let dir = temp_dir("plan-test", "keys");
     let log = dir.join("a.mcap");
     let keys = |o: &Output| -> Vec<String> {
         assert!(o.status.success(), "{}", stderr(o));

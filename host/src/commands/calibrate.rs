@@ -7,13 +7,6 @@ use serde::Serialize;
 
 /// Runs the calibration and returns the report.
 pub fn run(args: &CalibrateArgs) -> Result<CalibrationReport, HostError> {
-    for (option, value) in [
-        ("--frequency-hz", args.frequency_hz),
-        ("--amplitude-mm", args.amplitude_mm),
-        ("--pole-pitch-mm", args.pole_pitch_mm),
-    ] {
-        crate::error::positive(option, value)?;
-    }
     let text = std::fs::read_to_string(&args.file).map_err(|source| HostError::Io {
         path: args.file.clone(),
         source,
@@ -54,8 +47,19 @@ pub fn rec_toml(report: &CalibrationReport, args: &CalibrateArgs) -> String {
     )
 }
 
+/// `recd calibrate`: the fit's report (and the parameter file with `--out`).
+pub fn command(args: &CalibrateArgs) -> Result<String, HostError> {
+    super::output(&run(args)?, args.json, None)
+}
+
+impl super::Report for CalibrationReport {
+    fn to_text(&self) -> String {
+        text(self)
+    }
+}
+
 /// The human-readable report.
-pub fn to_text(report: &CalibrationReport) -> String {
+fn text(report: &CalibrationReport) -> String {
     let mut out = String::new();
     out.push_str(&format!(
         "K_e    = {:.4} V·s/m (per-phase peak)\nc_iron = {:.3} N·s/m\nR_i    = {:.4} Ω\nL      = {:.4} mH ({})\n",

@@ -137,14 +137,9 @@ fn send_logged(bus: &CanBus, log: Option<&mut LogSink>, tick: &Tick) -> Result<(
     Ok(())
 }
 
-/// Runs until SIGINT/SIGTERM.
-pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
-    let params = RunParams::load(args.params.as_deref())?;
-    let corner = crate::error::parse_corner(args.corner)?;
-    let fallback = crate::error::positive_ms("--sample-timeout-ms", args.sample_timeout_ms)?;
-    let host_lost = crate::error::positive_ms("--host-lost-ms", args.host_lost_ms)?;
-    let mut bus = CanBus::open(&args.bus)?;
-    // A real-time process: the log drops (and counts) rather than block the loop.
+/// The process's log (MCAP and/or candump), with its parameters and options first. A real-time
+/// process: the log drops (and counts) rather than block the loop.
+fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>, HostError> {
     let mut log = LogSink::start(
         args.log.clone(),
         args.candump.clone(),
@@ -155,13 +150,24 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     if let Some(log) = &mut log {
         let fields = serde_json::json!({
             "bus": args.bus,
-            "corner": args.corner,
+            "corner": args.corner.raw(),
             "sample_timeout_ms": args.sample_timeout_ms,
             "host_lost_ms": args.host_lost_ms,
             "once": args.once,
         });
-        log.run_params("firmware", &params, fields);
+        log.run_params("firmware", params, fields);
     }
+    Ok(log)
+}
+
+/// Runs until SIGINT/SIGTERM.
+pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
+    let params = RunParams::load(args.params.as_deref())?;
+    let corner = args.corner;
+    let fallback = crate::cli::value::ms(args.sample_timeout_ms);
+    let host_lost = crate::cli::value::ms(args.host_lost_ms);
+    let mut bus = CanBus::open(&args.bus)?;
+    let mut log = start_log(args, &params)?;
     let mut logged_transitions = 0u32;
     let stop = crate::realtime::runner::stop_on_signals()?;
     let fw = Firmware::new(params.firmware_config(corner));
@@ -171,7 +177,8 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let mut bus_errors = 0u32;
     eprintln!(
         "recd firmware: corner {} on {}: ready",
-        args.corner, args.bus
+        args.corner.raw(),
+        args.bus
     );
     while !stop.load(Ordering::Relaxed) {
         // A lockstep host's next tick is polled for before sleeping; in real time, slept for.
@@ -237,7 +244,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let summary = summary(
         &node,
         &args.bus,
-        args.corner,
+        args.corner.raw(),
         started.elapsed().as_secs_f64(),
         bus_errors,
     );
@@ -247,8 +254,28 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     Ok(summary)
 }
 
+/// `recd firmware`: serves until stopped (or one run with `--once`: exit 1 when its lockstep host
+/// was lost).
+pub fn command(args: &FirmwareArgs) -> Result<String, HostError> {
+    let summary = run(args)?;
+    let failure = (args.once && summary.ending.as_deref() == Some("clock_lost")).then(|| {
+        format!(
+            "recd firmware --once: the lockstep host was lost (no SIM_CLOCK for {} ms of wall time); the firmware faulted (clock_lost, short circuit) at t = {:.3} s",
+            args.host_lost_ms,
+            summary.last_tick_s.unwrap_or(0.0)
+        )
+    });
+    super::output(&summary, args.json, failure)
+}
+
+impl super::Report for FirmwareSummary {
+    fn to_text(&self) -> String {
+        text(self)
+    }
+}
+
 /// The text form.
-pub fn to_text(s: &FirmwareSummary) -> String {
+fn text(s: &FirmwareSummary) -> String {
     let mut out = format!(
         "firmware corner {} on {}: {:.1} s, state {}, faults {}\n  frames received {} (accepted {}, foreign {}), sent {}, E2E errors {}, bus errors {}\n  clock {}, {} simulations, last ended: {}\n",
         s.corner, s.bus, s.wall_time_s, s.state, s.faults, s.frames_received, s.frames_accepted, s.foreign_frames, s.frames_sent, s.e2e_errors, s.bus_errors,

@@ -25,6 +25,24 @@ pub trait Report: serde::Serialize {
     fn to_text(&self) -> String;
 }
 
+/// Reports whose text form is their `Display` (tables and verdict lists written with `write!`).
+macro_rules! text_is_display {
+    ($($t:ty),* $(,)?) => {
+        $(impl Report for $t {
+            fn to_text(&self) -> String {
+                self.to_string()
+            }
+        })*
+    };
+}
+
+text_is_display!(
+    sweep::SweepReport,
+    sweep::table::MergeReport,
+    test_plan::TestReport,
+    report::ReportSummary,
+);
+
 /// The report as text or pretty JSON.
 pub fn render(report: &impl Report, json: bool) -> String {
     if json {

@@ -18,14 +18,14 @@ use std::time::{Duration, Instant};
 
 /// `recd rig-sim`: checks the arguments and serves rigs until stopped.
 pub fn command(args: &crate::cli::RigSimArgs) -> Result<String, HostError> {
-    use crate::error::{parse_corner, positive_ms};
+    use crate::cli::value::ms;
     rig_sim(&RigSimOptions {
         bus: args.bus.clone(),
         rig_bus: args.rig_bus.clone(),
-        corner: parse_corner(args.corner)?,
+        corner: args.corner,
         params: RunParams::load(args.params.as_deref())?,
-        command_wait: positive_ms("--command-wait-ms", args.command_wait_ms)?,
-        host_lost: positive_ms("--host-lost-ms", args.host_lost_ms)?,
+        command_wait: ms(args.command_wait_ms),
+        host_lost: ms(args.host_lost_ms),
     })
 }
 

@@ -1,6 +1,6 @@
 //! `recd sim`: the lockstep simulation runner.
 
-use crate::cli::SimArgs;
+use crate::cli::{BusArg, FirmwareSide, SimArgs};
 use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig};
 use crate::error::HostError;
 use crate::log::{Backpressure, LogSink, Record};
@@ -9,38 +9,74 @@ use crate::progress::{Progress, CHECK_MASK};
 use crate::summary::Lateness;
 use crate::summary::SimSummary;
 use models::cycle::DriveCycle;
-use models::{DamperModel, Params, PhaseLoads, RoadClass, SimConfig, Simulation, SpeedProfile};
+use models::{DamperModel, Params, PhaseLoads, SimConfig, Simulation, SpeedProfile};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-/// Parses `--damper`.
-pub fn parse_damper(text: &str, params: &Params) -> Result<(DamperModel, String), HostError> {
-    let bad = |why: String| HostError::BadValue {
-        option: "--damper",
-        why,
-    };
-    match text {
-        "hydraulic" => Ok((DamperModel::Hydraulic(params.hydraulic), "hydraulic".into())),
-        "rec" => Ok((DamperModel::Rec(params.rec), "rec".into())),
-        _ => {
-            let Some(c) = text.strip_prefix("passive:") else {
-                return Err(bad(format!(
-                    "`{text}`: expected `rec`, `hydraulic` or `passive:C` (C in N·s/m)"
-                )));
-            };
-            let c: f64 = c
-                .parse()
-                .map_err(|_| bad(format!("`{c}` in `{text}` is not a number (N·s/m)")))?;
-            if !(c.is_finite() && c > 0.0) {
-                return Err(bad(format!("damping {c} N·s/m must be positive")));
-            }
-            Ok((
-                DamperModel::Linear {
+/// `recd sim`: the run's SPEC §5 summary.
+pub fn command(args: &SimArgs) -> Result<String, HostError> {
+    super::output(&run(args)?, args.json, None)
+}
+
+/// `--damper` as clap parses it; [`DamperChoice::model`] gives it the parameters of the run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DamperChoice {
+    /// The REC damper under the firmware.
+    Rec,
+    /// The paper's hydraulic reference damper.
+    Hydraulic,
+    /// A linear damper.
+    Passive {
+        /// Damping, N·s/m (positive).
+        damping_ns_per_m: f64,
+    },
+}
+
+impl core::str::FromStr for DamperChoice {
+    type Err = String;
+
+    /// Parses `rec`, `hydraulic` or `passive:C` (C in N·s/m, positive).
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "hydraulic" => Ok(Self::Hydraulic),
+            "rec" => Ok(Self::Rec),
+            _ => {
+                let c = text.strip_prefix("passive:").ok_or_else(|| {
+                    format!("`{text}`: expected `rec`, `hydraulic` or `passive:C` (C in N·s/m)")
+                })?;
+                let c: f64 = c
+                    .parse()
+                    .map_err(|_| format!("`{c}` in `{text}` is not a number (N·s/m)"))?;
+                if !(c.is_finite() && c > 0.0) {
+                    return Err(format!("damping {c} N·s/m must be positive"));
+                }
+                Ok(Self::Passive {
                     damping_ns_per_m: c,
-                },
-                format!("passive:{c}"),
-            ))
+                })
+            }
+        }
+    }
+}
+
+impl core::fmt::Display for DamperChoice {
+    /// The spelling of the command line (and of the summary's `damper`).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Rec => f.write_str("rec"),
+            Self::Hydraulic => f.write_str("hydraulic"),
+            Self::Passive { damping_ns_per_m } => write!(f, "passive:{damping_ns_per_m}"),
+        }
+    }
+}
+
+impl DamperChoice {
+    /// The damper model with the run's parameters.
+    pub fn model(self, params: &Params) -> DamperModel {
+        match self {
+            Self::Rec => DamperModel::Rec(params.rec),
+            Self::Hydraulic => DamperModel::Hydraulic(params.hydraulic),
+            Self::Passive { damping_ns_per_m } => DamperModel::Linear { damping_ns_per_m },
         }
     }
 }
@@ -73,11 +109,8 @@ pub fn config_with_params(
     run_params: RunParams,
 ) -> Result<(SimConfig, String, RunParams), HostError> {
     let params = run_params.models;
-    let road_class = RoadClass::parse(&args.road).ok_or_else(|| HostError::BadValue {
-        option: "--road",
-        why: format!("`{}` is not an ISO 8608 class A..H", args.road),
-    })?;
-    let (damper, damper_name) = parse_damper(&args.damper, &params)?;
+    let road_class = args.road;
+    let (damper, damper_name) = (args.damper.model(&params), args.damper.to_string());
     let (speed, default_duration) = match &args.cycle {
         Some(c) => {
             let cycle = load_cycle(c)?;
@@ -86,22 +119,10 @@ pub fn config_with_params(
         }
         None => {
             let speed_kmh = args.speed.unwrap_or(35.0);
-            if !(speed_kmh.is_finite() && (0.0..=300.0).contains(&speed_kmh)) {
-                return Err(HostError::BadValue {
-                    option: "--speed",
-                    why: format!("{speed_kmh} km/h must be between 0 and 300"),
-                });
-            }
             (SpeedProfile::Constant { speed_kmh }, 60.0)
         }
     };
     let duration_s = args.duration.unwrap_or(default_duration);
-    if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 1e7) {
-        return Err(HostError::BadValue {
-            option: "--duration",
-            why: format!("{duration_s} s must be positive and at most 1e7 s"),
-        });
-    }
     Ok((
         SimConfig {
             params,
@@ -139,7 +160,7 @@ pub struct Plan {
 /// Checks a `recd sim` command line against its parameters and resolves it.
 pub fn plan(args: &SimArgs, run_params: RunParams) -> Result<Plan, HostError> {
     let (config, damper_name, run_params) = config_with_params(args, run_params)?;
-    let corner = crate::error::parse_corner(args.corner)?;
+    let corner = args.corner;
     let is_rec = matches!(config.damper, DamperModel::Rec(_));
     if args.realtime && !is_rec {
         return Err(HostError::BadValue {
@@ -153,22 +174,16 @@ pub fn plan(args: &SimArgs, run_params: RunParams) -> Result<Plan, HostError> {
             why: "faults are injected into the firmware loop: use `--damper rec`".into(),
         });
     }
-    let bus = match (args.bus.as_str(), args.firmware.as_str()) {
-        ("loopback", "internal") => BusChoice::Loopback,
-        ("loopback", other) => {
+    let bus = match (&args.bus, args.firmware) {
+        (BusArg::Loopback, FirmwareSide::Internal) => BusChoice::Loopback,
+        (BusArg::Loopback, FirmwareSide::External) => {
             return Err(HostError::BadValue {
                 option: "--firmware",
-                why: format!("`{other}`: the loopback bus carries only the in-process firmware (use --bus IFACE for `external`)"),
+                why: "`external`: the loopback bus carries only the in-process firmware (use --bus IFACE for `external`)".into(),
             })
         }
-        (iface, "internal") => BusChoice::CanInternal(iface.to_string()),
-        (iface, "external") => BusChoice::CanExternal(iface.to_string()),
-        (_, other) => {
-            return Err(HostError::BadValue {
-                option: "--firmware",
-                why: format!("`{other}`: expected `internal` or `external`"),
-            })
-        }
+        (BusArg::Can(iface), FirmwareSide::Internal) => BusChoice::CanInternal(iface.clone()),
+        (BusArg::Can(iface), FirmwareSide::External) => BusChoice::CanExternal(iface.clone()),
     };
     if !is_rec && bus != BusChoice::Loopback {
         return Err(HostError::BadValue {
@@ -176,7 +191,7 @@ pub fn plan(args: &SimArgs, run_params: RunParams) -> Result<Plan, HostError> {
             why: "only the REC damper has a firmware and a bus: use `--damper rec`".into(),
         });
     }
-    let command_wait = crate::error::positive_ms("--command-wait-ms", args.command_wait_ms)?;
+    let command_wait = std::time::Duration::from_secs_f64(args.command_wait_ms * 1e-3);
     Ok(Plan {
         config,
         damper_name,
@@ -440,16 +455,16 @@ fn run_passive(
 /// The run's own fields of its `/run/params` document.
 fn sim_fields(args: &SimArgs, params: &RunParams, bus: &str) -> serde_json::Value {
     serde_json::json!({
-        "road": args.road,
+        "road": args.road.letter().to_string(),
         "speed_kmh": args.speed,
         "cycle": args.cycle,
         "duration_s": args.duration,
-        "damper": args.damper,
+        "damper": args.damper.to_string(),
         "controller": args.controller.name(),
-        "corner": args.corner,
+        "corner": args.corner.raw(),
         "seed": args.seed,
         "bus": bus,
-        "firmware": args.firmware,
+        "firmware": args.firmware.to_string(),
         "inject": args.inject.iter().map(ToString::to_string).collect::<Vec<_>>(),
         "tick_s": params.models.sim.tick_s,
     })

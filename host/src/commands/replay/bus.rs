@@ -24,7 +24,7 @@ pub(super) fn rerun(
     verdict: &mut Verdict,
     compare: &mut Compare<'_>,
 ) -> Result<(), HostError> {
-    let wait = crate::error::positive_ms("--wait-ms", args.wait_ms)?;
+    let wait = crate::cli::value::ms(args.wait_ms);
     summary.params_source = format!("the firmware on {iface}");
     let mut bus = CanBus::open(iface)?;
     if args.realtime {

@@ -9,8 +9,10 @@
 //! STAGE_STATUS in; LOAD_COMMAND, FW_STATUS out) for the log's corner, others are ignored.
 
 mod bus;
+mod report;
 mod verdict;
 
+pub use report::command;
 pub use verdict::{signal_diff, Mismatch};
 use verdict::{Compare, Verdict};
 
@@ -604,7 +606,7 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
         }
         n
     };
-    let arg_corner = args.corner.map(crate::error::parse_corner).transpose()?;
+    let arg_corner = args.corner;
     let is_mcap = head[..head_len].starts_with(MCAP_MAGIC);
     if head_len == 0 {
         return Err(bad_log(&args.log, "the file is empty: not a log".into()));
@@ -1107,46 +1109,6 @@ fn verify_streaming(
         verdict.write_into(&mut summary);
         finish(summary, log, started).map(Some)
     })
-}
-
-/// The text report.
-pub fn to_text(s: &ReplaySummary) -> String {
-    let mut out = format!(
-        "{} ({}): {} messages recovered{}, {:.3} s simulated; {} frames in, {} out\n",
-        s.log,
-        s.format,
-        s.messages_recovered,
-        s.truncated
-            .as_ref()
-            .map_or(String::new(), |t| format!(" (truncated: {t})")),
-        s.sim_time_s,
-        s.frames_in,
-        s.frames_out
-    );
-    if s.verified {
-        out.push_str(&format!(
-            "verify with {}: {} ticks, {} frames compared, {} mismatches ({:.0}x real time)\n",
-            s.params_source, s.ticks, s.frames_compared, s.mismatches, s.throughput
-        ));
-        for m in &s.first_mismatches {
-            out.push_str(&format!(
-                "  t = {:.3} s  id {}  logged {}  replayed {}{}\n",
-                m.t_s,
-                m.id,
-                m.logged.as_deref().unwrap_or("(none)"),
-                m.replayed.as_deref().unwrap_or("(none)"),
-                if m.signals.is_empty() {
-                    String::new()
-                } else {
-                    format!("  ({})", m.signals.join("; "))
-                }
-            ));
-        }
-    }
-    if let Some(m) = &s.m4 {
-        out.push_str(&format!("{m}\n"));
-    }
-    out
 }
 
 #[cfg(test)]

@@ -353,14 +353,14 @@ pub fn ride_sweep() -> Result<Ride, HostError> {
     let mut sums: Sums = Default::default();
     for (case, outcome) in cases.iter().zip(outcomes) {
         let s = outcome.map_err(HostError::RunFailed)?;
-        let setup = if case.args.damper == "hydraulic" {
+        let setup = if case.args.damper == crate::commands::sim::DamperChoice::Hydraulic {
             "hydraulic reference"
         } else {
             "REC comfort"
         };
         let key = (
             setup.to_string(),
-            case.args.road.clone(),
+            case.args.road.letter().to_string(),
             case.args.speed.unwrap_or(0.0) as i64,
         );
         let e = sums.entry(key).or_default();

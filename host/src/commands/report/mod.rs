@@ -123,5 +123,5 @@ pub fn command(args: &ReportArgs) -> Result<String, HostError> {
         runs: run_figures.len(),
         wall_time_s: started.elapsed().as_secs_f64(),
     };
-    Ok(crate::commands::sweep::render(&summary, args.json))
+    super::output(&summary, args.json, None)
 }

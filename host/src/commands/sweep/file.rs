@@ -474,7 +474,7 @@ mod tests {
         let indexes: Vec<usize> = s.cases.iter().map(|c| c.index).collect();
         assert_eq!(indexes, [0, 1, 2, 3, 4, 5]);
         // The options reach `recd sim` as given.
-        assert_eq!(s.cases[4].args.road, "C");
+        assert_eq!(s.cases[4].args.road, models::RoadClass::C);
         assert_eq!(s.cases[4].args.speed, Some(20.0));
     }
 
@@ -517,7 +517,9 @@ mod tests {
         let id = |s: &Sweep, road: &str, damper: &str| {
             s.cases
                 .iter()
-                .find(|c| c.args.road == road && c.args.damper == damper)
+                .find(|c| {
+                    c.args.road.letter().to_string() == road && c.args.damper.to_string() == damper
+                })
                 .map(|c| c.id.clone())
                 .expect("case")
         };

@@ -151,7 +151,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
     };
     if let Some((index, why)) = failed.first() {
         return Err(HostError::FailedWithReport {
-            stdout: render(&report, args.json),
+            stdout: super::render(&report, args.json),
             message: format!(
                 "sweep: {} of {} cases failed (first: case {index}: {why}); their rows carry the error",
                 failed.len(),
@@ -165,17 +165,8 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
 /// `recd sweep …` and `recd sweep merge …`: what to print on stdout.
 pub fn command(args: &SweepArgs) -> Result<String, HostError> {
     match &args.action {
-        Some(crate::cli::SweepAction::Merge(m)) => Ok(render(&merge(m)?, m.json)),
-        None => Ok(render(&run(args)?, args.json)),
-    }
-}
-
-/// The report as text or JSON.
-pub fn render<T: serde::Serialize + std::fmt::Display>(report: &T, json: bool) -> String {
-    if json {
-        serde_json::to_string_pretty(report).unwrap_or_default() + "\n"
-    } else {
-        report.to_string()
+        Some(crate::cli::SweepAction::Merge(m)) => super::output(&merge(m)?, m.json, None),
+        None => super::output(&run(args)?, args.json, None),
     }
 }
 

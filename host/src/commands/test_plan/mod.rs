@@ -142,21 +142,17 @@ pub fn run(args: &TestArgs) -> Result<TestReport, HostError> {
 /// `recd test`: what to print on stdout; exit 1 with the report when a check failed.
 pub fn command(args: &TestArgs) -> Result<String, HostError> {
     let report = run(args)?;
-    let text = crate::commands::sweep::render(&report, args.json);
     let first = report
         .steps
         .iter()
         .find_map(|s| s.checks.iter().find(|c| !c.outcome.passed).map(|c| (s, c)));
-    match first {
-        None => Ok(text),
-        Some((s, c)) => Err(HostError::FailedWithReport {
-            stdout: text,
-            message: format!(
-                "recd test {}: {} of {} checks failed; first: step `{}`, check `{}`: measured {}, limit {}",
-                report.plan, report.failed, report.checks, s.name, c.check, c.outcome.measured, c.outcome.limit
-            ),
-        }),
-    }
+    let failure = first.map(|(s, c)| {
+        format!(
+            "recd test {}: {} of {} checks failed; first: step `{}`, check `{}`: measured {}, limit {}",
+            report.plan, report.failed, report.checks, s.name, c.check, c.outcome.measured, c.outcome.limit
+        )
+    });
+    super::output(&report, args.json, failure)
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
