@@ -25,14 +25,23 @@ pub struct Lateness {
     pub max: f64,
 }
 
-/// A fixed-memory latency histogram: 1 µs bins up to 20 ms, then 1 ms bins up to 10 s (a loop
-/// that fell behind, as a stalled emulated guest does, still gets a true median), exact maximum.
-/// Recording is O(1) and never allocates (the bins are allocated once, up front).
+/// A fixed-memory latency histogram on `hdrhistogram`: integer µs, 4 significant digits, so 1 µs
+/// bins up to 32.8 ms and bins never wider than 512 µs up to 10 s (a loop that fell behind, as a
+/// stalled emulated guest does, still gets a true median); one bin for 10 s and beyond, whose
+/// quantile is the maximum; the exact maximum kept apart (to the ns).
+///
+/// Recording is O(1) and never allocates: `Histogram::new_with_bounds` allocates every count up
+/// front (about 1.4 MB) and auto-resize is off. It records as fast as a plain array of 1 µs
+/// bins, within the noise: `cargo run --release -p host --example histogram_speed` times both on
+/// the same seeded lateness mix (a loaded 2-core VM: 9–19 ns per record each, the ratio 0.89 to
+/// 1.10 from build to build and run to run; p50/p99/max under 1 µs; the non-empty bins 0.2 to
+/// 0.5 ms, once per run).
 #[derive(Debug, Clone)]
 pub struct LatencyHistogram {
-    bins: Vec<u64>,
-    count: u64,
-    max_us: f64,
+    hist: hdrhistogram::Histogram<u64>,
+    /// Samples of [`Self::RANGE_US`] or more.
+    over: u64,
+    max_ns: u64,
 }
 
 impl Default for LatencyHistogram {
@@ -42,94 +51,99 @@ impl Default for LatencyHistogram {
 }
 
 impl LatencyHistogram {
-    /// Fine bins (1 µs each, from 0).
-    pub const BINS: usize = 20_000;
-    /// Coarse bins (1 ms each, from [`Self::BINS`] µs to 10 s).
-    pub const COARSE_BINS: usize = 9_980;
-    const COARSE_US: usize = 1000;
+    /// The binned range, µs: 10 s.
+    pub const RANGE_US: u64 = 10_000_000;
+    /// Significant decimal digits: 4 keeps 1 µs bins to 2·10⁴ µs and beyond (to 32,768 µs).
+    const SIGFIG: u8 = 4;
 
     /// Empty.
     pub fn new() -> Self {
         Self {
-            bins: vec![0; Self::BINS + Self::COARSE_BINS + 1],
-            count: 0,
-            max_us: 0.0,
+            hist: hdrhistogram::Histogram::new_with_bounds(1, Self::RANGE_US, Self::SIGFIG)
+                .expect("constant bounds are valid"),
+            over: 0,
+            max_ns: 0,
         }
     }
 
     /// Adds one sample.
     #[inline]
     pub fn record(&mut self, d: std::time::Duration) {
-        self.record_us(d.as_secs_f64() * 1e6);
+        self.record_ns(u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
     }
 
     /// Adds one sample in µs (negative values count as 0).
     #[inline]
     pub fn record_us(&mut self, us: f64) {
-        let us = us.max(0.0);
-        let fine = us as usize;
-        let bin = if fine < Self::BINS {
-            fine
+        // A float-to-int cast saturates (and takes NaN to 0).
+        self.record_ns((us.max(0.0) * 1e3) as u64);
+    }
+
+    #[inline]
+    fn record_ns(&mut self, ns: u64) {
+        self.max_ns = self.max_ns.max(ns);
+        let us = ns / 1000;
+        if us < Self::RANGE_US {
+            // In the range allocated for, so it cannot fail.
+            let _ = self.hist.record(us);
         } else {
-            (Self::BINS + (fine - Self::BINS) / Self::COARSE_US).min(self.bins.len() - 1)
-        };
-        self.bins[bin] += 1;
-        self.count += 1;
-        if us > self.max_us {
-            self.max_us = us;
+            self.over += 1;
         }
     }
 
     /// Samples recorded.
     pub fn count(&self) -> u64 {
-        self.count
+        self.hist.len() + self.over
     }
 
+    fn max_us(&self) -> f64 {
+        self.max_ns as f64 / 1e3
+    }
+
+    /// The centre of the bin holding the sample of rank ⌈q·count⌉ (at least the first), never
+    /// beyond the largest sample; the maximum when that sample is 10 s or more.
     fn quantile(&self, q: f64) -> f64 {
-        let target = ((self.count as f64) * q).ceil().max(1.0) as u64;
-        let mut seen = 0;
-        let last = self.bins.len() - 1;
-        for (i, n) in self.bins.iter().enumerate() {
-            seen += n;
-            if seen >= target {
-                return if i == last {
-                    self.max_us
-                } else if i < Self::BINS {
-                    i as f64 + 0.5
-                } else {
-                    // The bin's centre, never beyond the largest sample.
-                    let start = Self::BINS + (i - Self::BINS) * Self::COARSE_US;
-                    (start as f64 + 0.5 * Self::COARSE_US as f64).min(self.max_us)
-                };
-            }
+        let target = ((self.count() as f64) * q).ceil().max(1.0) as u64;
+        let binned = self.hist.len();
+        if target > binned {
+            return self.max_us();
         }
-        self.max_us
+        // hdrhistogram takes a quantile of its own samples: half a rank below the target, so
+        // that its ⌈q·n⌉ lands on the target whatever the rounding.
+        let v = self
+            .hist
+            .value_at_quantile((target as f64 - 0.5) / binned as f64);
+        let (lo, hi) = (
+            self.hist.lowest_equivalent(v),
+            self.hist.highest_equivalent(v),
+        );
+        ((lo + hi + 1) as f64 / 2.0).min(self.max_us())
     }
 
-    /// The non-empty bins as (bin start µs, samples), in order: what a report draws. Called
-    /// once at the end of a run (it allocates).
+    /// The non-empty bins as (bin start µs, samples), in order: what a report draws (1 µs wide
+    /// to 32.8 ms, then 2, 4, … 512 µs; the last from 10 s holds everything beyond). Called once
+    /// at the end of a run (it allocates).
     pub fn nonzero_bins_us(&self) -> Vec<(f64, u64)> {
-        self.bins
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| **n > 0)
-            .map(|(i, n)| {
-                let start = if i < Self::BINS {
-                    i
-                } else {
-                    Self::BINS + (i - Self::BINS) * Self::COARSE_US
-                };
-                (start as f64, *n)
+        let mut bins: Vec<(f64, u64)> = self
+            .hist
+            .iter_recorded()
+            .map(|v| {
+                let start = self.hist.lowest_equivalent(v.value_iterated_to());
+                (start as f64, v.count_at_value())
             })
-            .collect()
+            .collect();
+        if self.over > 0 {
+            bins.push((Self::RANGE_US as f64, self.over));
+        }
+        bins
     }
 
     /// p50, p99 (bin centres) and the exact maximum, or None with no sample.
     pub fn summary(&self) -> Option<Lateness> {
-        (self.count > 0).then(|| Lateness {
+        (self.count() > 0).then(|| Lateness {
             p50: self.quantile(0.5),
             p99: self.quantile(0.99),
-            max: self.max_us,
+            max: self.max_us(),
         })
     }
 }
@@ -177,7 +191,7 @@ pub struct SimSummary {
     /// Tick lateness (real-time runs), or null.
     pub loop_lateness_us: Option<Lateness>,
     /// Real-time runs: the tick lateness histogram as `[bin start µs, ticks]` for its non-empty
-    /// bins (1 µs wide up to 20 ms, then 1 ms); empty otherwise.
+    /// bins (1 µs wide up to 32.8 ms, then at most 512 µs; one bin from 10 s on); empty otherwise.
     pub loop_lateness_histogram_us: Vec<(f64, u64)>,
     /// CAN bus load generated by the damper's protocol, % of 1 Mbit/s (what a real bus carries:
     /// without the simulation clock).
@@ -298,7 +312,7 @@ mod tests {
         }
         h.record_us(25_000_000.0);
         let s = h.summary().expect("samples");
-        // The 501st of 1001 samples is 250.0 ms (bin 250–251 ms).
+        // The 501st of 1001 samples is 250.0 ms.
         assert!((s.p50 - 250_000.0).abs() <= 1000.0, "{s:?}");
         assert!((s.p99 - 397_000.0).abs() <= 1500.0, "{s:?}");
         assert_eq!(s.max, 25_000_000.0);
@@ -306,5 +320,20 @@ mod tests {
         far.record_us(12_000_000.0);
         far.record_us(13_000_000.0);
         assert_eq!(far.summary().map(|s| s.p50), Some(13_000_000.0));
+    }
+
+    /// 1 µs bins beyond 20 ms (to 32.8 ms), the maximum to the ns, and no quantile above it.
+    #[test]
+    fn histogram_bins_and_maximum() {
+        let mut h = LatencyHistogram::new();
+        h.record(std::time::Duration::from_nanos(30_000_400));
+        h.record_us(30_001.0);
+        assert_eq!(h.nonzero_bins_us(), [(30_000.0, 1), (30_001.0, 1)]);
+        let s = h.summary().expect("samples");
+        assert_eq!((s.p50, s.max), (30_000.5, 30_001.0));
+        let mut one = LatencyHistogram::new();
+        one.record(std::time::Duration::from_nanos(27_300));
+        let s = one.summary().expect("a sample");
+        assert_eq!((s.p50, s.p99, s.max), (27.3, 27.3, 27.3));
     }
 }
