@@ -354,7 +354,7 @@ mod tests {
     /// the tick it stepped (on the sample for the first tick of a run, else on the clock).
     fn lockstep_tick(n: &mut Node, wall_us: u64, k: u64) -> Option<Tick> {
         let c = (k & 0x0F) as u8;
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             assert!(n
                 .on_frame(wall_us, &host(((k / 10) & 0x0F) as u8), 0)
                 .is_none());

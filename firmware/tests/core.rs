@@ -121,7 +121,7 @@ fn foreign_frames_are_ignored() {
     for _ in 0..100 {
         let [v, i] = b.sensors(0.3, 0.2);
         b.step(&[other, junk, junk, v, i]);
-        if b.now_us % 10_000 == 0 {
+        if b.now_us.is_multiple_of(10_000) {
             let h = b.host(WireMode::Comfort, true, false);
             b.step(&[h]);
         }
@@ -205,7 +205,7 @@ fn reset_needs_500_ms_of_quiet() {
     for _ in 0..700 {
         let [v, i] = b.sensors(0.3, 0.2);
         let mut frames = vec![v, i];
-        if b.now_us % 10_000 == 0 {
+        if b.now_us.is_multiple_of(10_000) {
             frames.push(b.host(WireMode::Comfort, true, true));
         }
         b.step(&frames);

@@ -301,12 +301,12 @@ fn corrupted_frame_streams_do_not_crash_the_cortex_m4() {
         for _ in 0..frames {
             k += 1;
             // One frame in ten, and every frame of a 20 ms burst (which faults the firmware).
-            if k % 10 == 0 || (6000..6100).contains(&k) {
+            if k.is_multiple_of(10) || (6000..6100).contains(&k) {
                 let byte = at + 3 + (rng.next() % 8) as usize;
                 flipped[byte] ^= 1 << (rng.next() % 8);
             }
-            if k % 7 == 0 {
-                if k % 14 == 0 {
+            if k.is_multiple_of(7) {
+                if k.is_multiple_of(14) {
                     bad_fields[at..at + 2].copy_from_slice(&0xFFFFu16.to_le_bytes());
                 } else {
                     bad_fields[at + 2] = 9 + (rng.next() % 200) as u8;

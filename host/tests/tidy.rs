@@ -8,22 +8,63 @@ use std::path::{Path, PathBuf};
 const MAX_FN_LINES: usize = 80;
 const MAX_FILE_LINES: usize = 800;
 
-/// (path under host/src, function name or "" for the file, lines today). Every entry is a
-/// command or reader body still waiting to be split into phases (the bench's arm/ramp/profile/
-/// hold, the replay's read/verify/play, the sim's set-up/run/report), or a file holding more
-/// than one concept.
-const ALLOWED: &[(&str, &str, usize)] = &[
-    ("closed_loop.rs", "", 869),
-    ("closed_loop.rs", "new", 81),
-    ("closed_loop.rs", "exchange_can", 126),
-    ("commands/firmware_process.rs", "run", 108),
-    ("commands/replay/mod.rs", "", 1262),
-    ("commands/replay/mod.rs", "run_with", 113),
-    ("commands/replay/mod.rs", "verify_streaming", 106),
-    ("commands/rig_sim.rs", "rig_sim", 122),
-    ("log/mcap_stream.rs", "", 1441),
-    ("log/mcap_stream.rs", "read_items", 103),
-    ("log/mod.rs", "", 826),
+/// (path under host/src, function name or "" for the file, lines today, why it is still long).
+/// Each entry may only shrink; each is work left, and says what it is waiting for.
+const ALLOWED: &[(&str, &str, usize, &str)] = &[
+    (
+        "closed_loop/mod.rs",
+        "new",
+        81,
+        "builds both transports' state in one place; splits with ClosedLoop's 26 fields",
+    ),
+    (
+        "commands/firmware_process.rs",
+        "run",
+        92,
+        "the process's event loop (bus, node, log, signals) in one body",
+    ),
+    (
+        "commands/replay/mod.rs",
+        "",
+        1224,
+        "the MCAP and candump readers beside the replay: they move into the log crate",
+    ),
+    (
+        "commands/replay/mod.rs",
+        "run_with",
+        113,
+        "read, verify and play in one body: the replay's phases as the bench's",
+    ),
+    (
+        "commands/replay/mod.rs",
+        "verify_streaming",
+        106,
+        "the one-pass reader and re-run interleaved for flat memory",
+    ),
+    (
+        "commands/rig_sim.rs",
+        "rig_sim",
+        122,
+        "the rig's real-time and lockstep modes in one loop",
+    ),
+    (
+        "log/mcap_stream.rs",
+        "",
+        1440,
+        "the MCAP writer and the streaming reader in one file: two modules of the log crate",
+    ),
+    (
+        "log/mcap_stream.rs",
+        "read_items",
+        103,
+        "the record parser's one loop over a possibly truncated file",
+    ),
+    (
+        "log/mod.rs",
+        "",
+        825,
+        "the writer thread, the topic table and the ros1 encoders in one file",
+    ),
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -138,7 +179,7 @@ fn host_functions_and_files_stay_small() {
     let mut check = |file: &str, name: &str, lines: usize, limit: usize| {
         let allowed = ALLOWED
             .iter()
-            .position(|(f, n, _)| *f == file && *n == name);
+            .position(|(f, n, _, _)| *f == file && *n == name);
         let what = if name.is_empty() {
             file.to_string()
         } else {
@@ -147,10 +188,10 @@ fn host_functions_and_files_stay_small() {
         match allowed {
             Some(i) => {
                 used[i] = true;
-                if lines > ALLOWED[i].2 {
+                let (_, _, allowed_lines, why) = ALLOWED[i];
+                if lines > allowed_lines {
                     problems.push(format!(
-                        "{what} grew to {lines} lines (allowed: at most {}, and the aim is {limit})",
-                        ALLOWED[i].2
+                        "{what} grew to {lines} lines (allowed: at most {allowed_lines}, since {why}; the aim is {limit})"
                     ));
                 } else if lines <= limit {
                     problems.push(format!(
@@ -176,7 +217,7 @@ fn host_functions_and_files_stay_small() {
             check(&rel, &name, lines, MAX_FN_LINES);
         }
     }
-    for (i, (f, n, _)) in ALLOWED.iter().enumerate() {
+    for (i, (f, n, _, _)) in ALLOWED.iter().enumerate() {
         if !used[i] {
             problems.push(format!("allow-list entry {f} {n} names nothing: remove it"));
         }

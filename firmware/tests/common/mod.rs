@@ -93,7 +93,7 @@ impl Bench {
         // θ advances at π·v/τ_p (τ_p = 18 mm), as on the real damper.
         let theta = (self.now_us as f32) * 1e-6 * core::f32::consts::PI * v_mps / 0.018;
         let [a, b] = self.sensors(v_mps, theta);
-        if self.now_us % 10_000 == 0 {
+        if self.now_us.is_multiple_of(10_000) {
             let h = self.host(WireMode::Comfort, true, false);
             self.step(&[a, b, h])
         } else {

@@ -170,7 +170,7 @@ impl CanBus {
         while start.elapsed() < spin {
             // Yield now and then, so that a peer waiting for this CPU gets it.
             tries += 1;
-            if tries % 8 == 0 {
+            if tries.is_multiple_of(8) {
                 std::thread::yield_now();
             }
             if let Some(ev) = self.read_now()? {

@@ -302,7 +302,7 @@ fn drive(
             crate::realtime::runner::run(options, stop, |ctx| -> Result<(), HostError> {
                 while !ctx.stop_requested() && run.tick()? {
                     let done = run.sim().ticks_done();
-                    if done % 100 == 0 {
+                    if done.is_multiple_of(100) {
                         ctx.report(crate::realtime::runner::Status {
                             ticks: done,
                             deadline_misses: run.deadline_misses(),

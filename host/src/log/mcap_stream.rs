@@ -1133,7 +1133,7 @@ mod tests {
                 assert_eq!(m.log_time, u64::from(k) * 1000 + 5);
                 assert_eq!(m.publish_time, 7);
                 assert_eq!(&m.data[..], &k.to_le_bytes());
-                assert_eq!(m.channel.topic, if k % 3 == 0 { "/b" } else { "/a" });
+                assert_eq!(m.channel.topic, ["/b", "/a", "/a"][k as usize % 3]);
                 assert_eq!(m.channel.schema.as_ref().expect("schema").name, "t/A");
             } else {
                 assert_eq!(m.channel.topic, "/late");

@@ -370,7 +370,7 @@ impl<'o, 'b> BenchLoop<'o, 'b> {
         }
         let rest = encode(&setpoint(0.0, 0.0), self.o.corner, self.ctr_sp.advance());
         self.rig_bus().send_frame(&rest)?;
-        if n % 10 == 0 {
+        if n.is_multiple_of(10) {
             let reset = self.acc.fw_state == Some(WireState::Fault);
             self.damper.send_frame(&self.host.frame(0.0, reset))?;
         }
@@ -396,7 +396,7 @@ impl<'o, 'b> BenchLoop<'o, 'b> {
         let k = n - self.arm_ms;
         let t = k as f64 * 1e-3;
         let t_us = k * 1000;
-        if k % 100 == 0 {
+        if k.is_multiple_of(100) {
             ctx.report(Status {
                 ticks: k,
                 deadline_misses: self.pacing.misses(),
@@ -434,7 +434,7 @@ impl<'o, 'b> BenchLoop<'o, 'b> {
         let sp_frame = encode(&setpoint(z, v), self.o.corner, self.ctr_sp.advance());
         self.send_to_rig(t_us, sp_frame)?;
         self.fb_at_send = self.acc.feedback_frames;
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             let hc_frame = self.host.frame(body_mps, false);
             self.damper.send_frame(&hc_frame)?;
             if let Some(log) = &mut self.log {

@@ -31,8 +31,10 @@
 //! carries the Fault state, or the stage's own short engaged), with its latency from the fault's
 //! onset: the injection time for injected faults, else the first tick that showed the fault.
 
+mod can;
+
+use crate::bus::CanBus;
 use crate::bus::LoopbackBus;
-use crate::bus::{BusEvent, CanBus};
 use crate::devices::inject::{FaultKind, Injection};
 use crate::devices::stage::PowerStage;
 use crate::error::HostError;
@@ -426,7 +428,7 @@ impl ClosedLoop {
     }
 
     fn host_node_frame(&mut self, now_us: u64, sample: &PlantSample) -> Option<Frame> {
-        if self.host_silent || now_us % HOST_PERIOD_US != 0 {
+        if self.host_silent || !now_us.is_multiple_of(HOST_PERIOD_US) {
             return None;
         }
         Some(self.host.frame(sample.state.sprung_velocity_mps, false))
@@ -666,133 +668,6 @@ impl ClosedLoop {
             }
             Transport::Can { .. } => self.exchange_can(now_us, out, sample),
         }
-    }
-
-    fn exchange_can(
-        &mut self,
-        now_us: u64,
-        out: &[Frame],
-        sample: &PlantSample,
-    ) -> Result<(), HostError> {
-        let t0 = Instant::now();
-        let tick_end = self
-            .pacing
-            .as_ref()
-            .map(|p| p.deadline(self.tick + 1, self.tick_us()));
-        let firmware_dead = self.firmware_dead;
-        let started = self.started;
-        // The first tick to a firmware in another process: re-sent until it answers.
-        let resend_first = self.tick == 0 && self.sim_clock;
-        let Transport::Can {
-            host,
-            internal,
-            wait,
-            misses_in_row,
-        } = &mut self.transport
-        else {
-            return Ok(());
-        };
-        for f in out {
-            host.send(f)?;
-        }
-        let resend_first = resend_first && internal.is_none();
-        if let Some((sock, node)) = internal {
-            if !firmware_dead && !out.is_empty() {
-                // Serve the in-process firmware until it has ticked on this tick's frames (in
-                // real time: not past the end of the tick).
-                let deadline = match tick_end {
-                    Some(end) => end.min(Instant::now() + *wait),
-                    None => Instant::now() + *wait,
-                };
-                loop {
-                    let left = deadline.saturating_duration_since(Instant::now());
-                    if left.is_zero() {
-                        break;
-                    }
-                    let wall_us = started.elapsed().as_micros() as u64;
-                    match sock.recv(left)? {
-                        Some(BusEvent::Frame { frame, .. }) => {
-                            if let Some(tick) = node.on_frame(wall_us, &frame, 0) {
-                                for f in &tick.out {
-                                    sock.send(f)?;
-                                }
-                                break;
-                            }
-                        }
-                        Some(BusEvent::Error(e)) => node.firmware_mut().on_bus_error(wall_us, e),
-                        Some(BusEvent::Ignored) => {}
-                        None => break,
-                    }
-                }
-            } else {
-                // A dead firmware's socket still fills up: drain it.
-                while sock.recv(Duration::ZERO)?.is_some() {}
-            }
-        }
-        let wait_now = if *misses_in_row >= MISSES_BEFORE_POLLING {
-            Duration::ZERO
-        } else if let Some(end) = tick_end {
-            // Real time: never wait past the end of this tick (less a margin to integrate).
-            end.saturating_duration_since(Instant::now() + Duration::from_micros(100))
-        } else {
-            *wait
-        };
-        let deadline = Instant::now() + wait_now;
-        let mut resend_at = Instant::now() + FIRST_TICK_RESEND;
-        let mut got_command = false;
-        let mut events: heapless::Vec<(Frame, u64), 32> = heapless::Vec::new();
-        loop {
-            let now = Instant::now();
-            if resend_first && !got_command && now >= resend_at {
-                for f in out {
-                    host.send(f)?;
-                }
-                resend_at = now + FIRST_TICK_RESEND;
-            }
-            let left = deadline.saturating_duration_since(now);
-            let timeout = if got_command || left.is_zero() {
-                Duration::ZERO
-            } else if resend_first {
-                left.min(resend_at.saturating_duration_since(now))
-            } else {
-                left
-            };
-            match host.recv(timeout)? {
-                Some(BusEvent::Frame { frame, received }) => {
-                    // Only this corner's firmware output concerns the host side; other corners'
-                    // traffic and other hosts' frames are not kept.
-                    let kind = Kind::from_id(frame.id, self.corner);
-                    if !matches!(kind, Some(Kind::LoadCommand | Kind::FwStatus)) {
-                        continue;
-                    }
-                    let is_cmd = kind == Some(Kind::LoadCommand);
-                    let rx_ns = received
-                        .duration_since(std::time::UNIX_EPOCH)
-                        .map_or(0, |d| d.as_nanos() as u64);
-                    if events.push((frame, rx_ns)).is_err() {
-                        self.stats.dropped_frames += 1;
-                    }
-                    if is_cmd {
-                        got_command = true;
-                        break;
-                    }
-                }
-                Some(_) => {}
-                None if got_command || left.is_zero() => break,
-                None => {}
-            }
-        }
-        if got_command {
-            *misses_in_row = 0;
-            self.rtt.record(t0.elapsed());
-        } else {
-            *misses_in_row = misses_in_row.saturating_add(1);
-            self.stats.missed_commands += 1;
-        }
-        for (f, rx_ns) in &events {
-            self.host_receive(now_us, f, sample, *rx_ns);
-        }
-        Ok(())
     }
 
     /// Deadline misses so far (cheap: for status reports from the real-time loop).
