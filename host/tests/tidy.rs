@@ -12,18 +12,6 @@ const MAX_FILE_LINES: usize = 800;
 /// Each entry may only shrink; each is work left, and says what it is waiting for.
 const ALLOWED: &[(&str, &str, usize, &str)] = &[
     (
-        "closed_loop/mod.rs",
-        "new",
-        81,
-        "builds both transports' state in one place; splits with ClosedLoop's 26 fields",
-    ),
-    (
-        "commands/firmware_process.rs",
-        "run",
-        92,
-        "the process's event loop (bus, node, log, signals) in one body",
-    ),
-    (
         "commands/replay/mod.rs",
         "",
         1224,
@@ -40,12 +28,6 @@ const ALLOWED: &[(&str, &str, usize, &str)] = &[
         "verify_streaming",
         106,
         "the one-pass reader and re-run interleaved for flat memory",
-    ),
-    (
-        "commands/rig_sim.rs",
-        "rig_sim",
-        122,
-        "the rig's real-time and lockstep modes in one loop",
     ),
     (
         "log/mcap_stream.rs",

@@ -175,6 +175,62 @@ enum Transport {
     },
 }
 
+impl Transport {
+    /// The transport `cfg.bus` names, with its firmware: in process behind the loopback bus, in
+    /// process behind its own SocketCAN socket, or another process on the bus (which refuses the
+    /// injections that act on the firmware itself).
+    fn open(
+        cfg: &ClosedLoopConfig,
+        injections: &[Injection],
+        fw_cfg: firmware::Config,
+        tick_us: u64,
+    ) -> Result<Self, HostError> {
+        Ok(match &cfg.bus {
+            BusChoice::Loopback => Transport::Loopback {
+                bus: Box::new(LoopbackBus::new()),
+                fw: Box::new(Firmware::new(fw_cfg)),
+            },
+            BusChoice::CanInternal(iface) | BusChoice::CanExternal(iface) => {
+                let external = matches!(cfg.bus, BusChoice::CanExternal(_));
+                if external {
+                    if let Some(i) = injections
+                        .iter()
+                        .find(|i| matches!(i.kind, FaultKind::FirmwareSilent | FaultKind::BusOff))
+                    {
+                        return Err(HostError::BadValue {
+                        option: "--inject",
+                        why: format!(
+                            "`{}` acts on the firmware, which runs in another process with --firmware external (stop that process instead)",
+                            i.kind.name()
+                        ),
+                    });
+                    }
+                }
+                let mut host = CanBus::open(iface)?;
+                if !cfg.realtime {
+                    host.set_spin(crate::bus::LOCKSTEP_SPIN);
+                }
+                let internal = if external {
+                    None
+                } else {
+                    // The in-process firmware never falls back to its own clock (lockstep: the
+                    // clock frame is its clock; real time: the samples are), and never loses
+                    // its host, which is this process.
+                    let hour_us = 3_600_000_000;
+                    let node = Node::new(Firmware::new(fw_cfg), tick_us, hour_us, hour_us);
+                    Some((CanBus::open(iface)?, Box::new(node)))
+                };
+                Transport::Can {
+                    host,
+                    internal,
+                    wait: cfg.command_wait,
+                    misses_in_row: 0,
+                }
+            }
+        })
+    }
+}
+
 /// Lockstep: how long, by default, a host waits (wall time) for a tick's LOAD_COMMAND before the
 /// tick counts as missed, ms (`--command-wait-ms`; also `replay --wait-ms` and `rig-sim`'s
 /// stage). Longer than any stall of a loaded CI machine or an emulated guest (hundreds of ms
@@ -275,54 +331,12 @@ const MISSES_BEFORE_POLLING: u32 = 3;
 
 impl ClosedLoop {
     /// Sets up the run (opens the CAN sockets for a SocketCAN transport).
-    pub fn new(cfg: ClosedLoopConfig) -> Result<Self, HostError> {
-        let mut injections = cfg.injections;
+    pub fn new(mut cfg: ClosedLoopConfig) -> Result<Self, HostError> {
+        let mut injections = std::mem::take(&mut cfg.injections);
         injections.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
         let fw_cfg = cfg.params.firmware_config(cfg.corner);
         let tick_us = (cfg.sim.params.sim.tick_s * 1e6).round() as u64;
-        let transport = match &cfg.bus {
-            BusChoice::Loopback => Transport::Loopback {
-                bus: Box::new(LoopbackBus::new()),
-                fw: Box::new(Firmware::new(fw_cfg)),
-            },
-            BusChoice::CanInternal(iface) | BusChoice::CanExternal(iface) => {
-                let external = matches!(cfg.bus, BusChoice::CanExternal(_));
-                if external {
-                    if let Some(i) = injections
-                        .iter()
-                        .find(|i| matches!(i.kind, FaultKind::FirmwareSilent | FaultKind::BusOff))
-                    {
-                        return Err(HostError::BadValue {
-                            option: "--inject",
-                            why: format!(
-                                "`{}` acts on the firmware, which runs in another process with --firmware external (stop that process instead)",
-                                i.kind.name()
-                            ),
-                        });
-                    }
-                }
-                let mut host = CanBus::open(iface)?;
-                if !cfg.realtime {
-                    host.set_spin(crate::bus::LOCKSTEP_SPIN);
-                }
-                let internal = if external {
-                    None
-                } else {
-                    // The in-process firmware never falls back to its own clock (lockstep: the
-                    // clock frame is its clock; real time: the samples are), and never loses
-                    // its host, which is this process.
-                    let hour_us = 3_600_000_000;
-                    let node = Node::new(Firmware::new(fw_cfg), tick_us, hour_us, hour_us);
-                    Some((CanBus::open(iface)?, Box::new(node)))
-                };
-                Transport::Can {
-                    host,
-                    internal,
-                    wait: cfg.command_wait,
-                    misses_in_row: 0,
-                }
-            }
-        };
+        let transport = Transport::open(&cfg, &injections, fw_cfg, tick_us)?;
         Ok(Self {
             sim: Simulation::new(cfg.sim),
             stage: PowerStage::new(cfg.params.stage_params(), cfg.corner),

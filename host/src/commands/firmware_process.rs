@@ -160,6 +160,30 @@ fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>,
     Ok(log)
 }
 
+/// Logs the state transitions the firmware made since `logged` of them were logged (its trace
+/// keeps the last few: a burst longer than the trace loses its oldest).
+fn log_transitions(log: &mut LogSink, fw: &Firmware, logged: &mut u32) {
+    let total = fw.total_transitions();
+    if total == *logged {
+        return;
+    }
+    let new = (total - *logged) as usize;
+    let trace: Vec<_> = fw.transitions().copied().collect();
+    for t in trace.iter().skip(trace.len().saturating_sub(new)) {
+        let faults = match t.reason {
+            firmware::safety::Event::Fault(f) => f.bits(),
+            _ => 0,
+        };
+        log.push(Record::StateChange {
+            t_us: t.time_us,
+            from: t.from as u8,
+            to: t.to as u8,
+            faults,
+        });
+    }
+    *logged = total;
+}
+
 /// Runs until SIGINT/SIGTERM.
 pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let params = RunParams::load(args.params.as_deref())?;
@@ -217,25 +241,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             }
         }
         if let Some(log) = &mut log {
-            let fw = node.firmware();
-            let total = fw.total_transitions();
-            if total != logged_transitions {
-                let new = (total - logged_transitions) as usize;
-                let trace: Vec<_> = fw.transitions().copied().collect();
-                for t in trace.iter().skip(trace.len().saturating_sub(new)) {
-                    let faults = match t.reason {
-                        firmware::safety::Event::Fault(f) => f.bits(),
-                        _ => 0,
-                    };
-                    log.push(Record::StateChange {
-                        t_us: t.time_us,
-                        from: t.from as u8,
-                        to: t.to as u8,
-                        faults,
-                    });
-                }
-                logged_transitions = total;
-            }
+            log_transitions(log, node.firmware(), &mut logged_transitions);
         }
         if args.once && node.ending().is_some() {
             break;

@@ -122,22 +122,7 @@ enum RigClock {
 pub fn rig_sim(o: &RigSimOptions) -> Result<String, HostError> {
     let (damper, rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
     let stop = crate::realtime::runner::stop_on_signals()?;
-    let mut sim = RigSim {
-        damper,
-        rig,
-        corner: o.corner,
-        stage: PowerStage::new(o.params.stage_params(), o.corner),
-        kin: KinematicRig::new(o.params.models.rec, 4),
-        z_m: 0.0,
-        sample: PlantSample::default(),
-        setpoint_m: None,
-        ctr_fb: AliveCounter::default(),
-        ctr_clock: AliveCounter::default(),
-        ticks: 0,
-        misses_in_row: 0,
-        last_clock_us: None,
-        params: o.params,
-    };
+    let mut sim = RigSim::new(o, damper, rig);
     let mut clock = RigClock::Idle;
     eprintln!(
         "recd rig-sim: damper bus {}, rig bus {}: ready",
@@ -145,101 +130,137 @@ pub fn rig_sim(o: &RigSimOptions) -> Result<String, HostError> {
         o.rig_bus.as_deref().unwrap_or(&o.bus)
     );
     while !stop.load(Ordering::Relaxed) {
-        let lockstep = matches!(clock, RigClock::Simulation { .. });
-        let spin = if lockstep {
+        let message = sim.receive(clock)?;
+        clock = sim.step(clock, message, o)?;
+    }
+    Ok(format!("recd rig-sim: {} rig ticks\n", sim.ticks))
+}
+
+impl RigSim {
+    /// A rig at rest on the given buses.
+    fn new(o: &RigSimOptions, damper: CanBus, rig: Option<CanBus>) -> Self {
+        Self {
+            damper,
+            rig,
+            corner: o.corner,
+            stage: PowerStage::new(o.params.stage_params(), o.corner),
+            kin: KinematicRig::new(o.params.models.rec, 4),
+            z_m: 0.0,
+            sample: PlantSample::default(),
+            setpoint_m: None,
+            ctr_fb: AliveCounter::default(),
+            ctr_clock: AliveCounter::default(),
+            ticks: 0,
+            misses_in_row: 0,
+            last_clock_us: None,
+            params: o.params,
+        }
+    }
+
+    /// Waits (at most 1 ms at a time, to notice a signal) for the rig bus and returns what came
+    /// there, after taking in the damper bus; a rig sharing the damper's bus hands its
+    /// LOAD_COMMANDs to the stage here.
+    fn receive(&mut self, clock: RigClock) -> Result<Option<Message>, HostError> {
+        let spin = if matches!(clock, RigClock::Simulation { .. }) {
             crate::bus::LOCKSTEP_SPIN
         } else {
             Duration::ZERO
         };
-        sim.damper.set_spin(spin);
-        if let Some(r) = &mut sim.rig {
+        self.damper.set_spin(spin);
+        if let Some(r) = &mut self.rig {
             r.set_spin(spin);
         }
-        // Wait (at most 1 ms at a time, to notice a signal) for the rig bus.
         let wait = match clock {
             RigClock::Setpoints { last } => (last + OWN_TICK)
                 .saturating_duration_since(Instant::now())
                 .min(Duration::from_millis(1)),
             _ => Duration::from_millis(1),
         };
-        let event = sim.rig.as_mut().unwrap_or(&mut sim.damper).recv(wait)?;
-        if sim.rig.is_some() {
-            sim.take_damper_frames()?;
+        let event = self.rig.as_mut().unwrap_or(&mut self.damper).recv(wait)?;
+        if self.rig.is_some() {
+            self.take_damper_frames()?;
         }
         let frame = match event {
             Some(BusEvent::Frame { frame, .. }) => Some(frame),
             _ => None,
         };
-        // A rig sharing the damper's bus: the LOAD_COMMANDs come this way.
-        if let (None, Some(f)) = (&sim.rig, &frame) {
-            let now_us = sim.ticks * 1000;
-            sim.stage_frame(f, now_us);
+        if let (None, Some(f)) = (&self.rig, &frame) {
+            let now_us = self.ticks * 1000;
+            self.stage_frame(f, now_us);
         }
-        let message = frame
-            .and_then(|f| decode(&f, o.corner).ok())
-            .map(|d| d.message);
-        match (clock, message) {
+        Ok(frame
+            .and_then(|f| decode(&f, self.corner).ok())
+            .map(|d| d.message))
+    }
+
+    /// The rig's clock after `message` (or none) in `clock`: one `match` on the two, ticking the
+    /// rig where the clock says so.
+    fn step(
+        &mut self,
+        clock: RigClock,
+        message: Option<Message>,
+        o: &RigSimOptions,
+    ) -> Result<RigClock, HostError> {
+        let lockstep = matches!(clock, RigClock::Simulation { .. });
+        let setpoints = || RigClock::Setpoints {
+            last: Instant::now(),
+        };
+        Ok(match (clock, message) {
             (_, Some(Message::SimClock(c))) if c.end => {
                 if lockstep {
-                    let end = sim_clock_frame(o.corner, &mut sim.ctr_clock, c.time_us, true);
-                    sim.damper.send(&end)?;
+                    let end = sim_clock_frame(o.corner, &mut self.ctr_clock, c.time_us, true);
+                    self.damper.send(&end)?;
                 }
-                clock = RigClock::Idle;
+                RigClock::Idle
             }
             (_, Some(Message::SimClock(c))) => {
                 // A new lockstep run starts from rest with a fresh stage, as a power cycle does,
                 // so that it does not depend on what ran before.
-                let new_run = !lockstep || sim.last_clock_us.is_some_and(|t| c.time_us < t);
+                let new_run = !lockstep || self.last_clock_us.is_some_and(|t| c.time_us < t);
                 if new_run {
-                    sim.power_cycle();
+                    self.power_cycle();
                 }
-                clock = RigClock::Simulation {
+                self.lockstep_tick(c.time_us, o.command_wait)?;
+                RigClock::Simulation {
                     last: Instant::now(),
-                };
-                sim.lockstep_tick(c.time_us, o.command_wait)?;
+                }
             }
             (RigClock::Simulation { .. }, Some(Message::RigSetpoint(sp))) => {
-                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
+                self.setpoint_m = Some(f64::from(sp.displacement_m()));
+                clock
             }
             (RigClock::Simulation { last }, _) if last.elapsed() > o.host_lost => {
                 tracing::warn!(
                     "no SIM_CLOCK from the bench for {:.1} s: lockstep ended",
                     o.host_lost.as_secs_f64()
                 );
-                clock = RigClock::Idle;
+                RigClock::Idle
             }
-            (RigClock::Simulation { .. }, _) => {}
+            (RigClock::Simulation { .. }, _) => clock,
             // The first setpoint: a lockstep bench follows it with its clock at once, a real-time
             // bench with the next setpoint a tick later.
             (RigClock::Idle, Some(Message::RigSetpoint(sp))) => {
-                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
-                clock = RigClock::Deciding {
+                self.setpoint_m = Some(f64::from(sp.displacement_m()));
+                RigClock::Deciding {
                     since: Instant::now(),
-                };
+                }
             }
             (_, Some(Message::RigSetpoint(sp))) => {
-                sim.setpoint_m = Some(f64::from(sp.displacement_m()));
-                sim.realtime_tick()?;
-                clock = RigClock::Setpoints {
-                    last: Instant::now(),
-                };
+                self.setpoint_m = Some(f64::from(sp.displacement_m()));
+                self.realtime_tick()?;
+                setpoints()
             }
             (RigClock::Setpoints { last: since }, _) if since.elapsed() >= OWN_TICK => {
-                sim.realtime_tick()?;
-                clock = RigClock::Setpoints {
-                    last: Instant::now(),
-                };
+                self.realtime_tick()?;
+                setpoints()
             }
             (RigClock::Deciding { since }, _) if since.elapsed() >= DECIDE => {
-                sim.realtime_tick()?;
-                clock = RigClock::Setpoints {
-                    last: Instant::now(),
-                };
+                self.realtime_tick()?;
+                setpoints()
             }
-            _ => {}
-        }
+            _ => clock,
+        })
     }
-    Ok(format!("recd rig-sim: {} rig ticks\n", sim.ticks))
 }
 
 impl RigSim {
