@@ -60,6 +60,26 @@ impl QuarterCarParams {
         let two_pi = 2.0 * core::f64::consts::PI;
         (w1 / two_pi, w2 / two_pi)
     }
+
+    /// Body transmissibility `|z_s/z_r|` at `f_hz` with linear damping `damping_ns_per_m` (the
+    /// paper's Fig. 15): the 2-DoF quarter car's
+    /// `H(s) = k_t·(c·s + k_s) / ((m_s s² + c s + k_s)(m_u s² + c s + k_s + k_t) − (c s + k_s)²)`
+    /// at `s = jω`.
+    pub fn body_transmissibility(&self, damping_ns_per_m: f64, f_hz: f64) -> f64 {
+        let w = 2.0 * core::f64::consts::PI * f_hz;
+        let c = damping_ns_per_m;
+        let (ms, mu) = (self.sprung_mass_kg, self.unsprung_mass_kg);
+        let (ks, kt) = (self.spring_stiffness_n_per_m, self.tyre_stiffness_n_per_m);
+        // Complex numbers as (re, im).
+        let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+        let coupling = (ks, c * w);
+        let body = (ks - ms * w * w, c * w);
+        let wheel = (ks + kt - mu * w * w, c * w);
+        let (p, c2) = (mul(body, wheel), mul(coupling, coupling));
+        let den = (p.0 - c2.0, p.1 - c2.1);
+        let num = (kt * coupling.0, kt * coupling.1);
+        num.0.hypot(num.1) / den.0.hypot(den.1)
+    }
 }
 
 #[cfg(test)]
@@ -72,6 +92,22 @@ mod tests {
         let (body, wheel) = QuarterCarParams::default().natural_frequencies_hz();
         assert!((body - 1.21).abs() < 0.01, "{body}");
         assert!((wheel - 11.5).abs() < 0.1, "{wheel}");
+    }
+
+    /// Three limits of the transmissibility that need no code to work out: the body follows a
+    /// slow road (|H| → 1); undamped, it is unbounded at the body mode; with the damper locked
+    /// (c → ∞) the car is one mass `m_s + m_u` on the tyre, `|H| = k_t/|k_t − (m_s + m_u)ω²|`.
+    #[test]
+    fn transmissibility_limits() {
+        let q = QuarterCarParams::default();
+        assert!((q.body_transmissibility(1500.0, 1e-4) - 1.0).abs() < 1e-6);
+        let (body_hz, _) = q.natural_frequencies_hz();
+        assert!(q.body_transmissibility(0.0, body_hz) > 1e6);
+        let w = 2.0 * core::f64::consts::PI * 3.0;
+        let locked = q.tyre_stiffness_n_per_m
+            / (q.tyre_stiffness_n_per_m - (q.sprung_mass_kg + q.unsprung_mass_kg) * w * w).abs();
+        let h = q.body_transmissibility(1e12, 3.0);
+        assert!((h / locked - 1.0).abs() < 1e-6, "{h} vs {locked}");
     }
 
     #[test]

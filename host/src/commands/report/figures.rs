@@ -447,27 +447,6 @@ pub fn piston_speed(ride: &Ride) -> Figure {
     }
 }
 
-/// |z_s/z_r| at `f_hz` for linear damping `c`: the 2-DoF quarter car
-/// `H = k_t·(c·s + k_s) / ((m_s s² + c s + k_s)(m_u s² + c s + k_s + k_t) − (c s + k_s)²)`.
-pub fn body_transfer(q: &models::quarter_car::QuarterCarParams, c: f64, f_hz: f64) -> f64 {
-    let w = 2.0 * std::f64::consts::PI * f_hz;
-    // Complex numbers as (re, im) with s = jω.
-    let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
-    let a = (q.spring_stiffness_n_per_m, c * w);
-    let body = (q.spring_stiffness_n_per_m - q.sprung_mass_kg * w * w, c * w);
-    let wheel = (
-        q.spring_stiffness_n_per_m + q.tyre_stiffness_n_per_m - q.unsprung_mass_kg * w * w,
-        c * w,
-    );
-    let (p, a2) = (mul(body, wheel), mul(a, a));
-    let den = (p.0 - a2.0, p.1 - a2.1);
-    let num = (
-        q.tyre_stiffness_n_per_m * a.0,
-        q.tyre_stiffness_n_per_m * a.1,
-    );
-    (num.0.hypot(num.1)) / den.0.hypot(den.1)
-}
-
 /// Fig. 15.
 pub fn body_transfer_function(p: &RunParams) -> Figure {
     let q = p.models.quarter_car;
@@ -478,7 +457,7 @@ pub fn body_transfer_function(p: &RunParams) -> Figure {
             let pts = (0..=400)
                 .map(|k| {
                     let f = 0.1 * 10f64.powf(f64::from(k) / 400.0 * 2.5);
-                    (f, body_transfer(&q, c, f))
+                    (f, q.body_transmissibility(c, f))
                 })
                 .collect();
             line(&format!("c = {c} N·s/m"), pts)
