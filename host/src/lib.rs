@@ -16,6 +16,7 @@ pub mod params;
 pub mod progress;
 pub mod realtime;
 pub mod summary;
+pub mod toml_file;
 
 use cli::{Cli, Command};
 use error::HostError;

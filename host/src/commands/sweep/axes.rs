@@ -54,30 +54,7 @@ pub(super) struct Level {
     pub(super) settings: Vec<Setting>,
 }
 
-/// Where an error is: the sweep file's line and key.
-pub(super) struct At<'a> {
-    pub(super) path: &'a Path,
-    pub(super) text: &'a str,
-}
-
-impl At<'_> {
-    pub(super) fn line(&self, offset: usize) -> usize {
-        self.text[..offset.min(self.text.len())]
-            .bytes()
-            .filter(|&b| b == b'\n')
-            .count()
-            + 1
-    }
-
-    pub(super) fn err(&self, line: usize, key: &str, why: impl Into<String>) -> HostError {
-        HostError::Sweep {
-            path: self.path.to_path_buf(),
-            line,
-            key: key.to_string(),
-            why: why.into(),
-        }
-    }
-}
+pub(super) use crate::toml_file::At;
 
 /// The setting columns: each axis key (a zipped axis: its label, then the keys it sets), in
 /// axis order, without repeats.

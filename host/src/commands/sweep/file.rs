@@ -119,9 +119,8 @@ pub fn load(path: &Path) -> Result<Sweep, HostError> {
 
 /// [`load`] on a file's text.
 pub fn parse(path: &Path, text: &str) -> Result<Sweep, HostError> {
-    let at = At { path, text };
-    let raw: RawFile = toml::from_str(text)
-        .map_err(|e| at.err(e.span().map_or(0, |s| at.line(s.start)), "", e.message()))?;
+    let at = At::new(path, text, crate::toml_file::Kind::Sweep);
+    let raw: RawFile = at.parse()?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let base = match &raw.sweep.params {
         Some(p) => RunParams::load(Some(&dir.join(p.get_ref())))?,

@@ -169,29 +169,7 @@ struct Header {
     name: Option<String>,
 }
 
-struct At<'a> {
-    path: &'a Path,
-    text: &'a str,
-}
-
-impl At<'_> {
-    fn line(&self, offset: usize) -> usize {
-        self.text[..offset.min(self.text.len())]
-            .bytes()
-            .filter(|&b| b == b'\n')
-            .count()
-            + 1
-    }
-
-    fn err(&self, line: usize, key: &str, why: impl Into<String>) -> HostError {
-        HostError::Plan {
-            path: self.path.to_path_buf(),
-            line,
-            key: key.to_string(),
-            why: why.into(),
-        }
-    }
-}
+use crate::toml_file::At;
 
 /// Reads and checks a plan.
 pub fn load(path: &Path) -> Result<Plan, HostError> {
@@ -204,9 +182,8 @@ pub fn load(path: &Path) -> Result<Plan, HostError> {
 
 /// [`load`] on a file's text.
 pub fn parse(path: &Path, text: &str) -> Result<Plan, HostError> {
-    let at = At { path, text };
-    let raw: RawPlan = toml::from_str(text)
-        .map_err(|e| at.err(e.span().map_or(0, |s| at.line(s.start)), "", e.message()))?;
+    let at = At::new(path, text, crate::toml_file::Kind::Plan);
+    let raw: RawPlan = at.parse()?;
     if raw.step.is_empty() {
         return Err(at.err(1, "step", "the plan has no [[step]]"));
     }
