@@ -96,6 +96,24 @@ pub enum HostError {
     },
 }
 
+impl From<recd_log::LogError> for HostError {
+    /// A log file that cannot be opened or read, or a malformed candump log, is bad input (exit
+    /// 2); a writer that fails during the run fails the run (exit 1).
+    fn from(e: recd_log::LogError) -> Self {
+        use recd_log::LogError;
+        match e {
+            LogError::Io { path, source } => HostError::Io { path, source },
+            e @ LogError::Candump { .. } => HostError::BadValue {
+                option: "LOG",
+                why: e.to_string(),
+            },
+            e @ (LogError::McapWrite { .. } | LogError::Writer(_)) => {
+                HostError::RunFailed(e.to_string())
+            }
+        }
+    }
+}
+
 impl HostError {
     /// The process exit status for this error.
     pub fn exit_code(&self) -> i32 {

@@ -11,7 +11,9 @@ pub mod closed_loop;
 pub mod commands;
 pub mod devices;
 pub mod error;
-pub mod log;
+/// The run-log format (its own crate, `recd-log`: a contract the simulator, firmware process,
+/// bench, replay and outside readers share).
+pub use recd_log as log;
 pub mod params;
 pub mod progress;
 pub mod realtime;

@@ -57,7 +57,7 @@ fn json(o: &Output) -> serde_json::Value {
 
 /// A golden vector's frame, read with the host's candump reader (the one `recd replay` uses).
 fn parse_candump(line: &str) -> Frame {
-    host::commands::replay::parse_candump_line(line)
+    host::log::candump::parse_line(line)
         .unwrap_or_else(|e| panic!("{line}: {e}"))
         .1
 }

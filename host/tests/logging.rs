@@ -160,7 +160,7 @@ fn ten_minute_nedc_log_replays_and_is_readable_by_others() {
     let text = std::fs::read_to_string(&candump).expect("read");
     let mut n = 0;
     for (line, py_line) in text.lines().zip(py.lines()) {
-        let (t, f) = host::commands::replay::parse_candump_line(line).expect("recd parses");
+        let (t, f) = host::log::candump::parse_line(line).expect("recd parses");
         let ours = format!(
             "{t} {:03X} {}",
             f.id.raw(),
@@ -351,7 +351,7 @@ fn verifying_nothing_fails() {
             false,
         );
         let f = firmware::protocol::encode(&hc, corner, k);
-        host::log::candump_line(&mut lines, u64::from(k) * 10_000_000, "vcan0", &f);
+        host::log::candump::write_line(&mut lines, u64::from(k) * 10_000_000, "vcan0", &f);
     }
     let host_only = d.join("host-only.log");
     std::fs::write(&host_only, lines).expect("write");

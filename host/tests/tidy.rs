@@ -1,4 +1,5 @@
-//! Tidy (as rust-analyzer's): `host/src` stays a house one can find one's way in. A non-test
+//! Tidy (as rust-analyzer's): `host/src` and the log crate's `host/log/src` stay a house one can
+//! find one's way in. A non-test
 //! function longer than 80 lines or a file longer than 800 fails, unless the allow-list below
 //! names it; an allowed one may shrink but never grow past its recorded size, and an entry that
 //! no longer needs its exception must be removed (so the list only gets shorter).
@@ -8,29 +9,28 @@ use std::path::{Path, PathBuf};
 const MAX_FN_LINES: usize = 80;
 const MAX_FILE_LINES: usize = 800;
 
-/// (path under host/src, function name or "" for the file, lines today). Every entry is a
+/// (path under host/, function name or "" for the file, lines today). Every entry is a
 /// command or reader body still waiting to be split into phases (the bench's arm/ramp/profile/
 /// hold, the replay's read/verify/play, the sim's set-up/run/report), or a file holding more
 /// than one concept.
 const ALLOWED: &[(&str, &str, usize)] = &[
-    ("closed_loop.rs", "", 869),
-    ("closed_loop.rs", "new", 81),
-    ("closed_loop.rs", "exchange_can", 126),
-    ("commands/bench.rs", "", 949),
-    ("commands/bench.rs", "bench_on", 370),
-    ("commands/firmware_process.rs", "run", 108),
-    ("commands/replay/mod.rs", "", 1262),
-    ("commands/replay/mod.rs", "run_with", 113),
-    ("commands/replay/mod.rs", "verify_streaming", 106),
-    ("commands/rig_sim.rs", "rig_sim", 122),
-    ("lib.rs", "run_command", 146),
-    ("log/mcap_stream.rs", "", 1441),
-    ("log/mcap_stream.rs", "read_items", 103),
-    ("log/mod.rs", "", 826),
+    ("log/src/mcap_stream.rs", "", 1440),
+    ("log/src/mcap_stream.rs", "read_items", 103),
+    ("src/closed_loop.rs", "", 869),
+    ("src/closed_loop.rs", "new", 81),
+    ("src/closed_loop.rs", "exchange_can", 126),
+    ("src/commands/bench.rs", "", 949),
+    ("src/commands/bench.rs", "bench_on", 370),
+    ("src/commands/firmware_process.rs", "run", 108),
+    ("src/commands/replay/mod.rs", "", 1174),
+    ("src/commands/replay/mod.rs", "run_with", 113),
+    ("src/commands/replay/mod.rs", "verify_streaming", 106),
+    ("src/commands/rig_sim.rs", "rig_sim", 122),
+    ("src/lib.rs", "run_command", 146),
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).expect("host/src") {
+    for entry in std::fs::read_dir(dir).expect("a source folder") {
         let path = entry.expect("entry").path();
         if path.is_dir() {
             rust_files(&path, out);
@@ -132,9 +132,15 @@ fn functions(text: &str) -> Vec<(String, usize)> {
 
 #[test]
 fn host_functions_and_files_stay_small() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    rust_files(&root, &mut files);
+    for dir in ["src", "log/src"] {
+        rust_files(&root.join(dir), &mut files);
+    }
+    assert!(
+        files.iter().any(|f| f.ends_with("log/src/lib.rs")),
+        "the log crate is walked"
+    );
     files.sort();
     let mut problems = Vec::new();
     let mut used = vec![false; ALLOWED.len()];
@@ -169,8 +175,8 @@ fn host_functions_and_files_stay_small() {
     };
     for path in &files {
         let rel = path
-            .strip_prefix(&root)
-            .expect("under src")
+            .strip_prefix(root)
+            .expect("under host/")
             .to_string_lossy()
             .replace('\\', "/");
         let text = std::fs::read_to_string(path).expect("read");

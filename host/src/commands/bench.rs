@@ -536,7 +536,7 @@ pub fn bench_on<'a>(
             "corner": corner.raw(),
             "seed": o.seed,
         });
-        log.run_params("bench", &o.params, fields);
+        log.run_params("bench", &o.params.to_toml(), fields);
     }
     // The quarter car of a HIL run: in the loop until the last ramp, which brings the rig back
     // to centre on its own.

@@ -160,7 +160,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
             "host_lost_ms": args.host_lost_ms,
             "once": args.once,
         });
-        log.run_params("firmware", &params, fields);
+        log.run_params("firmware", &params.to_toml(), fields);
     }
     let mut logged_transitions = 0u32;
     let stop = crate::realtime::runner::stop_on_signals()?;

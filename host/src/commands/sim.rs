@@ -332,7 +332,8 @@ fn start_log(
         },
     )?;
     if let Some(log) = &mut log {
-        log.run_params("sim", run_params, sim_fields(args, run_params, bus_name));
+        let fields = sim_fields(args, run_params, bus_name);
+        log.run_params("sim", &run_params.to_toml(), fields);
     }
     Ok(log)
 }

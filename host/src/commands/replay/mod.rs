@@ -17,11 +17,11 @@ use verdict::{Compare, Verdict};
 use crate::cli::ReplayArgs;
 use crate::error::HostError;
 use crate::log::mcap_stream::Event;
-use crate::log::{ros1, Backpressure, Dir, LogSink};
+use crate::log::{ros1, topics, Backpressure, Dir, LogSink};
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
 use firmware::protocol::Kind;
-use firmware::{CanId, Corner, Firmware, Frame};
+use firmware::{Corner, Firmware, Frame};
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -66,52 +66,6 @@ fn bad_log(path: &Path, why: String) -> HostError {
     }
 }
 
-/// Parses one `candump -l` line: `(SECONDS.MICROS) IFACE ID#HEX`; returns (µs, frame).
-pub fn parse_candump_line(line: &str) -> Result<(u64, Frame), String> {
-    let mut parts = line.split_whitespace();
-    let ts = parts.next().ok_or("empty line")?;
-    let _iface = parts.next().ok_or("no interface")?;
-    let body = parts.next().ok_or("no frame")?;
-    let ts = ts
-        .strip_prefix('(')
-        .and_then(|t| t.strip_suffix(')'))
-        .ok_or_else(|| format!("timestamp `{ts}` is not `(SECONDS.MICROS)`"))?;
-    let (secs, micros) = ts
-        .split_once('.')
-        .ok_or_else(|| format!("timestamp `{ts}` has no fraction"))?;
-    let secs: u64 = secs
-        .parse()
-        .map_err(|_| format!("timestamp `{ts}`: bad seconds"))?;
-    if micros.len() != 6 || !micros.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(format!(
-            "timestamp `{ts}`: expected six digits of microseconds"
-        ));
-    }
-    let micros: u64 = micros
-        .parse()
-        .map_err(|_| format!("timestamp `{ts}`: bad microseconds"))?;
-    let (id, data) = body
-        .split_once('#')
-        .ok_or_else(|| format!("`{body}` is not ID#DATA"))?;
-    if id.len() != 3 {
-        return Err(format!(
-            "identifier `{id}`: only 11-bit (3 hex digit) identifiers are used"
-        ));
-    }
-    let id = u16::from_str_radix(id, 16).map_err(|_| format!("identifier `{id}` is not hex"))?;
-    let id = CanId::new(id).ok_or_else(|| format!("identifier {id:X} is not 11-bit"))?;
-    if data.len() % 2 != 0 || data.len() > 16 {
-        return Err(format!("data `{data}` is not 0–8 hex bytes"));
-    }
-    let mut bytes = [0u8; 8];
-    for i in 0..data.len() / 2 {
-        bytes[i] = u8::from_str_radix(&data[2 * i..2 * i + 2], 16)
-            .map_err(|_| format!("data `{data}` is not hex"))?;
-    }
-    let frame = Frame::new(id, &bytes[..data.len() / 2]).ok_or("frame too long")?;
-    Ok((secs * 1_000_000 + micros, frame))
-}
-
 fn direction(frame: &Frame, corner: Corner) -> Option<Dir> {
     match Kind::from_id(frame.id, corner)? {
         k if k.firmware_input() => Some(Dir::HostToFirmware),
@@ -126,16 +80,7 @@ pub fn read_candump(
     text: &str,
     corner: Option<Corner>,
 ) -> Result<(LogContents, Corner), HostError> {
-    let mut raw = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() {
-            continue;
-        }
-        let (t, f) = parse_candump_line(line)
-            .map_err(|why| bad_log(path, format!("line {}: {why}", i + 1)))?;
-        raw.push((t, f));
-    }
+    let raw = crate::log::candump::read(path, text)?;
     let corner = corner.unwrap_or_else(|| {
         raw.iter()
             .find_map(|(_, f)| {
@@ -230,9 +175,9 @@ fn digest_chunk(classes: &crate::log::mcap_stream::Classes, records: &[u8]) -> O
 
 fn channel_use(topic: &str) -> ChannelUse {
     match topic {
-        "/can/host_to_firmware" => ChannelUse::Frames(Dir::HostToFirmware),
-        "/can/firmware_to_host" => ChannelUse::Frames(Dir::FirmwareToHost),
-        "/run/params" => ChannelUse::Params,
+        t if t == topics::HOST_TO_FIRMWARE.name => ChannelUse::Frames(Dir::HostToFirmware),
+        t if t == topics::FIRMWARE_TO_HOST.name => ChannelUse::Frames(Dir::FirmwareToHost),
+        t if t == topics::RUN_PARAMS.name => ChannelUse::Params,
         _ => ChannelUse::Other,
     }
 }
@@ -792,7 +737,7 @@ fn start_out_log(
             "corner": corner.raw(),
             "bus": args.bus,
         });
-        log.run_params("replay", params, fields);
+        log.run_params("replay", &params.to_toml(), fields);
     }
     Ok(log)
 }
@@ -1225,38 +1170,5 @@ mod tests {
         assert!(in_order.frames_compared > 0);
         assert_eq!((in_order.mismatches, out_of_order.mismatches), (0, 0));
         assert_eq!(in_order.frames_compared, out_of_order.frames_compared);
-    }
-
-    #[test]
-    fn candump_lines_parse_and_reject_garbage() {
-        let (t, f) =
-            parse_candump_line("(1700000000.000123) vcan0 110#0102030405060708").expect("valid");
-        assert_eq!(t, 1_700_000_000_000_123);
-        assert_eq!(f.id.raw(), 0x110);
-        assert_eq!(f.payload(), &[1, 2, 3, 4, 5, 6, 7, 8]);
-        for bad in [
-            "1700000000.000123 vcan0 110#01",
-            "(1700000000.123) vcan0 110#01",
-            "(1700000000.000123) vcan0 110-01",
-            "(1700000000.000123) vcan0 1100#01",
-            "(1700000000.000123) vcan0 110#0",
-            "(1700000000.000123) vcan0 110#zz",
-            "(1700000000.000123) vcan0 110#010203040506070809",
-            "(1700000000.000123)",
-        ] {
-            assert!(parse_candump_line(bad).is_err(), "{bad}");
-        }
-    }
-
-    #[test]
-    fn candump_line_round_trips_the_writer() {
-        let f = Frame::new(CanId::new(0x21F).expect("id"), &[0xDE, 0xAD]).expect("frame");
-        let mut line = String::new();
-        crate::log::candump_line(&mut line, 1_700_000_000_123_456_000, "vcan0", &f);
-        assert_eq!(line, "(1700000000.123456) vcan0 21F#DEAD\n");
-        assert_eq!(
-            parse_candump_line(line.trim()),
-            Ok((1_700_000_000_123_456, f))
-        );
     }
 }

@@ -1,5 +1,14 @@
-//! Run logs: MCAP (Foxglove-readable, zstd chunks) and `candump -l` text, written by a thread of
-//! their own so that the control loop never does I/O.
+//! The `recd` run-log format, as a contract of its own: what a run writes (MCAP with `ros1msg`
+//! schemas and zstd chunks, and `candump -l` text) and how it is read back. The simulator, the
+//! firmware process, the bench and the replay write and read their logs only through this crate,
+//! and outside readers (Foxglove, the `mcap` Python package, python-can) read what it writes; the
+//! topics and their schemas are in one table, [`TOPICS`].
+//!
+//! What it must never do: block, allocate or do I/O in [`LogSink::push`], which the 1 kHz loop
+//! calls (a push is a copy into a preallocated ring; real-time runs drop and count rather than
+//! wait); lose what was already written when a run crashes (chunks closed and files flushed twice
+//! a second); panic on a bad log (a damaged or truncated file reads to a clear end or a
+//! [`LogError`] naming the file). It knows nothing of the command line or the host's errors.
 //!
 //! The loop pushes fixed-size [`Record`]s into a bounded, lock-free single-producer ring
 //! (`rtrb`, preallocated: a push is a copy and an atomic store, no allocation, no syscall, never a
@@ -13,19 +22,17 @@
 //! about a second a standard MCAP reader recovers (the summary section is missing; readers that
 //! stream from the start do not need it).
 //!
-//! The MCAP file is written by [`crate::log::mcap_stream`] (zstd chunks of 1 MiB, level −1).
-//!
-//! Topics (schemas are `ros1msg`, so Foxglove decodes them; plant signals are `float32`; the
-//! run's parameters and summary are JSON): `/can/host_to_firmware`, `/can/firmware_to_host` (`recd/CanFrame`), `/plant`
-//! (`recd/PlantState`, every tick), `/firmware/status` (`recd/FwStatus`, decoded FW_STATUS),
-//! `/firmware/state` (`recd/StateChange`, each change of the state carried by LOAD_COMMAND),
-//! `/run/params`, `/run/summary`. `log_time` is simulated (or firmware) time; `publish_time` is
-//! the kernel's receive timestamp for frames read from SocketCAN, else the wall clock when the
-//! record was written.
+//! The MCAP file is written by [`mcap_stream`] (zstd chunks of 1 MiB, level −1); the candump
+//! lines by [`candump`]. `log_time` is simulated (or firmware) time; `publish_time` is the
+//! kernel's receive timestamp for frames read from SocketCAN, else the wall clock when the record
+//! was written.
 
+pub mod candump;
 pub mod mcap_stream;
+pub mod topics;
 
-use crate::error::HostError;
+pub use topics::{ros1, schema, Schema, Topic, TOPICS};
+
 use firmware::protocol::FwStatus;
 use firmware::Frame;
 use mcap_stream::{McapStream, McapWriteError};
@@ -141,24 +148,45 @@ pub struct LogSink {
     pushed: u64,
     dropped: u64,
     mode: Backpressure,
-    handle: Option<JoinHandle<Result<LogStats, HostError>>>,
+    handle: Option<JoinHandle<Result<LogStats, LogError>>>,
 }
 
-/// The ros1msg schemas.
-pub mod schema {
-    /// `recd/CanFrame`.
-    pub const CAN_FRAME: &str = "uint16 id\nuint8 dlc\nuint8[8] data\n";
-    /// `recd/PlantState`.
-    pub const PLANT_STATE: &str = "float32 road_m\nfloat32 sprung_position_m\nfloat32 sprung_velocity_mps\nfloat32 unsprung_position_m\nfloat32 unsprung_velocity_mps\nfloat32 piston_position_m\nfloat32 piston_velocity_mps\nfloat32 body_accel_mps2\nfloat32 damper_force_n\nfloat32 road_holding\nfloat32[3] load_ohm\nfloat32[3] emf_v\nfloat32[3] terminal_voltage_v\nfloat32[3] current_a\nfloat32 load_power_w\nfloat32 coil_loss_w\nfloat32 iron_loss_w\nfloat32 damper_power_w\n";
-    /// `recd/FwStatus`.
-    pub const FW_STATUS: &str =
-        "uint8 state\nuint16 faults\nfloat64 velocity_mps\nfloat64 load_power_w\n";
-    /// `recd/StateChange` (states: 0 boot, 1 standby, 2 active, 3 fault).
-    pub const STATE_CHANGE: &str = "uint8 from\nuint8 to\nuint16 faults\n";
+/// Why a log could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// A log file could not be created, written or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed.
+    #[error("{path}: MCAP write failed: {source}")]
+    McapWrite {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: McapWriteError,
+    },
+    /// The writer thread could not start, or died.
+    #[error("{0}")]
+    Writer(String),
+    /// A line of a candump log is not `(SECONDS.MICROS) IFACE ID#HEX`.
+    #[error("{path}: line {line}: {why}")]
+    Candump {
+        /// The file.
+        path: PathBuf,
+        /// The line (1-based).
+        line: usize,
+        /// What is wrong with it.
+        why: candump::LineError,
+    },
 }
 
-fn io_err(path: &Path, source: std::io::Error) -> HostError {
-    HostError::Io {
+fn io_err(path: &Path, source: std::io::Error) -> LogError {
+    LogError::Io {
         path: path.to_path_buf(),
         source,
     }
@@ -173,7 +201,7 @@ impl LogSink {
         iface: &str,
         epoch: SystemTime,
         mode: Backpressure,
-    ) -> Result<Option<Self>, HostError> {
+    ) -> Result<Option<Self>, LogError> {
         if mcap_path.is_none() && candump_path.is_none() {
             return Ok(None);
         }
@@ -207,7 +235,7 @@ impl LogSink {
                     epoch_ns,
                 )
             })
-            .map_err(|e| HostError::RunFailed(format!("cannot start the log writer: {e}")))?;
+            .map_err(|e| LogError::Writer(format!("cannot start the log writer: {e}")))?;
         Ok(Some(Self {
             ring,
             json_tx: Some(json_tx),
@@ -268,12 +296,12 @@ impl LogSink {
         }
     }
 
-    fn close(&mut self) -> Option<Result<LogStats, HostError>> {
+    fn close(&mut self) -> Option<Result<LogStats, LogError>> {
         drop(self.json_tx.take());
         self.done.store(true, Ordering::Release);
         self.handle.take().map(|h| match h.join() {
             Ok(r) => r,
-            Err(_) => Err(HostError::RunFailed("the log writer thread died".into())),
+            Err(_) => Err(LogError::Writer("the log writer thread died".into())),
         })
     }
 
@@ -282,24 +310,20 @@ impl LogSink {
         self.dropped
     }
 
-    /// Writes the run's parameters (`/run/params`, JSON): `recd_version`, `command`,
-    /// `params_toml` (the configuration `replay --verify` re-runs the firmware with) and the
-    /// command's own `fields` (an object). Call it before the first record.
-    pub fn run_params(
-        &mut self,
-        command: &str,
-        params: &crate::params::RunParams,
-        fields: serde_json::Value,
-    ) {
+    /// Writes the run's parameters (`/run/params`, JSON): `recd_version` (this crate's, which is
+    /// the workspace's, `recd`'s), `command`, `params_toml` (the whole configuration as TOML:
+    /// what `replay --verify` re-runs the firmware with) and the command's own `fields` (an
+    /// object). Call it before the first record.
+    pub fn run_params(&mut self, command: &str, params_toml: &str, fields: serde_json::Value) {
         let mut doc = serde_json::json!({
             "recd_version": env!("CARGO_PKG_VERSION"),
             "command": command,
-            "params_toml": params.to_toml(),
+            "params_toml": params_toml,
         });
         if let (Some(doc), serde_json::Value::Object(fields)) = (doc.as_object_mut(), fields) {
             doc.extend(fields);
         }
-        self.json("/run/params", doc.to_string());
+        self.json(topics::RUN_PARAMS.name, doc.to_string());
     }
 
     /// Writes the run's summary (`/run/summary`, JSON) as the last message, then
@@ -307,20 +331,20 @@ impl LogSink {
     pub fn finish_with_summary<T: serde::Serialize>(
         mut self,
         summary: &T,
-    ) -> Result<LogStats, HostError> {
+    ) -> Result<LogStats, LogError> {
         // Serialising the summaries (plain numbers and strings) cannot fail.
         self.json(
-            "/run/summary",
+            topics::RUN_SUMMARY.name,
             serde_json::to_string(summary).unwrap_or_default(),
         );
         self.finish()
     }
 
     /// Flushes everything, closes the files and returns the writer's counts.
-    pub fn finish(mut self) -> Result<LogStats, HostError> {
+    pub fn finish(mut self) -> Result<LogStats, LogError> {
         let stats = match self.close() {
             Some(r) => r?,
-            None => return Err(HostError::RunFailed("the log writer thread died".into())),
+            None => return Err(LogError::Writer("the log writer thread died".into())),
         };
         if self.dropped > 0 {
             tracing::warn!(
@@ -344,89 +368,6 @@ impl Drop for LogSink {
     }
 }
 
-/// ros1 serialisation of the records (little-endian, fixed arrays without length).
-pub mod ros1 {
-    use super::*;
-
-    /// `recd/CanFrame`.
-    pub fn can_frame(out: &mut Vec<u8>, f: &Frame) {
-        out.extend_from_slice(&f.id.raw().to_le_bytes());
-        out.push(f.len);
-        out.extend_from_slice(&f.data);
-    }
-
-    /// Parses `recd/CanFrame`.
-    pub fn parse_can_frame(data: &[u8]) -> Option<Frame> {
-        if data.len() != 11 {
-            return None;
-        }
-        let id = firmware::CanId::new(u16::from_le_bytes([data[0], data[1]]))?;
-        let len = data[2].min(8);
-        Frame::new(id, &data[3..3 + usize::from(len)])
-    }
-
-    fn f64s(out: &mut Vec<u8>, xs: &[f64]) {
-        for x in xs {
-            out.extend_from_slice(&x.to_le_bytes());
-        }
-    }
-
-    /// Plant signals go out as `float32`: seven significant digits are far below any sensor's
-    /// resolution on the bench, and they halve the log (the run itself is reproducible exactly
-    /// from its logged parameters and seed).
-    fn f32s(out: &mut Vec<u8>, xs: &[f64]) {
-        for x in xs {
-            out.extend_from_slice(&(*x as f32).to_le_bytes());
-        }
-    }
-
-    /// `recd/PlantState`.
-    pub fn plant(out: &mut Vec<u8>, p: &PlantRecord) {
-        let s = &p.sample;
-        f32s(
-            out,
-            &[
-                s.road_m,
-                s.state.sprung_position_m,
-                s.state.sprung_velocity_mps,
-                s.state.unsprung_position_m,
-                s.state.unsprung_velocity_mps,
-                s.piston_position_m,
-                s.piston_velocity_mps,
-                s.body_accel_mps2,
-                s.damper_force_n,
-                s.road_holding,
-            ],
-        );
-        f32s(out, &p.load_ohm);
-        f32s(out, &s.emf_v);
-        f32s(out, &s.terminal_voltage_v);
-        f32s(out, &s.current_a);
-        f32s(
-            out,
-            &[
-                s.load_power_w,
-                s.coil_loss_w,
-                s.iron_loss_w,
-                s.damper_power_w,
-            ],
-        );
-    }
-
-    /// `recd/FwStatus`.
-    pub fn status(out: &mut Vec<u8>, s: &FwStatus) {
-        out.push(s.state as u8);
-        out.extend_from_slice(&s.faults.to_le_bytes());
-        f64s(
-            out,
-            &[
-                f64::from(s.velocity_mmps) * 1e-3,
-                f64::from(s.load_power_half_w) * 0.5,
-            ],
-        );
-    }
-}
-
 struct Mcap {
     path: PathBuf,
     w: McapStream<BufWriter<File>>,
@@ -440,54 +381,63 @@ struct Mcap {
     seq: u32,
 }
 
-fn mcap_err(path: &Path, e: McapWriteError) -> HostError {
-    HostError::RunFailed(format!("{}: MCAP write failed: {e}", path.display()))
+fn mcap_err(path: &Path, source: McapWriteError) -> LogError {
+    LogError::McapWrite {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Uncompressed size at which a chunk closes (it also closes at every crash-safety flush).
 const CHUNK_BYTES: usize = 1 << 20;
 
 impl Mcap {
-    fn open(path: PathBuf, file: File) -> Result<Self, HostError> {
+    /// Writes the header, every schema of [`TOPICS`] and the channels of those not declared on
+    /// demand, in the table's order.
+    fn open(path: PathBuf, file: File) -> Result<Self, LogError> {
         let e = |err| mcap_err(&path, err);
         let mut w = McapStream::new(BufWriter::with_capacity(1 << 20, file), "recd", CHUNK_BYTES)
             .map_err(e)?;
-        let s_frame = w
-            .add_schema("recd/CanFrame", "ros1msg", schema::CAN_FRAME.as_bytes())
+        let mut schemas: Vec<(&str, u16)> = Vec::new();
+        for t in &TOPICS {
+            if !schemas.iter().any(|(name, _)| *name == t.schema.name) {
+                let s = &t.schema;
+                let id = w
+                    .add_schema(s.name, s.encoding, s.data.as_bytes())
+                    .map_err(e)?;
+                schemas.push((s.name, id));
+            }
+        }
+        let schema_id = |s: &Schema| {
+            schemas
+                .iter()
+                .find(|(name, _)| *name == s.name)
+                .map_or(0, |(_, id)| *id)
+        };
+        let mut channels = [0u16; TOPICS.len()];
+        for (k, t) in TOPICS.iter().enumerate().filter(|(_, t)| !t.on_demand) {
+            let s = schema_id(&t.schema);
+            channels[k] = if t.bulk {
+                w.add_bulk_channel(s, t.name, t.message_encoding)
+            } else {
+                w.add_channel(s, t.name, t.message_encoding)
+            }
             .map_err(e)?;
-        let s_plant = w
-            .add_schema("recd/PlantState", "ros1msg", schema::PLANT_STATE.as_bytes())
-            .map_err(e)?;
-        let s_status = w
-            .add_schema("recd/FwStatus", "ros1msg", schema::FW_STATUS.as_bytes())
-            .map_err(e)?;
-        let s_state = w
-            .add_schema(
-                "recd/StateChange",
-                "ros1msg",
-                schema::STATE_CHANGE.as_bytes(),
-            )
-            .map_err(e)?;
-        let json_schema = w
-            .add_schema("recd/Json", "jsonschema", br#"{"type":"object"}"#)
-            .map_err(e)?;
+        }
+        let channel = |topic: Topic| {
+            TOPICS
+                .iter()
+                .position(|t| *t == topic)
+                .map_or(0, |k| channels[k])
+        };
         Ok(Self {
-            ch_tx: w
-                .add_channel(s_frame, "/can/host_to_firmware", "ros1")
-                .map_err(e)?,
-            ch_rx: w
-                .add_channel(s_frame, "/can/firmware_to_host", "ros1")
-                .map_err(e)?,
-            // The plant state in chunks of its own: `replay --verify` skips them undecoded.
-            ch_plant: w.add_bulk_channel(s_plant, "/plant", "ros1").map_err(e)?,
-            ch_status: w
-                .add_channel(s_status, "/firmware/status", "ros1")
-                .map_err(e)?,
-            ch_state: w
-                .add_channel(s_state, "/firmware/state", "ros1")
-                .map_err(e)?,
+            ch_tx: channel(topics::HOST_TO_FIRMWARE),
+            ch_rx: channel(topics::FIRMWARE_TO_HOST),
+            ch_plant: channel(topics::PLANT),
+            ch_status: channel(topics::FW_STATUS),
+            ch_state: channel(topics::FW_STATE),
             ch_json: BTreeMap::new(),
-            json_schema,
+            json_schema: schema_id(&schema::JSON),
             seq: 0,
             w,
             path,
@@ -500,7 +450,7 @@ impl Mcap {
         t_us: u64,
         wall_ns: u64,
         data: impl FnOnce(&mut Vec<u8>),
-    ) -> Result<(), HostError> {
+    ) -> Result<(), LogError> {
         self.seq = self.seq.wrapping_add(1);
         self.w
             .message(channel_id, self.seq, t_us * 1000, wall_ns, data)
@@ -519,7 +469,7 @@ struct Sinks {
 }
 
 impl Sinks {
-    fn record(&mut self, r: &Record, wall_ns: u64) -> Result<(), HostError> {
+    fn record(&mut self, r: &Record, wall_ns: u64) -> Result<(), LogError> {
         let (mcap, candump, stats, line, last_state, iface, epoch_ns) = (
             &mut self.mcap,
             &mut self.candump,
@@ -548,7 +498,7 @@ impl Sinks {
                 }
                 if let Some((p, w)) = candump.as_mut() {
                     line.clear();
-                    candump_line(line, epoch_ns + t_us * 1000, iface, frame);
+                    candump::write_line(line, epoch_ns + t_us * 1000, iface, frame);
                     w.write_all(line.as_bytes()).map_err(|e| io_err(p, e))?;
                     stats.candump_lines += 1;
                 }
@@ -587,7 +537,7 @@ impl Sinks {
         Ok(())
     }
 
-    fn json(&mut self, doc: &JsonDoc, wall_ns: u64) -> Result<(), HostError> {
+    fn json(&mut self, doc: &JsonDoc, wall_ns: u64) -> Result<(), LogError> {
         let (mcap, stats, topic, json) = (&mut self.mcap, &mut self.stats, doc.topic, &doc.json);
         if let Some(m) = mcap.as_mut() {
             let id = match m.ch_json.get(topic) {
@@ -622,7 +572,7 @@ fn writer_thread(
     candump_file: Option<(PathBuf, File)>,
     iface: String,
     epoch_ns: u64,
-) -> Result<LogStats, HostError> {
+) -> Result<LogStats, LogError> {
     let mut sinks = Sinks {
         mcap: match mcap_file {
             Some((p, f)) => Some(Mcap::open(p, f)?),
@@ -691,7 +641,7 @@ fn writer_thread(
 fn flush(
     mcap: &mut Option<Mcap>,
     candump: &mut Option<(PathBuf, BufWriter<File>)>,
-) -> Result<(), HostError> {
+) -> Result<(), LogError> {
     if let Some(m) = mcap {
         // Closes the chunk and flushes the file: everything so far survives a crash.
         m.w.flush().map_err(|e| mcap_err(&m.path, e))?;
@@ -700,48 +650,6 @@ fn flush(
         w.flush().map_err(|e| io_err(p, e))?;
     }
     Ok(())
-}
-
-/// One `candump -l` line: `(SECONDS.MICROS) IFACE ID#HEX\n`.
-pub fn candump_line(out: &mut String, time_ns: u64, iface: &str, f: &Frame) {
-    const HEX: &[u8; 16] = b"0123456789ABCDEF";
-    out.push('(');
-    push_decimal(out, time_ns / 1_000_000_000);
-    out.push('.');
-    let micros = (time_ns / 1000) % 1_000_000;
-    for p in [100_000, 10_000, 1_000, 100, 10, 1] {
-        out.push((b'0' + ((micros / p) % 10) as u8) as char);
-    }
-    out.push_str(") ");
-    out.push_str(iface);
-    out.push(' ');
-    let id = f.id.raw();
-    for shift in [8, 4, 0] {
-        out.push(HEX[usize::from((id >> shift) & 0xF)] as char);
-    }
-    out.push('#');
-    for b in f.payload() {
-        out.push(HEX[usize::from(b >> 4)] as char);
-        out.push(HEX[usize::from(b & 0xF)] as char);
-    }
-    out.push('\n');
-}
-
-/// Appends the decimal digits of `v` (no allocation beyond `out`'s own growth).
-fn push_decimal(out: &mut String, mut v: u64) {
-    let mut tmp = [0u8; 20];
-    let mut i = tmp.len();
-    loop {
-        i -= 1;
-        tmp[i] = b'0' + (v % 10) as u8;
-        v /= 10;
-        if v == 0 {
-            break;
-        }
-    }
-    for &d in &tmp[i..] {
-        out.push(d as char);
-    }
 }
 
 /// The plant record of a tick.
@@ -773,6 +681,53 @@ mod tests {
         (n, complete)
     }
 
+    /// The file declares exactly the table's topics and schemas (the contract outside readers
+    /// rely on), the on-demand ones when first written, and a plant record's payload is the
+    /// size its schema says (26 `float32`).
+    #[test]
+    fn the_file_declares_the_table() {
+        let path = std::env::temp_dir().join(format!("recd-log-table-{}.mcap", std::process::id()));
+        let mut sink = LogSink::start(
+            Some(path.clone()),
+            None,
+            "vcan0",
+            SystemTime::now(),
+            Backpressure::Block,
+        )
+        .expect("opens")
+        .expect("a sink");
+        sink.run_params("test", "[firmware]\n", serde_json::json!({"corner": 0}));
+        sink.push(Record::Plant {
+            t_us: 0,
+            plant: plant_record(&PlantSample::default(), &PhaseLoads::SHORT),
+        });
+        sink.finish_with_summary(&serde_json::json!({"ok": true}))
+            .expect("finishes");
+        let bytes = std::fs::read(&path).expect("read");
+        let summary = mcap::Summary::read(&bytes)
+            .expect("summary")
+            .expect("present");
+        let mut channels: Vec<_> = summary.channels.values().collect();
+        channels.sort_by_key(|c| c.id);
+        assert_eq!(channels.len(), TOPICS.len());
+        for (c, t) in channels.iter().zip(&TOPICS) {
+            assert_eq!(c.topic, t.name);
+            assert_eq!(c.message_encoding, t.message_encoding);
+            let s = c.schema.as_ref().expect("a schema");
+            assert_eq!(
+                (s.name.as_str(), s.encoding.as_str(), &s.data[..]),
+                (t.schema.name, t.schema.encoding, t.schema.data.as_bytes())
+            );
+        }
+        let plant = mcap::MessageStream::new(&bytes)
+            .expect("mcap")
+            .map(|m| m.expect("message"))
+            .find(|m| m.channel.topic == topics::PLANT.name)
+            .expect("the plant record");
+        assert_eq!(plant.data.len(), 26 * 4);
+        let _ = std::fs::remove_file(&path);
+    }
+
     /// Every record pushed reaches the file, in both back-pressure modes, tail included, and
     /// each JSON document lands exactly where it was sent among the records.
     #[test]
@@ -800,7 +755,9 @@ mod tests {
                     frame,
                     rx_ns: 0,
                 });
-                if k % 1000 == 0 {
+                // Paced so that the ring never fills, however slow the writer on a loaded
+                // machine: what is checked is that nothing the ring took is lost.
+                while sink.ring.slots() < 1000 {
                     std::thread::sleep(Duration::from_millis(1));
                 }
             }
