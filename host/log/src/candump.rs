@@ -91,6 +91,14 @@ pub fn parse_line(line: &str) -> Result<(u64, Frame), LineError> {
 
 /// Every frame of a candump log `text` read from `path`, in file order: (µs, frame). Blank lines
 /// are skipped; the first bad line is an error naming the file and the line.
+///
+/// Our own parser, not `socketcan::dump::Reader`, because the library is slower on the real
+/// work (`examples/candump_speed.rs`: the same text, medians of interleaved rounds in one run,
+/// release build, 2-vCPU AMD EPYC shared with another build): on the candump log of a whole NEDC
+/// run (`recd sim --cycle nedc --candump`, 248 MB, 4,967,801 lines) it took 1.693 s against
+/// 1.285 s here from the text in memory (+32%), and 2.266 s against 1.533 s from the file
+/// (+48%); an earlier run, 7 rounds, 1.892 s against 1.550 s (+22%). It allocates an interface
+/// name and a payload per line, and its errors name no field (`Invalid CAN frame`).
 pub fn read(path: &Path, text: &str) -> Result<Vec<(u64, Frame)>, LogError> {
     let mut out = Vec::with_capacity(text.len() / 36);
     for (i, line) in text.lines().enumerate() {
