@@ -14,7 +14,7 @@ const MAX_FILE_LINES: usize = 800;
 /// hold, the replay's read/verify/play, the sim's set-up/run/report), or a file holding more
 /// than one concept.
 const ALLOWED: &[(&str, &str, usize)] = &[
-    ("log/src/mcap_stream.rs", "", 1440),
+    ("log/src/mcap_stream.rs", "", 1105),
     ("log/src/mcap_stream.rs", "read_items", 103),
     ("src/closed_loop.rs", "", 869),
     ("src/closed_loop.rs", "new", 81),
