@@ -4,6 +4,7 @@
 use super::figures::{Chart, Figure, Series, Style};
 use crate::error::HostError;
 use crate::log::mcap_stream::{read_messages, Event};
+use crate::log::topics as table;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -194,20 +195,22 @@ fn read_log(path: &Path) -> Result<LogData, HostError> {
         Event::Message(m) => {
             let t = m.log_time_ns as f64 * 1e-9;
             match topics.get(&m.channel_id).map(String::as_str) {
-                Some("/plant") => plant.push((
+                Some(name) if name == table::PLANT.name => plant.push((
                     t,
                     f32_at(m.data, 6),
                     [f32_at(m.data, 10), f32_at(m.data, 11), f32_at(m.data, 12)],
                     f32_at(m.data, 22),
                 )),
-                Some("/firmware/status") if m.data.len() >= 3 => {
+                Some(name) if name == table::FW_STATUS.name && m.data.len() >= 3 => {
                     states.push((
                         t,
                         f64::from(m.data[0]),
                         u16::from_le_bytes([m.data[1], m.data[2]]),
                     ));
                 }
-                Some("/run/summary") => summary = String::from_utf8_lossy(m.data).into_owned(),
+                Some(name) if name == table::RUN_SUMMARY.name => {
+                    summary = String::from_utf8_lossy(m.data).into_owned()
+                }
                 _ => {}
             }
         }
