@@ -1,4 +1,5 @@
-//! Tidy (as rust-analyzer's): `host/src` stays a house one can find one's way in. A non-test
+//! Tidy (as rust-analyzer's): `host/src` and the log crate's `host/log/src` stay a house one can
+//! find one's way in. A non-test
 //! function longer than 80 lines or a file longer than 800 fails, unless the allow-list below
 //! names it; an allowed one may shrink but never grow past its recorded size, and an entry that
 //! no longer needs its exception must be removed (so the list only gets shorter).
@@ -8,49 +9,43 @@ use std::path::{Path, PathBuf};
 const MAX_FN_LINES: usize = 80;
 const MAX_FILE_LINES: usize = 800;
 
-/// (path under host/src, function name or "" for the file, lines today, why it is still long).
+/// (path under host/, function name or "" for the file, lines today, why it is still long).
 /// Each entry may only shrink; each is work left, and says what it is waiting for.
 const ALLOWED: &[(&str, &str, usize, &str)] = &[
     (
-        "commands/replay/mod.rs",
+        "log/src/mcap_stream.rs",
         "",
-        1224,
-        "the MCAP and candump readers beside the replay: they move into the log crate",
+        1105,
+        "the MCAP writer and the streaming reader in one file: two modules to be",
     ),
     (
-        "commands/replay/mod.rs",
-        "run_with",
-        113,
-        "read, verify and play in one body: the replay's phases as the bench's",
-    ),
-    (
-        "commands/replay/mod.rs",
-        "verify_streaming",
-        106,
-        "the one-pass reader and re-run interleaved for flat memory",
-    ),
-    (
-        "log/mcap_stream.rs",
-        "",
-        1440,
-        "the MCAP writer and the streaming reader in one file: two modules of the log crate",
-    ),
-    (
-        "log/mcap_stream.rs",
+        "log/src/mcap_stream.rs",
         "read_items",
         103,
         "the record parser's one loop over a possibly truncated file",
     ),
     (
-        "log/mod.rs",
+        "src/commands/replay/mod.rs",
         "",
-        825,
-        "the writer thread, the topic table and the ros1 encoders in one file",
+        1136,
+        "reading, verifying and playing a log in one module: the replay's phases as the bench's",
+    ),
+    (
+        "src/commands/replay/mod.rs",
+        "run_with",
+        113,
+        "read, verify and play in one body: the replay's phases as the bench's",
+    ),
+    (
+        "src/commands/replay/mod.rs",
+        "verify_streaming",
+        106,
+        "the one-pass reader and re-run interleaved for flat memory",
     ),
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    for entry in std::fs::read_dir(dir).expect("host/src") {
+    for entry in std::fs::read_dir(dir).expect("a source folder") {
         let path = entry.expect("entry").path();
         if path.is_dir() {
             rust_files(&path, out);
@@ -152,9 +147,15 @@ fn functions(text: &str) -> Vec<(String, usize)> {
 
 #[test]
 fn host_functions_and_files_stay_small() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    rust_files(&root, &mut files);
+    for dir in ["src", "log/src"] {
+        rust_files(&root.join(dir), &mut files);
+    }
+    assert!(
+        files.iter().any(|f| f.ends_with("log/src/lib.rs")),
+        "the log crate is walked"
+    );
     files.sort();
     let mut problems = Vec::new();
     let mut used = vec![false; ALLOWED.len()];
@@ -189,8 +190,8 @@ fn host_functions_and_files_stay_small() {
     };
     for path in &files {
         let rel = path
-            .strip_prefix(&root)
-            .expect("under src")
+            .strip_prefix(root)
+            .expect("under host/")
             .to_string_lossy()
             .replace('\\', "/");
         let text = std::fs::read_to_string(path).expect("read");

@@ -155,7 +155,7 @@ fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>,
             "host_lost_ms": args.host_lost_ms,
             "once": args.once,
         });
-        log.run_params("firmware", params, fields);
+        log.run_params("firmware", &params.to_toml(), fields);
     }
     Ok(log)
 }

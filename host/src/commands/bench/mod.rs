@@ -174,7 +174,7 @@ pub fn bench_on<'a>(
             "corner": o.corner.raw(),
             "seed": o.seed,
         });
-        log.run_params("bench", &o.params, fields);
+        log.run_params("bench", &o.params.to_toml(), fields);
     }
     let mut lp = run::BenchLoop::new(o, damper, rig, log, quarter_car(o));
     let options = crate::realtime::runner::RtOptions {
