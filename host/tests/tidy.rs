@@ -24,24 +24,6 @@ const ALLOWED: &[(&str, &str, usize, &str)] = &[
         103,
         "the record parser's one loop over a possibly truncated file",
     ),
-    (
-        "src/commands/replay/mod.rs",
-        "",
-        1136,
-        "reading, verifying and playing a log in one module: the replay's phases as the bench's",
-    ),
-    (
-        "src/commands/replay/mod.rs",
-        "run_with",
-        113,
-        "read, verify and play in one body: the replay's phases as the bench's",
-    ),
-    (
-        "src/commands/replay/mod.rs",
-        "verify_streaming",
-        106,
-        "the one-pass reader and re-run interleaved for flat memory",
-    ),
 ];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {

@@ -10,7 +10,7 @@
 
 //!
 //! The module: [`profile`] (the motions and the rig limits), [`phase`] (arm, ramp in, profile,
-//! ramp out, hold: the phases and their one transition function), [`run`] (the loop of one run,
+//! ramp out, hold: the phases and their one transition function), `run` (the loop of one run,
 //! a tick per phase), [`report`] (what a run measured).
 
 use crate::bus::{CanBus, FrameBus};
@@ -42,7 +42,7 @@ pub struct BenchOptions {
     pub profile: ProfileSpec,
     /// Duration with the ramps, s.
     pub duration_s: f64,
-    /// Controller asked of the firmware (HOST_CONTROL from [`HostNode`]: the quarter-car
+    /// Controller asked of the firmware (HOST_CONTROL from [`crate::devices::host_node::HostNode`]: the quarter-car
     /// profile sends its body's velocity, the other profiles 0, as for a body held fixed).
     pub controller: Controller,
     /// Corner.
@@ -149,7 +149,7 @@ pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     bench_on(o, &mut damper, rig.as_mut().map(|r| r as &mut dyn FrameBus))
 }
 
-/// [`bench`] on given buses (the rig's `None`: the damper's carries it too).
+/// [`bench()`] on given buses (the rig's `None`: the damper's carries it too).
 pub fn bench_on<'a>(
     o: &BenchOptions,
     damper: &'a mut dyn FrameBus,

@@ -1,5 +1,5 @@
 //! The bench's phases and the one place they change: [`Phase::next`], a single `match` on
-//! (phase, event), as the firmware's state machine is. The loop ([`super::run`]) does the work of
+//! (phase, event), as the firmware's state machine is. The loop (`super::run`) does the work of
 //! a tick for the phase it is in and reports what happened as an [`Event`].
 //!
 //! ```text

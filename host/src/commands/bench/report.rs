@@ -38,7 +38,7 @@ pub struct BenchSummary {
     /// Set when the run stopped because a command would break a rig limit (quarter-car).
     pub stopped_on_rig_limit: Option<String>,
     /// How long the bench waited for the firmware before the profile started, ms (see
-    /// [`ARM_MAX_MS`]).
+    /// [`super::ARM_MAX_MS`]).
     pub arming_ms: u64,
     /// The firmware's state when the profile started (null: no FW_STATUS, a dead firmware).
     pub firmware_at_start: Option<String>,
@@ -66,7 +66,7 @@ pub struct QuarterCarReport {
     /// Largest |road-holding index|.
     pub max_road_holding: f64,
     /// Ticks integrated with a force older than the last setpoint (its feedback had not come
-    /// within the HIL wait, [`HIL_FEEDBACK_WAIT`] by default).
+    /// within the HIL wait, [`super::HIL_FEEDBACK_WAIT`] by default).
     pub stale_force_ticks: u64,
 }
 

@@ -10,6 +10,7 @@
 
 mod bus;
 mod report;
+mod stream;
 mod verdict;
 
 pub use report::command;
@@ -27,7 +28,7 @@ use firmware::{Corner, Firmware, Frame};
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{channel, sync_channel, Receiver, SyncSender};
+use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, SyncSender};
 use std::time::Instant;
 
 /// What a log holds.
@@ -153,7 +154,7 @@ impl ChannelUse {
     }
 }
 
-/// A chunk's messages as a decompression thread reads them for [`verify_streaming`]: what
+/// A chunk's messages as a decompression thread reads them for [`stream::verify_streaming`]: what
 /// [`LogContents::take_message`] makes of them, or `None` (the reading thread then takes the
 /// records one by one) for a record other than a Message, a channel not declared before the
 /// chunk, or more than one `/run/params`.
@@ -530,68 +531,28 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
 }
 
 /// [`run`]. With `streaming`, `--verify` of an MCAP log re-runs the firmware while the log is
-/// being read (see [`verify_streaming`]); without, it reads the whole log first, the way
+/// being read (see `stream::verify_streaming`); without, it reads the whole log first, the way
 /// `--bus` always does (the tests compare the two).
 pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, HostError> {
     let started = Instant::now();
-    let io = |source| HostError::Io {
-        path: args.log.clone(),
-        source,
+    let is_mcap = {
+        let _read = tracing::info_span!("replay phase", phase = "sniff").entered();
+        sniff(&args.log)?
     };
-    let mut head = [0u8; 8];
-    let head_len = {
-        use std::io::Read;
-        let mut f = std::fs::File::open(&args.log).map_err(io)?;
-        let mut n = 0;
-        while n < head.len() {
-            match f.read(&mut head[n..]).map_err(io)? {
-                0 => break,
-                k => n += k,
-            }
-        }
-        n
-    };
-    let arg_corner = args.corner;
-    let is_mcap = head[..head_len].starts_with(MCAP_MAGIC);
-    if head_len == 0 {
-        return Err(bad_log(&args.log, "the file is empty: not a log".into()));
-    }
-    let named_mcap = args
-        .log
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
-    if named_mcap && !is_mcap {
-        return Err(bad_log(
-            &args.log,
-            "named .mcap but it does not start with the MCAP magic: not an MCAP file".into(),
-        ));
-    }
+    let rerun = args.verify || args.bus.is_some() || args.m4.is_some();
     if is_mcap && streaming && args.verify && args.bus.is_none() && args.m4.is_none() {
-        if let Some(summary) = verify_streaming(args, arg_corner, started)? {
+        let _verify = tracing::info_span!("replay phase", phase = "read and verify").entered();
+        if let Some(summary) = stream::verify_streaming(args, args.corner, started)? {
             return Ok(summary);
         }
     }
-    let (contents, corner) = if is_mcap {
-        let c = read_mcap(
-            &args.log,
-            args.verify || args.bus.is_some() || args.m4.is_some(),
-        )
-        .map_err(|e| match e {
-            ReadFailure::Io(source) => io(source),
-            ReadFailure::Bad(why) => bad_log(&args.log, why),
-        })?;
-        let corner = mcap_corner(arg_corner, c.params.as_ref());
-        (c, corner)
-    } else {
-        let bytes = std::fs::read(&args.log).map_err(io)?;
-        let text = String::from_utf8(bytes)
-            .map_err(|_| bad_log(&args.log, "neither MCAP nor candump text".into()))?;
-        let (c, corner) = read_candump(&args.log, &text, arg_corner)?;
-        (c, arg_corner.unwrap_or(corner))
+    let (contents, corner) = {
+        let _read = tracing::info_span!("replay phase", phase = "read").entered();
+        read_log(args, is_mcap, rerun)?
     };
     let (params, params_source) = resolve_params(args, contents.params.as_ref())?;
     let mut summary = new_summary(args, &contents, params_source);
-    if !args.verify && args.bus.is_none() && args.m4.is_none() {
+    if !rerun {
         return Ok(summary);
     }
     summary.verified = true;
@@ -600,12 +561,87 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
         ticks.drop_last();
     }
     summary.read_time_s = started.elapsed().as_secs_f64();
-    let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", args.json);
+    let _verify = tracing::info_span!("replay phase", phase = "verify").entered();
     let mut log = start_out_log(args, &params, corner)?;
+    let verdict = rerun_ticks(args, &ticks, &params, corner, &mut summary, &mut log)?;
+    verdict.write_into(&mut summary);
+    finish(summary, log, started)
+}
+
+/// Whether the log is MCAP (by its magic); an empty file, or one named `.mcap` without the
+/// magic, is not a log.
+fn sniff(path: &Path) -> Result<bool, HostError> {
+    use std::io::Read;
+    let io = |source| HostError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut head = [0u8; 8];
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut n = 0;
+    while n < head.len() {
+        match f.read(&mut head[n..]).map_err(io)? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    if n == 0 {
+        return Err(bad_log(path, "the file is empty: not a log".into()));
+    }
+    let is_mcap = head[..n].starts_with(MCAP_MAGIC);
+    let named_mcap = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    if named_mcap && !is_mcap {
+        return Err(bad_log(
+            path,
+            "named .mcap but it does not start with the MCAP magic: not an MCAP file".into(),
+        ));
+    }
+    Ok(is_mcap)
+}
+
+/// The whole log read (its ticks kept when they are to be re-run), and the corner it is for.
+fn read_log(
+    args: &ReplayArgs,
+    is_mcap: bool,
+    keep_ticks: bool,
+) -> Result<(LogContents, Corner), HostError> {
+    let io = |source| HostError::Io {
+        path: args.log.clone(),
+        source,
+    };
+    if is_mcap {
+        let c = read_mcap(&args.log, keep_ticks).map_err(|e| match e {
+            ReadFailure::Io(source) => io(source),
+            ReadFailure::Bad(why) => bad_log(&args.log, why),
+        })?;
+        let corner = mcap_corner(args.corner, c.params.as_ref());
+        Ok((c, corner))
+    } else {
+        let bytes = std::fs::read(&args.log).map_err(io)?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| bad_log(&args.log, "neither MCAP nor candump text".into()))?;
+        let (c, corner) = read_candump(&args.log, &text, args.corner)?;
+        Ok((c, args.corner.unwrap_or(corner)))
+    }
+}
+
+/// Re-runs the logged ticks on the firmware (in process, on the Cortex-M4 build in qemu, or on
+/// a bus) and compares what it sends with the log, tick by tick.
+fn rerun_ticks(
+    args: &ReplayArgs,
+    ticks: &Ticks,
+    params: &RunParams,
+    corner: Corner,
+    summary: &mut ReplaySummary,
+    log: &mut Option<LogSink>,
+) -> Result<Verdict, HostError> {
+    let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", args.json);
     let mut verdict = Verdict::new(corner);
     let mut compare =
         |verdict: &mut Verdict, t_us: u64, inbound: &[Frame], logged: &[Frame], got: &[Frame]| {
-            log_tick(&mut log, t_us, inbound, got);
+            log_tick(log, t_us, inbound, got);
             verdict.tick(args.show, t_us, logged, got);
             if verdict.ticks & CHECK_MASK == 0 {
                 progress.update(verdict.ticks);
@@ -634,16 +670,15 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
         (Some(iface), _) => bus::rerun(
             args,
             iface,
-            &ticks,
+            ticks,
             corner,
-            &mut summary,
+            summary,
             &mut verdict,
             &mut compare,
         )?,
     }
     progress.finish();
-    verdict.write_into(&mut summary);
-    finish(summary, log, started)
+    Ok(verdict)
 }
 
 /// The report's fields that reading the log gives.
@@ -753,384 +788,5 @@ fn log_tick(log: &mut Option<LogSink>, t_us: u64, inbound: &[Frame], got: &[Fram
     log.frames_sent(t_us, Dir::FirmwareToHost, got);
 }
 
-/// Ticks per batch handed from the reading thread to the re-run, at least (2 s of a 1 kHz log,
-/// about 150 kB; a batch is cut at the first chunk that takes it past this: a few seconds).
-const BATCH_TICKS: usize = 2048;
-
-/// What the re-run is configured with: fixed at the log's first frame.
-struct Start {
-    params: RunParams,
-    params_source: String,
-    corner: Corner,
-}
-
-/// A reader that counts what it hands over (the progress of a streamed replay, in bytes).
-struct Counted<'a, R> {
-    inner: R,
-    bytes: &'a AtomicU64,
-}
-
-impl<R: std::io::Read> std::io::Read for Counted<'_, R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        self.bytes.fetch_add(n as u64, Ordering::Relaxed);
-        Ok(n)
-    }
-}
-
-/// The reading side of [`verify_streaming`].
-struct Pass<'a> {
-    args: &'a ReplayArgs,
-    arg_corner: Option<Corner>,
-    contents: LogContents,
-    uses: Vec<ChannelUse>,
-    /// Until the first frame (which fixes the configuration).
-    start_tx: Option<SyncSender<Start>>,
-    batch_tx: Option<SyncSender<Ticks>>,
-    spent_rx: Receiver<Ticks>,
-    last_sent_t_us: Option<u64>,
-    /// One pass cannot verify this log: the caller reads it whole.
-    give_up: bool,
-    /// The log's own parameters are bad.
-    error: Option<HostError>,
-    progress: Progress,
-    bytes_read: &'a AtomicU64,
-}
-
-impl Pass<'_> {
-    fn on_piece(&mut self, piece: crate::log::mcap_stream::Piece<'_, LogContents>) {
-        match piece {
-            crate::log::mcap_stream::Piece::Event(e) => self.on_event(e),
-            crate::log::mcap_stream::Piece::Digest(c) => self.on_digest(c),
-        }
-    }
-
-    /// A chunk a decompression thread read: the same as its messages one by one.
-    fn on_digest(&mut self, c: LogContents) {
-        if self.give_up || self.error.is_some() {
-            return;
-        }
-        if c.params.is_some() {
-            // Parameters after the first frame (of the log, or of this chunk).
-            if self.start_tx.is_none() || c.params_after_frames {
-                self.give_up = true;
-                return;
-            }
-            self.contents.params = c.params;
-        }
-        if c.frames_in + c.frames_out > 0 && self.start_tx.is_some() {
-            self.start();
-            if self.give_up || self.error.is_some() {
-                return;
-            }
-        }
-        let m = &mut self.contents;
-        m.messages += c.messages;
-        m.last_publish_ns = match (m.last_publish_ns, c.last_publish_ns) {
-            (Some(a), Some(b)) => Some(a.max(b)),
-            (a, b) => a.or(b),
-        };
-        m.last_log_time_us = m.last_log_time_us.max(c.last_log_time_us);
-        m.frames_in += c.frames_in;
-        m.frames_out += c.frames_out;
-        m.ticks.append(&c.ticks);
-        self.send_if_full();
-        self.progress
-            .update(self.bytes_read.load(Ordering::Relaxed) >> 20);
-    }
-
-    fn on_event(&mut self, e: Event<'_>) {
-        if self.give_up || self.error.is_some() {
-            return;
-        }
-        match e {
-            Event::Channel { id, topic } => {
-                let id = usize::from(id);
-                if self.uses.len() <= id {
-                    self.uses.resize(id + 1, ChannelUse::Other);
-                }
-                self.uses[id] = channel_use(topic);
-            }
-            Event::Message(m) => {
-                let usage = self
-                    .uses
-                    .get(usize::from(m.channel_id))
-                    .copied()
-                    .unwrap_or(ChannelUse::Other);
-                match usage {
-                    // Parameters after the first frame: the frames before them would have been
-                    // re-run with other ones.
-                    ChannelUse::Params if self.start_tx.is_none() => {
-                        self.give_up = true;
-                        return;
-                    }
-                    ChannelUse::Frames(_) if self.start_tx.is_some() => {
-                        self.start();
-                        if self.give_up || self.error.is_some() {
-                            return;
-                        }
-                    }
-                    _ => {}
-                }
-                self.contents
-                    .take_message(usage, m.log_time_ns, m.publish_time_ns, m.data);
-                self.send_if_full();
-                if self.contents.messages & CHECK_MASK == 0 {
-                    self.progress
-                        .update(self.bytes_read.load(Ordering::Relaxed) >> 20);
-                }
-            }
-        }
-    }
-
-    /// Past [`BATCH_TICKS`], hands the whole ticks gathered so far to the re-run (the last tick
-    /// may go on in the next message or chunk, so it stays).
-    fn send_if_full(&mut self) {
-        if self.contents.ticks.spans.len() > BATCH_TICKS {
-            let fresh = self.spent_rx.try_recv().unwrap_or_default();
-            let full = self.contents.ticks.split_last(fresh);
-            self.send(full, false);
-        }
-    }
-
-    /// Fixes the configuration and starts the re-run.
-    fn start(&mut self) {
-        let Some(tx) = self.start_tx.take() else {
-            return;
-        };
-        let logged = self.contents.params.as_ref();
-        match resolve_params(self.args, logged) {
-            Ok((params, params_source)) => {
-                let start = Start {
-                    params,
-                    params_source,
-                    corner: mcap_corner(self.arg_corner, logged),
-                };
-                // A re-run that is gone has failed: its error is what the join reports.
-                if tx.send(start).is_err() {
-                    self.give_up = true;
-                }
-            }
-            Err(e) => self.error = Some(e),
-        }
-    }
-
-    /// Hands a batch of whole ticks to the re-run (`last`: the log's last batch, whose last tick
-    /// a truncated log has only in part).
-    fn send(&mut self, mut batch: Ticks, last: bool) {
-        let Some((first_t, last_t)) = batch.time_range() else {
-            return;
-        };
-        // Ticks out of time order are sorted by the whole-log path.
-        if batch.unsorted || self.last_sent_t_us.is_some_and(|t| first_t <= t) {
-            self.give_up = true;
-            return;
-        }
-        self.last_sent_t_us = Some(last_t);
-        if last && self.contents.truncated.is_some() {
-            batch.drop_last();
-        }
-        let sent = self
-            .batch_tx
-            .as_ref()
-            .is_some_and(|tx| tx.send(batch).is_ok());
-        if !sent {
-            self.give_up = true;
-        }
-    }
-}
-
-/// `--verify` of an MCAP log in one pass: this thread reads and groups the log (with the
-/// reader's decompression threads) and hands batches of [`BATCH_TICKS`] ticks to a re-run
-/// thread as they fill, so reading and re-running overlap and the log is never held whole
-/// (a few batches in flight, recycled).
-///
-/// The configuration is fixed at the log's first frame (a log `recd` writes carries
-/// `/run/params` before it). `Ok(None)` where one pass cannot do and the caller reads the log
-/// whole: ticks out of time order, `/run/params` after a frame, or a chunk compression the
-/// fast reader does not do.
-fn verify_streaming(
-    args: &ReplayArgs,
-    arg_corner: Option<Corner>,
-    started: Instant,
-) -> Result<Option<ReplaySummary>, HostError> {
-    let file = std::fs::File::open(&args.log).map_err(|source| HostError::Io {
-        path: args.log.clone(),
-        source,
-    })?;
-    let file_mib = file.metadata().map_or(0, |m| m.len() >> 20);
-    let bytes_read = AtomicU64::new(0);
-    // Small: chunk bodies are read past it, straight into their buffers.
-    let src = std::io::BufReader::with_capacity(
-        64 << 10,
-        Counted {
-            inner: file,
-            bytes: &bytes_read,
-        },
-    );
-    let skip = |topic: &str| {
-        !matches!(
-            channel_use(topic),
-            ChannelUse::Frames(_) | ChannelUse::Params
-        )
-    };
-    let (start_tx, start_rx) = sync_channel::<Start>(1);
-    let (batch_tx, batch_rx) = sync_channel::<Ticks>(2);
-    let (spent_tx, spent_rx) = channel::<Ticks>();
-    type Rerun = Option<(Verdict, Option<LogSink>, String)>;
-    std::thread::scope(|scope| {
-        let rerun = scope.spawn(move || -> Result<Rerun, HostError> {
-            let Ok(start) = start_rx.recv() else {
-                return Ok(None);
-            };
-            let mut fw = Firmware::new(start.params.firmware_config(start.corner));
-            let mut log = start_out_log(args, &start.params, start.corner)?;
-            let mut verdict = Verdict::new(start.corner);
-            for batch in batch_rx.iter() {
-                for (t_us, inbound, logged) in batch.iter() {
-                    let got = fw.step(t_us, inbound);
-                    log_tick(&mut log, t_us, inbound, &got);
-                    verdict.tick(args.show, t_us, logged, &got);
-                }
-                let _ = spent_tx.send(batch);
-            }
-            Ok(Some((verdict, log, start.params_source)))
-        });
-        let mut pass = Pass {
-            args,
-            arg_corner,
-            contents: empty_mcap_contents(true),
-            uses: Vec::new(),
-            start_tx: Some(start_tx),
-            batch_tx: Some(batch_tx),
-            spent_rx,
-            last_sent_t_us: None,
-            give_up: false,
-            error: None,
-            progress: Progress::new(file_mib, "MiB", args.json),
-            bytes_read: &bytes_read,
-        };
-        let end = crate::log::mcap_stream::read_digested_from(
-            src,
-            skip,
-            |topic| channel_use(topic).class(),
-            digest_chunk,
-            |piece| pass.on_piece(piece),
-        );
-        let read_time_s = started.elapsed().as_secs_f64();
-        match end {
-            Ok(end) => {
-                pass.contents.truncated = end.truncated;
-                pass.contents.chunks_skipped = end.chunks_skipped;
-            }
-            Err(crate::log::mcap_stream::McapReadError::Unsupported(_)) => pass.give_up = true,
-            Err(e) => {
-                pass.error = Some(bad_log(&args.log, format!("not a readable MCAP file: {e}")))
-            }
-        }
-        if !pass.give_up && pass.error.is_none() {
-            // A log without frames still gets its (empty) re-run.
-            pass.start();
-            let rest = std::mem::take(&mut pass.contents.ticks);
-            pass.send(rest, true);
-        }
-        pass.progress.finish();
-        // The re-run ends when its queues close.
-        pass.start_tx = None;
-        pass.batch_tx = None;
-        let rerun = rerun
-            .join()
-            .map_err(|_| HostError::RunFailed("the re-run thread panicked".into()))??;
-        if let Some(e) = pass.error {
-            return Err(e);
-        }
-        let (false, Some((verdict, log, params_source))) = (pass.give_up, rerun) else {
-            return Ok(None);
-        };
-        let mut summary = new_summary(args, &pass.contents, params_source);
-        summary.verified = true;
-        summary.streamed = true;
-        summary.read_time_s = read_time_s;
-        verdict.write_into(&mut summary);
-        finish(summary, log, started).map(Some)
-    })
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A log with ticks out of time order (not one `recd` wrote: its ticks only go forward)
-    /// cannot be verified in one pass: it is read whole and sorted, and verifies the same as
-    /// the same ticks in order.
-    #[test]
-    fn logs_out_of_time_order_are_read_whole() {
-        use firmware::protocol::{encode, HostControl, Message, WireMode};
-        use std::path::PathBuf;
-        let dir = std::env::temp_dir().join(format!("recd-replay-unit-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("dir");
-        let corner = Corner::default();
-        // HOST_CONTROL every 10 ms for 50 ms; the firmware answers with its own frames.
-        let frames: Vec<(u64, Frame)> = (0..5u8)
-            .map(|k| {
-                let hc = Message::HostControl(HostControl {
-                    mode: WireMode::Comfort,
-                    blend_weight: 128,
-                    body_velocity_mmps: 0,
-                    enable: true,
-                    fault_reset: false,
-                });
-                (u64::from(k) * 10_000, encode(&hc, corner, k))
-            })
-            .collect();
-        let mut fw = Firmware::new(RunParams::default().firmware_config(corner));
-        let mut ticks: Vec<(u64, Vec<Frame>, Vec<Frame>)> = Vec::new();
-        for t_us in (0..50_000u64).step_by(1000) {
-            let inbound: Vec<Frame> = frames
-                .iter()
-                .filter(|(t, _)| *t == t_us)
-                .map(|(_, f)| *f)
-                .collect();
-            let out = fw.step(t_us, &inbound);
-            ticks.push((t_us, inbound, out.to_vec()));
-        }
-        let write = |name: &str, order: &[usize]| {
-            let path = dir.join(name);
-            let file = std::fs::File::create(&path).expect("create");
-            let mut w =
-                crate::log::mcap_stream::McapStream::new(file, "test", 1 << 20).expect("new");
-            let schema = w
-                .add_schema("recd/CanFrame", "ros1msg", b"")
-                .expect("schema");
-            let inb = w
-                .add_channel(schema, "/can/host_to_firmware", "ros1")
-                .expect("ch");
-            let outb = w
-                .add_channel(schema, "/can/firmware_to_host", "ros1")
-                .expect("ch");
-            for &k in order {
-                let (t_us, inbound, outbound) = &ticks[k];
-                for (ch, fs) in [(inb, inbound), (outb, outbound)] {
-                    for f in fs {
-                        w.message(ch, 0, t_us * 1000, t_us * 1000, |b| ros1::can_frame(b, f))
-                            .expect("message");
-                    }
-                }
-            }
-            w.finish().expect("finish");
-            path
-        };
-        let forward: Vec<usize> = (0..ticks.len()).collect();
-        let mut shuffled = forward.clone();
-        shuffled.swap(10, 30);
-        shuffled.swap(3, 44);
-        let args = |log: PathBuf| ReplayArgs::verify_json(&log, &[]).expect("arguments");
-        let in_order = run(&args(write("forward.mcap", &forward))).expect("replays");
-        let out_of_order = run(&args(write("shuffled.mcap", &shuffled))).expect("replays");
-        assert!(in_order.streamed && !out_of_order.streamed);
-        assert_eq!(in_order.ticks, 50);
-        assert!(in_order.frames_compared > 0);
-        assert_eq!((in_order.mismatches, out_of_order.mismatches), (0, 0));
-        assert_eq!(in_order.frames_compared, out_of_order.frames_compared);
-    }
-}
+mod tests;

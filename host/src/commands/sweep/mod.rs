@@ -1,6 +1,6 @@
 //! `recd sweep`: a grid of `recd sim` runs on all cores, one table out; sharded for a cluster.
 //!
-//! The sweep file ([`file`]) defines the cases; this module picks the process's shard, runs its
+//! The sweep file ([`file`](mod@file)) defines the cases; this module picks the process's shard, runs its
 //! cases on worker threads and writes the table ([`table`]). Each case is the same lockstep
 //! closed loop as `recd sim` ([`crate::commands::sim::run_with`]) on its own thread, so the
 //! per-tick path is the one `recd sim` has (no allocation, no I/O); the threads share nothing
