@@ -11,20 +11,7 @@ const MAX_FILE_LINES: usize = 800;
 
 /// (path under host/, function name or "" for the file, lines today, why it is still long).
 /// Each entry may only shrink; each is work left, and says what it is waiting for.
-const ALLOWED: &[(&str, &str, usize, &str)] = &[
-    (
-        "log/src/mcap_stream.rs",
-        "",
-        1105,
-        "the MCAP writer and the streaming reader in one file: two modules to be",
-    ),
-    (
-        "log/src/mcap_stream.rs",
-        "read_items",
-        103,
-        "the record parser's one loop over a possibly truncated file",
-    ),
-];
+const ALLOWED: &[(&str, &str, usize, &str)] = &[];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).expect("a source folder") {
