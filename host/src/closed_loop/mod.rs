@@ -32,6 +32,9 @@
 //! onset: the injection time for injected faults, else the first tick that showed the fault.
 
 mod can;
+mod failsafe;
+
+use failsafe::FailsafeDetector;
 
 use crate::bus::CanBus;
 use crate::bus::LoopbackBus;
@@ -45,8 +48,8 @@ use firmware::protocol::{
     decode, encode, AliveCounter, Frame, FwStatus, Kind, Message, SimClock, WireState,
     WORST_CASE_FRAME_BITS,
 };
-use firmware::{Corner, Faults, Firmware};
-use models::{PhaseLoads, PlantSample, SimConfig, Simulation};
+use firmware::{Corner, Firmware};
+use models::{PlantSample, SimConfig, Simulation};
 use std::time::{Duration, Instant};
 
 pub use crate::devices::host_node::Controller;
@@ -279,14 +282,9 @@ pub struct ClosedLoop {
     host: HostNode,
     host_status_e2e: firmware::e2e::E2eChannel,
     host_e2e_errors: u64,
+    /// The firmware's last FW_STATUS.
     last_fw_status: Option<FwStatus>,
-    in_episode: bool,
-    fault_seen_us: Option<u64>,
-    unnamed_event: Option<(usize, Option<FaultKind>)>,
-    /// Fail-safe events as the loop records them (fixed size: no allocation when a fault
-    /// comes); named in [`ClosedLoop::stats`].
-    events: heapless::Vec<RawEvent, MAX_EVENTS>,
-    events_overflow: u64,
+    failsafe: FailsafeDetector,
     stats: LoopStats,
     vel_err_sq: f64,
     vel_n: u64,
@@ -299,28 +297,6 @@ pub struct ClosedLoop {
     /// Lockstep: announce the simulation time (SIM_CLOCK) every tick.
     sim_clock: bool,
     clock_counter: AliveCounter,
-}
-
-/// Fail-safe events a run keeps (later ones are counted, not kept).
-const MAX_EVENTS: usize = 256;
-
-/// What is known of an event's fault when it happens.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum EventFault {
-    /// The firmware's latched faults.
-    Faults(Faults),
-    /// The stage shorted on its own (no valid LOAD_COMMAND in time).
-    StageTimeout,
-    /// Not yet reported: named by the next FW_STATUS in Fault, else by the injection.
-    Pending,
-}
-
-/// A fail-safe event as recorded in the loop.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct RawEvent {
-    t_us: u64,
-    fault: EventFault,
-    latency_us: u64,
 }
 
 /// HOST_CONTROL period, µs.
@@ -352,11 +328,7 @@ impl ClosedLoop {
             host_status_e2e: firmware::e2e::E2eChannel::new(),
             host_e2e_errors: 0,
             last_fw_status: None,
-            in_episode: false,
-            fault_seen_us: None,
-            unnamed_event: None,
-            events: heapless::Vec::new(),
-            events_overflow: 0,
+            failsafe: FailsafeDetector::new(),
             stats: LoopStats::default(),
             vel_err_sq: 0.0,
             vel_n: 0,
@@ -506,66 +478,7 @@ impl ClosedLoop {
             self.vel_err_sq += err * err;
             self.vel_n += 1;
         }
-        let faults = Faults::from_bits(s.faults).faults_only();
-        if let Some((index, _)) = self.unnamed_event {
-            if s.state == WireState::Fault && !faults.is_empty() {
-                if let Some(e) = self.events.get_mut(index) {
-                    e.fault = EventFault::Faults(faults);
-                }
-                self.unnamed_event = None;
-            }
-        }
-    }
-
-    fn detect_failsafe(&mut self, now_us: u64, loads: &PhaseLoads) {
-        let stage_short = self.stage.hardware_short() && self.stage.ever_commanded();
-        let fw_fault = self.stage.applied_state() == WireState::Fault;
-        if (fw_fault || self.stage.pending_state() == WireState::Fault || stage_short)
-            && self.fault_seen_us.is_none()
-        {
-            self.fault_seen_us = Some(if stage_short && !fw_fault {
-                self.stage
-                    .last_valid_command_us()
-                    .map_or(now_us, |t| t + self.tick_us())
-            } else {
-                now_us
-            });
-        }
-        let faulted = stage_short || fw_fault;
-        let all_short = loads.resistance_ohm.iter().all(|r| *r == 0.0);
-        if !self.in_episode && faulted && all_short {
-            let (onset_us, kind) = if self.pending_onsets.is_empty() {
-                (self.fault_seen_us.unwrap_or(now_us), None)
-            } else {
-                let (t, k) = self.pending_onsets.remove(0);
-                (t, Some(k))
-            };
-            let reported = self
-                .last_fw_status
-                .filter(|s| s.state == WireState::Fault)
-                .map(|s| Faults::from_bits(s.faults).faults_only())
-                .filter(|f| !f.is_empty());
-            let fault = match (reported, fw_fault, stage_short) {
-                (Some(f), true, _) => EventFault::Faults(f),
-                (_, false, true) => EventFault::StageTimeout,
-                _ => {
-                    self.unnamed_event = Some((self.events.len(), kind));
-                    EventFault::Pending
-                }
-            };
-            let event = RawEvent {
-                t_us: now_us,
-                fault,
-                latency_us: now_us.saturating_sub(onset_us),
-            };
-            if self.events.push(event).is_err() {
-                self.events_overflow += 1;
-            }
-            self.in_episode = true;
-        } else if self.in_episode && !faulted {
-            self.in_episode = false;
-            self.fault_seen_us = None;
-        }
+        self.failsafe.on_status(s);
     }
 
     /// One tick; returns `Ok(false)` when the run is complete.
@@ -606,7 +519,15 @@ impl ClosedLoop {
         self.exchange(now_us, &out, &sample)?;
 
         let loads = self.stage.loads_for_interval(now_us);
-        self.detect_failsafe(now_us, &loads);
+        let tick_us = self.tick_us();
+        self.failsafe.observe(
+            now_us,
+            tick_us,
+            &self.stage,
+            &loads,
+            self.last_fw_status.as_ref(),
+            &mut self.pending_onsets,
+        );
         let new_sample = *self.sim.tick(&loads);
         self.stage.end_tick(self.sim.tick_s(), &new_sample);
         if let Some(log) = &mut self.log {
@@ -701,30 +622,7 @@ impl ClosedLoop {
         if let Transport::Loopback { bus, .. } = &self.transport {
             s.dropped_frames += bus.dropped();
         }
-        let pending_kind = self.unnamed_event.map(|(_, kind)| kind);
-        s.failsafe_events = self
-            .events
-            .iter()
-            .map(|e| FailsafeEvent {
-                t_s: e.t_us as f64 * 1e-6,
-                fault: match e.fault {
-                    EventFault::Faults(f) => f.faults_only().to_string(),
-                    EventFault::StageTimeout => "stage_timeout".to_string(),
-                    EventFault::Pending => pending_kind
-                        .flatten()
-                        .map_or("unknown", FaultKind::name)
-                        .to_string(),
-                },
-                latency_ms: e.latency_us as f64 * 1e-3,
-            })
-            .collect();
-        if self.events_overflow > 0 {
-            s.failsafe_events.push(FailsafeEvent {
-                t_s: self.sim.time_s(),
-                fault: format!("{} more events not kept", self.events_overflow),
-                latency_ms: 0.0,
-            });
-        }
+        s.failsafe_events = self.failsafe.events(self.sim.time_s());
         s.velocity_estimate_rms_error_mps = if self.vel_n > 0 {
             (self.vel_err_sq / self.vel_n as f64).sqrt()
         } else {
