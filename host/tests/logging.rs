@@ -1,16 +1,12 @@
 //! Logs and replay (issue 5): MCAP and candump written during a run, read back by independent
 //! readers (the `mcap` Python package, python-can), and `replay --verify` as a regression check.
 
+mod common;
+
+use common::{recd, s};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
-
-fn recd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_recd"))
-        .args(args)
-        .output()
-        .expect("recd runs")
-}
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("recd-log-test-{}", std::process::id()));
@@ -18,54 +14,16 @@ fn dir() -> PathBuf {
     d
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf8")
-}
-
 fn json(o: &Output) -> serde_json::Value {
     serde_json::from_slice(&o.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
 }
 
-/// A Python with the independent readers (the `mcap` package and python-can): the system's if
-/// it has them, else a virtual environment under `target/` that this makes once with pip (where
-/// the system Python refuses `pip install`, a venv still takes it), so that the README's test
-/// command needs no set-up step of its own.
+/// A Python with the independent readers (the `mcap` package and python-can; see
+/// [`common::python_with`]).
 fn python_with_readers() -> &'static Path {
     static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    PYTHON.get_or_init(|| {
-        let has_readers = |py: &Path| {
-            Command::new(py)
-                .args(["-c", "import mcap, can"])
-                .output()
-                .is_ok_and(|o| o.status.success())
-        };
-        let system = PathBuf::from("python3");
-        if has_readers(&system) {
-            return system;
-        }
-        let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-readers");
-        let py = venv.join("bin").join("python3");
-        if has_readers(&py) {
-            return py;
-        }
-        eprintln!(
-            "logging tests: installing the mcap and python-can readers into {}",
-            venv.display()
-        );
-        let run = |cmd: &mut Command| {
-            let out = cmd.output().expect("python3 runs");
-            assert!(
-                out.status.success(),
-                "{cmd:?} failed (the tests need Python 3 with venv and pip, and PyPI): {}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-        };
-        run(Command::new("python3").args(["-m", "venv", s(&venv)]));
-        run(Command::new(&py).args(["-m", "pip", "install", "--quiet", "mcap", "python-can"]));
-        assert!(has_readers(&py), "{} still lacks mcap or can", py.display());
-        py
-    })
+    PYTHON.get_or_init(|| common::python_with("mcap, can", &["mcap", "python-can"], "py-readers"))
 }
 
 fn python(code: &str, arg: &Path) -> String {
