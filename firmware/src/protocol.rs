@@ -227,6 +227,12 @@ impl Kind {
                 | Kind::SimClock
         )
     }
+
+    /// Whether the firmware sends this kind: LOAD_COMMAND and FW_STATUS (what a host takes in
+    /// from it, and what a replay compares).
+    pub const fn firmware_output(self) -> bool {
+        matches!(self, Kind::LoadCommand | Kind::FwStatus)
+    }
 }
 
 /// The E2E alive counter a sender keeps per identifier: 0–15, +1 mod 16 per frame.
@@ -1120,6 +1126,11 @@ mod tests {
                 Kind::SimClock
             ]
         );
+        let outputs: heapless::Vec<Kind, 9> = Kind::ALL
+            .into_iter()
+            .filter(|k| k.firmware_output())
+            .collect();
+        assert_eq!(outputs.as_slice(), [Kind::LoadCommand, Kind::FwStatus]);
     }
 
     #[test]

@@ -114,7 +114,7 @@ fn await_command(
         match host.recv(timeout)? {
             Some(BusEvent::Frame { frame, received }) => {
                 let kind = Kind::from_id(frame.id, corner);
-                if !matches!(kind, Some(Kind::LoadCommand | Kind::FwStatus)) {
+                if !kind.is_some_and(Kind::firmware_output) {
                     continue;
                 }
                 let rx_ns = received

@@ -429,7 +429,7 @@ impl ClosedLoop {
         rx_ns: u64,
     ) -> bool {
         let kind = Kind::from_id(frame.id, self.corner);
-        if let (Some(log), Some(Kind::LoadCommand | Kind::FwStatus)) = (&mut self.log, kind) {
+        if let (Some(log), true) = (&mut self.log, kind.is_some_and(Kind::firmware_output)) {
             log.push(crate::log::Record::Frame {
                 t_us: now_us,
                 dir: crate::log::Dir::FirmwareToHost,

@@ -72,7 +72,7 @@ fn bad_log(path: &Path, why: String) -> HostError {
 fn direction(frame: &Frame, corner: Corner) -> Option<Dir> {
     match Kind::from_id(frame.id, corner)? {
         k if k.firmware_input() => Some(Dir::HostToFirmware),
-        Kind::LoadCommand | Kind::FwStatus => Some(Dir::FirmwareToHost),
+        k if k.firmware_output() => Some(Dir::FirmwareToHost),
         _ => None,
     }
 }
