@@ -94,13 +94,17 @@ pub fn enter_realtime(fifo: bool) -> Vec<String> {
     };
     let mut notes = Vec::new();
     match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
-        Ok(()) => notes.push("mlockall: memory locked".to_string()),
-        Err(e) => notes.push(format!(
-            "warning: mlockall refused ({e}): pages may fault during the loop"
-        )),
+        Ok(()) => granted(&mut notes, "mlockall: memory locked".into()),
+        Err(e) => refused(
+            &mut notes,
+            format!("mlockall refused ({e}): pages may fault during the loop"),
+        ),
     }
     if !fifo {
-        notes.push("SCHED_FIFO: not requested (--no-rt-priority)".to_string());
+        granted(
+            &mut notes,
+            "SCHED_FIFO: not requested (--no-rt-priority)".into(),
+        );
         return notes;
     }
     let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
@@ -109,10 +113,23 @@ pub fn enter_realtime(fifo: bool) -> Vec<String> {
         Err(_) => ThreadPriority::Max,
     };
     match set_thread_priority_and_policy(thread_native_id(), priority, policy) {
-        Ok(()) => notes.push("SCHED_FIFO: priority 80".to_string()),
-        Err(e) => notes.push(format!(
-            "warning: SCHED_FIFO refused ({e:?}): the loop runs on the normal scheduler"
-        )),
+        Ok(()) => granted(&mut notes, "SCHED_FIFO: priority 80".into()),
+        Err(e) => refused(
+            &mut notes,
+            format!("SCHED_FIFO refused ({e:?}): the loop runs on the normal scheduler"),
+        ),
     }
     notes
+}
+
+/// A real-time setting the run got: an info event, and a note for the summary.
+fn granted(notes: &mut Vec<String>, text: String) {
+    tracing::info!("{text}");
+    notes.push(text);
+}
+
+/// A real-time setting refused: a warning event, and a note for the summary that says so.
+fn refused(notes: &mut Vec<String>, text: String) {
+    tracing::warn!("{text}");
+    notes.push(format!("warning: {text}"));
 }

@@ -68,9 +68,9 @@ pub fn stop_on_signals() -> Result<Arc<AtomicBool>, HostError> {
 }
 
 /// Runs `body` on the real-time thread and returns its result with the real-time setup notes
-/// (what mlockall and SCHED_FIFO gave; warnings are also printed). `stop` is the run's stop
-/// flag ([`stop_on_signals`]): the tokio side sets it too on SIGINT/SIGTERM, and the body sees
-/// it as [`RtContext::stop_requested`].
+/// (what mlockall and SCHED_FIFO gave, each also a tracing event). `stop` is the run's stop
+/// flag ([`stop_on_signals`]: SIGINT and SIGTERM set it, through signal-hook alone), which the
+/// body sees as [`RtContext::stop_requested`].
 pub fn run<T: Send>(
     opts: RtOptions,
     stop: &AtomicBool,
@@ -81,16 +81,6 @@ pub fn run<T: Send>(
         .build()
         .map_err(|e| HostError::RunFailed(format!("cannot start the tokio runtime: {e}")))?;
     let (producer, mut consumer) = rtrb::RingBuffer::<Status>::new(64);
-    // Signal handlers first, so a signal during start-up is not lost.
-    let (mut sigint, mut sigterm) = runtime
-        .block_on(async {
-            use tokio::signal::unix::{signal, SignalKind};
-            Ok::<_, std::io::Error>((
-                signal(SignalKind::interrupt())?,
-                signal(SignalKind::terminate())?,
-            ))
-        })
-        .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
     std::thread::scope(|scope| {
         let rt = std::thread::Builder::new()
             .name("recd-rt".into())
@@ -107,21 +97,16 @@ pub fn run<T: Send>(
         runtime.block_on(async {
             let mut every = tokio::time::interval(Duration::from_millis(100));
             loop {
-                tokio::select! {
-                    _ = sigint.recv() => stop.store(true, Ordering::Relaxed),
-                    _ = sigterm.recv() => stop.store(true, Ordering::Relaxed),
-                    _ = every.tick() => {
-                        let mut last = None;
-                        while let Ok(s) = consumer.pop() {
-                            last = Some(s);
-                        }
-                        if let Some(s) = last {
-                            progress.update(s.ticks);
-                        }
-                        if rt.is_finished() {
-                            break;
-                        }
-                    }
+                every.tick().await;
+                let mut last = None;
+                while let Ok(s) = consumer.pop() {
+                    last = Some(s);
+                }
+                if let Some(s) = last {
+                    progress.update(s.ticks);
+                }
+                if rt.is_finished() {
+                    break;
                 }
             }
         });
@@ -129,12 +114,6 @@ pub fn run<T: Send>(
         let (out, notes) = rt
             .join()
             .map_err(|_| HostError::RunFailed("the real-time thread panicked".into()))?;
-        for n in &notes {
-            match n.strip_prefix("warning: ") {
-                Some(w) => tracing::warn!("{w}"),
-                None => tracing::info!("{n}"),
-            }
-        }
         Ok((out, notes))
     })
 }
