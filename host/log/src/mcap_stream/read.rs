@@ -137,9 +137,10 @@ pub(super) const MAX_RECORD: u64 = 1 << 32;
 /// per-message work on its reading thread, the re-run overlapped on another, each chunk's CRC
 /// checked before its records are handed over), interleaved in one run. On the log of a whole
 /// NEDC run (`recd sim --cycle nedc --log`, 252 MB, 6,265,804 messages; release build, 2-vCPU
-/// AMD EPYC shared with another build), medians of 7 rounds: 0.489 s here, 0.948 s on
-/// `LinearReader` (+94%); of 5 rounds, 0.763 s and 1.410 s (+85%). Reading every message alone:
-/// 0.285 s and 0.667 s. It runs on one thread and cannot leave the plant chunks compressed (two
+/// AMD EPYC shared with another build), `mcap` 0.24.0, medians of 7 rounds: 0.489 s here,
+/// 0.948 s on `LinearReader` (+94%); of 5 rounds, 0.763 s and 1.410 s (+85%). Reading every
+/// message alone: 0.285 s and 0.667 s. With `mcap` 0.26.0 (the current release), the machine
+/// unloaded, 5 rounds: 0.461 s and 1.146 s (+149%); every message alone 0.233 s and 1.010 s. It runs on one thread and cannot leave the plant chunks compressed (two
 /// thirds of the file). On a copy cut at 60% (a crash) it hands over the same 3,872,044
 /// messages of the complete chunks when it checks CRCs first (a part of the cut chunk as well
 /// when it checks them at the chunk's end), then `UnexpectedEof`: the same as here.
