@@ -7,7 +7,6 @@
 //! against the rig limits before anything moves; amplitude ramps in and out (0.5 s each); if
 //! RIG_FEEDBACK stops for longer than the feedback timeout, the bench commands the rig to hold
 //! where it is (zero velocity) and exits with status 1, reporting how quickly it stopped.
-
 //!
 //! The module: [`profile`] (the motions and the rig limits), [`phase`] (arm, ramp in, profile,
 //! ramp out, hold: the phases and their one transition function), `run` (the loop of one run,
@@ -42,8 +41,9 @@ pub struct BenchOptions {
     pub profile: ProfileSpec,
     /// Duration with the ramps, s.
     pub duration_s: f64,
-    /// Controller asked of the firmware (HOST_CONTROL from [`crate::devices::host_node::HostNode`]: the quarter-car
-    /// profile sends its body's velocity, the other profiles 0, as for a body held fixed).
+    /// Controller asked of the firmware (HOST_CONTROL from
+    /// [`crate::devices::host_node::HostNode`]: the quarter-car profile sends its body's
+    /// velocity, the other profiles 0, as for a body held fixed).
     pub controller: Controller,
     /// Corner.
     pub corner: Corner,
