@@ -22,30 +22,10 @@ fn own(path: &Path, bytes: &[u8]) -> Vec<(u64, Frame)> {
     recd_log::candump::read(path, text).expect("own parser reads the log")
 }
 
-/// `socketcan::dump::Reader`, each record turned into the same `(µs, Frame)`.
-fn library(bytes: &[u8]) -> Vec<(u64, Frame)> {
-    let mut out = Vec::with_capacity(bytes.len() / 36);
-    for (i, rec) in Reader::from_reader(bytes).enumerate() {
-        let rec = rec.unwrap_or_else(|e| panic!("line {}: {e}", i + 1));
-        let CanAnyFrame::Normal(f) = rec.frame else {
-            panic!("line {}: not a classical data frame", i + 1);
-        };
-        let id = u16::try_from(f.raw_id())
-            .ok()
-            .filter(|_| !f.is_extended())
-            .and_then(CanId::new)
-            .unwrap_or_else(|| panic!("line {}: not an 11-bit identifier", i + 1));
-        let frame = Frame::new(id, f.data()).expect("at most 8 bytes");
-        out.push((rec.t_us, frame));
-    }
-    out
-}
-
-/// [`library`] straight from the file (its natural use: no copy of the whole text).
-fn library_from_file(path: &Path) -> Vec<(u64, Frame)> {
-    let file = std::fs::File::open(path).expect("open");
-    let mut out = Vec::new();
-    for (i, rec) in Reader::from_reader(file).enumerate() {
+/// `socketcan::dump::Reader` on `src`, each record turned into the same `(µs, Frame)`.
+fn library(src: impl std::io::Read, capacity: usize) -> Vec<(u64, Frame)> {
+    let mut out = Vec::with_capacity(capacity);
+    for (i, rec) in Reader::from_reader(src).enumerate() {
         let rec = rec.unwrap_or_else(|e| panic!("line {}: {e}", i + 1));
         let CanAnyFrame::Normal(f) = rec.frame else {
             panic!("line {}: not a classical data frame", i + 1);
@@ -58,6 +38,11 @@ fn library_from_file(path: &Path) -> Vec<(u64, Frame)> {
         out.push((rec.t_us, Frame::new(id, f.data()).expect("at most 8 bytes")));
     }
     out
+}
+
+/// [`library`] straight from the file (its natural use: no copy of the whole text).
+fn library_from_file(path: &Path) -> Vec<(u64, Frame)> {
+    library(std::fs::File::open(path).expect("open"), 0)
 }
 
 fn median(xs: &mut [f64]) -> f64 {
@@ -75,7 +60,7 @@ fn main() {
     let bytes = std::fs::read(path).expect("read the log");
     let reference = own(path, &bytes);
     assert_eq!(
-        library(&bytes),
+        library(&bytes[..], bytes.len() / 36),
         reference,
         "both readers give the same frames"
     );
@@ -87,7 +72,7 @@ fn main() {
             let started = Instant::now();
             let n = match which {
                 0 => own(path, &bytes).len(),
-                1 => library(&bytes).len(),
+                1 => library(&bytes[..], bytes.len() / 36).len(),
                 2 => own(path, &std::fs::read(path).expect("read")).len(),
                 _ => library_from_file(path).len(),
             };
