@@ -10,7 +10,9 @@
 //! A fault found in a tick makes that tick's LOAD_COMMAND a short circuit.
 
 use crate::config::Config;
-use crate::e2e::E2eChannel;
+#[cfg(feature = "sim-clock")]
+use crate::e2e::ClockChannel;
+use crate::e2e::{E2eChannel, Verdict};
 use crate::estimator::Estimator;
 use crate::protocol::{
     decode, encode, DecodeError, Frame, FwStatus, HostControl, Kind, LoadCommand, LoadResistance,
@@ -40,6 +42,10 @@ pub struct Counters {
     pub e2e_errors: u32,
     /// Frames not addressed to this firmware (other corners, other devices, its own kinds).
     pub foreign_frames: u32,
+    /// Frames of a kind this firmware takes in, but not now: a SIM_CLOCK where no simulation
+    /// clock drives the node (real time, or a build without the `sim-clock` feature), a clock
+    /// that starts no simulation. Ignored.
+    pub unexpected_frames: u32,
     /// Frames produced by [`Firmware::tick`].
     pub frames_sent: u32,
 }
@@ -59,7 +65,8 @@ pub struct Firmware {
     ch_current: E2eChannel,
     ch_host: E2eChannel,
     ch_stage: E2eChannel,
-    ch_clock: E2eChannel,
+    #[cfg(feature = "sim-clock")]
+    ch_clock: ClockChannel,
     voltage: Option<(u64, PhaseVoltage)>,
     current: Option<(u64, PhaseCurrent)>,
     fresh_voltage: bool,
@@ -94,7 +101,8 @@ impl Firmware {
             ch_current: E2eChannel::new(),
             ch_host: E2eChannel::new(),
             ch_stage: E2eChannel::new(),
-            ch_clock: E2eChannel::new(),
+            #[cfg(feature = "sim-clock")]
+            ch_clock: ClockChannel::new(),
             voltage: None,
             current: None,
             fresh_voltage: false,
@@ -163,19 +171,40 @@ impl Firmware {
             Kind::PhaseCurrent => Some(&mut self.ch_current),
             Kind::HostControl => Some(&mut self.ch_host),
             Kind::StageStatus => Some(&mut self.ch_stage),
-            Kind::SimClock => Some(&mut self.ch_clock),
             _ => None,
         }
     }
 
+    /// After a frame on a supervised channel: counts its E2E error (any verdict but good), and
+    /// notes whether the channel's count is at the fault threshold (the fault is raised at the
+    /// next tick even if good frames bring the count down before).
+    fn supervised(&mut self, verdict: Verdict, faulted: bool) {
+        self.e2e_tripped |= faulted;
+        if verdict != Verdict::Good {
+            self.counters.e2e_errors = self.counters.e2e_errors.wrapping_add(1);
+        }
+    }
+
+    /// A frame of a kind the firmware takes in, that it ignores now (see
+    /// [`Counters::unexpected_frames`]); the driver's call.
+    pub fn on_unexpected_frame(&mut self) {
+        self.counters.frames_received = self.counters.frames_received.wrapping_add(1);
+        self.counters.unexpected_frames = self.counters.unexpected_frames.wrapping_add(1);
+    }
+
     /// Takes one received frame (receive time `now_us`).
     pub fn on_frame(&mut self, now_us: u64, frame: &Frame) {
-        self.counters.frames_received = self.counters.frames_received.wrapping_add(1);
         let corner = self.cfg.corner;
         let Some(kind) = Kind::from_id(frame.id, corner) else {
+            self.counters.frames_received = self.counters.frames_received.wrapping_add(1);
             self.counters.foreign_frames = self.counters.foreign_frames.wrapping_add(1);
             return;
         };
+        if kind == Kind::SimClock {
+            self.on_clock_frame(frame);
+            return;
+        }
+        self.counters.frames_received = self.counters.frames_received.wrapping_add(1);
         let threshold = self.cfg.limits.e2e_fault_threshold;
         let Some(channel) = self.channel(kind) else {
             // Our own outbound kinds, or rig frames: not for the firmware.
@@ -186,21 +215,15 @@ impl Firmware {
             Ok(d) => d,
             Err(DecodeError::UnknownId) => return,
             Err(_) => {
-                channel.corrupted();
-                // The fault is raised when the count reaches the threshold, even if good frames
-                // bring it down again before the next tick.
-                let tripped = channel.faulted(threshold);
-                self.e2e_tripped |= tripped;
-                self.counters.e2e_errors = self.counters.e2e_errors.wrapping_add(1);
+                let verdict = channel.corrupted();
+                let faulted = channel.faulted(threshold);
+                self.supervised(verdict, faulted);
                 return;
             }
         };
         let verdict = channel.received(decoded.counter);
-        let tripped = channel.faulted(threshold);
-        self.e2e_tripped |= tripped;
-        if !matches!(verdict, crate::e2e::Verdict::Good) {
-            self.counters.e2e_errors = self.counters.e2e_errors.wrapping_add(1);
-        }
+        let faulted = channel.faulted(threshold);
+        self.supervised(verdict, faulted);
         if !verdict.accept() {
             return;
         }
@@ -219,10 +242,40 @@ impl Firmware {
                 self.reset_requested |= m.fault_reset;
             }
             Message::StageStatus(m) => self.stage = Some(m),
-            // The simulation time is the driver's business (`crate::driver`): the core takes
-            // its time as an argument, and supervises the clock frame like any other input.
             _ => {}
         }
+    }
+
+    /// SIM_CLOCK: supervised like any input (counter, and time that only goes forward), its time
+    /// the driver's business ([`crate::driver`]): the core takes its time as an argument.
+    #[cfg(feature = "sim-clock")]
+    fn on_clock_frame(&mut self, frame: &Frame) {
+        self.counters.frames_received = self.counters.frames_received.wrapping_add(1);
+        let threshold = self.cfg.limits.e2e_fault_threshold;
+        let verdict = match decode(frame, self.cfg.corner) {
+            Ok(crate::protocol::Decoded {
+                message: Message::SimClock(c),
+                counter,
+            }) => self.ch_clock.received(counter, c.time_us, c.end),
+            _ => self.ch_clock.corrupted(),
+        };
+        let faulted = self.ch_clock.channel().faulted(threshold);
+        self.supervised(verdict, faulted);
+        if verdict.accept() {
+            self.counters.frames_accepted = self.counters.frames_accepted.wrapping_add(1);
+        }
+    }
+
+    /// SIM_CLOCK in a build without the simulation clock: not an input of this firmware.
+    #[cfg(not(feature = "sim-clock"))]
+    fn on_clock_frame(&mut self, _frame: &Frame) {
+        self.on_unexpected_frame();
+    }
+
+    /// The clock's supervision, as the driver needs it to decide whether a clock is a tick.
+    #[cfg(feature = "sim-clock")]
+    pub fn clock_channel(&self) -> &ClockChannel {
+        &self.ch_clock
     }
 
     /// A CAN controller error (the driver's report).
@@ -321,7 +374,8 @@ impl Firmware {
             self.ch_current,
             self.ch_host,
             self.ch_stage,
-            self.ch_clock,
+            #[cfg(feature = "sim-clock")]
+            *self.ch_clock.channel(),
         ];
         if self.e2e_tripped || channels.iter().any(|c| c.faulted(thr)) {
             conditions.insert(Faults::E2E);

@@ -1,67 +1,84 @@
-//! The firmware's clock when it runs on a bus: the lockstep simulation clock, or the samples.
+//! The firmware's clock when it runs on a bus: the stage's samples, or a lockstep simulation clock.
 //!
 //! A [`Node`] keeps the frames it receives and steps the core once per tick, on everything
 //! received since its previous tick, all stamped with that tick's time (the in-process loop
-//! does the same: `Firmware::step(t_k, frames)`). Where the ticks come from is learnt from the
-//! traffic ([`ClockSource`]), so one `recd firmware` serves a lockstep host and a real-time stage
-//! alike, with no flag:
+//! does the same: `Firmware::step(t_k, frames)`). Where the ticks come from is fixed when the
+//! node is made ([`ClockMode`]: `recd firmware --lockstep` or not) and no frame changes it: a
+//! safety core whose time base a frame on the bus could switch would be one stray frame away
+//! from a power cycle.
 //!
-//! - **Simulation** (a lockstep host: `recd sim`, `recd replay --bus`, `recd rig-sim` under a
-//!   lockstep bench). The host ends its part of every tick with a SIM_CLOCK frame carrying the
-//!   simulation time (see [`crate::protocol`]); the node steps the core at that time. Every
-//!   timeout of the core (sensor, host, watchdog, E2E) therefore counts simulation time: a host
-//!   that stalls in wall time pauses the firmware with it, and a run gives the same frames on a
-//!   slow machine as on a fast one. Wall time is read for one thing only: a host that sends no
-//!   SIM_CLOCK for `host_lost_us` is gone for good; the core then faults
-//!   ([`crate::Faults::CLOCK_LOST`], short circuit) and the simulation ends
-//!   ([`Ending::ClockLost`]).
-//! - **Samples** (a real-time stage: a bench, `recd sim --realtime`). On the damper's controller
-//!   the control tick is the ADC sample interrupt; on the bus, the stage's PHASE_CURRENT (the
-//!   last frame of its part of the tick) marks a sample, and the node steps at
-//!   `previous tick + 1 ms`. Without a sample for `fallback_us` of wall time it steps on its own
-//!   clock, at `previous tick + elapsed wall time`, so silences are detected as on hardware
-//!   (from the second sample on: see below).
-//! - **Idle**: before any traffic, and after a simulation ended. The node does not tick (the power
-//!   stage powers up shorted, so a silent firmware is safe); it keeps what arrives. A SIM_CLOCK
-//!   starts a simulation; a PHASE_CURRENT starts sample mode and is its first tick.
+//! - **Samples** (real time: a bench, `recd sim --realtime`; the only mode of a build without
+//!   the `sim-clock` feature). On the damper's controller the control tick is the ADC sample
+//!   interrupt; on the bus, the stage's PHASE_CURRENT (the last frame of its part of the tick)
+//!   marks a sample, and the node steps at `previous tick + 1 ms`. Without a sample for
+//!   `fallback_us` of wall time it steps on its own clock, at `previous tick + elapsed wall
+//!   time`, so silences are detected as on hardware. A SIM_CLOCK is an unexpected frame here:
+//!   counted ([`crate::Counters::unexpected_frames`]) and ignored. The node never power-cycles
+//!   its core: latched faults leave only by the SPEC §4 fault reset.
+//! - **Simulation** (feature `sim-clock`; a lockstep host: `recd sim`, `recd replay --bus`,
+//!   `recd rig-sim` under a lockstep bench). The host ends its part of every tick with a
+//!   SIM_CLOCK frame carrying the simulation time (see [`crate::protocol`]); the node steps the
+//!   core at that time, on the frames kept since the last tick. Every timeout of the core
+//!   (sensor, host, watchdog, E2E) therefore counts simulation time: a host that stalls in wall
+//!   time pauses the firmware with it, and a run gives the same frames on a slow machine as on a
+//!   fast one. Wall time is read for one thing only: a host that sends no SIM_CLOCK for
+//!   `host_lost_us` is gone for good; the core then faults ([`crate::Faults::CLOCK_LOST`], short
+//!   circuit) and the simulation ends ([`Ending::ClockLost`]).
 //!
-//! So the first tick of a lockstep run is stepped on its PHASE_CURRENT, before the node has seen
-//! a clock: that tick's inputs are all in by then (the sample is the last of them but the clock),
-//! so it is the tick the clock would have stepped. The clock that follows, at the time of that
-//! tick, then only switches the node to simulation mode; until a second sample the own clock
-//! does not run, so that a host stalled between its sample and its clock is not taken for a
-//! silent stage. In general a SIM_CLOCK at the time of
-//! the last tick repeats that tick (also: a host re-sending its first tick until a firmware
-//! answers): it and the frames kept since are dropped, so no tick is stepped twice.
+//! A simulation's clock is supervised as any input is ([`crate::e2e::ClockChannel`]): a clock
+//! whose alive counter is out of sequence, or whose time is not after the last tick's, is an
+//! E2E error, counted by the core (it goes in with the next tick's inputs), and is no tick. The
+//! one exception is the host's re-sent tick (a host waiting for its firmware to come up sends
+//! its first tick again, same counter, same time): that repeat and the frames kept with it are
+//! dropped, so no tick is stepped twice. A clock far ahead is a tick, which the watchdog then
+//! faults.
 //!
-//! A SIM_CLOCK with the end flag ends the simulation ([`Ending::EndOfSimulation`]; not a tick).
-//! The node keeps the ended run's core for its report until the next simulation starts, which
-//! starts with a fresh core: a new run is a power cycle of the virtual ECU. So does a clock that
-//! goes back in time (a new host after one that died).
+//! A simulation is a power cycle of the virtual ECU, and its life is `Idle → Running →
+//! Ended`: it starts with a clock at time 0 (a host's first tick), and ends with SIM_CLOCK's end
+//! flag in sequence ([`Ending::EndOfSimulation`]; not a tick), or when its clock is lost. The
+//! node keeps the ended run's core for its report; only then does the next clock at time 0
+//! start a new simulation, on a fresh core. Inside a run nothing but the fault reset clears a
+//! latched fault: not a clock back in time, not a clock at time 0, not a repeated or stale
+//! frame.
 //!
 //! Both wall time and firmware time are arguments: still no clock is read here.
 
 use crate::core::{Firmware, Outbox};
-use crate::protocol::{decode, Decoded, Frame, Kind, Message, SimClock};
+#[cfg(feature = "sim-clock")]
+use crate::e2e::{ClockChannel, Verdict};
+#[cfg(feature = "sim-clock")]
+use crate::protocol::{decode, Decoded, Message, SimClock};
+use crate::protocol::{Frame, Kind};
 
 /// Frames one tick can take in (a tick has at most five: HOST_CONTROL, STAGE_STATUS,
-/// PHASE_VOLTAGE, PHASE_CURRENT, SIM_CLOCK). Beyond it, inputs go to the core at once (counted
-/// as usual, only not stamped with their tick).
+/// PHASE_VOLTAGE, PHASE_CURRENT, SIM_CLOCK). Beyond it, a running node hands what it kept to
+/// the core at once, in order of arrival (counted as usual, only not stamped with their tick);
+/// a node between runs keeps the newest.
 pub const INBOX_LEN: usize = 16;
 
 /// The inputs of one tick with the stamp each was received with (the driver's choice: a kernel
 /// receive time, say), in order of arrival.
 pub type Inbox = heapless::Vec<(Frame, u64), INBOX_LEN>;
 
-/// Where the node's ticks come from.
+/// Where a node's ticks come from: fixed when it is made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ClockSource {
-    /// No tick: no traffic yet, or the last simulation ended.
-    Idle,
+pub enum ClockMode {
     /// The stage's samples (PHASE_CURRENT), with the own-clock fallback: real time.
     Samples,
     /// A lockstep host's SIM_CLOCK: simulation time.
+    #[cfg(feature = "sim-clock")]
     Simulation,
+}
+
+/// Where a node is in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// No tick yet: before the first sample, or (simulation) before the first clock at time 0.
+    Idle,
+    /// Ticking.
+    Running,
+    /// (Simulation) the last simulation ended; the next clock at time 0 starts a new one.
+    Ended(Ending),
 }
 
 /// How the last simulation ended.
@@ -88,36 +105,53 @@ pub struct Tick {
 #[derive(Debug, Clone)]
 pub struct Node {
     fw: Firmware,
+    mode: ClockMode,
+    phase: Phase,
     tick_us: u64,
     fallback_us: u64,
+    #[cfg(feature = "sim-clock")]
     host_lost_us: u64,
-    clock: ClockSource,
     /// Firmware time and wall time of the last tick.
     last: Option<(u64, u64)>,
     inbox: Inbox,
-    /// Ticks stepped on samples since the node left idle (the own clock runs from the second).
-    sample_ticks: u32,
+    /// Wall time of the last clock in sequence (simulation).
+    #[cfg(feature = "sim-clock")]
     last_clock_wall: u64,
-    ending: Option<Ending>,
+    /// The node's own view of the clock's supervision: the core's, one tick ahead (the core
+    /// takes the clock frames in at its tick, in the same order).
+    #[cfg(feature = "sim-clock")]
+    clock_view: ClockChannel,
     simulations: u32,
 }
 
 impl Node {
-    /// `tick_us`: the sample period (1000); `fallback_us`: wall time without a sample after which
-    /// the node ticks on its own (sample mode); `host_lost_us`: wall time without SIM_CLOCK after
-    /// which a lockstep host is gone (simulation mode).
-    pub fn new(fw: Firmware, tick_us: u64, fallback_us: u64, host_lost_us: u64) -> Self {
+    /// `mode`: where the ticks come from, for good; `tick_us`: the sample period (1000);
+    /// `fallback_us`: wall time without a sample after which the node ticks on its own (samples);
+    /// `host_lost_us`: wall time without SIM_CLOCK after which a lockstep host is gone
+    /// (simulation).
+    pub fn new(
+        fw: Firmware,
+        mode: ClockMode,
+        tick_us: u64,
+        fallback_us: u64,
+        host_lost_us: u64,
+    ) -> Self {
+        #[cfg(not(feature = "sim-clock"))]
+        let _ = host_lost_us;
         Self {
             fw,
+            mode,
+            phase: Phase::Idle,
             tick_us,
             fallback_us: fallback_us.max(1),
+            #[cfg(feature = "sim-clock")]
             host_lost_us: host_lost_us.max(1),
-            clock: ClockSource::Idle,
             last: None,
             inbox: Inbox::new(),
-            sample_ticks: 0,
+            #[cfg(feature = "sim-clock")]
             last_clock_wall: 0,
-            ending: None,
+            #[cfg(feature = "sim-clock")]
+            clock_view: ClockChannel::new(),
             simulations: 0,
         }
     }
@@ -132,17 +166,26 @@ impl Node {
         &mut self.fw
     }
 
-    /// Where the ticks come from now.
-    pub fn clock(&self) -> ClockSource {
-        self.clock
+    /// Where the ticks come from.
+    pub fn mode(&self) -> ClockMode {
+        self.mode
+    }
+
+    /// Where the node is in its life.
+    pub fn phase(&self) -> Phase {
+        self.phase
     }
 
     /// How the last simulation ended (None while one runs, or before the first).
     pub fn ending(&self) -> Option<Ending> {
-        self.ending
+        match self.phase {
+            Phase::Ended(e) => Some(e),
+            _ => None,
+        }
     }
 
-    /// Simulations started (each with a fresh core but the first).
+    /// Simulations started (each with a fresh core but the first); in sample mode, 1 once the
+    /// first sample came.
     pub fn simulations(&self) -> u32 {
         self.simulations
     }
@@ -160,93 +203,149 @@ impl Node {
     /// A received frame at wall time `wall_us`, with the driver's `stamp` for it; returns the
     /// tick it completed, if any.
     pub fn on_frame(&mut self, wall_us: u64, frame: &Frame, stamp: u64) -> Option<Tick> {
-        let corner = self.fw.config().corner;
-        let kind = Kind::from_id(frame.id, corner);
+        let kind = Kind::from_id(frame.id, self.fw.config().corner);
         if !kind.is_some_and(Kind::firmware_input) {
             // Not an input of this firmware: counted by the core at once, never a tick.
             let now = self.next_now();
             self.fw.on_frame(now, frame);
             return None;
         }
+        match self.mode {
+            ClockMode::Samples => self.on_sample_input(wall_us, frame, stamp, kind),
+            #[cfg(feature = "sim-clock")]
+            ClockMode::Simulation => self.on_simulation_input(wall_us, frame, stamp, kind),
+        }
+    }
+
+    /// Sample mode: a PHASE_CURRENT is a tick; a SIM_CLOCK is not for a real-time node.
+    fn on_sample_input(
+        &mut self,
+        wall_us: u64,
+        frame: &Frame,
+        stamp: u64,
+        kind: Option<Kind>,
+    ) -> Option<Tick> {
+        if kind == Some(Kind::SimClock) {
+            self.fw.on_unexpected_frame();
+            return None;
+        }
+        self.keep(frame, stamp);
+        if kind != Some(Kind::PhaseCurrent) {
+            return None;
+        }
+        if self.phase == Phase::Idle {
+            self.phase = Phase::Running;
+            self.simulations = 1;
+        }
+        let now = self.next_now();
+        Some(self.step(now, wall_us))
+    }
+
+    /// Simulation mode: everything is kept for the tick its SIM_CLOCK steps.
+    #[cfg(feature = "sim-clock")]
+    fn on_simulation_input(
+        &mut self,
+        wall_us: u64,
+        frame: &Frame,
+        stamp: u64,
+        kind: Option<Kind>,
+    ) -> Option<Tick> {
         if kind == Some(Kind::SimClock) {
             if let Ok(Decoded {
                 message: Message::SimClock(clock),
-                ..
-            }) = decode(frame, corner)
+                counter,
+            }) = decode(frame, self.fw.config().corner)
             {
-                return self.on_clock(wall_us, frame, stamp, clock);
+                return self.on_clock(wall_us, frame, stamp, clock, counter);
             }
-            // A corrupted clock carries no time: the core counts it with the tick's inputs.
+            // A corrupted clock carries no time: the core counts it with the next tick's inputs.
         }
         self.keep(frame, stamp);
-        if kind == Some(Kind::PhaseCurrent) {
-            match self.clock {
-                ClockSource::Samples => {
-                    self.sample_ticks = self.sample_ticks.saturating_add(1);
-                    let now = self.next_now();
-                    return Some(self.step(now, wall_us));
-                }
-                ClockSource::Idle => return Some(self.start_samples(wall_us)),
-                ClockSource::Simulation => {}
-            }
-        }
         None
     }
 
+    #[cfg(feature = "sim-clock")]
     fn on_clock(
         &mut self,
         wall_us: u64,
         frame: &Frame,
         stamp: u64,
         clock: SimClock,
+        counter: u8,
     ) -> Option<Tick> {
-        self.last_clock_wall = wall_us;
-        if clock.end {
-            if self.clock == ClockSource::Simulation {
-                self.inbox.clear();
-                self.clock = ClockSource::Idle;
-                self.ending = Some(Ending::EndOfSimulation);
+        match (self.phase, clock.end, clock.time_us) {
+            // A new simulation: the first clock at time 0, once the last one (if any) ended.
+            (Phase::Idle | Phase::Ended(_), false, 0) => {
+                if self.phase != Phase::Idle {
+                    self.power_cycle();
+                }
+                self.phase = Phase::Running;
+                self.simulations = self.simulations.saturating_add(1);
+                self.clock_view.received(counter, 0, false);
+                self.last_clock_wall = wall_us;
+                self.keep(frame, stamp);
+                Some(self.step(0, wall_us))
             }
-            return None;
+            // Between simulations, any other clock starts nothing.
+            (Phase::Idle | Phase::Ended(_), _, _) => {
+                self.fw.on_unexpected_frame();
+                None
+            }
+            // The host's repeat of the tick just stepped: dropped with its frames.
+            (Phase::Running, false, t)
+                if self.last_tick_us() == Some(t)
+                    && self.clock_view.last_counter() == Some(counter & 0x0F) =>
+            {
+                self.inbox.clear();
+                self.last_clock_wall = wall_us;
+                None
+            }
+            (Phase::Running, end, t) => {
+                let verdict = self.clock_view.received(counter, t, end);
+                // The core sees the clock at its next tick and counts what the view counted.
+                self.keep(frame, stamp);
+                if !verdict.accept() {
+                    return None;
+                }
+                self.last_clock_wall = wall_us;
+                if end {
+                    self.inbox.clear();
+                    self.phase = Phase::Ended(Ending::EndOfSimulation);
+                    return None;
+                }
+                debug_assert!(matches!(verdict, Verdict::Good | Verdict::Skipped));
+                Some(self.step(t, wall_us))
+            }
         }
-        let back_in_time = self.last.is_some_and(|(now, _)| clock.time_us < now);
-        if self.ending.is_some() || back_in_time {
-            self.power_cycle();
-        }
-        if self.clock != ClockSource::Simulation || back_in_time {
-            self.simulations = self.simulations.saturating_add(1);
-        }
-        self.clock = ClockSource::Simulation;
-        if self.last_tick_us() == Some(clock.time_us) {
-            self.inbox.clear();
-            return None;
-        }
-        self.keep(frame, stamp);
-        Some(self.step(clock.time_us, wall_us))
     }
 
-    /// Idle to sample mode: the first tick, on everything kept.
-    fn start_samples(&mut self, wall_us: u64) -> Tick {
-        if self.ending.is_some() {
-            self.power_cycle();
-        }
-        self.clock = ClockSource::Samples;
-        self.sample_ticks = 1;
-        let now = self.next_now();
-        self.step(now, wall_us)
-    }
-
-    /// A fresh core with the same configuration; the kept inputs stay for its first tick.
+    /// A fresh core with the same configuration, a fresh view of the clock; the kept inputs stay
+    /// for its first tick.
+    #[cfg(feature = "sim-clock")]
     fn power_cycle(&mut self) {
         self.fw = Firmware::new(*self.fw.config());
+        self.clock_view = ClockChannel::new();
         self.last = None;
-        self.ending = None;
     }
 
     fn keep(&mut self, frame: &Frame, stamp: u64) {
-        if self.inbox.push((*frame, stamp)).is_err() {
+        if !self.inbox.is_full() {
+            let _ = self.inbox.push((*frame, stamp));
+            return;
+        }
+        if self.phase == Phase::Running {
+            // More than a tick holds: the core takes everything at once, in order of arrival.
             let now = self.next_now();
+            for (f, _) in &self.inbox {
+                self.fw.on_frame(now, f);
+            }
+            self.inbox.clear();
             self.fw.on_frame(now, frame);
+        } else {
+            // Between runs only the newest frames can be the next first tick's.
+            self.inbox.remove(0);
+            self.fw.on_unexpected_frame();
+            let _ = self.inbox.push((*frame, stamp));
         }
     }
 
@@ -265,57 +364,62 @@ impl Node {
 
     /// Wall time at which [`Node::poll`] has something to do, µs (None: nothing until a frame).
     pub fn deadline_us(&self) -> Option<u64> {
-        match self.clock {
-            ClockSource::Idle => None,
-            // Not after the first sample alone: it may be a lockstep run's first tick, whose clock
-            // is on its way (a host stalled between the two must not see an own tick).
-            ClockSource::Samples if self.sample_ticks < 2 => None,
-            ClockSource::Samples => Some(self.last.map_or(0, |(_, w)| w) + self.fallback_us),
-            ClockSource::Simulation => Some(self.last_clock_wall.saturating_add(self.host_lost_us)),
+        if self.phase != Phase::Running {
+            return None;
+        }
+        match self.mode {
+            ClockMode::Samples => Some(self.last.map_or(0, |(_, w)| w) + self.fallback_us),
+            #[cfg(feature = "sim-clock")]
+            ClockMode::Simulation => Some(self.last_clock_wall.saturating_add(self.host_lost_us)),
         }
     }
 
     /// Called when no frame arrived by the deadline: ticks on the node's own clock if it is due
-    /// (sample mode), or ends a simulation whose host is lost.
+    /// (samples), or ends a simulation whose host is lost.
     pub fn poll(&mut self, wall_us: u64) -> Option<Tick> {
         let deadline = self.deadline_us()?;
         if wall_us < deadline {
             return None;
         }
-        match self.clock {
-            ClockSource::Idle => None,
-            ClockSource::Samples => {
+        match self.mode {
+            ClockMode::Samples => {
                 let now = match self.last {
                     Some((now, wall)) => now + wall_us.saturating_sub(wall).max(self.tick_us),
                     None => 0,
                 };
                 Some(self.step(now, wall_us))
             }
-            ClockSource::Simulation => {
+            #[cfg(feature = "sim-clock")]
+            ClockMode::Simulation => {
                 self.fw.on_clock_lost();
                 let now = self.next_now();
                 let tick = self.step(now, wall_us);
-                self.clock = ClockSource::Idle;
-                self.ending = Some(Ending::ClockLost);
+                self.phase = Phase::Ended(Ending::ClockLost);
                 Some(tick)
             }
         }
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "sim-clock"))]
 mod tests {
     use super::*;
-    use crate::protocol::{encode, HostControl, PhaseCurrent, PhaseVoltage, WireMode};
+    use crate::core::BusError;
+    use crate::protocol::{encode, HostControl, Message, PhaseCurrent, PhaseVoltage, WireMode};
     use crate::{Config, Corner, Faults, State};
 
-    fn node(fallback_us: u64) -> Node {
+    fn node(mode: ClockMode, fallback_us: u64) -> Node {
         Node::new(
             Firmware::new(Config::example()),
+            mode,
             1000,
             fallback_us,
             5_000_000,
         )
+    }
+
+    fn sim_node() -> Node {
+        node(ClockMode::Simulation, 2_000)
     }
 
     fn pair(k: u8) -> [Frame; 2] {
@@ -333,13 +437,18 @@ mod tests {
         ]
     }
 
-    fn host(k: u8) -> Frame {
+    fn host_with(k: u8, fault_reset: bool) -> Frame {
         let m = Message::HostControl(HostControl {
             mode: WireMode::Comfort,
             enable: true,
+            fault_reset,
             ..HostControl::default()
         });
         encode(&m, Corner::default(), k)
+    }
+
+    fn host(k: u8) -> Frame {
+        host_with(k, false)
     }
 
     fn clock(time_us: u64, end: bool, k: u8) -> Frame {
@@ -350,8 +459,8 @@ mod tests {
         )
     }
 
-    /// One lockstep tick `k` as a host sends it: HOST_CONTROL every 10 ms, the sample, the clock;
-    /// the tick it stepped (on the sample for the first tick of a run, else on the clock).
+    /// One lockstep tick `k` as a host sends it: HOST_CONTROL every 10 ms, the sample, the clock
+    /// (counters from `k`); the tick it stepped, always on the clock.
     fn lockstep_tick(n: &mut Node, wall_us: u64, k: u64) -> Option<Tick> {
         let c = (k & 0x0F) as u8;
         if k.is_multiple_of(10) {
@@ -361,37 +470,28 @@ mod tests {
         }
         let [v, i] = pair(c);
         assert!(n.on_frame(wall_us, &v, 0).is_none());
-        let on_sample = n.on_frame(wall_us, &i, 0);
-        let on_clock = n.on_frame(wall_us, &clock(k * 1000, false, c), 0);
-        match (on_sample, on_clock) {
-            (Some(t), None) => Some(t),
-            (None, t) => t,
-            (Some(_), Some(_)) => panic!("tick {k} stepped twice"),
-        }
+        assert!(n.on_frame(wall_us, &i, 0).is_none(), "a sample is no tick");
+        n.on_frame(wall_us, &clock(k * 1000, false, c), 0)
+    }
+
+    fn latched(n: &Node) -> Faults {
+        n.firmware().faults().faults_only()
     }
 
     #[test]
     fn ticks_on_samples_then_falls_back_to_its_own_clock() {
-        let mut n = node(2_000);
+        let mut n = node(ClockMode::Samples, 2_000);
         assert_eq!(n.poll(1_000_000), None, "no tick before any traffic");
-        // The first sample is the first tick, in sample mode.
+        assert_eq!(n.deadline_us(), None);
+        // The first sample is the first tick; the own clock runs from it.
         let [v, i] = pair(0);
         assert!(n.on_frame(0, &v, 0).is_none());
         assert_eq!(
             n.on_frame(5, &i, 0).map(|t| (t.now_us, t.inbound.len())),
             Some((0, 2))
         );
-        assert_eq!(n.clock(), ClockSource::Samples);
-        assert_eq!(n.deadline_us(), None, "no own clock after one sample");
-        // From the second sample on the own clock runs: due `fallback` after the last sample.
-        let [v, i] = pair(1);
-        n.on_frame(10, &v, 0);
-        assert_eq!(n.on_frame(15, &i, 0).map(|t| t.now_us), Some(1000));
-        assert_eq!(n.deadline_us(), Some(15 + 2_000));
-        let mut n = node(2_000);
-        let [v, i] = pair(0);
-        n.on_frame(0, &v, 0);
-        n.on_frame(5, &i, 0);
+        assert_eq!(n.phase(), Phase::Running);
+        assert_eq!(n.deadline_us(), Some(5 + 2_000));
         // Fast samples: one tick per PHASE_CURRENT, 1 ms apart in firmware time.
         for k in 1..10u8 {
             let [v, i] = pair(k);
@@ -418,37 +518,84 @@ mod tests {
         assert!(n.firmware().faults().contains(Faults::SENSOR_TIMEOUT));
     }
 
+    /// The defect of issue 21: on a real-time node a stray SIM_CLOCK (one at time 0 included)
+    /// switched it to simulation, power-cycled the core and so cleared a latched bus-off fault;
+    /// after the host-lost time the samples brought it back to Active. Now the clock is counted
+    /// and ignored, and the fault stays until the reset.
+    #[test]
+    fn a_real_time_node_ignores_clock_frames_and_keeps_its_faults() {
+        let mut n = node(ClockMode::Samples, 2_000);
+        let mut wall = 0;
+        let sample = |n: &mut Node, k: u64, wall: u64| {
+            if k.is_multiple_of(10) {
+                n.on_frame(wall, &host(((k / 10) & 0x0F) as u8), 0);
+            }
+            let [v, i] = pair((k & 0x0F) as u8);
+            n.on_frame(wall, &v, 0);
+            n.on_frame(wall, &i, 0).expect("a sample is a tick")
+        };
+        for k in 0..20 {
+            sample(&mut n, k, wall);
+            wall += 1000;
+        }
+        assert_eq!(n.firmware().state(), State::Active);
+        n.firmware_mut().on_bus_error(wall, BusError::BusOff);
+        for k in 20..30 {
+            sample(&mut n, k, wall);
+            wall += 1000;
+        }
+        assert_eq!(latched(&n), Faults::BUS);
+        let unexpected = n.firmware().counters().unexpected_frames;
+        for (t, end, c) in [
+            (0, false, 0),
+            (5_000, false, 1),
+            (0, true, 2),
+            (0, false, 3),
+        ] {
+            assert!(n.on_frame(wall, &clock(t, end, c), 0).is_none());
+        }
+        assert_eq!(n.firmware().counters().unexpected_frames, unexpected + 4);
+        assert_eq!(n.firmware().counters().e2e_errors, 0, "not supervised");
+        assert_eq!(n.mode(), ClockMode::Samples);
+        // Long after any host-lost time, the samples go on: still faulted, never Active.
+        wall += 60_000_000;
+        for k in 30..700 {
+            let t = sample(&mut n, k, wall);
+            assert_eq!(&t.out.last().expect("load").data[..6], &[0; 6]);
+            wall += 1000;
+        }
+        assert_eq!(n.firmware().state(), State::Fault);
+        assert_eq!(latched(&n), Faults::BUS);
+        assert_eq!(n.simulations(), 1);
+    }
+
     /// A lockstep host: ticks at the clock's time only, whatever the wall clock does; a host that
     /// pauses for seconds of wall time does not fault the firmware.
     #[test]
     fn simulation_clock_ticks_at_its_time_and_pauses_with_the_host() {
-        let mut n = node(2_000);
+        let mut n = sim_node();
         for k in 0..200u64 {
             // Wall time runs irregularly: a 3 s stall at tick 100.
             let wall = k * 400 + if k >= 100 { 3_000_000 } else { 0 };
             assert_eq!(n.poll(wall), None, "no own tick in simulation");
             let t = lockstep_tick(&mut n, wall, k).expect("the clock is a tick");
             assert_eq!(t.now_us, k * 1000);
-            // Tick 0 was stepped on its sample, without the clock that followed.
-            let inputs = match k {
-                0 => 3,
-                _ if k % 10 == 0 => 4,
-                _ => 3,
-            };
+            let inputs = if k % 10 == 0 { 4 } else { 3 };
             assert_eq!(t.inbound.len(), inputs, "tick {k}");
             assert_eq!(t.out.len(), if k % 10 == 0 { 2 } else { 1 });
         }
-        assert_eq!(n.clock(), ClockSource::Simulation);
+        assert_eq!(n.phase(), Phase::Running);
         assert_eq!(n.simulations(), 1);
         assert_eq!(n.firmware().state(), State::Active);
         assert_eq!(n.firmware().faults(), Faults::NONE);
+        assert_eq!(n.firmware().counters().e2e_errors, 0);
     }
 
     /// Sensor silence in simulation: detected after 5 ms of simulation time (the sixth tick),
     /// even when the ticks come microseconds apart in wall time.
     #[test]
     fn simulated_sensor_silence_trips_in_simulation_time() {
-        let mut n = node(2_000);
+        let mut n = sim_node();
         for k in 0..50u64 {
             lockstep_tick(&mut n, k, k);
         }
@@ -470,7 +617,7 @@ mod tests {
 
     #[test]
     fn a_lost_host_faults_the_core_and_ends_the_simulation() {
-        let mut n = node(2_000);
+        let mut n = sim_node();
         for k in 0..30u64 {
             lockstep_tick(&mut n, k * 100, k);
         }
@@ -484,9 +631,13 @@ mod tests {
         let load = t.out.last().expect("LOAD_COMMAND");
         assert_eq!(&load.data[..6], &[0; 6], "short circuit on all phases");
         assert_eq!(n.ending(), Some(Ending::ClockLost));
-        assert_eq!(n.clock(), ClockSource::Idle);
         assert_eq!(n.deadline_us(), None, "nothing more until traffic");
-        // A new host starts again at 0: a fresh core.
+        // The lost host's late clock starts nothing.
+        assert!(n
+            .on_frame(10_000_000, &clock(31_000, false, 15), 0)
+            .is_none());
+        assert_eq!(n.ending(), Some(Ending::ClockLost));
+        // A new host starts again at 0: a new simulation, a fresh core.
         let t = lockstep_tick(&mut n, 10_000_000, 0).expect("tick");
         assert_eq!(t.now_us, 0);
         assert_eq!(n.firmware().state(), State::Active);
@@ -497,7 +648,7 @@ mod tests {
 
     #[test]
     fn end_of_simulation_keeps_the_core_until_the_next_run() {
-        let mut n = node(2_000);
+        let mut n = sim_node();
         for k in 0..40u64 {
             lockstep_tick(&mut n, k, k);
         }
@@ -507,45 +658,146 @@ mod tests {
         assert_eq!(n.poll(u64::MAX), None);
         // The next run's first tick: a fresh core at 0.
         let t = lockstep_tick(&mut n, 100, 0).expect("tick");
-        assert_eq!((t.now_us, t.inbound.len()), (0, 3));
-        assert_eq!(n.firmware().counters().frames_received, 3);
+        assert_eq!((t.now_us, t.inbound.len()), (0, 4));
+        assert_eq!(n.firmware().counters().frames_received, 4);
         assert_eq!(n.simulations(), 2);
     }
 
-    /// A host stalled for seconds between the first tick's sample and its clock: no own tick
-    /// meanwhile; the clock then only switches to simulation.
+    /// An end flag out of sequence (a stale or forged one) ends nothing: counted, no tick.
     #[test]
-    fn a_host_stalled_before_its_first_clock_gets_no_own_tick() {
-        let mut n = node(2_000);
+    fn an_end_flag_out_of_sequence_is_an_error_not_an_ending() {
+        let mut n = sim_node();
+        for k in 0..20u64 {
+            lockstep_tick(&mut n, k, k);
+        }
+        // Counter 3 repeats tick 19's; counter 1 is older (Δ = 14).
+        assert!(n.on_frame(20, &clock(20_000, true, 3), 0).is_none());
+        assert!(n.on_frame(20, &clock(20_000, true, 1), 0).is_none());
+        assert_eq!(n.ending(), None);
+        // Tick 20's clock (counter 4) is Δ = 3 from the stale 1 the channel followed: used.
+        let t = lockstep_tick(&mut n, 21, 20).expect("tick 20");
+        assert_eq!(
+            t.inbound.len(),
+            6,
+            "the two end flags went in with the tick"
+        );
+        assert_eq!(n.firmware().counters().e2e_errors, 3);
+        assert_eq!(n.firmware().faults(), Faults::NONE);
+    }
+
+    /// A host stalled for seconds before its first clock: nothing ticks meanwhile.
+    #[test]
+    fn nothing_ticks_before_the_first_clock() {
+        let mut n = sim_node();
         assert!(n.on_frame(0, &host(0), 0).is_none());
         assert!(n.on_frame(0, &pair(0)[0], 0).is_none());
-        assert!(n.on_frame(0, &pair(0)[1], 0).is_some());
+        assert!(n.on_frame(0, &pair(0)[1], 0).is_none());
         assert_eq!(n.deadline_us(), None);
         assert!(n.poll(3_000_000).is_none());
-        assert!(n.on_frame(3_000_000, &clock(0, false, 0), 0).is_none());
-        assert_eq!(n.clock(), ClockSource::Simulation);
+        let t = n
+            .on_frame(3_000_000, &clock(0, false, 0), 0)
+            .expect("tick 0");
+        assert_eq!((t.now_us, t.inbound.len()), (0, 4));
         let t = lockstep_tick(&mut n, 3_000_100, 1).expect("tick 1");
         assert_eq!(t.now_us, 1000);
         assert_eq!(n.simulations(), 1);
         assert_eq!(n.firmware().counters().e2e_errors, 0);
     }
 
+    /// A simulation starts at time 0 only: a clock mid-way (a host that was not there from the
+    /// start) starts nothing.
+    #[test]
+    fn a_simulation_starts_at_time_zero_only() {
+        let mut n = sim_node();
+        assert!(n.on_frame(0, &clock(5_000, false, 5), 0).is_none());
+        assert_eq!(n.phase(), Phase::Idle);
+        assert_eq!(n.firmware().counters().unexpected_frames, 1);
+        assert!(lockstep_tick(&mut n, 1, 0).is_some());
+    }
+
     /// The first tick re-sent (a host waiting for its firmware to come up) is stepped once.
     #[test]
     fn a_repeated_tick_is_stepped_once() {
-        let mut n = node(2_000);
+        let mut n = sim_node();
         assert!(lockstep_tick(&mut n, 0, 0).is_some());
-        assert_eq!(n.clock(), ClockSource::Simulation);
         assert!(lockstep_tick(&mut n, 100_000, 0).is_none(), "a repeat");
         let t = lockstep_tick(&mut n, 100_100, 1).expect("tick 1");
         assert_eq!(t.inbound.len(), 3, "the repeat's frames were dropped");
         assert_eq!(n.firmware().counters().e2e_errors, 0);
     }
 
-    /// A clock going back in time is a new run; a corrupted clock is no tick but is counted.
+    /// The defect of issue 21: one SIM_CLOCK before the last tick (stale, replayed, or a second
+    /// host's time 0) power-cycled the core, clearing its latched faults, and the next ticks
+    /// brought it back to Active with no fault reset. Now it is a sequence error: counted, no
+    /// tick, no new simulation; the fault stays until the reset and its quiet time.
     #[test]
-    fn a_clock_back_in_time_restarts_and_a_bad_clock_is_counted() {
-        let mut n = node(2_000);
+    fn a_clock_back_in_time_is_a_counted_error_never_a_reset() {
+        let mut n = sim_node();
+        for k in 0..20u64 {
+            lockstep_tick(&mut n, k, k);
+        }
+        n.firmware_mut().on_bus_error(20, BusError::BusOff);
+        lockstep_tick(&mut n, 20, 20).expect("tick 20");
+        assert_eq!(latched(&n), Faults::BUS);
+        // Back in time, at 0 (with the next counter, so only the time is wrong), and at the time
+        // of the last tick with a new counter.
+        assert!(n.on_frame(21, &clock(3_000, false, 5), 0).is_none());
+        assert!(n.on_frame(21, &clock(0, false, 5), 0).is_none());
+        assert!(n.on_frame(21, &clock(20_000, false, 5), 0).is_none());
+        assert_eq!(n.simulations(), 1);
+        assert_eq!(n.phase(), Phase::Running);
+        let t = lockstep_tick(&mut n, 22, 21).expect("tick 21");
+        assert_eq!(t.inbound.len(), 6, "the three went in with tick 21");
+        assert_eq!(n.firmware().counters().e2e_errors, 3);
+        assert_eq!(n.firmware().state(), State::Fault);
+        assert_eq!(latched(&n), Faults::BUS);
+        // The reset clears it only after 500 ms without a condition: the three errors are not a
+        // fault (below the threshold of 5), the bus error was at 20 ms.
+        let mut cleared_at = None;
+        for k in 22..1000u64 {
+            let c = (k & 0x0F) as u8;
+            let reset = k.is_multiple_of(10);
+            if reset {
+                n.on_frame(k, &host_with(((k / 10) & 0x0F) as u8, true), 0);
+            }
+            let [v, i] = pair(c);
+            n.on_frame(k, &v, 0);
+            n.on_frame(k, &i, 0);
+            n.on_frame(k, &clock(k * 1000, false, c), 0).expect("tick");
+            if latched(&n).is_empty() {
+                cleared_at = Some(k);
+                break;
+            }
+        }
+        assert_eq!(
+            cleared_at,
+            Some(520),
+            "the first reset 500 ms after the fault"
+        );
+    }
+
+    /// A clock whose alive counter is out of sequence is no tick, and its time is not used.
+    #[test]
+    fn a_clock_out_of_sequence_is_no_tick() {
+        let mut n = sim_node();
+        for k in 0..10u64 {
+            lockstep_tick(&mut n, k, k);
+        }
+        // Δ = 6 ahead of tick 9's counter, and Δ = 0.
+        assert!(n.on_frame(10, &clock(10_000, false, 15), 0).is_none());
+        assert!(n.on_frame(10, &clock(11_000, false, 9), 0).is_none());
+        assert_eq!(n.last_tick_us(), Some(9_000));
+        // The channel follows the sender after a wrong sequence (AUTOSAR's resynchronisation):
+        // the next clock after it, Δ = 2 from tick 9's (counter 11), is a tick.
+        let t = n.on_frame(10, &clock(10_000, false, 11), 0).expect("tick");
+        assert_eq!(t.now_us, 10_000);
+        assert_eq!(n.firmware().counters().e2e_errors, 3);
+    }
+
+    /// A corrupted clock carries no time: no tick, counted with the next tick.
+    #[test]
+    fn a_corrupted_clock_is_counted() {
+        let mut n = sim_node();
         for k in 0..20u64 {
             lockstep_tick(&mut n, k, k);
         }
@@ -560,9 +812,20 @@ mod tests {
         );
         // The bad CRC, and the counter skipped past it.
         assert_eq!(n.firmware().counters().e2e_errors, 2);
-        let t = lockstep_tick(&mut n, 30, 0).expect("tick 0 again");
-        assert_eq!(t.now_us, 0);
-        assert_eq!(n.simulations(), 2);
-        assert_eq!(n.firmware().counters().e2e_errors, 0, "a fresh core");
+    }
+
+    /// More frames than a tick holds: the kept ones go to the core at once, in order; nothing is
+    /// lost or stepped twice.
+    #[test]
+    fn a_flood_goes_to_the_core_in_order() {
+        let mut n = sim_node();
+        lockstep_tick(&mut n, 0, 0).expect("tick 0");
+        for _ in 0..(INBOX_LEN + 3) {
+            n.on_frame(1, &pair(1)[0], 0);
+        }
+        let t = lockstep_tick(&mut n, 2, 1).expect("tick 1");
+        let c = n.firmware().counters();
+        assert_eq!(c.frames_received as usize, 4 + INBOX_LEN + 3 + 3);
+        assert!(t.inbound.len() <= INBOX_LEN);
     }
 }

@@ -18,8 +18,9 @@
 //! every frame. It is the **last** frame of the sender's part of a tick: a receiver steps its
 //! own tick at that time, on everything received since its previous tick (the firmware, see
 //! [`crate::driver`]; `recd rig-sim`'s stage). A frame with the end flag closes the run and is
-//! not a tick. A real bench (or `recd sim --realtime`) sends no SIM_CLOCK: the firmware then
-//! keeps its own clock. The clock frame is not part of the damper's real traffic: `recd`
+//! not a tick. A real bench (or `recd sim --realtime`) sends no SIM_CLOCK, and a firmware that
+//! was not started for lockstep counts one as unexpected and ignores it: it ticks on the samples
+//! and keeps its own clock (a build without the `sim-clock` feature has no other mode). The clock frame is not part of the damper's real traffic: `recd`
 //! reports the bus load without it, and its share apart.
 
 use crate::crc;

@@ -2,8 +2,9 @@
 
 mod common;
 use common::*;
+use firmware::driver::{ClockMode, Node, Tick};
 use firmware::protocol::*;
-use firmware::{Corner, Firmware, State};
+use firmware::{Corner, Faults, Firmware, State};
 use proptest::prelude::*;
 
 fn arb_frame() -> impl Strategy<Value = Frame> {
@@ -48,8 +49,318 @@ fn arb_input() -> impl Strategy<Value = Input> {
     ]
 }
 
+/// What happens on the bus of a node under test: an honest host's ticks among anything else.
+#[derive(Debug, Clone)]
+enum BusEvent {
+    /// The honest host's next tick (lockstep: HOST_CONTROL every 10 ms, the sample, the clock;
+    /// real time: the same without the clock), a fault reset in its HOST_CONTROL if `reset`.
+    Tick { v_mps: f32, reset: bool },
+    /// The honest host's next tick without the sample (the stage silent).
+    NoSample,
+    /// Any frame at all.
+    Frame(Frame),
+    /// A SIM_CLOCK with any time, flag and counter.
+    Clock {
+        time_us: u64,
+        end: bool,
+        counter: u8,
+    },
+    /// A SIM_CLOCK `back_us` before the host's time (stale, replayed), any counter.
+    Stale { back_us: u64, counter: u8 },
+    /// A CAN controller error.
+    BusError,
+    /// Wall time passes with no frame (the own clock, or the host lost).
+    Silence { wall_us: u64 },
+    /// The honest host starts a new run from time 0 (after its last ended, or not).
+    Restart,
+    /// `ticks` honest ticks in a row, HOST_CONTROL asking for a fault reset every 10th from the
+    /// 400th on: long enough for the quiet time.
+    Calm { ticks: u16 },
+}
+
+fn arb_bus_event() -> impl Strategy<Value = BusEvent> {
+    prop_oneof![
+        24 => (-1.5f32..1.5, prop::bool::weighted(0.05)).prop_map(|(v_mps, reset)| BusEvent::Tick { v_mps, reset }),
+        2 => Just(BusEvent::NoSample),
+        2 => prop_oneof![arb_frame(), arb_valid_frame()].prop_map(BusEvent::Frame),
+        2 => (prop_oneof![Just(0u64), 0u64..2_000_000], any::<bool>(), 0u8..16)
+            .prop_map(|(time_us, end, counter)| BusEvent::Clock { time_us, end, counter }),
+        2 => (0u64..100_000, 0u8..16).prop_map(|(back_us, counter)| BusEvent::Stale { back_us, counter }),
+        1 => Just(BusEvent::BusError),
+        1 => prop_oneof![0u64..10_000, 40_000u64..200_000].prop_map(|wall_us| BusEvent::Silence { wall_us }),
+        1 => Just(BusEvent::Restart),
+        1 => (400u16..700).prop_map(|ticks| BusEvent::Calm { ticks }),
+    ]
+}
+
+/// The events with each [`BusEvent::Calm`] spelt out as its ticks.
+fn expand(events: &[(BusEvent, u64)]) -> Vec<(BusEvent, u64)> {
+    let mut out = Vec::new();
+    for (e, dt) in events {
+        match e {
+            BusEvent::Calm { ticks } => {
+                for n in 0..*ticks {
+                    let reset = n >= 400 && n % 10 == 5;
+                    out.push((BusEvent::Tick { v_mps: 0.3, reset }, 500));
+                }
+            }
+            other => out.push((other.clone(), *dt)),
+        }
+    }
+    out
+}
+
+/// The honest host (and stage) of [`BusEvent::Tick`]: its time and alive counters.
+struct HonestHost {
+    k: u64,
+    cv: u8,
+    ci: u8,
+    ch: u8,
+    cc: u8,
+}
+
+impl HonestHost {
+    fn new() -> Self {
+        Self {
+            k: 0,
+            cv: 0,
+            ci: 0,
+            ch: 0,
+            cc: 0,
+        }
+    }
+
+    fn next(c: &mut u8) -> u8 {
+        let v = *c;
+        *c = (*c + 1) & 15;
+        v
+    }
+
+    /// Tick `k`'s frames, in the order a host sends them.
+    fn tick(&mut self, v_mps: f32, reset: bool, sample: bool, clock: bool) -> Vec<Frame> {
+        let c = Corner::default();
+        let mut out = Vec::new();
+        if reset || self.k.is_multiple_of(10) {
+            let m = Message::HostControl(HostControl {
+                mode: WireMode::Comfort,
+                enable: true,
+                fault_reset: reset,
+                ..HostControl::default()
+            });
+            out.push(encode(&m, c, Self::next(&mut self.ch)));
+        }
+        if sample {
+            let theta = self.k as f32 * 1e-3 * core::f32::consts::PI * v_mps / 0.018;
+            let e = [0, 1, 2].map(|p| {
+                180.67 * v_mps * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin()
+            });
+            out.push(encode(
+                &Message::PhaseVoltage(PhaseVoltage::from_volts(e)),
+                c,
+                Self::next(&mut self.cv),
+            ));
+            out.push(encode(
+                &Message::PhaseCurrent(PhaseCurrent::default()),
+                c,
+                Self::next(&mut self.ci),
+            ));
+        }
+        if clock {
+            let m = Message::SimClock(SimClock {
+                time_us: self.k * 1000,
+                end: false,
+            });
+            out.push(encode(&m, c, Self::next(&mut self.cc)));
+        }
+        self.k += 1;
+        out
+    }
+}
+
+/// Whether `tick` took in a HOST_CONTROL with the fault reset (valid CRC and fields).
+fn took_a_reset(tick: &Tick) -> bool {
+    tick.inbound.iter().any(|(f, _)| {
+        matches!(
+            decode(f, Corner::default()),
+            Ok(Decoded {
+                message: Message::HostControl(HostControl {
+                    fault_reset: true,
+                    ..
+                }),
+                ..
+            })
+        )
+    })
+}
+
+/// The fail-safe invariant of SPEC §4 on a node fed `events`: a latched fault leaves only by a
+/// fault reset that arrived with the tick that clears it, at least the quiet time after the
+/// fault set grew last, recorded as a Reset transition; in simulation, also by a new
+/// simulation (a power cycle of the virtual ECU), and that only after the last one ended.
+/// Returns how often faults were latched and cleared, for the caller's coverage check.
+fn check_latched_faults(
+    mode: ClockMode,
+    events: &[(BusEvent, u64)],
+) -> Result<(u32, u32), TestCaseError> {
+    let cfg = config();
+    let quiet_us = u64::from(cfg.limits.reset_quiet_ms) * 1000;
+    let mut node = Node::new(Firmware::new(cfg), mode, 1000, 2_000, 50_000);
+    let sim = mode == ClockMode::Simulation;
+    let mut host = HonestHost::new();
+    let mut wall = 0u64;
+    let mut grew_at_us: Option<u64> = None;
+    let (mut latches, mut clears) = (0u32, 0u32);
+    for (event, dt) in &expand(events) {
+        wall += dt;
+        let before = node.firmware().faults().faults_only();
+        let ended_before = node.ending().is_some();
+        let runs_before = node.simulations();
+        let mut frames = Vec::new();
+        let mut poll = false;
+        match event {
+            BusEvent::Tick { v_mps, reset } => frames = host.tick(*v_mps, *reset, true, sim),
+            BusEvent::NoSample => frames = host.tick(0.0, false, false, sim),
+            BusEvent::Frame(f) => frames.push(*f),
+            BusEvent::Clock {
+                time_us,
+                end,
+                counter,
+            } => frames.push(encode(
+                &Message::SimClock(SimClock {
+                    time_us: *time_us,
+                    end: *end,
+                }),
+                Corner::default(),
+                *counter,
+            )),
+            BusEvent::Stale { back_us, counter } => frames.push(encode(
+                &Message::SimClock(SimClock {
+                    time_us: (host.k * 1000).saturating_sub(*back_us),
+                    end: false,
+                }),
+                Corner::default(),
+                *counter,
+            )),
+            BusEvent::BusError => {
+                node.firmware_mut()
+                    .on_bus_error(wall, firmware::BusError::BusOff);
+                poll = true;
+            }
+            BusEvent::Silence { wall_us } => {
+                wall += wall_us;
+                poll = true;
+            }
+            BusEvent::Restart => host = HonestHost::new(),
+            BusEvent::Calm { .. } => unreachable!("expanded"),
+        }
+        let mut ticks = Vec::new();
+        for f in &frames {
+            ticks.extend(node.on_frame(wall, f, 0));
+        }
+        if poll {
+            ticks.extend(node.poll(wall));
+        }
+        let after = node.firmware().faults().faults_only();
+        if !before.contains(after) {
+            // New flags: the quiet time starts again at least there.
+            grew_at_us = ticks.last().map(|t| t.now_us).or(grew_at_us);
+            if before.is_empty() {
+                latches += 1;
+            }
+        }
+        let left = before.intersection(Faults::from_bits(!after.bits()));
+        if left.is_empty() {
+            continue;
+        }
+        clears += 1;
+        let power_cycled = node.simulations() > runs_before;
+        if power_cycled {
+            prop_assert!(sim, "a real-time node never starts a simulation");
+            prop_assert!(
+                ended_before,
+                "{left} cleared by a new simulation while one ran ({event:?})"
+            );
+            continue;
+        }
+        prop_assert_eq!(
+            ticks.len(),
+            1,
+            "faults cleared outside a tick ({:?})",
+            event
+        );
+        let tick = &ticks[0];
+        prop_assert!(
+            took_a_reset(tick),
+            "{} cleared at {} µs without a fault reset ({:?})",
+            left,
+            tick.now_us,
+            event
+        );
+        let since = grew_at_us.map_or(u64::MAX, |t| tick.now_us.saturating_sub(t));
+        prop_assert!(
+            since >= quiet_us,
+            "{} cleared {} µs after the faults grew, quiet time {} µs",
+            left,
+            since,
+            quiet_us
+        );
+        let reset = node.firmware().transitions().any(|t| {
+            t.time_us == tick.now_us
+                && t.from == State::Fault
+                && t.reason == firmware::safety::Event::Reset
+        });
+        prop_assert!(
+            reset,
+            "the clearing at {} µs is a recorded Reset transition",
+            tick.now_us
+        );
+    }
+    Ok((latches, clears))
+}
+
+/// The invariant above is not vacuous: over random bus histories, faults are latched and
+/// cleared by resets often, in both modes (and the check holds on each history).
+#[test]
+fn the_latched_fault_property_sees_latches_and_resets() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::{Config, TestRunner};
+    for mode in [ClockMode::Samples, ClockMode::Simulation] {
+        let mut runner = TestRunner::new(Config::default());
+        let strategy = prop::collection::vec((arb_bus_event(), 0u64..1_500), 1000..1500);
+        let (mut latched_runs, mut cleared_runs) = (0, 0);
+        for _ in 0..64 {
+            let events = strategy.new_tree(&mut runner).expect("tree").current();
+            let (latches, clears) = check_latched_faults(mode, &events).expect("the invariant");
+            latched_runs += u32::from(latches > 0);
+            cleared_runs += u32::from(clears > 0);
+        }
+        eprintln!(
+            "{mode:?}: of 64 histories, {latched_runs} latched a fault, {cleared_runs} cleared one"
+        );
+        assert!(latched_runs >= 48, "{mode:?}: {latched_runs} of 64 latched");
+        assert!(cleared_runs >= 16, "{mode:?}: {cleared_runs} of 64 cleared");
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// SPEC §4 on a real-time node: whatever arrives (clock frames of any time and flag among
+    /// it), a latched fault leaves only by the fault reset and its quiet time.
+    #[test]
+    fn a_latched_fault_leaves_only_by_the_reset_in_real_time(
+        events in prop::collection::vec((arb_bus_event(), 0u64..1_500), 1..1500),
+    ) {
+        check_latched_faults(ClockMode::Samples, &events)?;
+    }
+
+    /// SPEC §4 on a lockstep node: the same, and a new simulation only after the last ended.
+    #[test]
+    fn a_latched_fault_leaves_only_by_the_reset_in_simulation(
+        events in prop::collection::vec((arb_bus_event(), 0u64..1_500), 1..1500),
+    ) {
+        check_latched_faults(ClockMode::Simulation, &events)?;
+    }
 
     #[test]
     fn decode_never_panics(frame in arb_frame(), corner in 0u8..4) {
@@ -128,8 +439,10 @@ proptest! {
             1..300,
         ),
         steps in prop::collection::vec(0u64..10_000, 300),
+        sim: bool,
     ) {
-        let mut node = firmware::driver::Node::new(Firmware::new(config()), 1000, 2_000, 50_000);
+        let mode = if sim { ClockMode::Simulation } else { ClockMode::Samples };
+        let mut node = Node::new(Firmware::new(config()), mode, 1000, 2_000, 50_000);
         let mut wall = 0u64;
         for (event, dt) in events.into_iter().zip(steps) {
             wall += dt;

@@ -70,7 +70,8 @@ pub fn cortex_m4_elf(name: &str) -> PathBuf {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let out = run_tool(
             Command::new(cargo)
-                .args(["build", "--release", "--quiet", "--target", M4_TARGET])
+                .args(["build", "--release", "--quiet", "--features", "sim-clock"])
+                .args(["--target", M4_TARGET])
                 .arg("--manifest-path")
                 .arg(root.join("firmware/cortex-m4/Cargo.toml"))
                 .arg("--target-dir")

@@ -145,10 +145,10 @@ pub fn start_firmware_with(iface: &str, corner: u8, extra: &[&str]) -> Server {
     spawn_ready(&args)
 }
 
-/// Starts `recd firmware --once` on `iface` for `corner` (default flags otherwise), once it
-/// listens: it serves one lockstep run and exits when that run ends.
+/// Starts `recd firmware --lockstep --once` on `iface` for `corner` (default flags otherwise),
+/// once it listens: it serves one lockstep run and exits when that run ends.
 pub fn start_firmware(iface: &str, corner: u8) -> Server {
-    start_firmware_with(iface, corner, &["--once"])
+    start_firmware_with(iface, corner, &["--lockstep", "--once"])
 }
 
 /// Parses a successful run's JSON.

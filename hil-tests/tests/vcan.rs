@@ -228,7 +228,7 @@ fn failsafe_latencies_match_loopback() {
 /// A `recd firmware --once` whose lockstep host is SIGKILLed reports the loss (clock_lost, short
 /// circuit) and exits with status 1 within its bound (here 2 s of wall time) after the last clock.
 fn firmware_exits_when_its_host_is_killed() {
-    let fw = start_firmware_with(BUS, 0, &["--once", "--host-lost-ms", "2000"]);
+    let fw = start_firmware_with(BUS, 0, &["--lockstep", "--once", "--host-lost-ms", "2000"]);
     let run = spawn_external_sim(&["--duration", "3600"]);
     let sock = raw_socket(BUS);
     loop_under_way(&sock);
@@ -539,7 +539,16 @@ fn logs_replay_onto_the_bus() {
     let log_s = log.to_str().expect("utf8");
     sim(&["--duration", "2", "--inject", "crc@1.5", "--log", log_s]);
     let fw_log = dir.join("fw.mcap");
-    let fw = start_firmware_with(BUS, 0, &["--once", "--log", fw_log.to_str().expect("utf8")]);
+    let fw = start_firmware_with(
+        BUS,
+        0,
+        &[
+            "--lockstep",
+            "--once",
+            "--log",
+            fw_log.to_str().expect("utf8"),
+        ],
+    );
     let r = json_of(&recd(&["replay", log_s, "--bus", BUS, "--json"]));
     let _ = fw.wait_exit(Duration::from_secs(30));
     assert_eq!(r["mismatches"], 0, "{r}");

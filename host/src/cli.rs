@@ -303,9 +303,13 @@ pub struct FirmwareArgs {
     /// Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used).
     #[arg(long)]
     pub params: Option<PathBuf>,
-    /// Real time (no SIM_CLOCK on the bus): tick on the firmware's own clock when no sample
-    /// (PHASE_CURRENT) arrived for this long, ms. Lockstep hosts are not affected: their clock
-    /// frame is the firmware's clock.
+    /// Tick on a lockstep host's simulation clock (SIM_CLOCK), for good. Without it the firmware
+    /// ticks on the stage's samples (PHASE_CURRENT) in real time, as on a bench, and counts and
+    /// ignores any SIM_CLOCK: no frame switches a running firmware's clock.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Real time: tick on the firmware's own clock when no sample (PHASE_CURRENT) arrived for
+    /// this long, ms.
     #[arg(long, default_value_t = 2.0, value_parser = value::positive)]
     pub sample_timeout_ms: f64,
     /// Lockstep: a host that sends no SIM_CLOCK for this long (wall time, ms) is gone for good:
@@ -314,7 +318,7 @@ pub struct FirmwareArgs {
     pub host_lost_ms: f64,
     /// Serve one lockstep run, then exit: status 0 when the host ends it, 1 when the host is
     /// lost (see --host-lost-ms).
-    #[arg(long)]
+    #[arg(long, requires = "lockstep")]
     pub once: bool,
     /// Log frames in and out (with the firmware's clock), state transitions with their reasons,
     /// the parameters and the exit summary to this MCAP file (`recd replay --verify` re-runs it).

@@ -374,6 +374,11 @@ fn bad_lockstep_options_exit_2() {
         &recd(&["firmware", "--bus", "vcan0", "--sample-timeout-ms=-1"]),
         &["--sample-timeout-ms"],
     );
+    // One lockstep run needs the lockstep clock: a real-time firmware has no runs to end.
+    assert_bad_input(
+        &recd(&["firmware", "--bus", "vcan0", "--once"]),
+        &["--once", "--lockstep"],
+    );
     let bench = ["bench", "--bus", "vcan0", "--profile", "sine:4.5:15"];
     assert_bad_input(
         &recd(&[&bench[..], &["--lockstep"]].concat()),

@@ -5,7 +5,7 @@ use hil_tests::{run_readme_examples, Example, Plan};
 
 const PLANS: &[Plan] = &[
     Plan {
-        command: "hil-tests/guest-run bash -c 'recd firmware --bus vcan0 --once & recd sim --bus vcan0 --firmware external'",
+        command: "hil-tests/guest-run bash -c 'recd firmware --bus vcan0 --lockstep --once & recd sim --bus vcan0 --firmware external'",
         extra: "--duration 10",
         status: 0,
     },
@@ -15,7 +15,7 @@ const PLANS: &[Plan] = &[
         status: 0,
     },
     Plan {
-        command: "recd firmware --bus vcan0",
+        command: "recd firmware --bus vcan0 --lockstep",
         extra: "",
         status: 0,
     },

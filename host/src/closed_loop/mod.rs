@@ -43,7 +43,7 @@ use crate::devices::stage::PowerStage;
 use crate::error::HostError;
 use crate::params::RunParams;
 use crate::summary::FailsafeEvent;
-use firmware::driver::Node;
+use firmware::driver::{ClockMode, Node};
 use firmware::protocol::{
     decode, encode, AliveCounter, Frame, FwStatus, Kind, Message, SimClock, WireState,
     WORST_CASE_FRAME_BITS,
@@ -220,7 +220,12 @@ impl Transport {
                     // clock frame is its clock; real time: the samples are), and never loses
                     // its host, which is this process.
                     let hour_us = 3_600_000_000;
-                    let node = Node::new(Firmware::new(fw_cfg), tick_us, hour_us, hour_us);
+                    let mode = if cfg.realtime {
+                        ClockMode::Samples
+                    } else {
+                        ClockMode::Simulation
+                    };
+                    let node = Node::new(Firmware::new(fw_cfg), mode, tick_us, hour_us, hour_us);
                     Some((CanBus::open(iface)?, Box::new(node)))
                 };
                 Transport::Can {

@@ -1,13 +1,13 @@
 //! `recd firmware`: the firmware core as a Linux process on a CAN interface (a virtual ECU).
 //!
-//! Its clock comes from the bus ([`firmware::driver::Node`]): a lockstep host's SIM_CLOCK
-//! (simulation time; every timeout counts simulation time), or, with no clock on the bus, the
-//! stage's samples with its own clock as the fallback (real time). So one `recd firmware --bus
-//! vcan0` with no flags serves both. Wall time is read for the waits only: `--sample-timeout-ms`
-//! (real time: the own-clock tick) and `--host-lost-ms` (lockstep: a host that sends no clock for
-//! this long is gone; the core faults, `clock_lost`). With `--once` the process serves one
-//! lockstep run and exits when it ends (status 0) or its host is lost (status 1), so that a CI
-//! job never hangs on it. It maps controller error frames to the bus fault, and shuts down cleanly
+//! Its clock is fixed by how it is started ([`firmware::driver::Node`], [`ClockMode`]): with
+//! `--lockstep`, a lockstep host's SIM_CLOCK (simulation time; every timeout counts simulation
+//! time; each run a power cycle of the virtual ECU); without, the stage's samples with its own
+//! clock as the fallback (real time, as on a bench), where a SIM_CLOCK is counted and ignored.
+//! Wall time is read for the waits only: `--sample-timeout-ms` (real time: the own-clock tick)
+//! and `--host-lost-ms` (lockstep: a host that sends no clock for this long is gone; the core
+//! faults, `clock_lost`). With `--once` (lockstep only) the process serves one run and exits
+//! when it ends (status 0) or its host is lost (status 1), so that a CI job never hangs on it. It maps controller error frames to the bus fault, and shuts down cleanly
 //! on SIGINT/SIGTERM, printing what it saw (frame counters, state, faults, transitions).
 
 use crate::bus::{BusEvent, CanBus};
@@ -15,7 +15,7 @@ use crate::cli::FirmwareArgs;
 use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
-use firmware::driver::{ClockSource, Ending, Node, Tick};
+use firmware::driver::{ClockMode, Ending, Node, Phase, Tick};
 use firmware::Firmware;
 use serde::Serialize;
 use std::sync::atomic::Ordering;
@@ -55,13 +55,17 @@ pub struct FirmwareSummary {
     pub e2e_errors: u32,
     /// Frames for other corners or devices.
     pub foreign_frames: u32,
+    /// Inputs ignored as not expected now: SIM_CLOCK in real time, a clock that starts no run.
+    pub unexpected_frames: u32,
     /// Frames sent.
     pub frames_sent: u32,
     /// Bus error reports received (bus-off, error-passive).
     pub bus_errors: u32,
-    /// Where the ticks came from at the end: `simulation` (a lockstep host's SIM_CLOCK),
-    /// `samples` (real time), `idle`.
+    /// Where the ticks come from, fixed at start: `simulation` (`--lockstep`: a lockstep host's
+    /// SIM_CLOCK) or `samples` (real time).
     pub clock: String,
+    /// Where the node was at the end: `idle` (no tick yet), `running`, `ended`.
+    pub phase: String,
     /// Lockstep simulations served (each but the first on a fresh core; the counters and the
     /// state above are the last one's).
     pub simulations: u32,
@@ -76,10 +80,14 @@ pub struct FirmwareSummary {
 
 fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> FirmwareSummary {
     let fw: &Firmware = node.firmware();
-    let clock = match node.clock() {
-        ClockSource::Idle => "idle",
-        ClockSource::Samples => "samples",
-        ClockSource::Simulation => "simulation",
+    let clock = match node.mode() {
+        ClockMode::Samples => "samples",
+        ClockMode::Simulation => "simulation",
+    };
+    let phase = match node.phase() {
+        Phase::Idle => "idle",
+        Phase::Running => "running",
+        Phase::Ended(_) => "ended",
     };
     let ending = node.ending().map(|e| match e {
         Ending::EndOfSimulation => "end_of_simulation".to_string(),
@@ -96,9 +104,11 @@ fn summary(node: &Node, bus: &str, corner: u8, wall: f64, bus_errors: u32) -> Fi
         frames_accepted: c.frames_accepted,
         e2e_errors: c.e2e_errors,
         foreign_frames: c.foreign_frames,
+        unexpected_frames: c.unexpected_frames,
         frames_sent: c.frames_sent,
         bus_errors,
         clock: clock.to_string(),
+        phase: phase.to_string(),
         simulations: node.simulations(),
         ending,
         last_tick_s: node.last_tick_us().map(|t| t as f64 * 1e-6),
@@ -153,6 +163,7 @@ fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>,
             "corner": args.corner.raw(),
             "sample_timeout_ms": args.sample_timeout_ms,
             "host_lost_ms": args.host_lost_ms,
+            "lockstep": args.lockstep,
             "once": args.once,
         });
         log.run_params("firmware", &params.to_toml(), fields);
@@ -196,17 +207,27 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
     let stop = crate::realtime::runner::stop_on_signals()?;
     let fw = Firmware::new(params.firmware_config(corner));
     let us = |d: Duration| d.as_micros() as u64;
-    let mut node = Node::new(fw, 1000, us(fallback), us(host_lost));
+    let mode = if args.lockstep {
+        ClockMode::Simulation
+    } else {
+        ClockMode::Samples
+    };
+    let mut node = Node::new(fw, mode, 1000, us(fallback), us(host_lost));
     let started = Instant::now();
     let mut bus_errors = 0u32;
     eprintln!(
-        "recd firmware: corner {} on {}: ready",
+        "recd firmware: corner {} on {} ({}): ready",
         args.corner.raw(),
-        args.bus
+        args.bus,
+        if args.lockstep {
+            "lockstep"
+        } else {
+            "real time"
+        }
     );
     while !stop.load(Ordering::Relaxed) {
         // A lockstep host's next tick is polled for before sleeping; in real time, slept for.
-        bus.set_spin(if node.clock() == ClockSource::Simulation {
+        bus.set_spin(if mode == ClockMode::Simulation {
             crate::bus::LOCKSTEP_SPIN
         } else {
             Duration::ZERO
@@ -283,9 +304,9 @@ impl super::Report for FirmwareSummary {
 /// The text form.
 fn text(s: &FirmwareSummary) -> String {
     let mut out = format!(
-        "firmware corner {} on {}: {:.1} s, state {}, faults {}\n  frames received {} (accepted {}, foreign {}), sent {}, E2E errors {}, bus errors {}\n  clock {}, {} simulations, last ended: {}\n",
-        s.corner, s.bus, s.wall_time_s, s.state, s.faults, s.frames_received, s.frames_accepted, s.foreign_frames, s.frames_sent, s.e2e_errors, s.bus_errors,
-        s.clock, s.simulations, s.ending.as_deref().unwrap_or("-")
+        "firmware corner {} on {}: {:.1} s, state {}, faults {}\n  frames received {} (accepted {}, foreign {}, unexpected {}), sent {}, E2E errors {}, bus errors {}\n  clock {} ({}), {} simulations, last ended: {}\n",
+        s.corner, s.bus, s.wall_time_s, s.state, s.faults, s.frames_received, s.frames_accepted, s.foreign_frames, s.unexpected_frames, s.frames_sent, s.e2e_errors, s.bus_errors,
+        s.clock, s.phase, s.simulations, s.ending.as_deref().unwrap_or("-")
     );
     for t in &s.transitions {
         out.push_str(&format!(

@@ -360,8 +360,8 @@ pub fn elf_sizes(elf: &Path) -> Result<(u64, u64), HostError> {
         return Err(HostError::BadValue {
             option: "--m4",
             why: format!(
-                "{} is not a file: build it with `cargo build --release --target \
-                 thumbv7em-none-eabihf --manifest-path firmware/cortex-m4/Cargo.toml`",
+                "{} is not a file: build it with `cargo build --release --features sim-clock \
+                 --target thumbv7em-none-eabihf --manifest-path firmware/cortex-m4/Cargo.toml`",
                 elf.display()
             ),
         });
