@@ -181,6 +181,9 @@ pub struct SweepArgs {
     /// Worker threads (default: SLURM_CPUS_PER_TASK in a Slurm job, else every core).
     #[arg(long)]
     pub jobs: Option<std::num::NonZeroUsize>,
+    /// Refuse a sweep file that makes more cases than this (counted before any is built).
+    #[arg(long, default_value_t = crate::commands::sweep::DEFAULT_MAX_CASES)]
+    pub max_cases: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -201,6 +204,9 @@ pub struct SweepMergeArgs {
     /// The sweep file the shards must have been made from (default: the shards must agree).
     #[arg(long, value_name = "SWEEP.toml")]
     pub sweep: Option<PathBuf>,
+    /// Refuse a `--sweep` file that makes more cases than this.
+    #[arg(long, default_value_t = crate::commands::sweep::DEFAULT_MAX_CASES)]
+    pub max_cases: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,

@@ -314,6 +314,20 @@ fn malformed_sweeps_exit_2_naming_line_and_key_before_any_case_runs() {
             "line 2, `rec.r_i_ohm`",
         ),
         ("[axes]\nroad = [\"B\"]\n[axis]\nspeed = [1]\n", "line 3"),
+        // Hostile sizes (issue 21): a range with an infinite count, a product of axes over the
+        // case limit, one case twice.
+        (
+            "[axes]\nspeed = { from = 0, to = 1, step = 1e-320 }\n",
+            "line 2, `speed`",
+        ),
+        (
+            "[sweep]\nreplicates = 4000000000\n[axes]\nroad = [\"B\", \"C\"]\n",
+            "line 3, `axes`: 8000000000 cases",
+        ),
+        (
+            "[axes]\nroad = [\"B\", \"B\"]\n",
+            "line 1, `axes`: cases 1 and 2 are the same run",
+        ),
     ]
     .iter()
     .enumerate()
@@ -331,6 +345,36 @@ fn malformed_sweeps_exit_2_naming_line_and_key_before_any_case_runs() {
         assert!(!err.contains("panicked"), "{err}");
         assert!(!out.join("results.csv").exists());
     }
+    // The case limit is the user's to raise or lower.
+    let two = dir.join("two.toml");
+    std::fs::write(
+        &two,
+        "[fixed]\nduration = 0.1\n[axes]\nroad = [\"B\", \"C\"]\n",
+    )
+    .expect("write");
+    let o = recd(&[
+        "sweep",
+        s(&two),
+        "--out",
+        s(&dir.join("two")),
+        "--max-cases",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("over the limit of 1 (--max-cases"),
+        "{}",
+        stderr(&o)
+    );
+    let o = recd(&[
+        "sweep",
+        s(&two),
+        "--out",
+        s(&dir.join("two")),
+        "--max-cases",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let o = recd(&["sweep", s(&dir.join("absent.toml")), "--out", s(&dir)]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("absent.toml"), "{}", stderr(&o));

@@ -20,7 +20,10 @@
 //! Crash safety: the writer closes the current MCAP chunk and flushes both files at least once a
 //! second of wall time, so a run killed with SIGKILL leaves a file whose every message older than
 //! about a second a standard MCAP reader recovers (the summary section is missing; readers that
-//! stream from the start do not need it).
+//! stream from the start do not need it). Durability against a power cut or a kernel crash: the
+//! writer also syncs both files to the disk every [`SYNC_INTERVAL`] of wall time (on its own
+//! thread: the loop never waits for a disk), and when the log ends it syncs them and their
+//! folders, so a finished log is on the disk when `finish` returns.
 //!
 //! The MCAP file is written by [`mcap_stream`] (zstd chunks of 1 MiB, level −1); the candump
 //! lines by [`candump`]. `log_time` is simulated (or firmware) time; `publish_time` is the
@@ -28,9 +31,12 @@
 //! was written.
 
 pub mod candump;
+mod durable;
 pub mod mcap_stream;
 pub mod topics;
+mod writer;
 
+pub use durable::SYNC_INTERVAL;
 pub use topics::{ros1, schema, Schema, Topic, TOPICS};
 
 use firmware::protocol::FwStatus;
@@ -225,7 +231,7 @@ impl LogSink {
         let handle = std::thread::Builder::new()
             .name("recd-log".into())
             .spawn(move || {
-                writer_thread(
+                writer::writer_thread(
                     records,
                     json_rx,
                     &writer_done,
@@ -366,290 +372,6 @@ impl Drop for LogSink {
     fn drop(&mut self) {
         let _ = self.close();
     }
-}
-
-struct Mcap {
-    path: PathBuf,
-    w: McapStream<BufWriter<File>>,
-    ch_tx: u16,
-    ch_rx: u16,
-    ch_plant: u16,
-    ch_status: u16,
-    ch_state: u16,
-    ch_json: BTreeMap<&'static str, u16>,
-    json_schema: u16,
-    seq: u32,
-}
-
-fn mcap_err(path: &Path, source: McapWriteError) -> LogError {
-    LogError::McapWrite {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
-/// Uncompressed size at which a chunk closes (it also closes at every crash-safety flush).
-const CHUNK_BYTES: usize = 1 << 20;
-
-impl Mcap {
-    /// Writes the header, every schema of [`TOPICS`] and the channels of those not declared on
-    /// demand, in the table's order.
-    fn open(path: PathBuf, file: File) -> Result<Self, LogError> {
-        let e = |err| mcap_err(&path, err);
-        let mut w = McapStream::new(BufWriter::with_capacity(1 << 20, file), "recd", CHUNK_BYTES)
-            .map_err(e)?;
-        let mut schemas: Vec<(&str, u16)> = Vec::new();
-        for t in &TOPICS {
-            if !schemas.iter().any(|(name, _)| *name == t.schema.name) {
-                let s = &t.schema;
-                let id = w
-                    .add_schema(s.name, s.encoding, s.data.as_bytes())
-                    .map_err(e)?;
-                schemas.push((s.name, id));
-            }
-        }
-        let schema_id = |s: &Schema| {
-            schemas
-                .iter()
-                .find(|(name, _)| *name == s.name)
-                .map_or(0, |(_, id)| *id)
-        };
-        let mut channels = [0u16; TOPICS.len()];
-        for (k, t) in TOPICS.iter().enumerate().filter(|(_, t)| !t.on_demand) {
-            let s = schema_id(&t.schema);
-            channels[k] = if t.bulk {
-                w.add_bulk_channel(s, t.name, t.message_encoding)
-            } else {
-                w.add_channel(s, t.name, t.message_encoding)
-            }
-            .map_err(e)?;
-        }
-        let channel = |topic: Topic| {
-            TOPICS
-                .iter()
-                .position(|t| *t == topic)
-                .map_or(0, |k| channels[k])
-        };
-        Ok(Self {
-            ch_tx: channel(topics::HOST_TO_FIRMWARE),
-            ch_rx: channel(topics::FIRMWARE_TO_HOST),
-            ch_plant: channel(topics::PLANT),
-            ch_status: channel(topics::FW_STATUS),
-            ch_state: channel(topics::FW_STATE),
-            ch_json: BTreeMap::new(),
-            json_schema: schema_id(&schema::JSON),
-            seq: 0,
-            w,
-            path,
-        })
-    }
-
-    fn write(
-        &mut self,
-        channel_id: u16,
-        t_us: u64,
-        wall_ns: u64,
-        data: impl FnOnce(&mut Vec<u8>),
-    ) -> Result<(), LogError> {
-        self.seq = self.seq.wrapping_add(1);
-        self.w
-            .message(channel_id, self.seq, t_us * 1000, wall_ns, data)
-            .map_err(|e| mcap_err(&self.path, e))
-    }
-}
-
-struct Sinks {
-    mcap: Option<Mcap>,
-    candump: Option<(PathBuf, BufWriter<File>)>,
-    stats: LogStats,
-    line: String,
-    last_state: Option<u8>,
-    iface: String,
-    epoch_ns: u64,
-}
-
-impl Sinks {
-    fn record(&mut self, r: &Record, wall_ns: u64) -> Result<(), LogError> {
-        let (mcap, candump, stats, line, last_state, iface, epoch_ns) = (
-            &mut self.mcap,
-            &mut self.candump,
-            &mut self.stats,
-            &mut self.line,
-            &mut self.last_state,
-            &self.iface,
-            self.epoch_ns,
-        );
-        match r {
-            Record::Frame {
-                t_us,
-                dir,
-                frame,
-                rx_ns,
-            } => {
-                if let Some(m) = mcap.as_mut() {
-                    let ch = if *dir == Dir::HostToFirmware {
-                        m.ch_tx
-                    } else {
-                        m.ch_rx
-                    };
-                    let publish = if *rx_ns != 0 { *rx_ns } else { wall_ns };
-                    m.write(ch, *t_us, publish, |b| ros1::can_frame(b, frame))?;
-                    stats.mcap_messages += 1;
-                }
-                if let Some((p, w)) = candump.as_mut() {
-                    line.clear();
-                    candump::write_line(line, epoch_ns + t_us * 1000, iface, frame);
-                    w.write_all(line.as_bytes()).map_err(|e| io_err(p, e))?;
-                    stats.candump_lines += 1;
-                }
-            }
-            Record::Plant { t_us, plant } => {
-                if let Some(m) = mcap.as_mut() {
-                    m.write(m.ch_plant, *t_us, wall_ns, |b| ros1::plant(b, plant))?;
-                    stats.mcap_messages += 1;
-                }
-            }
-            Record::Status { t_us, status } => {
-                if let Some(m) = mcap.as_mut() {
-                    m.write(m.ch_status, *t_us, wall_ns, |b| ros1::status(b, status))?;
-                    stats.mcap_messages += 1;
-                }
-            }
-            Record::StateChange {
-                t_us,
-                from,
-                to,
-                faults,
-            } => {
-                if *last_state == Some(*to) {
-                    return Ok(());
-                }
-                *last_state = Some(*to);
-                if let Some(m) = mcap.as_mut() {
-                    m.write(m.ch_state, *t_us, wall_ns, |b| {
-                        b.extend_from_slice(&[*from, *to]);
-                        b.extend_from_slice(&faults.to_le_bytes());
-                    })?;
-                    stats.mcap_messages += 1;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn json(&mut self, doc: &JsonDoc, wall_ns: u64) -> Result<(), LogError> {
-        let (mcap, stats, topic, json) = (&mut self.mcap, &mut self.stats, doc.topic, &doc.json);
-        if let Some(m) = mcap.as_mut() {
-            let id = match m.ch_json.get(topic) {
-                Some(id) => *id,
-                None => {
-                    let id =
-                        m.w.add_channel(m.json_schema, topic, "json")
-                            .map_err(|e| mcap_err(&m.path, e))?;
-                    m.ch_json.insert(topic, id);
-                    id
-                }
-            };
-            m.write(id, 0, wall_ns, |b| b.extend_from_slice(json.as_bytes()))?;
-            stats.mcap_messages += 1;
-        }
-        Ok(())
-    }
-}
-
-fn wall_now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default()
-        .as_nanos() as u64
-}
-
-fn writer_thread(
-    mut records: rtrb::Consumer<Record>,
-    json_rx: Receiver<JsonDoc>,
-    done: &AtomicBool,
-    mcap_file: Option<(PathBuf, File)>,
-    candump_file: Option<(PathBuf, File)>,
-    iface: String,
-    epoch_ns: u64,
-) -> Result<LogStats, LogError> {
-    let mut sinks = Sinks {
-        mcap: match mcap_file {
-            Some((p, f)) => Some(Mcap::open(p, f)?),
-            None => None,
-        },
-        candump: candump_file.map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f))),
-        stats: LogStats::default(),
-        line: String::with_capacity(64),
-        last_state: None,
-        iface,
-        epoch_ns,
-    };
-    let mut docs: std::collections::VecDeque<JsonDoc> = std::collections::VecDeque::new();
-    let mut consumed = 0u64;
-    let mut last_flush = Instant::now();
-    loop {
-        // Seen before looking at the ring: if set, every push happened before this load.
-        let finishing = done.load(Ordering::Acquire);
-        docs.extend(json_rx.try_iter());
-        let wall_ns = wall_now_ns();
-        while docs.front().is_some_and(|d| d.position <= consumed) {
-            if let Some(d) = docs.pop_front() {
-                sinks.json(&d, wall_ns)?;
-            }
-        }
-        let available = records.slots() as u64;
-        let take = match docs.front() {
-            Some(d) => available.min(d.position - consumed),
-            None => available,
-        };
-        if take > 0 {
-            if let Ok(chunk) = records.read_chunk(take as usize) {
-                let (a, b) = chunk.as_slices();
-                for r in a.iter().chain(b) {
-                    sinks.record(r, wall_ns)?;
-                }
-                chunk.commit_all();
-                consumed += take;
-            }
-        } else if finishing {
-            break;
-        } else {
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        if last_flush.elapsed() >= Duration::from_millis(500) {
-            flush(&mut sinks.mcap, &mut sinks.candump)?;
-            last_flush = Instant::now();
-        }
-    }
-    // Documents sent after the last record (the summary).
-    docs.extend(json_rx.try_iter());
-    let wall_ns = wall_now_ns();
-    for d in docs {
-        sinks.json(&d, wall_ns)?;
-    }
-    let mut stats = sinks.stats;
-    flush(&mut None, &mut sinks.candump)?;
-    if let Some(m) = sinks.mcap {
-        let file = m.w.finish().map_err(|e| mcap_err(&m.path, e))?;
-        drop(file);
-        stats.mcap_bytes = std::fs::metadata(&m.path).map(|md| md.len()).unwrap_or(0);
-    }
-    Ok(stats)
-}
-
-fn flush(
-    mcap: &mut Option<Mcap>,
-    candump: &mut Option<(PathBuf, BufWriter<File>)>,
-) -> Result<(), LogError> {
-    if let Some(m) = mcap {
-        // Closes the chunk and flushes the file: everything so far survives a crash.
-        m.w.flush().map_err(|e| mcap_err(&m.path, e))?;
-    }
-    if let Some((p, w)) = candump {
-        w.flush().map_err(|e| io_err(p, e))?;
-    }
-    Ok(())
 }
 
 /// The plant record of a tick.

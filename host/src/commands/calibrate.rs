@@ -7,10 +7,7 @@ use serde::Serialize;
 
 /// Runs the calibration and returns the report.
 pub fn run(args: &CalibrateArgs) -> Result<CalibrationReport, HostError> {
-    let text = std::fs::read_to_string(&args.file).map_err(|source| HostError::Io {
-        path: args.file.clone(),
-        source,
-    })?;
+    let text = crate::files::read_text(&args.file)?;
     let calibration_error = |source| HostError::Calibration {
         path: args.file.clone(),
         source,
@@ -22,10 +19,7 @@ pub fn run(args: &CalibrateArgs) -> Result<CalibrationReport, HostError> {
     };
     let report = calibrate(&table, cond).map_err(calibration_error)?;
     if let Some(out) = &args.out {
-        std::fs::write(out, rec_toml(&report, args)).map_err(|source| HostError::Io {
-            path: out.clone(),
-            source,
-        })?;
+        crate::files::write_atomically(out, rec_toml(&report, args).as_bytes())?;
     }
     Ok(report)
 }

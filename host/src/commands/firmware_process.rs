@@ -195,24 +195,34 @@ fn log_transitions(log: &mut LogSink, fw: &Firmware, logged: &mut u32) {
     *logged = total;
 }
 
-/// Runs until SIGINT/SIGTERM.
-pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
-    let params = RunParams::load(args.params.as_deref())?;
-    let corner = args.corner;
-    let fallback = crate::cli::value::ms(args.sample_timeout_ms);
-    let host_lost = crate::cli::value::ms(args.host_lost_ms);
-    let mut bus = CanBus::open(&args.bus)?;
-    let mut log = start_log(args, &params)?;
-    let mut logged_transitions = 0u32;
-    let stop = crate::realtime::runner::stop_on_signals()?;
-    let fw = Firmware::new(params.firmware_config(corner));
-    let us = |d: Duration| d.as_micros() as u64;
+/// The core on its clock, fixed here for the process's life: the lockstep clock with
+/// `--lockstep`, else the samples.
+fn node(args: &FirmwareArgs, params: &RunParams) -> Node {
+    let fw = Firmware::new(params.firmware_config(args.corner));
+    let us = |ms: f64| crate::cli::value::ms(ms).as_micros() as u64;
     let mode = if args.lockstep {
         ClockMode::Simulation
     } else {
         ClockMode::Samples
     };
-    let mut node = Node::new(fw, mode, 1000, us(fallback), us(host_lost));
+    Node::new(
+        fw,
+        mode,
+        1000,
+        us(args.sample_timeout_ms),
+        us(args.host_lost_ms),
+    )
+}
+
+/// Runs until SIGINT/SIGTERM.
+pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
+    let params = RunParams::load(args.params.as_deref())?;
+    let mut bus = CanBus::open(&args.bus)?;
+    let mut log = start_log(args, &params)?;
+    let mut logged_transitions = 0u32;
+    let stop = crate::realtime::runner::stop_on_signals()?;
+    let mut node = node(args, &params);
+    let mode = node.mode();
     let started = Instant::now();
     let mut bus_errors = 0u32;
     eprintln!(

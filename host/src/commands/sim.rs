@@ -87,10 +87,7 @@ pub fn load_cycle(text: &str) -> Result<DriveCycle, HostError> {
         return Ok(DriveCycle::nedc());
     }
     let path = PathBuf::from(text);
-    let body = std::fs::read_to_string(&path).map_err(|source| HostError::Io {
-        path: path.clone(),
-        source,
-    })?;
+    let body = crate::files::read_text(&path)?;
     let name = path
         .file_name()
         .map_or_else(|| text.to_string(), |n| n.to_string_lossy().into_owned());

@@ -342,6 +342,11 @@ impl<W: Write> McapStream<W> {
         Ok(())
     }
 
+    /// The sink (to sync the file under it, say).
+    pub fn get_ref(&self) -> &W {
+        &self.out
+    }
+
     /// Writes DataEnd, the summary section and the Footer; returns the sink.
     pub fn finish(mut self) -> Result<W, McapWriteError> {
         self.close_chunks()?;

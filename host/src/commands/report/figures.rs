@@ -343,7 +343,11 @@ pub fn ride_sweep() -> Result<Ride, HostError> {
     let text = format!(
         "[sweep]\nname = \"report\"\nreplicates = 2\n[fixed]\nduration = 60\n[axes]\nroad = [\"B\", \"C\"]\nspeed = {SPEEDS:?}\nsetup = [{{ label = \"hydraulic reference\", damper = \"hydraulic\" }}, {{ label = \"REC comfort\", damper = \"rec\", controller = \"comfort\" }}]\n"
     );
-    let sweep = sweep::file::parse(std::path::Path::new("report-sweep.toml"), &text)?;
+    let sweep = sweep::file::parse(
+        std::path::Path::new("report-sweep.toml"),
+        &text,
+        sweep::DEFAULT_MAX_CASES,
+    )?;
     let stop = std::sync::atomic::AtomicBool::new(false);
     let cases: Vec<&sweep::file::Case> = sweep.cases.iter().collect();
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());

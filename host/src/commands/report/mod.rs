@@ -99,12 +99,11 @@ pub fn command(args: &ReportArgs) -> Result<String, HostError> {
     })?;
     for f in paper.iter().chain(&run_figures) {
         let path = data_dir.join(format!("{}.csv", f.id));
-        std::fs::write(&path, f.csv()).map_err(|source| HostError::Io { path, source })?;
+        crate::files::write_atomically(&path, f.csv().as_bytes())?;
         // Each chart on its own too, for slides and documents (the README's figure is one).
         for (k, c) in f.charts.iter().enumerate() {
             let path = data_dir.join(format!("{}-{}.svg", f.id, k + 1));
-            std::fs::write(&path, html::svg(c)?)
-                .map_err(|source| HostError::Io { path, source })?;
+            crate::files::write_atomically(&path, html::svg(c)?.as_bytes())?;
         }
     }
     let page = html::page(&html::Page {
@@ -113,7 +112,7 @@ pub fn command(args: &ReportArgs) -> Result<String, HostError> {
         paper: &paper,
         data_dir_name: &format!("{stem}-data"),
     })?;
-    crate::commands::sweep::table::write_atomically(&args.out, page.as_bytes())?;
+    crate::files::write_atomically(&args.out, page.as_bytes())?;
     let summary = ReportSummary {
         page: args.out.clone(),
         page_bytes: page.len() as u64,

@@ -80,10 +80,7 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
 }
 
 fn verdicts(path: &Path) -> Result<PlanVerdicts, HostError> {
-    let text = std::fs::read_to_string(path).map_err(|source| HostError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::files::read_text(path)?;
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(path, &format!("not a results.json: {e}")))?;
     let s = |x: &serde_json::Value| x.as_str().map_or_else(|| x.to_string(), str::to_string);

@@ -228,6 +228,14 @@ pub(super) fn axis_levels(
         toml::Value::Array(items) if items.is_empty() => {
             Err(at.err(line, name, "the axis is empty: give it at least one value"))
         }
+        toml::Value::Array(items) if items.len() > MAX_AXIS_VALUES => Err(at.err(
+            line,
+            name,
+            format!(
+                "{} values: at most {MAX_AXIS_VALUES} per axis",
+                items.len()
+            ),
+        )),
         toml::Value::Array(items) if items.iter().all(toml::Value::is_table) => items
             .iter()
             .enumerate()
@@ -299,6 +307,9 @@ pub(super) fn relocate(e: HostError, line: usize, key: &str) -> HostError {
     }
 }
 
+/// The most values one axis may have.
+pub(super) const MAX_AXIS_VALUES: usize = 100_000;
+
 /// `{ from, to, step }` or `{ from, to, count }`, inclusive of both ends.
 pub(super) fn range(
     at: &At<'_>,
@@ -330,36 +341,21 @@ pub(super) fn range(
         .iter()
         .all(|v| v.is_none_or(toml::Value::is_integer));
     let n = match (num("step")?, t.get("count")) {
-        (Some(step), None) => {
-            if step <= 0.0 || to < from {
-                return Err(bad(format!(
-                    "range from {from} to {to} in steps of {step}: needs from ≤ to and a positive step"
-                )));
-            }
-            // A `to` within a millionth of a step of the grid is on it.
-            let n = ((to - from) / step + 1e-6).floor() as usize + 1;
-            if n > 100_000 {
-                return Err(bad(format!("{n} values: at most 100,000 per axis")));
-            }
-            return Ok((0..n)
-                .map(|k| {
-                    let v = from + k as f64 * step;
-                    if integers {
-                        toml::Value::Integer(v.round() as i64)
-                    } else {
-                        toml::Value::Float(round_to_step(v, step))
-                    }
-                })
-                .collect());
+        (Some(step), None) => return stepped(&bad, from, to, step, integers),
+        (None, Some(toml::Value::Integer(c))) if (1..=MAX_AXIS_VALUES as i64).contains(c) => {
+            *c as usize
         }
-        (None, Some(toml::Value::Integer(c))) if (1..=100_000).contains(c) => *c as usize,
         (None, Some(c)) => {
-            return Err(bad(format!("range `count` = {c}: must be 1–100,000")));
+            return Err(bad(format!(
+                "range `count` = {c}: must be 1–{MAX_AXIS_VALUES}"
+            )));
         }
         _ => return Err(bad("a range has either `step` or `count`".into())),
     };
-    if to < from {
-        return Err(bad(format!("range from {from} to {to}: needs from ≤ to")));
+    if to < from || !(to - from).is_finite() {
+        return Err(bad(format!(
+            "range from {from} to {to}: needs from ≤ to and a finite span"
+        )));
     }
     Ok((0..n)
         .map(|k| {
@@ -369,6 +365,41 @@ pub(super) fn range(
                 from + (to - from) * k as f64 / (n - 1) as f64
             };
             toml::Value::Float(v)
+        })
+        .collect())
+}
+
+/// `{ from, to, step }`: every value from `from` on in steps of `step` up to `to`.
+fn stepped(
+    bad: &dyn Fn(String) -> HostError,
+    from: f64,
+    to: f64,
+    step: f64,
+    integers: bool,
+) -> Result<Vec<toml::Value>, HostError> {
+    if step <= 0.0 || to < from {
+        return Err(bad(format!(
+            "range from {from} to {to} in steps of {step}: needs from ≤ to and a positive step"
+        )));
+    }
+    // Counted in floating point first: a span or a step at the ends of the f64 range makes an
+    // infinite or enormous count, refused before any value is made.
+    let intervals = (to - from) / step;
+    if !intervals.is_finite() || intervals >= MAX_AXIS_VALUES as f64 {
+        return Err(bad(format!(
+            "range from {from} to {to} in steps of {step} has {intervals:e} values: at most {MAX_AXIS_VALUES} per axis"
+        )));
+    }
+    // A `to` within a millionth of a step of the grid is on it.
+    let n = (intervals + 1e-6).floor() as usize + 1;
+    Ok((0..n)
+        .map(|k| {
+            let v = from + k as f64 * step;
+            if integers {
+                toml::Value::Integer(v.round() as i64)
+            } else {
+                toml::Value::Float(round_to_step(v, step))
+            }
         })
         .collect())
 }

@@ -108,17 +108,15 @@ struct Header {
 }
 
 /// Reads and checks a sweep file: every case is built and checked as `recd sim` would check it,
-/// before any runs.
-pub fn load(path: &Path) -> Result<Sweep, HostError> {
-    let text = std::fs::read_to_string(path).map_err(|source| HostError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse(path, &text)
+/// before any runs; a file that makes more than `max_cases` cases is refused before any case is
+/// built.
+pub fn load(path: &Path, max_cases: usize) -> Result<Sweep, HostError> {
+    let text = crate::files::read_text(path)?;
+    parse(path, &text, max_cases)
 }
 
 /// [`load`] on a file's text.
-pub fn parse(path: &Path, text: &str) -> Result<Sweep, HostError> {
+pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostError> {
     let at = At::new(path, text, crate::toml_file::Kind::Sweep);
     let raw: RawFile = at.parse()?;
     let dir = path.parent().unwrap_or(Path::new("."));
@@ -137,6 +135,13 @@ pub fn parse(path: &Path, text: &str) -> Result<Sweep, HostError> {
         .collect::<Result<_, _>>()?;
     let levels = levels_of(&at, &raw, &base_table, dir)?;
     let replicates = replicates_of(&at, &raw, &fixed, &levels)?;
+    let axes_line = raw.axes.as_ref().map_or(1, |a| at.line(a.span().start));
+    check_case_count(
+        |k, why| at.err(axes_line, k, why),
+        &levels,
+        replicates,
+        max_cases,
+    )?;
     let axis_columns = axis_columns(&levels);
     let axis_names: Vec<String> = levels.iter().map(|(k, _)| k.clone()).collect();
     let mut cases = Vec::new();
@@ -177,6 +182,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Sweep, HostError> {
         }
         Ok(())
     })?;
+    refuse_repeated_cases(|k, why| at.err(axes_line, k, why), &cases)?;
     let name = raw.sweep.name.clone().unwrap_or_else(|| {
         path.file_stem()
             .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned())
@@ -188,6 +194,57 @@ pub fn parse(path: &Path, text: &str) -> Result<Sweep, HostError> {
         axis_columns,
         hash: format!("{:016x}", hasher.finish()),
     })
+}
+
+/// The number of cases the axes make, refused over `max_cases` before any case is built.
+fn check_case_count(
+    err: impl Fn(&str, String) -> HostError,
+    levels: &[(String, Vec<Level>)],
+    replicates: u32,
+    max_cases: usize,
+) -> Result<(), HostError> {
+    let count = levels
+        .iter()
+        .try_fold(replicates as usize, |n, (_, l)| n.checked_mul(l.len()));
+    if count.is_some_and(|n| n <= max_cases) {
+        return Ok(());
+    }
+    let sizes: Vec<String> = levels
+        .iter()
+        .map(|(k, l)| format!("{k} {}", l.len()))
+        .collect();
+    let n = count.map_or_else(|| "more than 2^64".to_string(), |n| n.to_string());
+    Err(err(
+        "axes",
+        format!(
+            "{n} cases ({} × {replicates} replicates): over the limit of {max_cases} (--max-cases raises it)",
+            sizes.join(" × ")
+        ),
+    ))
+}
+
+/// Two cases with the same settings (an axis value given twice) would be one row twice: a shard
+/// could not tell them apart, and a merge would count one of them as missing.
+fn refuse_repeated_cases(
+    err: impl Fn(&str, String) -> HostError,
+    cases: &[Case],
+) -> Result<(), HostError> {
+    let mut seen: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    for c in cases {
+        if let Some(first) = seen.insert(&c.id, c.index) {
+            return Err(err(
+                "axes",
+                format!(
+                    "cases {} and {} are the same run (id {}: {}): give each axis value once",
+                    first + 1,
+                    c.index + 1,
+                    c.id,
+                    c.axis_cells.join(", ")
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The `[axes]` table's axes, each with its values.
@@ -445,11 +502,20 @@ mod tests {
     use super::*;
 
     fn sweep(text: &str) -> Sweep {
-        parse(Path::new("test.toml"), text).unwrap_or_else(|e| panic!("{e}"))
+        parse(
+            Path::new("test.toml"),
+            text,
+            super::super::DEFAULT_MAX_CASES,
+        )
+        .unwrap_or_else(|e| panic!("{e}"))
     }
 
     fn error(text: &str) -> (usize, String, String) {
-        match parse(Path::new("test.toml"), text) {
+        match parse(
+            Path::new("test.toml"),
+            text,
+            super::super::DEFAULT_MAX_CASES,
+        ) {
             Err(HostError::Sweep { line, key, why, .. }) => (line, key, why),
             other => panic!("expected a sweep error, got {other:?}"),
         }
@@ -553,8 +619,8 @@ mod tests {
         std::fs::write(&trace, "time_s,speed_kmh\n0,0\n10,50\n20,0\n").expect("trace");
         let text = "[axes]\ncycle = [\"trace.csv\", \"nedc\"]\n";
         let sweep = dir.join("sub/s.toml");
-        let a = parse(&sweep, text).expect("sweep");
-        let b = parse(&dir.join("sub/../sub/s.toml"), text).expect("sweep");
+        let a = parse(&sweep, text, 99).expect("sweep");
+        let b = parse(&dir.join("sub/../sub/s.toml"), text, 99).expect("sweep");
         assert_eq!(a.cases[0].id, b.cases[0].id);
         assert_eq!(a.hash, b.hash);
         assert_eq!(values(&a, "cycle"), ["trace.csv", "nedc"]);
@@ -563,7 +629,7 @@ mod tests {
             Some(trace.to_str().expect("utf-8"))
         );
         std::fs::write(&trace, "time_s,speed_kmh\n0,0\n10,60\n20,0\n").expect("trace");
-        let c = parse(&sweep, text).expect("sweep");
+        let c = parse(&sweep, text, 99).expect("sweep");
         assert_ne!(a.hash, c.hash);
         let _ = std::fs::remove_dir_all(&dir);
     }
@@ -665,6 +731,65 @@ mod tests {
             assert_eq!((l, k.as_str()), (*line, *key), "{text:?}: {w}");
             assert!(w.contains(why), "{text:?}: `{w}` lacks `{why}`");
         }
+        // Hostile sizes, refused before any case is built (issue 21): a range whose count is
+        // infinite or enormous (`inf as usize + 1` used to wrap to 0 values), a product of axes
+        // over the case limit, the same case twice.
+        let huge: &[(&str, usize, &str, &str)] = &[
+            (
+                "[axes]\nspeed = { from = -1e308, to = 1e308, step = 1 }\n",
+                2,
+                "speed",
+                "at most 100000 per axis",
+            ),
+            (
+                "[axes]\nspeed = { from = 0, to = 1, step = 1e-320 }\n",
+                2,
+                "speed",
+                "at most 100000 per axis",
+            ),
+            (
+                "[axes]\nspeed = { from = -1e308, to = 1e308, count = 3 }\n",
+                2,
+                "speed",
+                "finite span",
+            ),
+            (
+                "[axes]\nspeed = { from = 0, to = inf, step = 1 }\n",
+                2,
+                "speed",
+                "not a finite number",
+            ),
+            (
+                "[axes]\n\"rec.r_i_ohm\" = { from = 1, to = 2, count = 100000 }\n\"rec.c_iron_ns_per_m\" = { from = 1, to = 2, count = 100000 }\n",
+                1,
+                "axes",
+                "10000000000 cases",
+            ),
+            (
+                "[sweep]\nreplicates = 4000000000\n[axes]\nroad = [\"B\", \"C\"]\n",
+                3,
+                "axes",
+                "over the limit of 1000000",
+            ),
+            (
+                "[axes]\nroad = [\"B\", \"C\", \"B\"]\n",
+                1,
+                "axes",
+                "cases 1 and 3 are the same run",
+            ),
+        ];
+        for (text, line, key, why) in huge {
+            let (l, k, w) = error(text);
+            assert_eq!((l, k.as_str()), (*line, *key), "{text:?}: {w}");
+            assert!(w.contains(why), "{text:?}: `{w}` lacks `{why}`");
+        }
+        // The limit is the caller's: one case more than it is refused, as many are not.
+        let two = "[axes]\nroad = [\"B\", \"C\"]\n";
+        assert!(parse(Path::new("t.toml"), two, 2).is_ok());
+        assert!(matches!(
+            parse(Path::new("t.toml"), two, 1),
+            Err(HostError::Sweep { .. })
+        ));
         // Syntax errors and unknown sections carry the line too.
         let (l, _, w) = error("[axes]\nroad = [\"B\"]\nspeed == 3\n");
         assert_eq!(l, 3, "{w}");

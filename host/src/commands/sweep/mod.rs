@@ -27,6 +27,15 @@ mod axes;
 pub mod file;
 pub mod table;
 
+/// The most cases a sweep file may make unless `--max-cases` says otherwise: counted from the
+/// axes before any case is built (each case holds its command line and parameters, about a
+/// kilobyte, so a million is a gigabyte).
+pub const DEFAULT_MAX_CASES: usize = 1_000_000;
+
+/// The largest shard file `recd sweep merge` reads (a shard of a million cases is a few hundred
+/// MiB).
+pub const MAX_SHARD_BYTES: u64 = 512 << 20;
+
 use crate::cli::{SweepArgs, SweepMergeArgs};
 use crate::error::HostError;
 use crate::progress::Progress;
@@ -93,7 +102,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
             why: "usage: recd sweep SWEEP.toml --out DIR, or recd sweep merge DIR".into(),
         });
     };
-    let sweep = file::load(path)?;
+    let sweep = file::load(path, args.max_cases)?;
     let shard = match args.shard {
         Some(s) => Some(s),
         None => shard_from_env(&|k| std::env::var(k).ok())?,
@@ -127,7 +136,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
         Some(s) => table::write_shard(out, &sweep, s, &rows)?,
         None => {
             let p = out.join("results.csv");
-            table::write_atomically(&p, &table::csv_text(&table::header(&sweep), &rows)?)?;
+            crate::files::write_atomically(&p, &table::csv_text(&table::header(&sweep), &rows)?)?;
             p
         }
     };
@@ -173,7 +182,7 @@ pub fn command(args: &SweepArgs) -> Result<String, HostError> {
 /// Runs `recd sweep merge DIR`.
 pub fn merge(args: &SweepMergeArgs) -> Result<table::MergeReport, HostError> {
     let expect = match &args.sweep {
-        Some(p) => Some(file::load(p)?.hash),
+        Some(p) => Some(file::load(p, args.max_cases)?.hash),
         None => None,
     };
     table::merge(&args.dir, expect.as_deref())

@@ -247,24 +247,6 @@ pub fn csv_text(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, Host
         .map_err(|e| HostError::RunFailed(format!("cannot format the table: {e}")))
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
-    use std::io::Write;
-    let io = |source| HostError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| "table".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io)
-}
-
 /// Writes one shard's file.
 pub fn write_shard(
     dir: &Path,
@@ -282,7 +264,7 @@ pub fn write_shard(
     let mut bytes = meta.line().into_bytes();
     bytes.extend(csv_text(&header(sweep), rows)?);
     let path = dir.join(shard.file_name());
-    write_atomically(&path, &bytes)?;
+    crate::files::write_atomically(&path, &bytes)?;
     Ok(path)
 }
 
@@ -335,10 +317,8 @@ struct ShardFile {
 
 fn read_shard(dir: &Path, name: &str) -> Result<ShardFile, HostError> {
     let path = dir.join(name);
-    let text = std::fs::read_to_string(&path).map_err(|source| HostError::Io {
-        path: path.clone(),
-        source,
-    })?;
+    // A shard of a million cases is some hundreds of MiB: the bound is the memory bound.
+    let text = crate::files::read_text_bounded(&path, super::MAX_SHARD_BYTES)?;
     let (first, body) = text.split_once('\n').unwrap_or((&text, ""));
     let meta = ShardMeta::parse(first).ok_or_else(|| {
         refuse(
@@ -426,7 +406,7 @@ pub fn merge(dir: &Path, expect_hash: Option<&str>) -> Result<MergeReport, HostE
         .filter(|r| !error_cell(&shards[0].header, r).is_empty())
         .count();
     let table = dir.join("results.csv");
-    write_atomically(&table, &csv_text(&shards[0].header, &rows)?)?;
+    crate::files::write_atomically(&table, &csv_text(&shards[0].header, &rows)?)?;
     Ok(MergeReport {
         table,
         name: shards[0].meta.name.clone(),
@@ -551,6 +531,7 @@ mod tests {
         let s = file::parse(
             Path::new("t.toml"),
             "[fixed]\nduration = 0.2\n[axes]\nroad = [\"B\"]\n",
+            super::super::DEFAULT_MAX_CASES,
         )
         .expect("sweep");
         let summary = crate::commands::sim::run_with(

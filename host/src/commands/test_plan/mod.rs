@@ -156,7 +156,7 @@ pub fn command(args: &TestArgs) -> Result<String, HostError> {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
-    crate::commands::sweep::table::write_atomically(path, bytes)
+    crate::files::write_atomically(path, bytes)
 }
 
 /// Runs one step as `recd ARGS` and judges its checks.

@@ -173,10 +173,7 @@ use crate::toml_file::At;
 
 /// Reads and checks a plan.
 pub fn load(path: &Path) -> Result<Plan, HostError> {
-    let text = std::fs::read_to_string(path).map_err(|source| HostError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::files::read_text(path)?;
     parse(path, &text)
 }
 
