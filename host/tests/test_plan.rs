@@ -226,3 +226,162 @@ fn the_plan_keys_are_the_summaries_keys() {
         assert!(all.contains(k), "{k}");
     }
 }
+
+/// A plan's owned options (those that place output: `log`, `candump`, `json`, `verify`) are
+/// refused in every spelling a command line takes, for every step kind and for services: the
+/// plan exits 2 naming the line and the key, and nothing is written where they point.
+#[test]
+fn owned_options_are_refused_in_every_spelling() {
+    let dir = temp_dir("plan-test", "owned");
+    let outside = temp_dir("plan-test", "owned-outside");
+    let head = "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 0.2\n";
+    let checks = "checks = [\"exit_status == 0\"]\n";
+    let sim_first = format!("{head}{checks}\n");
+    let cases: Vec<(String, &str, &str)> = vec![
+        (format!("{head}\"candump=@\" = true\n{checks}"), "line 5, `candump=", "c1"),
+        (format!("{head}\"--log\" = \"@\"\n{checks}"), "line 5, `--log`", "c2"),
+        (format!("{head}\"--candump\" = \"@\"\n{checks}"), "line 5, `--candump`", "c3"),
+        (format!("{head}LOG = \"@\"\n{checks}"), "line 5, `LOG`", "c4"),
+        (format!("{head}Candump = \"@\"\n{checks}"), "line 5, `Candump`", "c5"),
+        // Abbreviations (clap's `infer_long_args` is off: refused as unknown options).
+        (format!("{head}cand = \"@\"\n{checks}"), "line 5, `cand`", "c6"),
+        (format!("{head}lo = \"@\"\n{checks}"), "line 5, `lo`", "c7"),
+        // An option's value that is itself an option.
+        (format!("{head}road = \"--log=@\"\n{checks}"), "line 5, `road`", "c8"),
+        (format!("{head}inject = [\"crc@2\", \"--candump=@\"]\n{checks}"), "line 5, `inject`", "c9"),
+        (format!("{head}candump = \"@\"\n{checks}"), "line 5, `candump`: the plan sets this itself", "c10"),
+        // A flag given a value that is an option.
+        (format!("{head}no_rt_priority = \"--candump=@\"\n{checks}"), "line 5, `no_rt_priority`", "c15"),
+        (format!("{head}realtime = \"--log=@\"\n{checks}"), "line 5, `realtime`", "c16"),
+        // A replay step: its own `--log` (the re-run's log).
+        (
+            format!("{sim_first}[[step]]\nname = \"b\"\nrun = \"replay\"\nlog = \"a\"\n\"log=@\" = true\nchecks = [\"mismatches == 0\"]\n"),
+            "line 11, `log=",
+            "c11",
+        ),
+        // A bench step.
+        (
+            "[[step]]\nname = \"a\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\n\"log=@\" = true\nchecks = [\"exit_status == 0\"]\n".to_string(),
+            "line 6, `log=",
+            "c12",
+        ),
+        // Services: the firmware's logs, in any spelling.
+        (
+            format!("{head}bus = \"vcan0\"\nfirmware = \"external\"\nservices = [\"firmware --bus vcan0 --log @\"]\n{checks}"),
+            "line 7, `services`: `firmware --bus vcan0 --log",
+            "c13",
+        ),
+        (
+            format!("{head}bus = \"vcan0\"\nfirmware = \"external\"\nservices = [\"firmware --bus vcan0 --candump=@\"]\n{checks}"),
+            "line 7, `services`",
+            "c14",
+        ),
+    ];
+    for (i, (text, needle, target)) in cases.iter().enumerate() {
+        let target = outside.join(target);
+        let text = text.replace('@', s(&target));
+        let plan = dir.join(format!("owned{i}.toml"));
+        std::fs::write(&plan, &text).expect("plan");
+        let out = dir.join(format!("out{i}"));
+        let o = recd(&["test", s(&plan), "--out", s(&out)]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{text}\n{err}");
+        assert!(err.contains(needle), "{text}\n`{needle}` not in: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!target.exists(), "{text}\nwrote {}", target.display());
+        assert!(!out.join("junit.xml").exists(), "a malformed plan ran");
+    }
+}
+
+/// A step's name becomes its log's file name, and cannot take it out of the output folder:
+/// `../`, `/`, a very long name, whatever the name, the log is a plain file directly in DIR.
+/// A name with control characters (a NUL, a terminal escape) is refused.
+#[test]
+fn a_step_name_cannot_place_its_log_outside_the_folder() {
+    let dir = temp_dir("plan-test", "names");
+    let out = dir.join("out").join("inner");
+    let long = "x/".repeat(400);
+    let names = [
+        "../../escaped".to_string(),
+        "../inner-sibling".to_string(),
+        format!("{}/abs", dir.display()),
+        "/".into(),
+        "..".into(),
+        long,
+    ];
+    let mut text = String::new();
+    for n in &names {
+        text.push_str(&format!(
+            "[[step]]\nname = {n:?}\nrun = \"sim\"\nduration = 0.1\nchecks = [\"exit_status == 0\"]\n\n"
+        ));
+    }
+    let plan = dir.join("names.toml");
+    std::fs::write(&plan, &text).expect("plan");
+    let o = recd(&["test", s(&plan), "--out", s(&out), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let out = std::path::absolute(&out).expect("absolute");
+    for step in r["steps"].as_array().expect("steps") {
+        let log = PathBuf::from(step["log"].as_str().expect("log"));
+        assert_eq!(log.parent(), Some(out.as_path()), "{}", log.display());
+        let file = log.file_name().expect("file name");
+        assert!(file.len() <= 255, "{}", log.display());
+        let meta = std::fs::symlink_metadata(&log).expect("the log is there");
+        assert!(meta.is_file(), "{}", log.display());
+    }
+    // Nothing beside or above the output folder.
+    let entries: Vec<String> = std::fs::read_dir(dir.join("out"))
+        .expect("out")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(entries, ["inner"]);
+    let entries: Vec<String> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(entries.len(), 2, "{entries:?}");
+
+    for (i, name) in ["a\\u0000b", "\\u001b[2Jcleared", "tab\\there"]
+        .iter()
+        .enumerate()
+    {
+        let text = format!(
+            "[[step]]\nname = \"ok\"\nrun = \"sim\"\nduration = 0.1\nchecks = [\"exit_status == 0\"]\n\n[[step]]\nname = \"{name}\"\nrun = \"sim\"\nduration = 0.1\nchecks = [\"exit_status == 0\"]\n"
+        );
+        let plan = dir.join(format!("ctl{i}.toml"));
+        std::fs::write(&plan, &text).expect("plan");
+        let o = recd(&["test", s(&plan), "--out", s(&dir.join("ctl-out"))]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{text}\n{err}");
+        assert!(err.contains("line 8, `name`"), "{err}");
+        assert!(!err.contains('\u{1b}'), "{err:?}");
+    }
+}
+
+/// A replay's `log` by name is an earlier step's log only: a later step's name (or its own) is
+/// refused, even where a file of that name lies beside the plan.
+#[test]
+fn a_replay_by_name_resolves_only_to_an_earlier_step() {
+    let dir = temp_dir("plan-test", "later");
+    std::fs::write(dir.join("c"), b"not a log").expect("file");
+    for (i, (text, needle)) in [
+        (
+            "[[step]]\nname = \"b\"\nrun = \"replay\"\nlog = \"c\"\nchecks = [\"mismatches == 0\"]\n\n[[step]]\nname = \"c\"\nrun = \"sim\"\nduration = 0.2\nchecks = [\"exit_status == 0\"]\n",
+            "line 4, `log`: step `c` runs after this one",
+        ),
+        (
+            "[[step]]\nname = \"c\"\nrun = \"replay\"\nlog = \"c\"\nchecks = [\"mismatches == 0\"]\n",
+            "line 4, `log`: step `c` is this step",
+        ),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let plan = dir.join(format!("p{i}.toml"));
+        std::fs::write(&plan, text).expect("plan");
+        let o = recd(&["test", s(&plan), "--out", s(&dir.join("out"))]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{text}\n{err}");
+        assert!(err.contains(needle), "`{needle}` not in: {err}");
+    }
+}

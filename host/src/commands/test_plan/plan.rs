@@ -11,6 +11,7 @@
 //! speed = 35
 //! duration = 600
 //! inject = ["crc@5"]                # repeatable options as arrays; a flag as `true`
+//! timeout_s = 120                   # optional; default 60 s + 4 × the step's duration
 //! checks = ["rms_piston_speed_mps = 0.17 ± 10%", "failsafe none"]
 //!
 //! [[step]]
@@ -23,15 +24,46 @@
 //! Every `sim` and `bench` step logs its MCAP into the output folder (`NN-slug.mcap`); a
 //! `replay` step re-runs a log with `--verify`. A step's `services` (`recd firmware …`,
 //! `recd rig-sim …` command lines) run beside it: a `sim` on a bus with an external firmware,
-//! a `bench` against `rig-sim`. The plan owns `--json`, `--log` and `--verify`. Checks are
-//! described in [`super::check`]; every step also has the key `exit_status`. Each step's command
-//! line is parsed as `recd` parses it and each check against the keys its kind produces, when the
-//! plan is read: a malformed plan exits 2 naming the line and key, before any step runs.
+//! a `bench` against `rig-sim`. Checks are described in [`super::check`]; every step also has
+//! the key `exit_status`. Each step's command line is parsed as `recd` parses it and each check
+//! against the keys its kind produces, when the plan is read: a malformed plan exits 2 naming
+//! the line and key, before any step runs.
+//!
+//! A plan comes from someone else's machine, so what it may do is bounded:
+//! - **It writes only inside the output folder.** The plan owns every option that names an
+//!   output or changes where output goes ([`OPTIONS`]: `log`, `candump`, `json`, `verify`):
+//!   the step's log is `DIR/NN-slug.mcap`, the slug made of the name's letters, digits and
+//!   dashes (at most 48), so no name (`../`, `/`, a NUL, a very long one) places it elsewhere.
+//!   An owned option is refused in every spelling: as its key, as a key that is not an option's
+//!   name (`"candump=/x" = true`, `"--log"`, `LOG`: a key is lower-case letters, digits, `-`
+//!   and `_`), and as whatever else the command line would take for it (each step's command line
+//!   is parsed with clap and every argument it sets must be one a plan may set; clap's
+//!   `infer_long_args` is off, so an abbreviation is an unknown option). A value is passed glued
+//!   to its option (`--road=C`), so a value is never read as an option of its own. Inputs may
+//!   lie anywhere (`params`, `cycle`, a replay's log as a file).
+//! - **Services** are `recd firmware` and `recd rig-sim` only: the servers a step talks to on a
+//!   bus. The other subcommands are steps (their outputs placed by the plan) or write where
+//!   their options say (`sweep`, `test`, `report`, `calibrate`). A service's output options
+//!   (`firmware`'s `--log`, `--candump`, `--json`) are refused: a service writes no file (the
+//!   step's own log records the bus) and its stdout is discarded.
+//! - **A replay's `log` by name** is an earlier step's log only: the name of this step or a
+//!   later one is refused (never taken as a file of that name). A name of no step is a file,
+//!   relative to the plan's folder.
+//! - **A step name** is printable text: a control character (a NUL, a terminal escape) is
+//!   refused.
+//! - **Every step is bounded in time**: `timeout_s` (positive, at most 1e7 s) or by default
+//!   [`TIMEOUT_MARGIN_S`] + [`TIMEOUT_PER_DURATION`] × the step's duration in simulated seconds
+//!   (a `sim`'s `duration` or its cycle's length, a `bench`'s `duration`, for a `replay` that of
+//!   the step whose log it re-runs, [`FILE_REPLAY_DURATION_S`] for a file): a lockstep run goes
+//!   about 100 times faster than real time, a real-time one at real time, and an emulated guest
+//!   somewhat slower; the factor 4 and the minute leave room for all of them. A step past its
+//!   timeout is an error; each service has 60 s to say it is ready.
+//! - The plan file is read up to [`MAX_PLAN_BYTES`].
 
 use super::check::Check;
 use crate::cli::{Cli, Command};
 use crate::error::HostError;
-use clap::Parser;
+use clap::{CommandFactory, Parser};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -107,8 +139,129 @@ pub fn all_keys() -> Vec<&'static str> {
     keys
 }
 
-/// Options the plan sets itself.
-const OWNED: &[&str] = &["json", "log", "verify", "candump"];
+/// The longest plan file read.
+pub const MAX_PLAN_BYTES: u64 = 1 << 20;
+
+/// A step's default timeout: this margin, s, …
+pub const TIMEOUT_MARGIN_S: f64 = 60.0;
+
+/// … plus this many seconds of wall time per second of the step's duration.
+pub const TIMEOUT_PER_DURATION: f64 = 4.0;
+
+/// The duration assumed for the default timeout of a replay of a file (its length is not known
+/// before it is read).
+pub const FILE_REPLAY_DURATION_S: f64 = 600.0;
+
+/// The longest `timeout_s`.
+pub const MAX_TIMEOUT_S: f64 = 1e7;
+
+/// What a plan may set of each `recd` subcommand it runs, as a step kind or as a service. An
+/// argument in neither list (one added to `recd` later) is refused until it is put in one; the
+/// unit tests check that every argument is.
+pub struct Options {
+    /// The subcommand.
+    pub command: &'static str,
+    /// The arguments (clap ids) a plan sets.
+    pub settable: &'static [&'static str],
+    /// The arguments the plan runner sets itself or refuses: every output.
+    pub owned: &'static [&'static str],
+}
+
+/// [`Options`] of the step kinds and services.
+pub const OPTIONS: &[Options] = &[
+    Options {
+        command: "sim",
+        settable: &[
+            "road",
+            "speed",
+            "cycle",
+            "duration",
+            "damper",
+            "controller",
+            "corner",
+            "bus",
+            "firmware",
+            "command_wait_ms",
+            "realtime",
+            "no_rt_priority",
+            "inject",
+            "seed",
+            "params",
+        ],
+        owned: &["log", "candump", "json"],
+    },
+    Options {
+        command: "replay",
+        settable: &[
+            "params", "bus", "m4", "realtime", "wait_ms", "corner", "show",
+        ],
+        // `log` is the positional input (the step's `log` key), `out_log` is `--log`.
+        owned: &["log", "out_log", "verify", "json"],
+    },
+    Options {
+        command: "bench",
+        settable: &[
+            "bus",
+            "rig_bus",
+            "profile",
+            "params",
+            "seed",
+            "hil_wait_ms",
+            "duration",
+            "controller",
+            "corner",
+            "feedback_timeout_ms",
+            "no_rt_priority",
+            "lockstep",
+            "rig_lost_ms",
+        ],
+        owned: &["log", "json"],
+    },
+    Options {
+        command: "firmware",
+        settable: &[
+            "bus",
+            "corner",
+            "params",
+            "lockstep",
+            "sample_timeout_ms",
+            "host_lost_ms",
+            "once",
+        ],
+        owned: &["log", "candump", "json"],
+    },
+    Options {
+        command: "rig-sim",
+        settable: &[
+            "bus",
+            "rig_bus",
+            "corner",
+            "params",
+            "command_wait_ms",
+            "host_lost_ms",
+        ],
+        owned: &[],
+    },
+];
+
+fn options_of(command: &str) -> Option<&'static Options> {
+    OPTIONS.iter().find(|o| o.command == command)
+}
+
+/// The long names (`log`, `candump`) of the options `command` owns.
+fn owned_longs(command: &str) -> Vec<String> {
+    let cli = Cli::command();
+    let (Some(sub), Some(opts)) = (cli.find_subcommand(command), options_of(command)) else {
+        return Vec::new();
+    };
+    sub.get_arguments()
+        .filter(|a| opts.owned.contains(&a.get_id().as_str()))
+        .filter_map(|a| a.get_long().map(str::to_string))
+        .collect()
+}
+
+/// Keys of a step that are the plan's, not options of its command.
+const PLAN_KEYS: &[&str] = &["name", "run", "checks", "services", "kill", "timeout_s"];
 
 /// A parsed, checked plan.
 #[derive(Debug)]
@@ -126,9 +279,10 @@ pub struct Plan {
 pub struct Step {
     /// Its name.
     pub name: String,
-    /// `sim` or `replay`.
+    /// `sim`, `replay` or `bench`.
     pub kind: String,
-    /// The command line after `recd` (the log path is added when the plan runs).
+    /// Its kind and the options of the plan file, as `--key=value` (the log, `--verify` and
+    /// `--json` are added by [`Step::command_line`]).
     pub args: Vec<String>,
     /// For `sim`: the log file name in the output folder. For `replay`: the log it re-runs
     /// (another step's, by index, or a file).
@@ -141,12 +295,36 @@ pub struct Step {
     /// Indexes of services SIGKILLed once all are ready, before the step runs (`kill =
     /// ["firmware"]`: a dead firmware).
     pub kill: Vec<usize>,
+    /// Its duration, simulated s (what its default timeout is made of).
+    pub duration_s: f64,
+    /// Its timeout, wall-clock s.
+    pub timeout_s: f64,
+}
+
+impl Step {
+    /// The command line after `recd` with `log` as the log it writes (`sim`, `bench`) or
+    /// re-runs (`replay`): its options, then the plan's own.
+    pub fn command_line(&self, log: &Path) -> Vec<String> {
+        let log = log.display().to_string();
+        let mut c = Vec::with_capacity(self.args.len() + 4);
+        c.push(self.kind.clone());
+        if self.kind == "replay" {
+            c.push(log);
+            c.extend(self.args.iter().skip(1).cloned());
+            c.push("--verify".into());
+        } else {
+            c.extend(self.args.iter().skip(1).cloned());
+            c.extend(["--log".into(), log]);
+        }
+        c.push("--json".into());
+        c
+    }
 }
 
 /// A step's log.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StepLog {
-    /// A `sim` step writes this file in the output folder.
+    /// A `sim` or `bench` step writes this file in the output folder.
     Writes(String),
     /// A `replay` step re-runs the log of an earlier step.
     OfStep(usize),
@@ -166,17 +344,32 @@ struct RawPlan {
 #[derive(Debug, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Header {
-    name: Option<String>,
+    name: Option<Spanned<String>>,
 }
 
 use crate::toml_file::At;
 
 /// Reads and checks a plan.
 pub fn load(path: &Path) -> Result<Plan, HostError> {
-    let text = std::fs::read_to_string(path).map_err(|source| HostError::Io {
+    use std::io::Read;
+    let io = |source| HostError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .map_err(io)?
+        .take(MAX_PLAN_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(io)?;
+    if text.len() as u64 > MAX_PLAN_BYTES {
+        return Err(HostError::Plan {
+            path: path.to_path_buf(),
+            line: 0,
+            key: String::new(),
+            why: format!("larger than {MAX_PLAN_BYTES} bytes: not a plan"),
+        });
+    }
     parse(path, &text)
 }
 
@@ -187,13 +380,24 @@ pub fn parse(path: &Path, text: &str) -> Result<Plan, HostError> {
     if raw.step.is_empty() {
         return Err(at.err(1, "step", "the plan has no [[step]]"));
     }
+    if let Some(name) = &raw.plan.name {
+        printable(&at, at.line(name.span().start), "name", name.get_ref())?;
+    }
     let dir = path.parent().unwrap_or(Path::new("."));
+    let names: Vec<Option<String>> = raw
+        .step
+        .iter()
+        .map(|t| match get(t.get_ref(), "name") {
+            Some((toml::Value::String(s), _, _)) => Some(s.clone()),
+            _ => None,
+        })
+        .collect();
     let mut steps: Vec<Step> = Vec::new();
     for (i, table) in raw.step.iter().enumerate() {
-        let step = parse_step(&at, i, table, &steps, dir)?;
+        let step = parse_step(&at, i, table, &steps, &names, dir)?;
         steps.push(step);
     }
-    let name = raw.plan.name.clone().unwrap_or_else(|| {
+    let name = raw.plan.name.map(Spanned::into_inner).unwrap_or_else(|| {
         path.file_stem()
             .map_or_else(|| "plan".into(), |s| s.to_string_lossy().into_owned())
     });
@@ -212,11 +416,27 @@ fn get<'a>(t: &'a Table, key: &str) -> Option<(&'a toml::Value, usize, &'a Spann
         .map(|(k, v)| (v.get_ref(), k.span().start, k))
 }
 
+/// A name shown on the terminal and in file names is printable text.
+fn printable(at: &At<'_>, line: usize, key: &str, name: &str) -> Result<(), HostError> {
+    if name.chars().any(char::is_control) {
+        return Err(at.err(
+            line,
+            key,
+            format!(
+                "\"{}\" has a control character: a name is printable text",
+                name.escape_debug()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn parse_step(
     at: &At<'_>,
     index: usize,
     table: &Spanned<Table>,
     earlier: &[Step],
+    names: &[Option<String>],
     dir: &Path,
 ) -> Result<Step, HostError> {
     let start = at.line(table.span().start);
@@ -231,6 +451,7 @@ fn parse_step(
     };
     let name = string("name")?
         .ok_or_else(|| at.err(start, "name", format!("step {} has no name", index + 1)))?;
+    printable(at, line_of("name"), "name", &name)?;
     if earlier.iter().any(|s| s.name == name) {
         return Err(at.err(
             line_of("name"),
@@ -261,7 +482,14 @@ fn parse_step(
         _ => REPLAY_KEYS.to_vec(),
     };
     let checks = parse_checks(at, t, &keys, &kind, start)?;
-    let (args, log) = command_of(at, t, index, &name, &kind, earlier, dir)?;
+    let here = Here {
+        index,
+        name: &name,
+        earlier,
+        names,
+        dir,
+    };
+    let (args, log) = command_of(at, t, &kind, &here)?;
     if kind == "replay" && matches!(log, StepLog::Writes(_)) {
         return Err(at.err(
             start,
@@ -269,47 +497,117 @@ fn parse_step(
             format!("replay step `{name}` names no `log` (an earlier step's name or a file)"),
         ));
     }
-    check_command_line(at, t, start, &kind, &args)?;
-    let services = services_of(at, t)?;
-    let kill = kill_of(at, t, &services)?;
-    Ok(Step {
+    let timeout = timeout_of(at, t)?;
+    let mut step = Step {
         name,
         kind,
         args,
         log,
         checks,
-        services,
-        kill,
-    })
+        services: services_of(at, t)?,
+        kill: Vec::new(),
+        duration_s: 0.0,
+        timeout_s: 0.0,
+    };
+    step.kill = kill_of(at, t, &step.services)?;
+    step.duration_s = match (check_command_line(at, t, start, &step)?, &step.log) {
+        (Some(d), _) => d,
+        (None, StepLog::OfStep(i)) => earlier[*i].duration_s,
+        (None, _) => FILE_REPLAY_DURATION_S,
+    };
+    // A duration that is not a positive number (a bench's is not range-checked by clap) gives
+    // the margin alone, never a negative or NaN timeout.
+    let duration_s = Some(step.duration_s)
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .unwrap_or(0.0);
+    step.timeout_s = timeout.unwrap_or_else(|| {
+        (TIMEOUT_MARGIN_S + TIMEOUT_PER_DURATION * duration_s).min(MAX_TIMEOUT_S)
+    });
+    Ok(step)
 }
 
-/// The step's command line after `recd` (its options as flags) and its log.
+/// Where a step stands in its plan.
+struct Here<'a> {
+    index: usize,
+    name: &'a str,
+    earlier: &'a [Step],
+    names: &'a [Option<String>],
+    dir: &'a Path,
+}
+
+/// `timeout_s`, when the step sets it.
+fn timeout_of(at: &At<'_>, t: &Table) -> Result<Option<f64>, HostError> {
+    let Some((value, off, _)) = get(t, "timeout_s") else {
+        return Ok(None);
+    };
+    let line = at.line(off);
+    let s = match value {
+        toml::Value::Integer(i) => *i as f64,
+        toml::Value::Float(f) => *f,
+        v => {
+            return Err(at.err(
+                line,
+                "timeout_s",
+                format!("`{v}` is not a number of seconds"),
+            ))
+        }
+    };
+    if !(s.is_finite() && s > 0.0 && s <= MAX_TIMEOUT_S) {
+        return Err(at.err(
+            line,
+            "timeout_s",
+            format!("{s} s: a timeout is positive and at most {MAX_TIMEOUT_S} s"),
+        ));
+    }
+    Ok(Some(s))
+}
+
+/// The step's kind and options as command-line arguments (`--key=value`), and its log.
 fn command_of(
     at: &At<'_>,
     t: &Table,
-    index: usize,
-    name: &str,
     kind: &str,
-    earlier: &[Step],
-    dir: &Path,
+    here: &Here<'_>,
 ) -> Result<(Vec<String>, StepLog), HostError> {
     let mut args = vec![kind.to_string()];
-    let mut log = StepLog::Writes(format!("{:02}-{}.mcap", index + 1, slug(name)));
+    let mut log = StepLog::Writes(format!("{:02}-{}.mcap", here.index + 1, slug(here.name)));
+    let owned = owned_longs(kind);
     for (key, value) in t {
         let k = key.get_ref().as_str();
-        if ["name", "run", "checks", "services", "kill"].contains(&k) {
+        if PLAN_KEYS.contains(&k) {
             continue;
         }
         let line = at.line(key.span().start);
         if kind == "replay" && k == "log" {
-            log = replay_log(at, line, value.get_ref(), earlier, dir)?;
+            log = replay_log(at, line, value.get_ref(), here)?;
             continue;
         }
-        if OWNED.contains(&k) {
+        let well_formed = k
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_lowercase() || c.is_ascii_digit())
+            && k.chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_');
+        let bare = k
+            .trim_start_matches('-')
+            .split('=')
+            .next()
+            .unwrap_or_default()
+            .to_ascii_lowercase()
+            .replace('_', "-");
+        if owned.contains(&bare) {
+            let why = if well_formed {
+                "the plan sets this itself (it places every output: the step's log in the output folder, its summary in results.json)".to_string()
+            } else {
+                format!("the plan sets `--{bare}` itself, in any spelling (it places every output: the step's log in the output folder, its summary in results.json)")
+            };
+            return Err(at.err(line, k, why));
+        }
+        if !well_formed {
             return Err(at.err(
                 line,
                 k,
-                "the plan sets this itself (every step logs into the output folder)",
+                format!("`{k}` is not an option's name (lower-case letters, digits, `-` and `_`, as `recd {kind} --help` spells them without the dashes)"),
             ));
         }
         push_option(at, line, k, value.get_ref(), &mut args)?;
@@ -347,12 +645,13 @@ fn parse_checks(
         .collect()
 }
 
+/// A replay's `log`: an earlier step's, by name, or else a file (relative to the plan's
+/// folder); never the log of this step or a later one.
 fn replay_log(
     at: &At<'_>,
     line: usize,
     value: &toml::Value,
-    earlier: &[Step],
-    dir: &Path,
+    here: &Here<'_>,
 ) -> Result<StepLog, HostError> {
     let Some(name) = value.as_str() else {
         return Err(at.err(
@@ -361,8 +660,8 @@ fn replay_log(
             format!("`{value}` is not a step name or a file"),
         ));
     };
-    if let Some(i) = earlier.iter().position(|s| s.name == name) {
-        if earlier[i].kind == "replay" {
+    if let Some(i) = here.earlier.iter().position(|s| s.name == name) {
+        if here.earlier[i].kind == "replay" {
             return Err(at.err(
                 line,
                 "log",
@@ -371,8 +670,27 @@ fn replay_log(
         }
         return Ok(StepLog::OfStep(i));
     }
-    let path = dir.join(name);
+    if name == here.name {
+        return Err(at.err(
+            line,
+            "log",
+            format!("step `{name}` is this step: a replay re-runs an earlier step's log"),
+        ));
+    }
+    if here.names[here.index..]
+        .iter()
+        .any(|n| n.as_deref() == Some(name))
+    {
+        return Err(at.err(
+            line,
+            "log",
+            format!("step `{name}` runs after this one: a replay re-runs an earlier step's log"),
+        ));
+    }
+    let path = here.dir.join(name);
     if path.is_file() {
+        // Absolute, so that it never starts with `-` on the step's command line.
+        let path = std::path::absolute(&path).unwrap_or(path);
         return Ok(StepLog::File(path));
     }
     Err(at.err(
@@ -382,7 +700,8 @@ fn replay_log(
     ))
 }
 
-/// Appends `--key value` (`--key` for `true`; repeated for an array).
+/// Appends `--key=value` (`--key` for `true`; repeated for an array). The value is glued to its
+/// option, so that no value is ever read as an option of its own.
 fn push_option(
     at: &At<'_>,
     line: usize,
@@ -399,9 +718,9 @@ fn push_option(
         match v {
             toml::Value::Boolean(true) => args.push(flag.clone()),
             toml::Value::Boolean(false) => {}
-            toml::Value::String(s) => args.extend([flag.clone(), s]),
-            toml::Value::Integer(i) => args.extend([flag.clone(), i.to_string()]),
-            toml::Value::Float(f) => args.extend([flag.clone(), f.to_string()]),
+            toml::Value::String(s) => args.push(format!("{flag}={s}")),
+            toml::Value::Integer(i) => args.push(format!("{flag}={i}")),
+            toml::Value::Float(f) => args.push(format!("{flag}={f}")),
             other => {
                 return Err(at.err(
                     line,
@@ -414,64 +733,147 @@ fn push_option(
     Ok(())
 }
 
-/// Parses the step's command line as `recd` would (with a stand-in log path), and checks a sim
-/// step's values as `recd sim` does; an error names the option's line.
+/// The first line of a clap error, without its `error: `.
+fn clap_why(e: &clap::Error) -> String {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        return "`--help` and `--version` print and exit: not a run".into();
+    }
+    let why = e.to_string();
+    why.lines()
+        .next()
+        .unwrap_or_default()
+        .trim_start_matches("error: ")
+        .to_string()
+}
+
+/// The long names (`--log`) of the arguments `argv` (a `recd` command line) sets that a plan
+/// may not: those of [`Options::owned`] and any not in [`Options::settable`]. `positional` is
+/// the one value the plan itself put there (a replay's log), allowed as that value only.
+fn not_settable(argv: &[String], positional: Option<&str>) -> Result<Vec<String>, clap::Error> {
+    use clap::parser::ValueSource;
+    let cli = Cli::command();
+    let matches = cli.clone().try_get_matches_from(argv)?;
+    let Some((name, sub_matches)) = matches.subcommand() else {
+        return Ok(Vec::new());
+    };
+    let (Some(sub), Some(opts)) = (cli.find_subcommand(name), options_of(name)) else {
+        return Ok(vec![name.to_string()]);
+    };
+    let mut refused = Vec::new();
+    for arg in sub.get_arguments() {
+        let id = arg.get_id().as_str();
+        if sub_matches.value_source(id) != Some(ValueSource::CommandLine)
+            || opts.settable.contains(&id)
+        {
+            continue;
+        }
+        if arg.is_positional() {
+            let raw: Vec<_> = sub_matches
+                .get_raw(id)
+                .into_iter()
+                .flatten()
+                .map(|v| v.to_string_lossy().into_owned())
+                .collect();
+            if positional.is_some_and(|p| raw == [p]) {
+                continue;
+            }
+        }
+        refused.push(
+            arg.get_long()
+                .map_or_else(|| id.to_uppercase(), |l| format!("--{l}")),
+        );
+    }
+    Ok(refused)
+}
+
+/// Parses the step's command line as `recd` would: its own options must be ones a plan may set,
+/// and with the plan's own added (a stand-in log) it must be a valid run (a sim step's values
+/// are checked as `recd sim` checks them); an error names the option's line. Returns the
+/// step's duration (simulated s) for a `sim` or `bench`.
 fn check_command_line(
     at: &At<'_>,
     t: &Table,
     start: usize,
-    kind: &str,
-    args: &[String],
-) -> Result<(), HostError> {
-    let mut argv = vec!["recd".to_string()];
-    argv.extend(args.iter().cloned());
-    if kind == "replay" {
-        argv.insert(2, "log.mcap".into());
-    }
-    let line_of = |option: &str| {
-        let key = option
+    step: &Step,
+) -> Result<Option<f64>, HostError> {
+    // The key an option was spelled from (an exact name, or one clap took as an abbreviation).
+    let key_of = |option: &str| {
+        let long = option
             .trim_start_matches("--")
             .split([' ', '='])
             .next()
             .unwrap_or_default();
-        let found = t.iter().find(|(k, _)| k.get_ref().replace('_', "-") == key);
+        let norm = |k: &String| k.replace('_', "-");
+        let found = t
+            .iter()
+            .find(|(k, _)| norm(k.get_ref()) == long)
+            .or_else(|| {
+                t.iter().find(|(k, _)| {
+                    !PLAN_KEYS.contains(&k.get_ref().as_str())
+                        && !norm(k.get_ref()).is_empty()
+                        && long.starts_with(&norm(k.get_ref()))
+                })
+            });
         found.map_or((start, String::new()), |(k, _)| {
             (at.line(k.span().start), k.get_ref().clone())
         })
     };
-    let parsed = match Cli::try_parse_from(&argv) {
-        Ok(cli) => cli,
-        Err(e) => {
-            let option = e
-                .get(clap::error::ContextKind::InvalidArg)
-                .map(|a| a.to_string())
-                .unwrap_or_default();
-            let (line, key) = line_of(&option);
-            let why = e.to_string();
-            let why = why
-                .lines()
-                .next()
-                .unwrap_or_default()
-                .trim_start_matches("error: ");
-            return Err(at.err(line, &key, why));
-        }
+    let clap_err = |e: clap::Error| {
+        let option = e
+            .get(clap::error::ContextKind::InvalidArg)
+            .map(|a| a.to_string())
+            .unwrap_or_default();
+        let (line, key) = key_of(&option);
+        at.err(line, &key, clap_why(&e))
     };
-    if let Command::Sim(args) = &parsed.command {
-        let params = crate::params::RunParams::load(args.params.as_deref())?;
-        if let Err(e) = crate::commands::sim::plan(args, params) {
-            let option = match &e {
-                HostError::BadValue { option, .. } => option.to_string(),
-                _ => String::new(),
-            };
-            let (line, key) = line_of(&option);
-            return Err(at.err(line, &key, e.to_string()));
-        }
+    let stand_in = Path::new("/recd-test-out/log.mcap");
+    let mut own = vec!["recd".to_string()];
+    own.extend(step.args.iter().cloned());
+    if step.kind == "replay" {
+        own.insert(2, stand_in.display().to_string());
     }
-    Ok(())
+    let positional = (step.kind == "replay").then(|| stand_in.display().to_string());
+    let refused = not_settable(&own, positional.as_deref()).map_err(clap_err)?;
+    if let Some(option) = refused.first() {
+        let (line, key) = key_of(option);
+        return Err(at.err(
+            line,
+            &key,
+            format!("`{option}` is not for a plan to set (the plan places every output itself)"),
+        ));
+    }
+    let mut argv = vec!["recd".to_string()];
+    argv.extend(step.command_line(stand_in));
+    let parsed = Cli::try_parse_from(&argv).map_err(clap_err)?;
+    match &parsed.command {
+        Command::Sim(args) => {
+            let params = crate::params::RunParams::load(args.params.as_deref())?;
+            match crate::commands::sim::plan(args, params) {
+                Ok(plan) => Ok(Some(plan.config.duration_s)),
+                Err(e) => {
+                    let option = match &e {
+                        HostError::BadValue { option, .. } => option.to_string(),
+                        _ => String::new(),
+                    };
+                    let (line, key) = key_of(&option);
+                    Err(at.err(line, &key, e.to_string()))
+                }
+            }
+        }
+        Command::Bench(args) => Ok(Some(args.duration)),
+        _ => Ok(None),
+    }
 }
 
 /// `services = ["firmware --bus vcan0 --once", "rig-sim --bus vcan0 --rig-bus vcan1"]`: each a
-/// `recd` command line of a server (`firmware` or `rig-sim`), parsed as `recd` parses it.
+/// `recd` command line of a server (`firmware` or `rig-sim`), parsed as `recd` parses it, with
+/// no output option (see the module doc).
 fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, HostError> {
     let Some((value, off, _)) = get(t, "services") else {
         return Ok(Vec::new());
@@ -501,17 +903,18 @@ fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, HostError> {
                     format!("`{text}`: a service is `firmware …` or `rig-sim …`"),
                 ));
             }
-            let argv = std::iter::once("recd".to_string()).chain(args.iter().cloned());
-            Cli::try_parse_from(argv).map_err(|e| {
-                let why = e.to_string();
-                let why = why
-                    .lines()
-                    .next()
-                    .unwrap_or_default()
-                    .trim_start_matches("error: ")
-                    .to_string();
-                at.err(line, "services", format!("`{text}`: {why}"))
-            })?;
+            let argv: Vec<String> = std::iter::once("recd".to_string())
+                .chain(args.iter().cloned())
+                .collect();
+            let refused = not_settable(&argv, None)
+                .map_err(|e| at.err(line, "services", format!("`{text}`: {}", clap_why(&e))))?;
+            if let Some(option) = refused.first() {
+                return Err(at.err(
+                    line,
+                    "services",
+                    format!("`{text}`: `{option}` is refused: a service writes no file and its output is discarded (the step's own log records the bus)"),
+                ));
+            }
             Ok(args)
         })
         .collect()
@@ -544,7 +947,8 @@ fn kill_of(at: &At<'_>, t: &Table, services: &[Vec<String>]) -> Result<Vec<usize
     Ok(out)
 }
 
-/// A step name as a file name: lower-case letters, digits and dashes.
+/// A step name as a file name: lower-case letters, digits and dashes, at most 48 of them (so
+/// `NN-slug.mcap` is a plain name in the output folder whatever the step's name is).
 pub fn slug(name: &str) -> String {
     let mut s = String::new();
     for c in name.chars() {
@@ -554,5 +958,139 @@ pub fn slug(name: &str) -> String {
             s.push('-');
         }
     }
-    s.trim_matches('-').chars().take(48).collect()
+    let s: String = s.trim_matches('-').chars().take(48).collect();
+    s.trim_end_matches('-').to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(text: &str) -> Result<Plan, HostError> {
+        parse(Path::new("p.toml"), text)
+    }
+
+    /// Every argument of every subcommand a plan runs is either one a plan may set or the
+    /// plan's own: an option added to `recd` later cannot become settable unnoticed.
+    #[test]
+    fn every_option_of_a_step_or_service_is_classified() {
+        let cli = Cli::command();
+        for opts in OPTIONS {
+            let sub = cli.find_subcommand(opts.command).expect("a subcommand");
+            let ids: Vec<&str> = sub
+                .get_arguments()
+                .map(|a| a.get_id().as_str())
+                .filter(|id| !["help", "version"].contains(id))
+                .collect();
+            for id in &ids {
+                assert!(
+                    opts.settable.contains(id) || opts.owned.contains(id),
+                    "`recd {}`'s argument `{id}` is neither settable nor owned",
+                    opts.command
+                );
+            }
+            for id in opts.settable.iter().chain(opts.owned) {
+                assert!(ids.contains(id), "`{}` has no `{id}`", opts.command);
+            }
+        }
+        for kind in KINDS {
+            assert!(options_of(kind).is_some(), "{kind}");
+        }
+        // Abbreviations (clap's `infer_long_args`) would be a way around the owned names: off.
+        for argv in [
+            &["recd", "sim", "--cand=/x"][..],
+            &["recd", "replay", "x.mcap", "--verif"],
+            &["recd", "firmware", "--bus=vcan0", "--lo=/x"],
+        ] {
+            let e = Cli::try_parse_from(argv).expect_err("an abbreviation");
+            assert_eq!(
+                e.kind(),
+                clap::error::ErrorKind::UnknownArgument,
+                "{argv:?}"
+            );
+        }
+    }
+
+    /// The default timeout is the margin and four times the duration (a sim's own, its cycle's,
+    /// a bench's, a replayed step's), `timeout_s` overrides it, and a bad one names its line.
+    #[test]
+    fn timeouts_default_from_the_duration() {
+        let p = plan(
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 600\nchecks = [\"exit_status == 0\"]\n\n\
+             [[step]]\nname = \"b\"\nrun = \"sim\"\nchecks = [\"exit_status == 0\"]\n\n\
+             [[step]]\nname = \"c\"\nrun = \"sim\"\ncycle = \"nedc\"\ntimeout_s = 7.5\nchecks = [\"exit_status == 0\"]\n\n\
+             [[step]]\nname = \"d\"\nrun = \"replay\"\nlog = \"a\"\nchecks = [\"mismatches == 0\"]\n\n\
+             [[step]]\nname = \"e\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nchecks = [\"exit_status == 0\"]\n",
+        )
+        .expect("plan");
+        let t: Vec<f64> = p.steps.iter().map(|s| s.timeout_s).collect();
+        // 60 + 4 × 600; 60 + 4 × 60 (the default duration); as set; as step a; 60 + 4 × 5.
+        assert_eq!(t, [2460.0, 300.0, 7.5, 2460.0, 80.0]);
+        let odd = plan(
+            "[[step]]\nname = \"e\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = -100\nchecks = [\"exit_status == 0\"]\n\n\
+             [[step]]\nname = \"f\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = 1e300\nchecks = [\"exit_status == 0\"]\n\n\
+             [[step]]\nname = \"g\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = nan\nchecks = [\"exit_status == 0\"]\n",
+        )
+        .expect("plan");
+        let t: Vec<f64> = odd.steps.iter().map(|s| s.timeout_s).collect();
+        assert_eq!(t, [60.0, 1e7, 60.0], "bounded whatever the duration");
+        assert_eq!(p.steps[2].duration_s, 1180.0, "the NEDC's length");
+        for (text, needle) in [
+            (
+                "timeout_s = 0",
+                "line 5, `timeout_s`: 0 s: a timeout is positive",
+            ),
+            ("timeout_s = -3", "line 5, `timeout_s`"),
+            ("timeout_s = 1e300", "line 5, `timeout_s`"),
+            ("timeout_s = nan", "line 5, `timeout_s`"),
+            (
+                "timeout_s = \"1\"",
+                "line 5, `timeout_s`: `\"1\"` is not a number",
+            ),
+        ] {
+            let e = plan(&format!(
+                "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 1\n{text}\nchecks = [\"exit_status == 0\"]\n"
+            ))
+            .expect_err(text)
+            .to_string();
+            assert!(e.contains(needle), "{text}: {e}");
+        }
+    }
+
+    /// A step's values are glued to their options, and the plan's own come last.
+    #[test]
+    fn the_command_line_is_the_options_then_the_plan_s_own() {
+        let p = plan(
+            "[[step]]\nname = \"a\"\nrun = \"sim\"\nroad = \"B\"\nrealtime = false\ninject = [\"crc@1\", \"bus-off@2\"]\nduration = 1\nchecks = [\"exit_status == 0\"]\n\n\
+             [[step]]\nname = \"b\"\nrun = \"replay\"\nlog = \"a\"\nshow = 3\nchecks = [\"mismatches == 0\"]\n",
+        )
+        .expect("plan");
+        let log = Path::new("/out/01-a.mcap");
+        assert_eq!(
+            p.steps[0].command_line(log),
+            [
+                "sim",
+                "--duration=1",
+                "--inject=crc@1",
+                "--inject=bus-off@2",
+                "--road=B",
+                "--log",
+                "/out/01-a.mcap",
+                "--json"
+            ]
+        );
+        assert_eq!(
+            p.steps[1].command_line(log),
+            ["replay", "/out/01-a.mcap", "--show=3", "--verify", "--json"]
+        );
+        assert_eq!(p.steps[0].log, StepLog::Writes("01-a.mcap".into()));
+    }
+
+    #[test]
+    fn slugs_are_plain_file_names() {
+        assert_eq!(slug("../../etc/passwd"), "etc-passwd");
+        assert_eq!(slug("/"), "");
+        assert_eq!(slug("C at 35 km/h, comfort"), "c-at-35-km-h-comfort");
+        assert_eq!(slug(&"a/".repeat(1000)).len(), 47);
+    }
 }
