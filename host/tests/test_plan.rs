@@ -358,6 +358,43 @@ fn a_step_name_cannot_place_its_log_outside_the_folder() {
     }
 }
 
+/// A file planted where a step's log goes (a symlink to a file outside DIR, or a stale log of
+/// an earlier run) is replaced, never written through nor re-run as this run's log.
+#[test]
+fn a_planted_log_is_neither_written_through_nor_replayed() {
+    let dir = temp_dir("plan-test", "planted");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).expect("out");
+    let victim = dir.join("victim");
+    std::os::unix::fs::symlink(&victim, out.join("01-a.mcap")).expect("symlink");
+    let plan = dir.join("p.toml");
+    std::fs::write(
+        &plan,
+        "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 0.2\nchecks = [\"exit_status == 0\"]\n",
+    )
+    .expect("plan");
+    let o = recd(&["test", s(&plan), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!victim.exists(), "the step wrote through a planted symlink");
+    let meta = std::fs::symlink_metadata(out.join("01-a.mcap")).expect("log");
+    assert!(meta.is_file());
+
+    // A stale log from an earlier run (the one just written, whose frames compare): the step
+    // does not run (its firmware service finds no such CAN interface), and the replay of its
+    // log must not re-run the stale one.
+    let plan = dir.join("stale.toml");
+    std::fs::write(
+        &plan,
+        "[[step]]\nname = \"a\"\nrun = \"sim\"\nduration = 0.2\nbus = \"recdnone0\"\nfirmware = \"external\"\nservices = [\"firmware --bus recdnone0 --lockstep --once\"]\nchecks = [\"exit_status == 0\"]\n\n[[step]]\nname = \"b\"\nrun = \"replay\"\nlog = \"a\"\nchecks = [\"frames_compared > 0\"]\n",
+    )
+    .expect("plan");
+    let o = recd(&["test", s(&plan), "--out", s(&out), "--json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(r["steps"][0]["end"], "did_not_start", "{r}");
+    assert_eq!(r["steps"][1]["checks"][0]["passed"], false, "{r}");
+}
+
 /// A replay's `log` by name is an earlier step's log only: a later step's name (or its own) is
 /// refused, even where a file of that name lies beside the plan.
 #[test]
@@ -384,4 +421,214 @@ fn a_replay_by_name_resolves_only_to_an_earlier_step() {
         assert_eq!(o.status.code(), Some(2), "{text}\n{err}");
         assert!(err.contains(needle), "`{needle}` not in: {err}");
     }
+}
+
+/// `(pid, process group)` of the processes whose parent is `parent`, from /proc.
+fn children_of(parent: u32) -> Vec<(u32, u32)> {
+    processes()
+        .into_iter()
+        .filter(|p| p.1 == parent)
+        .map(|p| (p.0, p.2))
+        .collect()
+}
+
+/// Every process as `(pid, parent, process group)`, from /proc/PID/stat.
+fn processes() -> Vec<(u32, u32, u32)> {
+    let mut all = Vec::new();
+    for entry in std::fs::read_dir("/proc").expect("/proc").flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else {
+            continue;
+        };
+        // `pid (comm) state ppid pgrp …`; comm may hold spaces and parentheses.
+        let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
+            continue;
+        };
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        if let (Some(ppid), Some(pgrp)) = (f.get(1), f.get(2)) {
+            if let (Ok(ppid), Ok(pgrp)) = (ppid.parse(), pgrp.parse()) {
+                all.push((pid, ppid, pgrp));
+            }
+        }
+    }
+    all
+}
+
+/// Polls `cond` until it holds (a readiness condition, not a sleep), for at most `within`.
+fn wait_until(within: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let until = std::time::Instant::now() + within;
+    while std::time::Instant::now() < until {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    cond()
+}
+
+/// Waits for a child with a bound (the test fails rather than hangs).
+fn wait_bounded(child: &mut std::process::Child, within: std::time::Duration) -> Output {
+    let mut status = None;
+    assert!(
+        wait_until(within, || {
+            status = child.try_wait().expect("try_wait");
+            status.is_some()
+        }),
+        "recd test did not end within {within:?}"
+    );
+    let mut stdout = Vec::new();
+    let mut stderr = Vec::new();
+    use std::io::Read;
+    if let Some(mut o) = child.stdout.take() {
+        o.read_to_end(&mut stdout).expect("stdout");
+    }
+    if let Some(mut e) = child.stderr.take() {
+        e.read_to_end(&mut stderr).expect("stderr");
+    }
+    Output {
+        status: status.expect("ended"),
+        stdout,
+        stderr,
+    }
+}
+
+/// No process is left of the step's process or its process group.
+fn assert_gone(pid: u32, pgrp: u32) {
+    let left: Vec<_> = processes()
+        .into_iter()
+        .filter(|p| p.0 == pid || p.2 == pgrp)
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
+
+/// `recd test` started on `plan`, the step it runs first found among its children (its own
+/// process group), once that step's log has appeared.
+fn start_and_find_step(plan: &Path, out: &Path, log: &Path) -> (std::process::Child, u32, u32) {
+    let child = Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(["test", s(plan), "--out", s(out)])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("recd test starts");
+    let mut step = None;
+    let found = wait_until(std::time::Duration::from_secs(60), || {
+        step = children_of(child.id()).first().copied();
+        step.is_some() && log.exists()
+    });
+    assert!(found, "the step did not start");
+    let (pid, pgrp) = step.expect("step");
+    (child, pid, pgrp)
+}
+
+fn junit_errors_and_skipped(path: &Path) -> (usize, usize, Vec<String>) {
+    let code = r#"
+import sys
+from junitparser import JUnitXml, Error, Skipped
+xml = JUnitXml.fromfile(sys.argv[1])
+errors = [r.message for s in xml for c in s for r in c.result if isinstance(r, Error)]
+skipped = [r for s in xml for c in s for r in c.result if isinstance(r, Skipped)]
+print(len(errors)); print(len(skipped))
+for m in errors: print(m)
+"#;
+    let o = Command::new(python())
+        .args(["-c", code, s(path)])
+        .output()
+        .expect("python runs");
+    assert!(o.status.success(), "junitparser: {}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let mut lines = text.lines();
+    let e = lines.next().and_then(|l| l.parse().ok()).expect("errors");
+    let k = lines.next().and_then(|l| l.parse().ok()).expect("skipped");
+    (e, k, lines.map(String::from).collect())
+}
+
+/// A step that runs past its `timeout_s` is an error in junit.xml and results.json, its
+/// process (group) is gone, the plan goes on with the next step and exits 1.
+#[test]
+fn a_step_past_its_timeout_is_an_error_and_is_killed() {
+    let dir = temp_dir("plan-test", "timeout");
+    let out = dir.join("out");
+    let plan = dir.join("p.toml");
+    // An hour of simulation takes about 36 s here (about 100 times real time): far past 2 s.
+    std::fs::write(
+        &plan,
+        "[[step]]\nname = \"hangs\"\nrun = \"sim\"\nduration = 3600\ntimeout_s = 2\nchecks = [\"exit_status == 0\", \"rms_road_holding < 1\"]\n\n[[step]]\nname = \"after\"\nrun = \"sim\"\nduration = 0.2\nchecks = [\"exit_status == 0\"]\n",
+    )
+    .expect("plan");
+    let (mut child, pid, pgrp) = start_and_find_step(&plan, &out, &out.join("01-hangs.mcap"));
+    assert_eq!(pid, pgrp, "the step leads a process group of its own");
+    let o = wait_bounded(&mut child, std::time::Duration::from_secs(120));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("step `hangs` timed out after 2 s"),
+        "{}",
+        stderr(&o)
+    );
+    assert_gone(pid, pgrp);
+    let (errors, skipped, messages) = junit_errors_and_skipped(&out.join("junit.xml"));
+    assert_eq!((errors, skipped), (2, 0), "{messages:?}");
+    assert!(messages[0].contains("timed out after 2 s"), "{messages:?}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
+            .expect("json");
+    let steps = r["steps"].as_array().expect("steps");
+    assert_eq!(steps[0]["end"], "timed_out", "{r}");
+    assert_eq!(steps[0]["timeout_s"], 2.0);
+    assert!(steps[0]["error"]
+        .as_str()
+        .expect("error")
+        .contains("timed out"));
+    for c in steps[0]["checks"].as_array().expect("checks") {
+        assert_eq!(c["verdict"], "error");
+        assert_eq!(c["passed"], false);
+    }
+    assert_eq!(steps[1]["end"], "ran");
+    assert_eq!(steps[1]["checks"][0]["verdict"], "passed");
+    assert_eq!(
+        (r["errors"].as_u64(), r["failed"].as_u64()),
+        (Some(2), Some(0))
+    );
+    // Killed at its timeout, not run to its end.
+    let wall = steps[0]["wall_time_s"].as_f64().expect("wall");
+    assert!(wall < 10.0, "the step ran {wall} s");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGTERM to `recd test` in the middle of a step: the step's process group is stopped,
+/// junit.xml and results.json are written with the step as an error (the rest skipped), exit 1.
+#[test]
+fn sigterm_stops_the_step_and_writes_the_verdicts() {
+    let dir = temp_dir("plan-test", "sigterm");
+    let out = dir.join("out");
+    let plan = dir.join("p.toml");
+    std::fs::write(
+        &plan,
+        "[[step]]\nname = \"long\"\nrun = \"sim\"\nduration = 3600\nchecks = [\"exit_status == 0\"]\n\n[[step]]\nname = \"next\"\nrun = \"sim\"\nduration = 0.2\nchecks = [\"exit_status == 0\", \"failsafe none\"]\n",
+    )
+    .expect("plan");
+    let (mut child, pid, pgrp) = start_and_find_step(&plan, &out, &out.join("01-long.mcap"));
+    let test_pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).expect("pid"));
+    nix::sys::signal::kill(test_pid, nix::sys::signal::Signal::SIGTERM).expect("SIGTERM");
+    let o = wait_bounded(&mut child, std::time::Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("interrupted during step `long`"),
+        "{}",
+        stderr(&o)
+    );
+    assert_gone(pid, pgrp);
+    let (errors, skipped, messages) = junit_errors_and_skipped(&out.join("junit.xml"));
+    assert_eq!((errors, skipped), (1, 2), "{messages:?}");
+    assert!(messages[0].contains("interrupted"), "{messages:?}");
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("results.json")).expect("results"))
+            .expect("json");
+    assert_eq!(r["interrupted"], true);
+    assert_eq!(r["steps"][0]["end"], "interrupted", "{r}");
+    assert_eq!(r["steps"][0]["checks"][0]["verdict"], "error");
+    assert_eq!(r["steps"][1]["end"], "skipped");
+    assert_eq!(r["steps"][1]["checks"][1]["verdict"], "skipped");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,8 +1,10 @@
 //! JUnit XML of a plan's results, as CI systems read it: one `<testsuite>` per step, one
 //! `<testcase>` per check, a `<failure>` with the measured value and the limit for a check that
-//! failed, and the step's command line and log in `<system-out>`.
+//! failed, an `<error>` for each check of a step that timed out or was interrupted (why it was
+//! stopped), a `<skipped>` for those of a step not run, and the step's command line and log in
+//! `<system-out>`.
 
-use super::{StepResult, TestReport};
+use super::{StepResult, TestReport, Verdict};
 
 /// XML text escaping (attributes and content).
 fn esc(s: &str) -> String {
@@ -22,11 +24,17 @@ fn esc(s: &str) -> String {
     o
 }
 
+fn count(s: &StepResult, v: Verdict) -> usize {
+    s.checks.iter().filter(|c| c.verdict == v).count()
+}
+
 fn suite(plan: &str, s: &StepResult) -> String {
-    let failures = s.checks.iter().filter(|c| !c.outcome.passed).count();
+    let failures = count(s, Verdict::Failed);
+    let errors = count(s, Verdict::Error);
+    let skipped = count(s, Verdict::Skipped);
     let per_check = s.wall_time_s / s.checks.len().max(1) as f64;
     let mut x = format!(
-        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"0\" time=\"{:.3}\">\n",
+        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" skipped=\"{skipped}\" time=\"{:.3}\">\n",
         esc(&s.name),
         s.checks.len(),
         s.wall_time_s
@@ -38,19 +46,35 @@ fn suite(plan: &str, s: &StepResult) -> String {
             esc(&s.name),
             esc(&c.check)
         ));
-        if c.outcome.passed {
-            x.push_str("/>\n");
-        } else {
-            let message = format!("measured {}, limit {}", c.outcome.measured, c.outcome.limit);
-            let detail = s
-                .error
-                .as_deref()
-                .map_or(String::new(), |e| format!("the step failed: {e}"));
-            x.push_str(&format!(
-                ">\n      <failure type=\"check\" message=\"{}\">{}</failure>\n    </testcase>\n",
-                esc(&message),
-                esc(&detail)
-            ));
+        let why = s.error.as_deref().unwrap_or_default();
+        match c.verdict {
+            Verdict::Passed => x.push_str("/>\n"),
+            Verdict::Failed => {
+                let message = format!("measured {}, limit {}", c.outcome.measured, c.outcome.limit);
+                let detail = if why.is_empty() {
+                    String::new()
+                } else {
+                    format!("the step failed: {why}")
+                };
+                x.push_str(&format!(
+                    ">\n      <failure type=\"check\" message=\"{}\">{}</failure>\n    </testcase>\n",
+                    esc(&message),
+                    esc(&detail)
+                ));
+            }
+            Verdict::Error => x.push_str(&format!(
+                ">\n      <error type=\"{}\" message=\"{}\">limit {}</error>\n    </testcase>\n",
+                match s.end {
+                    super::StepEnd::Interrupted => "interrupted",
+                    _ => "timeout",
+                },
+                esc(why),
+                esc(&c.outcome.limit)
+            )),
+            Verdict::Skipped => x.push_str(&format!(
+                ">\n      <skipped message=\"{}\"/>\n    </testcase>\n",
+                esc(why)
+            )),
         }
     }
     x.push_str(&format!(
@@ -69,10 +93,12 @@ fn suite(plan: &str, s: &StepResult) -> String {
 /// The whole document.
 pub fn document(r: &TestReport) -> String {
     let mut x = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"{}\" tests=\"{}\" failures=\"{}\" errors=\"0\" time=\"{:.3}\">\n",
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"{}\" tests=\"{}\" failures=\"{}\" errors=\"{}\" skipped=\"{}\" time=\"{:.3}\">\n",
         esc(&r.plan),
         r.checks,
         r.failed,
+        r.errors,
+        r.skipped,
         r.wall_time_s
     );
     for s in &r.steps {
