@@ -32,9 +32,12 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    // The mode a plain `File::create` gives (0666 less the umask), not tempfile's private 0600:
+    // the renamed file is the result, for whoever reads the folder.
     let mut tmp = tempfile::Builder::new()
         .prefix(".recd-")
         .suffix(".tmp")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
         .tempfile_in(dir)
         .map_err(io(path))?;
     tmp.write_all(bytes).map_err(io(path))?;
@@ -102,6 +105,15 @@ mod tests {
             .map(|e| e.expect("entry").file_name())
             .collect();
         assert_eq!(names, ["table.csv"], "no temporary left behind");
+        // Readable by others as a plain `File::create`'s would be.
+        let mode = |p: &Path| {
+            std::os::unix::fs::PermissionsExt::mode(
+                &std::fs::metadata(p).expect("meta").permissions(),
+            ) & 0o777
+        };
+        let plain = dir.path().join("plain");
+        std::fs::File::create(&plain).expect("plain");
+        assert_eq!(mode(&path), mode(&plain));
     }
 
     /// A symlink planted at the old predictable temporary name (`.NAME.tmp-PID`) is not
