@@ -247,7 +247,9 @@ pub fn csv_text(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, Host
         .map_err(|e| HostError::RunFailed(format!("cannot format the table: {e}")))
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename. The
+/// temporary file is made with exclusive creation at a random name (`tempfile`), so a file or
+/// symlink planted in the folder is never written through, and it is removed on an error.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
     use std::io::Write;
     let io = |source| HostError::Io {
@@ -257,12 +259,22 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
     let name = path
         .file_name()
         .map_or_else(|| "table".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    // The mode a plain `File::create` gives (0666 less the umask), not tempfile's private 0600:
+    // the renamed file is the result, for whoever reads the folder.
+    let mut f = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+        .tempfile_in(dir)
+        .map_err(io)?;
     f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io)
+    f.as_file().sync_all().map_err(io)?;
+    f.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
 }
 
 /// Writes one shard's file.
@@ -653,6 +665,35 @@ mod tests {
             }
             other => panic!("expected a refusal, got {other:?}"),
         }
+    }
+
+    /// A symlink planted at the name the temporary file once had (`.NAME.tmp-PID`) is not
+    /// written through: the file it points at keeps its bytes.
+    #[test]
+    fn atomic_writes_do_not_follow_a_planted_symlink() {
+        let dir = tempfile::tempdir().expect("dir");
+        let victim = dir.path().join("victim");
+        std::fs::write(&victim, "keep").expect("victim");
+        let path = dir.path().join("results.csv");
+        let planted = dir
+            .path()
+            .join(format!(".results.csv.tmp-{}", std::process::id()));
+        std::os::unix::fs::symlink(&victim, &planted).expect("symlink");
+        write_atomically(&path, b"a,b\n").expect("written");
+        assert_eq!(std::fs::read_to_string(&victim).expect("victim"), "keep");
+        assert_eq!(std::fs::read_to_string(&path).expect("table"), "a,b\n");
+        // Nothing but the planted link, its target and the table is left, and the table is
+        // readable by others as a plain `File::create`'s would be.
+        assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 3);
+        let mode = std::os::unix::fs::PermissionsExt::mode(
+            &std::fs::metadata(&path).expect("table").permissions(),
+        );
+        let plain = dir.path().join("plain");
+        std::fs::File::create(&plain).expect("plain");
+        let plain_mode = std::os::unix::fs::PermissionsExt::mode(
+            &std::fs::metadata(&plain).expect("plain").permissions(),
+        );
+        assert_eq!(mode & 0o777, plain_mode & 0o777);
     }
 
     #[test]
