@@ -56,7 +56,7 @@ fn ensure_qemu() {
     );
 }
 
-/// A binary of the Cortex-M4F harness (`firmware/cortex-m4`: `replay`, `codec`), built once per
+/// A binary of the Cortex-M4F harness (`firmware/cortex-m4`: `replay`, `codec`, `escape`), built once per
 /// test binary into `target/cortex-m4/`, with what it needs: the rustup target
 /// `thumbv7em-none-eabihf` and Debian's `qemu-system-arm` to run it, each added when missing
 /// (the latter as root); a test fails, naming the missing piece, where that cannot be done.

@@ -468,10 +468,11 @@ pub struct ReplayArgs {
     pub bus: Option<String>,
     /// Re-run on the firmware's Cortex-M4F build instead, in qemu's mps2-an386 (implies
     /// --verify): ELF is `firmware/cortex-m4`'s `replay` binary
-    /// (`cargo build --release --target thumbv7em-none-eabihf --manifest-path
-    /// firmware/cortex-m4/Cargo.toml`, then `target/thumbv7em-none-eabihf/release/replay` there).
-    /// Adds the binary's flash, RAM, stack high-water mark and instructions per tick to the
-    /// report.
+    /// (`cargo build --release --features sim-clock --target thumbv7em-none-eabihf
+    /// --manifest-path firmware/cortex-m4/Cargo.toml`, then
+    /// `firmware/cortex-m4/target/thumbv7em-none-eabihf/release/replay`). Adds the binary's
+    /// flash, RAM, stack high-water mark and instructions per tick to the report. The ELF gets
+    /// no path to this machine but the emulated board's UART (no semihosting, no network).
     #[arg(long, value_name = "ELF", conflicts_with = "bus")]
     pub m4: Option<PathBuf>,
     /// With --bus: keep the log's original timing (absolute deadlines) instead of lockstep.

@@ -7,7 +7,11 @@
 //!   logged outbound frame bit for bit (`recd replay --m4`);
 //! - corrupted tapes do not crash it (no panic, no HardFault), and what it sends on them is what
 //!   the host build sends on the same frames;
-//! - flash, RAM, stack and instructions per tick stay within the issue's targets.
+//! - flash, RAM, stack and instructions per tick stay within the issue's targets;
+//! - a tape with a hostile header (magic, length, checksum) is refused by the harness, and one
+//!   too large for the board's memory by the host;
+//! - an ELF cannot reach the host (issue 21): semihosting calls (`SYS_SYSTEM`, `SYS_OPEN`) fault
+//!   and leave no trace on the host, and an ELF that hangs or floods the UART is stopped.
 //!
 //! What the tests need they install where they can (`hil_tests::cortex_m4_elf`), as a new user's
 //! `cargo test` would: the `thumbv7em-none-eabihf` target (rustup) and Debian's
@@ -256,7 +260,7 @@ fn logged_ticks(dir: &Path) -> Vec<(u64, Vec<Frame>)> {
 /// of the tape format): bad frames skipped, 16 frames a tick at most, a cut tick dropped.
 fn host_rerun(tape: &[u8], cfg: Config) -> Vec<Vec<Frame>> {
     let mut fw = Firmware::new(cfg);
-    let mut at = 8 + firmware::CONFIG_IMAGE_LEN;
+    let mut at = firmware::CONFIG_IMAGE_LEN;
     let mut out = Vec::new();
     while let Some(head) = tape.get(at..at + 9) {
         let t_us = u64::from_le_bytes(head[..8].try_into().expect("8 bytes"));
@@ -286,7 +290,7 @@ fn corrupted_frame_streams_do_not_crash_the_cortex_m4() {
     let cfg = Config::example();
     let refs = || ticks.iter().map(|(t, f)| (*t, f.as_slice()));
     let (clean, n) = cortex_m4::tape(&cfg, refs());
-    let body = 8 + firmware::CONFIG_IMAGE_LEN;
+    let body = firmware::CONFIG_IMAGE_LEN;
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
 
     // Payload bits flipped: the structure holds, every frame still parses.
@@ -407,4 +411,193 @@ fn bad_elf_arguments_are_refused() {
         "{err}"
     );
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The `replay` tape's body of a short logged run, and its ticks.
+fn short_tape() -> (Vec<u8>, u64) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let ticks = logged_ticks(dir.path());
+    cortex_m4::tape(
+        &Config::example(),
+        ticks.iter().map(|(t, f)| (*t, f.as_slice())),
+    )
+}
+
+fn refused(image: &[u8], n_ticks: u64) -> String {
+    match cortex_m4::rerun_image(
+        &elf("replay"),
+        image,
+        n_ticks,
+        cortex_m4::time_limit(n_ticks),
+    ) {
+        Ok((_, m)) => panic!("a hostile tape header was accepted: {m:?}"),
+        Err(e) => {
+            assert_eq!(e.exit_code(), 1, "{e}");
+            e.to_string()
+        }
+    }
+}
+
+#[test]
+fn hostile_tape_headers_are_refused_by_the_harness() {
+    let (body, n) = short_tape();
+    let good = cortex_m4::tape_image(cortex_m4::TAPE_MAGIC, &body);
+    let header = cortex_m4::TAPE_HEADER_BYTES;
+    let with = |at: usize, bytes: &[u8]| {
+        let mut image = good.clone();
+        image[at..at + bytes.len()].copy_from_slice(bytes);
+        image
+    };
+    let region = (cortex_m4::TAPE_MAX_BYTES - header) as u32;
+    for (name, image, why) in [
+        ("another magic", with(0, b"RECDM4C2"), "bad-tape-magic"),
+        (
+            "one byte short",
+            good[..good.len() - 1].to_vec(),
+            "bad-tape-crc",
+        ),
+        (
+            "a flipped body bit",
+            with(header + 100, &[body[100] ^ 4]),
+            "bad-tape-crc",
+        ),
+        ("a wrong checksum", with(12, &[!good[12]]), "bad-tape-crc"),
+        // The body's length as far as the region goes (its unloaded rest is zeros: the
+        // checksum fails), one byte past it, and the largest length there is: the harness
+        // reads nothing past the region.
+        (
+            "the whole region",
+            with(8, &region.to_le_bytes()),
+            "bad-tape-crc",
+        ),
+        (
+            "one byte past the region",
+            with(8, &(region + 1).to_le_bytes()),
+            "bad-tape-length",
+        ),
+        (
+            "a length of 4 GiB",
+            with(8, &u32::MAX.to_le_bytes()),
+            "bad-tape-length",
+        ),
+        ("a header alone", good[..header].to_vec(), "bad-tape-crc"),
+        (
+            "a bad config image",
+            cortex_m4::tape_image(cortex_m4::TAPE_MAGIC, &[0xA5; 40]),
+            "bad-config-image",
+        ),
+    ] {
+        let err = refused(&image, n);
+        eprintln!("cortex_m4: {name}: {err}");
+        assert!(
+            err.contains(&format!("refused the tape: {why}")),
+            "{name}: {err}"
+        );
+    }
+    // The good image runs (the refusals above are the header's, not the run's).
+    let (got, m) = cortex_m4::rerun_image(&elf("replay"), &good, n, cortex_m4::time_limit(n))
+        .expect("the good tape runs");
+    assert_eq!((got.len() as u64, m.ticks), (n, n));
+    // A tape larger than the board's PSRAM is refused by the host before qemu starts: bad
+    // input, exit status 2.
+    let huge = vec![0u8; cortex_m4::TAPE_MAX_BYTES + 1];
+    let err = cortex_m4::rerun_image(&elf("replay"), &huge, 1, cortex_m4::time_limit(1))
+        .expect_err("too large");
+    assert_eq!(err.exit_code(), 2, "{err}");
+    assert!(err.to_string().contains("16777216"), "{err}");
+}
+
+/// A tape for the `escape` binary: `op` and its argument.
+fn escape_tape(op: &[u8], arg: &str) -> Vec<u8> {
+    let mut body = op.to_vec();
+    body.extend_from_slice(arg.as_bytes());
+    body.push(0);
+    cortex_m4::tape_image(cortex_m4::TAPE_MAGIC, &body)
+}
+
+fn escape(image: &[u8], limit_s: u64) -> String {
+    match cortex_m4::rerun_image(
+        &elf("escape"),
+        image,
+        1,
+        std::time::Duration::from_secs(limit_s),
+    ) {
+        Ok((_, m)) => panic!("the escape ELF ran to a report: {m:?}"),
+        Err(e) => {
+            assert_eq!(e.exit_code(), 1, "{e}");
+            e.to_string()
+        }
+    }
+}
+
+/// Semihosting would let the ELF run host commands and write host files; the emulator runs
+/// without it, so each attempt faults, and nothing appears on the host.
+#[test]
+fn semihosting_calls_cannot_reach_the_host() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let touched = dir.path().join("touched-by-sys-system");
+    let opened = dir.path().join("written-by-sys-open");
+    let system = escape(
+        &escape_tape(b"ESCS", &format!("touch {}", touched.display())),
+        30,
+    );
+    let open = escape(&escape_tape(b"ESCO", opened.to_str().expect("utf8")), 30);
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name())
+        .collect();
+    assert!(left.is_empty(), "the ELF reached the host: {left:?}");
+    // Each call was tried, and faulted there (not refused before it).
+    assert!(
+        system.contains("stopped: HARDFAULT"),
+        "SYS_SYSTEM: {system}"
+    );
+    assert!(open.contains("stopped: HARDFAULT"), "SYS_OPEN: {open}");
+
+    // Through `recd replay --m4`: a clear error (exit 1), and nothing in the working directory
+    // qemu runs in, where the ELF tries to open and `touch` files.
+    let log = dir.path().join("short.mcap");
+    let sim = recd(&[
+        "sim",
+        "--duration",
+        "1",
+        "--log",
+        log.to_str().expect("utf8"),
+    ]);
+    assert!(sim.status.success());
+    let out = run(Command::new(env!("CARGO_BIN_EXE_recd"))
+        .args(["replay", "short.mcap", "--m4"])
+        .arg(elf("escape"))
+        .current_dir(dir.path()));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("Cortex-M4 emulator: the emulated firmware stopped: HARDFAULT"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name())
+        .filter(|n| n != "short.mcap")
+        .collect();
+    assert!(left.is_empty(), "the ELF reached the host: {left:?}");
+}
+
+/// An ELF that never finishes, or floods its UART, is stopped: by the wall time limit, by the
+/// line length bound, by the output bound.
+#[test]
+fn an_elf_that_hangs_or_floods_is_stopped() {
+    let err = escape(&escape_tape(b"ESCH", ""), 2);
+    assert!(err.contains("did not finish within 2 s"), "hang: {err}");
+    let err = escape(&escape_tape(b"ESCF", ""), 30);
+    assert!(
+        err.contains("a line of more than 1024 bytes"),
+        "flood: {err}"
+    );
+    let err = escape(&escape_tape(b"ESCL", ""), 30);
+    assert!(
+        err.contains("more than") && err.contains("bytes on its UART"),
+        "lines: {err}"
+    );
 }

@@ -1,11 +1,12 @@
 //! The codec on the Cortex-M4: decodes each frame of a tape and encodes the result again, so the
 //! host can compare both with the golden candump vectors (`firmware/tests/golden/`).
 //!
-//! Input tape: [`CODEC_MAGIC`], then records of the corner (u8) and a frame in tape form (see the
-//! crate docs). Output: one text line per record, `DESCRIPTION|RE-ENCODED` where DESCRIPTION is
-//! `firmware::protocol::Described` (the `.expect` file's form) and RE-ENCODED the frame's bytes
-//! in hex as candump writes them (`ID#DATA`), or `error=…` for a frame that does not decode.
-//! Report line: `CODEC records=… errors=… ok=…`.
+//! Tape (see the crate docs for the header): magic [`CODEC_MAGIC`], then records of the corner
+//! (u8) and a frame in tape form. Output: one `C` line per record, `C DESCRIPTION|RE-ENCODED`
+//! where DESCRIPTION is `firmware::protocol::Described` (the `.expect` file's form) and
+//! RE-ENCODED the frame's bytes in hex as candump writes them (`ID#DATA`), or `C error=…` for a
+//! frame that does not decode. Report line: `CODEC records=… errors=…` (or `CODEC error=…` for
+//! a refused tape), then the end marker.
 
 #![no_std]
 #![no_main]
@@ -15,37 +16,26 @@ use cortex_m_rt::entry;
 use firmware::protocol::{decode, encode, Described};
 use firmware::Corner;
 use firmware_cortex_m4 as m4;
-use m4::{HostFile, Line, Mode, Reader, Writer, FRAME_BYTES};
+use m4::{Line, Tape, FRAME_BYTES};
 
 /// The codec tape's first 8 bytes.
-const CODEC_MAGIC: [u8; 8] = *b"RECDM4C1";
+const CODEC_MAGIC: [u8; 8] = *b"RECDM4C2";
 
 #[entry]
 fn main() -> ! {
-    let (Some(input), Some(output)) = (
-        HostFile::open(m4::TAPE_IN, Mode::Read),
-        HostFile::open(m4::TAPE_OUT, Mode::Write),
-    ) else {
-        m4::report!("CODEC error=cannot-open-tapes");
-        m4::exit(false)
+    let mut tape = match Tape::load(&CODEC_MAGIC) {
+        Ok(tape) => tape,
+        Err(e) => {
+            Line::new("CODEC").kv("error", e.name()).end();
+            m4::finish(false)
+        }
     };
-    let mut input = Reader::new(input);
-    let mut output = Writer::new(output);
-    let mut magic = [0u8; 8];
-    if !input.read_exact(&mut magic) || magic != CODEC_MAGIC {
-        m4::report!("CODEC error=bad-tape-header");
-        m4::exit(false)
-    }
     let mut records: u32 = 0;
     let mut errors: u32 = 0;
-    loop {
-        let mut corner = [0u8; 1];
-        let mut raw = [0u8; FRAME_BYTES];
-        if !input.read_exact(&mut corner) || !input.read_exact(&mut raw) {
-            break;
-        }
+    while let (Some(corner), Some(raw)) = (tape.take_array::<1>(), tape.take_array::<FRAME_BYTES>())
+    {
         records += 1;
-        let mut line: heapless::String<256> = heapless::String::new();
+        let mut line = Line::new("C ");
         let decoded = match (Corner::new(corner[0]), m4::frame_from_tape(&raw)) {
             (Some(c), Some(frame)) => decode(&frame, c).map(|d| (c, d)).map_err(|e| {
                 let _ = write!(line, "error={e:?}");
@@ -67,21 +57,15 @@ fn main() -> ! {
                     },
                     again.id.raw()
                 );
-                for b in again.payload() {
-                    let _ = write!(line, "{b:02X}");
-                }
+                line.hex(again.payload());
             }
             Err(()) => errors += 1,
         }
-        output.put(line.as_bytes());
-        output.put(b"\n");
+        line.end();
     }
-    output.flush();
-    let ok = output.ok;
     Line::new("CODEC")
         .kv("records", records)
         .kv("errors", errors)
-        .kv("ok", u8::from(ok))
-        .print();
-    m4::exit(ok)
+        .end();
+    m4::finish(true)
 }
