@@ -1,32 +1,63 @@
 //! The firmware's Cortex-M4F build in an emulator: the host's side of `firmware/cortex-m4`.
 //!
-//! [`rerun`] writes the inbound frames of a logged run as a tape (the format is documented in
+//! [`rerun`] makes a tape of the inbound frames of a logged run (the format is documented in
 //! `firmware/cortex-m4/src/lib.rs`), boots the harness's `replay` binary in
-//! `qemu-system-arm -M mps2-an386` (a Cortex-M4 with FPU) with semihosting for the tape files
-//! and `-icount shift=0` (one virtual nanosecond per instruction, which its SysTick counts), and
-//! reads back what the firmware sent each tick and the run's resource figures. [`elf_sizes`]
-//! reads the binary's flash and RAM from its section headers.
+//! `qemu-system-arm -M mps2-an386` (a Cortex-M4 with FPU) with `-icount shift=0` (one virtual
+//! nanosecond per instruction, which its SysTick counts), and reads back what the firmware sent
+//! each tick and the run's resource figures. [`elf_sizes`] reads the binary's flash and RAM from
+//! its section headers.
 //!
-//! The emulator binary is `qemu-system-arm` on the PATH, or [`QEMU_ENV`]. The run has a wall
-//! time limit (10 s plus 2 ms per tick: TCG runs the firmware at tens of times real time), so a
-//! firmware stuck in a loop is reported, not waited for.
+//! The emulated microcontroller has no path to the host but its UART: qemu runs with
+//! semihosting off (an ELF that tries a semihosting call, which could open host files or run a
+//! host command through `SYS_SYSTEM`, only faults), no network (`-nodefaults -nic none`: the
+//! board's LAN9118 has no backend) and no monitor. The tape goes into the board's PSRAM at
+//! [`TAPE_ADDR`] with qemu's `-device loader` (at most [`TAPE_MAX_BYTES`]), from a temporary
+//! file made with exclusive creation at a random name and removed after the run; the results
+//! come back as checked text lines on UART0 (`-serial stdio`, read from qemu's stdout), each
+//! with its CRC-32, and an end marker that counts them. Once the end marker arrives the host
+//! stops qemu (the harness also asks for a system reset, which ends qemu run with
+//! `-no-reboot`).
+//!
+//! What it must never do: trust the ELF. The run has a wall time limit (10 s plus 2 ms per
+//! tick: TCG runs the firmware at tens of times real time), so a firmware stuck in a loop is
+//! reported, not waited for; the output is bounded (in bytes, and per line), so one that floods
+//! the UART is stopped; and a damaged, forged or missing line is an error, never a result.
+//!
+//! The emulator binary is `qemu-system-arm` on the PATH, or [`QEMU_ENV`].
+
+mod qemu;
+mod uart;
 
 use crate::error::HostError;
 use firmware::{CanId, Config, Frame};
+use qemu::{boot, Finished};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
 /// Environment variable naming the qemu binary (default `qemu-system-arm`).
 pub const QEMU_ENV: &str = "RECD_QEMU_ARM";
 
-/// The input tape's first bytes (`firmware/cortex-m4`'s `TAPE_MAGIC`).
-const TAPE_MAGIC: &[u8; 8] = b"RECDM4T1";
-/// The codec tape's (`firmware/cortex-m4`'s `codec` binary).
-const CODEC_MAGIC: &[u8; 8] = b"RECDM4C1";
+/// Where the tape goes in the emulated board's memory: its PSRAM (`firmware/cortex-m4`'s
+/// `memory.x`, region `TAPE`), outside the firmware's RAM.
+pub const TAPE_ADDR: u32 = 0x2100_0000;
+/// The most bytes a tape may have, its header included: the PSRAM's 16 MiB (a closed-loop log
+/// takes 43 bytes a tick, some three inbound frames: about six and a half minutes fit).
+pub const TAPE_MAX_BYTES: usize = 16 * 1024 * 1024;
+/// Bytes of a tape's header: magic, body length (u32), body CRC-32 (u32).
+pub const TAPE_HEADER_BYTES: usize = 16;
+/// The `replay` tape's first bytes (`firmware/cortex-m4`'s `TAPE_MAGIC`).
+pub const TAPE_MAGIC: &[u8; 8] = b"RECDM4T2";
+/// The `codec` tape's.
+const CODEC_MAGIC: &[u8; 8] = b"RECDM4C2";
 /// Bytes of a frame on a tape.
 const FRAME_BYTES: usize = 11;
+/// UART output allowed besides what the ticks or records need.
+const OUTPUT_SLACK_BYTES: usize = 64 * 1024;
+/// UART output allowed per tick (an `O` line with two frames is 58 bytes).
+const OUTPUT_BYTES_PER_TICK: usize = 64;
+/// UART output allowed per codec record (a described frame and its hex, some 200 bytes).
+const OUTPUT_BYTES_PER_RECORD: usize = 512;
 
 /// Memory, stack and time of one emulated run.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -91,9 +122,38 @@ fn emulator_error(why: impl Into<String>) -> HostError {
     HostError::Emulator(why.into())
 }
 
-/// The `key=value` pairs of the report line starting with `tag`.
-fn report_line<'a>(stdout: &'a str, tag: &str) -> Option<Vec<(&'a str, &'a str)>> {
-    let line = stdout.lines().find(|l| l.starts_with(tag))?;
+impl Finished {
+    /// The report line's `key=value` pairs, once the harness neither refused its tape nor
+    /// reported a failure.
+    fn report(&self, tag: &str) -> Result<Vec<(&str, &str)>, HostError> {
+        let pairs = report_line(&self.lines, tag);
+        if let Some((_, why)) = pairs.iter().flatten().find(|(k, _)| *k == "error") {
+            return Err(emulator_error(format!(
+                "the emulated firmware refused the tape: {why}"
+            )));
+        }
+        if !self.ok {
+            let last = self.lines.last().map(|l| String::from_utf8_lossy(l));
+            return Err(emulator_error(format!(
+                "the emulated run reports a failure: {}",
+                last.unwrap_or_default()
+            )));
+        }
+        pairs.ok_or_else(|| {
+            emulator_error(format!(
+                "no report line ({}…) from the emulated firmware",
+                tag
+            ))
+        })
+    }
+}
+
+/// The `key=value` pairs of the text line starting with `tag`.
+fn report_line<'a>(lines: &'a [Vec<u8>], tag: &str) -> Option<Vec<(&'a str, &'a str)>> {
+    let line = lines
+        .iter()
+        .filter_map(|l| std::str::from_utf8(l).ok())
+        .find(|l| l.starts_with(tag))?;
     Some(
         line.split_whitespace()
             .skip(1)
@@ -110,117 +170,22 @@ fn field(pairs: &[(&str, &str)], key: &str) -> Result<u64, HostError> {
         .ok_or_else(|| emulator_error(format!("the report line lacks {key}")))
 }
 
-/// A scratch directory for one emulator run, removed when dropped.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new() -> Result<Self, HostError> {
-        static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("recd-m4-{}-{n}", std::process::id()));
-        std::fs::create_dir_all(&dir).map_err(|source| HostError::Io {
-            path: dir.clone(),
-            source,
-        })?;
-        Ok(Self(dir))
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
 fn put_frame(tape: &mut Vec<u8>, f: &Frame) {
     tape.extend_from_slice(&f.id.raw().to_le_bytes());
     tape.push(f.len);
     tape.extend_from_slice(&f.data);
 }
 
-/// What an emulator run gave back: its console and the output tape.
-struct Finished {
-    stdout: String,
-    tape: Vec<u8>,
-    wall_s: f64,
-}
-
-/// Boots `elf` with `tape` as its input, within `limit`.
-fn boot(elf: &Path, tape: &[u8], limit: Duration) -> Result<Finished, HostError> {
-    let elf = std::fs::canonicalize(elf).map_err(|source| HostError::Io {
-        path: elf.to_path_buf(),
-        source,
-    })?;
-    let scratch = Scratch::new()?;
-    let input = scratch.0.join("m4-in.bin");
-    std::fs::write(&input, tape).map_err(|source| HostError::Io {
-        path: input.clone(),
-        source,
-    })?;
-    let qemu = std::env::var_os(QEMU_ENV).unwrap_or_else(|| "qemu-system-arm".into());
-    let started = Instant::now();
-    let mut child = Command::new(&qemu)
-        .args(["-cpu", "cortex-m4", "-M", "mps2-an386", "-nographic"])
-        .args(["-monitor", "none", "-serial", "null", "-icount", "shift=0"])
-        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
-        .arg(&elf)
-        .current_dir(&scratch.0)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|e| {
-            emulator_error(format!(
-                "cannot start {} ({e}): install Debian's qemu-system-arm, or name the binary in {QEMU_ENV}",
-                qemu.to_string_lossy()
-            ))
-        })?;
-    // The console is small (a report line); reading it after the exit cannot block qemu.
-    loop {
-        match child.try_wait() {
-            Ok(Some(_)) => break,
-            Ok(None) if started.elapsed() > limit => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(emulator_error(format!(
-                    "the emulated firmware did not finish within {:.0} s",
-                    limit.as_secs_f64()
-                )));
-            }
-            Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-            Err(e) => return Err(emulator_error(format!("waiting for qemu: {e}"))),
-        }
-    }
-    let out = child
-        .wait_with_output()
-        .map_err(|e| emulator_error(format!("reading qemu's output: {e}")))?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    for bad in ["PANIC", "HARDFAULT", "UNEXPECTED EXCEPTION"] {
-        if let Some(line) = stdout.lines().find(|l| l.starts_with(bad)) {
-            return Err(emulator_error(format!(
-                "the emulated firmware stopped: {line}"
-            )));
-        }
-    }
-    if !out.status.success() {
-        return Err(emulator_error(format!(
-            "qemu exited with {}: {}{}",
-            out.status,
-            stdout.trim(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
-    }
-    let output = scratch.0.join("m4-out.bin");
-    let tape = std::fs::read(&output).map_err(|source| HostError::Io {
-        path: output,
-        source,
-    })?;
-    Ok(Finished {
-        stdout,
-        tape,
-        wall_s,
-    })
+/// A tape image as the loader puts it into the board's memory: `magic`, the body's length and
+/// CRC-32, the body.
+pub fn tape_image(magic: &[u8; 8], body: &[u8]) -> Vec<u8> {
+    let mut image = Vec::with_capacity(TAPE_HEADER_BYTES + body.len());
+    image.extend_from_slice(magic);
+    // A body past u32 is past TAPE_MAX_BYTES too, which `boot` refuses before this matters.
+    image.extend_from_slice(&u32::try_from(body.len()).unwrap_or(u32::MAX).to_le_bytes());
+    image.extend_from_slice(&crc32fast::hash(body).to_le_bytes());
+    image.extend_from_slice(body);
+    image
 }
 
 /// Re-runs the firmware configured with `cfg` on `ticks` (time µs, inbound frames) on the
@@ -234,10 +199,10 @@ pub fn rerun<'a>(
     rerun_tape(elf, &tape, n_ticks)
 }
 
-/// The input tape for `cfg` and `ticks`, and its number of ticks.
+/// The body of the `replay` tape for `cfg` and `ticks` (its header is [`tape_image`]'s), and its
+/// number of ticks.
 pub fn tape<'a>(cfg: &Config, ticks: impl Iterator<Item = (u64, &'a [Frame])>) -> (Vec<u8>, u64) {
-    let mut tape = TAPE_MAGIC.to_vec();
-    tape.extend_from_slice(&cfg.to_image());
+    let mut tape = cfg.to_image().to_vec();
     let mut n_ticks = 0u64;
     for (t_us, inbound) in ticks {
         tape.extend_from_slice(&t_us.to_le_bytes());
@@ -252,20 +217,41 @@ pub fn tape<'a>(cfg: &Config, ticks: impl Iterator<Item = (u64, &'a [Frame])>) -
     (tape, n_ticks)
 }
 
-/// [`rerun`] on a tape made already (also a corrupted one: the tests feed it garbage). A tape
-/// that ends inside a tick is not an error: the ticks before it are returned, and
+/// The wall time limit of a run of `n_ticks`.
+pub fn time_limit(n_ticks: u64) -> Duration {
+    Duration::from_secs(10) + Duration::from_millis(2 * n_ticks)
+}
+
+/// [`rerun`] on a tape body made already (also a corrupted one: the tests feed it garbage). A
+/// tape that ends inside a tick is not an error: the ticks before it are returned, and
 /// `tape_truncated` says so.
 pub fn rerun_tape(
     elf: &Path,
-    tape: &[u8],
+    body: &[u8],
     n_ticks: u64,
 ) -> Result<(Vec<Vec<Frame>>, M4Report), HostError> {
-    let limit = Duration::from_secs(10) + Duration::from_millis(2 * n_ticks);
+    rerun_image(
+        elf,
+        &tape_image(TAPE_MAGIC, body),
+        n_ticks,
+        time_limit(n_ticks),
+    )
+}
+
+/// [`rerun_tape`] on a whole tape image, its header as given (the tests corrupt it too), within
+/// `limit`; `n_ticks` bounds the output accepted.
+pub fn rerun_image(
+    elf: &Path,
+    image: &[u8],
+    n_ticks: u64,
+    limit: Duration,
+) -> Result<(Vec<Vec<Frame>>, M4Report), HostError> {
     let (sizes_flash, sizes_ram) = elf_sizes(elf)?;
-    let run = boot(elf, tape, limit)?;
-    let pairs = report_line(&run.stdout, "M4 ")
-        .ok_or_else(|| emulator_error(format!("no report line: {}", run.stdout.trim())))?;
-    let out = parse_out_tape(&run.tape)?;
+    let max_bytes =
+        OUTPUT_SLACK_BYTES.saturating_add(OUTPUT_BYTES_PER_TICK.saturating_mul(n_ticks as usize));
+    let run = boot(elf, image, limit, max_bytes)?;
+    let pairs = run.report("M4 ")?;
+    let out = parse_out_lines(&run.lines)?;
     let calib_counts = field(&pairs, "calib_counts")?.max(1) as f64;
     let per_count = field(&pairs, "calib_insns")? as f64 / calib_counts;
     let ticks = field(&pairs, "ticks")?;
@@ -291,14 +277,8 @@ pub fn rerun_tape(
     };
     if out.len() as u64 != ticks {
         return Err(emulator_error(format!(
-            "the output tape holds {} ticks, the report says {ticks}",
+            "the UART brought {} ticks, the report says {ticks}",
             out.len()
-        )));
-    }
-    if field(&pairs, "ok")? != 1 {
-        return Err(emulator_error(format!(
-            "the emulated run reports a failure: {}",
-            run.stdout.trim()
         )));
     }
     Ok((out, report))
@@ -310,22 +290,26 @@ fn parse_frame(b: &[u8]) -> Option<Frame> {
     Frame::new(id, b.get(3..3 + len)?)
 }
 
-fn parse_out_tape(tape: &[u8]) -> Result<Vec<Vec<Frame>>, HostError> {
+/// The ticks of the `T` lines: per tick the frame count (u8) and the frames in tape form.
+fn parse_out_lines(lines: &[Vec<u8>]) -> Result<Vec<Vec<Frame>>, HostError> {
     let mut ticks = Vec::new();
-    let mut at = 0;
-    while at < tape.len() {
-        let n = usize::from(tape[at]);
-        at += 1;
-        let mut frames = Vec::with_capacity(n);
-        for _ in 0..n {
-            let f = tape
-                .get(at..at + FRAME_BYTES)
-                .and_then(parse_frame)
-                .ok_or_else(|| emulator_error(format!("bad frame in the output tape at {at}")))?;
-            frames.push(f);
-            at += FRAME_BYTES;
+    for (i, line) in lines.iter().enumerate() {
+        let Some(mut rest) = line.strip_prefix(b"T") else {
+            continue;
+        };
+        let bad = || emulator_error(format!("bad tick outputs on UART line {}", i + 1));
+        while let Some((&n, after)) = rest.split_first() {
+            let bytes = usize::from(n) * FRAME_BYTES;
+            let frames = after.get(..bytes).ok_or_else(bad)?;
+            ticks.push(
+                frames
+                    .chunks(FRAME_BYTES)
+                    .map(parse_frame)
+                    .collect::<Option<Vec<Frame>>>()
+                    .ok_or_else(bad)?,
+            );
+            rest = &after[bytes..];
         }
-        ticks.push(frames);
     }
     Ok(ticks)
 }
@@ -333,21 +317,28 @@ fn parse_out_tape(tape: &[u8]) -> Result<Vec<Vec<Frame>>, HostError> {
 /// Runs the `codec` binary on `(corner, frame)` records: one line per record, as it wrote it
 /// (`DESCRIPTION|ID#DATA`, or `error=…`).
 pub fn codec(elf: &Path, records: &[(u8, Frame)]) -> Result<Vec<String>, HostError> {
-    let mut tape = CODEC_MAGIC.to_vec();
+    let mut body = Vec::new();
     for (corner, f) in records {
-        tape.push(*corner);
-        put_frame(&mut tape, f);
+        body.push(*corner);
+        put_frame(&mut body, f);
     }
     elf_sizes(elf)?;
-    let run = boot(elf, &tape, Duration::from_secs(30))?;
-    let pairs = report_line(&run.stdout, "CODEC ")
-        .ok_or_else(|| emulator_error(format!("no report line: {}", run.stdout.trim())))?;
-    if field(&pairs, "ok")? != 1 {
-        return Err(emulator_error(run.stdout.trim().to_string()));
-    }
-    Ok(String::from_utf8_lossy(&run.tape)
-        .lines()
-        .map(str::to_string)
+    let max_bytes =
+        OUTPUT_SLACK_BYTES.saturating_add(OUTPUT_BYTES_PER_RECORD.saturating_mul(records.len()));
+    let run = boot(
+        elf,
+        &tape_image(CODEC_MAGIC, &body),
+        Duration::from_secs(30),
+        max_bytes,
+    )?;
+    run.report("CODEC ")?;
+    Ok(run
+        .lines
+        .iter()
+        .filter_map(|l| {
+            l.strip_prefix(b"C ")
+                .map(|t| String::from_utf8_lossy(t).into_owned())
+        })
         .collect())
 }
 
@@ -419,4 +410,46 @@ pub fn elf_sizes(elf: &Path) -> Result<(u64, u64), HostError> {
         }
     }
     Ok((flash, ram))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qemu::loader_arg;
+
+    #[test]
+    fn tick_lines_give_their_frames_in_order() {
+        let f =
+            |id: u16, data: &[u8]| Frame::new(CanId::new(id).expect("id"), data).expect("frame");
+        let (a, b) = (f(0x123, &[1, 2, 3]), f(0x7FF, &[9; 8]));
+        let mut line = vec![b'T', 0, 2];
+        line.extend([0x23, 0x01, 3, 1, 2, 3, 0, 0, 0, 0, 0]);
+        line.extend([0xFF, 0x07, 8, 9, 9, 9, 9, 9, 9, 9, 9]);
+        line.push(1);
+        line.extend([0xFF, 0x07, 8, 9, 9, 9, 9, 9, 9, 9, 9]);
+        let ticks = parse_out_lines(&[line.clone(), b"M4 ticks=3".to_vec()]).expect("ticks");
+        assert_eq!(ticks, [vec![], vec![a, b], vec![b]]);
+        // A tick cut short, an identifier past 11 bits.
+        assert!(parse_out_lines(&[line[..line.len() - 1].to_vec()]).is_err());
+        line[3..5].copy_from_slice(&[0x00, 0x08]);
+        assert!(parse_out_lines(&[line]).is_err());
+    }
+
+    #[test]
+    fn tape_images_have_their_length_and_crc() {
+        let image = tape_image(TAPE_MAGIC, b"123456789");
+        assert_eq!(&image[..8], b"RECDM4T2");
+        assert_eq!(image[8..12], 9u32.to_le_bytes());
+        assert_eq!(image[12..16], 0xCBF4_3926u32.to_le_bytes());
+        assert_eq!(&image[16..], b"123456789");
+    }
+
+    #[test]
+    fn loader_paths_with_commas_are_escaped() {
+        let arg = loader_arg(Path::new("/tmp/a,b/tape.bin"));
+        assert_eq!(
+            arg.to_str().expect("utf8"),
+            "loader,file=/tmp/a,,b/tape.bin,addr=0x21000000,force-raw=on"
+        );
+    }
 }
