@@ -2,9 +2,9 @@
 
 mod common;
 use common::*;
-use firmware::driver::{ClockMode, Node, Tick};
+use firmware::driver::{ClockMode, Node};
 use firmware::protocol::*;
-use firmware::{Corner, Faults, Firmware, State};
+use firmware::{Corner, Firmware, State};
 use proptest::prelude::*;
 
 fn arb_frame() -> impl Strategy<Value = Frame> {
@@ -177,44 +177,22 @@ impl HonestHost {
     }
 }
 
-/// Whether `tick` took in a HOST_CONTROL with the fault reset (valid CRC and fields).
-fn took_a_reset(tick: &Tick) -> bool {
-    tick.inbound.iter().any(|(f, _)| {
-        matches!(
-            decode(f, Corner::default()),
-            Ok(Decoded {
-                message: Message::HostControl(HostControl {
-                    fault_reset: true,
-                    ..
-                }),
-                ..
-            })
-        )
-    })
-}
-
-/// The fail-safe invariant of SPEC §4 on a node fed `events`: a latched fault leaves only by a
-/// fault reset that arrived with the tick that clears it, at least the quiet time after the
-/// fault set grew last, recorded as a Reset transition; in simulation, also by a new
-/// simulation (a power cycle of the virtual ECU), and that only after the last one ended.
-/// Returns how often faults were latched and cleared, for the caller's coverage check.
+/// The fail-safe invariant of SPEC §4 on a node fed `events` ([`invariants::LatchedFaults`]: a
+/// latched fault leaves only by the fault reset and its quiet time, or in simulation by a new
+/// simulation after the last one ended). Returns how often faults were latched and cleared, for
+/// the caller's coverage check.
 fn check_latched_faults(
     mode: ClockMode,
     events: &[(BusEvent, u64)],
 ) -> Result<(u32, u32), TestCaseError> {
-    let cfg = config();
-    let quiet_us = u64::from(cfg.limits.reset_quiet_ms) * 1000;
-    let mut node = Node::new(Firmware::new(cfg), mode, 1000, 2_000, 50_000);
+    let mut node = Node::new(Firmware::new(config()), mode, 1000, 2_000, 50_000);
     let sim = mode == ClockMode::Simulation;
     let mut host = HonestHost::new();
     let mut wall = 0u64;
-    let mut grew_at_us: Option<u64> = None;
-    let (mut latches, mut clears) = (0u32, 0u32);
+    let mut rule = invariants::LatchedFaults::new(&node);
     for (event, dt) in &expand(events) {
         wall += dt;
-        let before = node.firmware().faults().faults_only();
-        let ended_before = node.ending().is_some();
-        let runs_before = node.simulations();
+        let before = invariants::Before::of(&node);
         let mut frames = Vec::new();
         let mut poll = false;
         match event {
@@ -260,62 +238,10 @@ fn check_latched_faults(
         if poll {
             ticks.extend(node.poll(wall));
         }
-        let after = node.firmware().faults().faults_only();
-        if !before.contains(after) {
-            // New flags: the quiet time starts again at least there.
-            grew_at_us = ticks.last().map(|t| t.now_us).or(grew_at_us);
-            if before.is_empty() {
-                latches += 1;
-            }
-        }
-        let left = before.intersection(Faults::from_bits(!after.bits()));
-        if left.is_empty() {
-            continue;
-        }
-        clears += 1;
-        let power_cycled = node.simulations() > runs_before;
-        if power_cycled {
-            prop_assert!(sim, "a real-time node never starts a simulation");
-            prop_assert!(
-                ended_before,
-                "{left} cleared by a new simulation while one ran ({event:?})"
-            );
-            continue;
-        }
-        prop_assert_eq!(
-            ticks.len(),
-            1,
-            "faults cleared outside a tick ({:?})",
-            event
-        );
-        let tick = &ticks[0];
-        prop_assert!(
-            took_a_reset(tick),
-            "{} cleared at {} µs without a fault reset ({:?})",
-            left,
-            tick.now_us,
-            event
-        );
-        let since = grew_at_us.map_or(u64::MAX, |t| tick.now_us.saturating_sub(t));
-        prop_assert!(
-            since >= quiet_us,
-            "{} cleared {} µs after the faults grew, quiet time {} µs",
-            left,
-            since,
-            quiet_us
-        );
-        let reset = node.firmware().transitions().any(|t| {
-            t.time_us == tick.now_us
-                && t.from == State::Fault
-                && t.reason == firmware::safety::Event::Reset
-        });
-        prop_assert!(
-            reset,
-            "the clearing at {} µs is a recorded Reset transition",
-            tick.now_us
-        );
+        rule.check(before, &node, &ticks, event)
+            .map_err(TestCaseError::fail)?;
     }
-    Ok((latches, clears))
+    Ok((rule.latches, rule.clears))
 }
 
 /// The invariant above is not vacuous: over random bus histories, faults are latched and
@@ -451,15 +377,7 @@ proptest! {
                 None => node.poll(wall),
             };
             if let Some(t) = tick {
-                let last = t.out.last().expect("a LOAD_COMMAND every tick");
-                let Ok(Decoded { message: Message::LoadCommand(cmd), .. }) = decode(last, Corner::default()) else {
-                    panic!("the last frame of a tick is its LOAD_COMMAND");
-                };
-                let state = node.firmware().state();
-                prop_assert_eq!(cmd.state, state.wire());
-                if state != State::Active {
-                    prop_assert_eq!(cmd.load, [LoadResistance::SHORT; 3]);
-                }
+                invariants::check_tick_output(&node, &t).map_err(TestCaseError::fail)?;
             }
         }
     }

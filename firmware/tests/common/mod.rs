@@ -1,6 +1,8 @@
 //! A bench for the firmware core: a simulated stage and host that produce valid frames.
 #![allow(dead_code)]
 
+pub mod invariants;
+
 use firmware::protocol::*;
 use firmware::{Config, Corner, Firmware};
 
