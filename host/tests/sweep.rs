@@ -389,3 +389,46 @@ fn malformed_sweeps_exit_2_naming_line_and_key_before_any_case_runs() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
 }
+
+/// A cycle file that never ends (a device, `/dev/zero`) is refused once the 64 MiB that bound
+/// every text input are read, exit 2 naming it: recd never reads more (its peak resident memory
+/// stays far below what reading on would take; the run is under a 4 GiB address-space limit so
+/// that a reader without a bound fails there rather than filling the machine).
+#[test]
+fn a_cycle_file_that_never_ends_is_refused_in_bounded_memory() {
+    use nix::sys::resource::{getrusage, UsageWho};
+    let dir = temp_dir("sweep-test", "endless");
+    let sweep = dir.join("endless.toml");
+    std::fs::write(
+        &sweep,
+        "[fixed]\ncycle = \"/dev/zero\"\n[axes]\nroad = [\"B\", \"C\"]\n",
+    )
+    .expect("write");
+    let o = Command::new("sh")
+        .args([
+            "-c",
+            "ulimit -v 4194304 && exec \"$0\" \"$@\"",
+            env!("CARGO_BIN_EXE_recd"),
+            "sweep",
+            s(&sweep),
+            "--out",
+            s(&dir.join("out")),
+        ])
+        .output()
+        .expect("sh runs");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("/dev/zero"), "{err}");
+    assert!(err.contains("larger than 64 MiB"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // The largest child of this test process so far (the other tests' runs are far smaller):
+    // the 64 MiB read, the binary and its threads.
+    let peak_mib = getrusage(UsageWho::RUSAGE_CHILDREN)
+        .expect("rusage")
+        .max_rss()
+        >> 10;
+    assert!(
+        peak_mib < 512,
+        "a recd of this test peaked at {peak_mib} MiB"
+    );
+}

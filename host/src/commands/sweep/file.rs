@@ -45,8 +45,8 @@ use super::axes::{
     axis_columns, axis_levels, cell, for_each_combination, setting, At, Level, Setting,
 };
 use crate::cli::{Cli, Command, SimArgs};
-use crate::error::HostError;
 use crate::params::RunParams;
+use crate::{error::HostError, files};
 use clap::Parser;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -111,7 +111,7 @@ struct Header {
 /// before any runs; a file that makes more than `max_cases` cases is refused before any case is
 /// built.
 pub fn load(path: &Path, max_cases: usize) -> Result<Sweep, HostError> {
-    let text = crate::files::read_text(path)?;
+    let text = files::read_text(path)?;
     parse(path, &text, max_cases)
 }
 
@@ -149,7 +149,7 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostErr
     hasher.write(concat!("recd ", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
     hasher.write(base.to_toml().as_bytes());
     // A drive-cycle file's content, not only its name: an edited trace is another sweep.
-    let cycles: std::collections::BTreeSet<String> = fixed
+    let cycles: std::collections::BTreeSet<PathBuf> = fixed
         .iter()
         .chain(
             levels
@@ -157,10 +157,10 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostErr
                 .flat_map(|(_, ls)| ls.iter().flat_map(|l| &l.settings)),
         )
         .filter(|s| s.key == "cycle" && !s.cell.eq_ignore_ascii_case("nedc"))
-        .map(|s| cell(&s.value))
+        .map(|s| PathBuf::from(cell(&s.value)))
         .collect();
     for c in &cycles {
-        hasher.write(&std::fs::read(c).unwrap_or_default());
+        hasher.write(files::read_text(c).unwrap_or_default().as_bytes());
     }
     for_each_combination(&levels, &mut |chosen: &[&Level]| -> Result<(), HostError> {
         for replicate in 0..replicates {
