@@ -244,6 +244,35 @@ fn check_latched_faults(
     Ok((rule.latches, rule.clears))
 }
 
+/// The rule itself, on a history the fuzz target `node_sequence` found: a simulation that
+/// latched faults late (E2E at 1.2 s, then its clock lost) is followed by one whose fresh core
+/// latches a subset of them in its first tick (E2E, from corrupted frames kept between runs)
+/// and takes a fault reset the quiet time later on its own clock, which starts again at 0. The
+/// quiet time counts from that first tick, not from the last simulation's faults.
+#[test]
+fn the_quiet_time_starts_again_with_a_new_simulation() {
+    let corrupted = Frame::new(CanId::new(0x110).expect("id"), &[0; 8]).expect("frame");
+    assert!(decode(&corrupted, Corner::default()).is_err());
+    let five_corrupted = (0..5).map(|_| (BusEvent::Frame(corrupted), 100));
+    let mut events = vec![
+        (BusEvent::Calm { ticks: 600 }, 0),
+        (BusEvent::Calm { ticks: 600 }, 0),
+    ];
+    // E2E latched at 1.2 s; then the host goes silent: 50 ms of wall time lose the clock, the
+    // simulation ends.
+    events.extend(five_corrupted.clone());
+    events.push((BusEvent::Tick { v_mps: 0.3, reset: false }, 500));
+    events.push((BusEvent::Silence { wall_us: 100_000 }, 0));
+    // The next simulation's first tick takes in the corrupted frames kept between runs.
+    events.push((BusEvent::Restart, 0));
+    events.extend(five_corrupted);
+    events.push((BusEvent::Calm { ticks: 600 }, 0));
+    let (latches, clears) =
+        check_latched_faults(ClockMode::Simulation, &events).expect("the rule holds");
+    // Cleared twice: by the new simulation, then by the reset in it.
+    assert!(latches >= 1 && clears >= 2, "{latches} latched, {clears} cleared");
+}
+
 /// The invariant above is not vacuous: over random bus histories, faults are latched and
 /// cleared by resets often, in both modes (and the check holds on each history).
 #[test]

@@ -111,19 +111,24 @@ impl LatchedFaults {
         what: &dyn core::fmt::Debug,
     ) -> Result<(), String> {
         let after = node.firmware().faults().faults_only();
-        if !before.faults.contains(after) {
+        let power_cycled = node.simulations() > before.simulations;
+        if power_cycled {
+            // A fresh core on a clock that starts again at 0: its faults, if any, grew in its
+            // first tick, whatever the last simulation's did.
+            self.grew_at_us = ticks.last().filter(|_| !after.is_empty()).map(|t| t.now_us);
+        } else if !before.faults.contains(after) {
             // New flags: the quiet time starts again at least there.
             self.grew_at_us = ticks.last().map(|t| t.now_us).or(self.grew_at_us);
-            if before.faults.is_empty() {
-                self.latches += 1;
-            }
+        }
+        if before.faults.is_empty() && !after.is_empty() {
+            self.latches += 1;
         }
         let left = before.faults.intersection(Faults::from_bits(!after.bits()));
         if left.is_empty() {
             return Ok(());
         }
         self.clears += 1;
-        if node.simulations() > before.simulations {
+        if power_cycled {
             if node.mode() != ClockMode::Simulation {
                 return Err(format!("a real-time node started a simulation ({what:?})"));
             }
@@ -151,8 +156,9 @@ impl LatchedFaults {
             .map_or(u64::MAX, |t| tick.now_us.saturating_sub(t));
         if since < self.quiet_us {
             return Err(format!(
-                "{left} cleared {since} µs after the faults grew, quiet time {} µs ({what:?})",
-                self.quiet_us
+                "{left} cleared {since} µs after the faults grew ({} → {after}), quiet time {} µs \
+                 ({what:?})",
+                before.faults, self.quiet_us
             ));
         }
         let reset = node.firmware().transitions().any(|t| {
