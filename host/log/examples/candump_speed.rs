@@ -1,14 +1,13 @@
-//! Side-by-side: reading a candump log with [`recd_log::candump::read`] and with the `socketcan`
-//! crate's `dump::Reader`, on the same text, in one run: the median of interleaved rounds; both
-//! from the text in memory, and both from the file (the library reading it line by line, the
-//! own parser after reading it whole, as `recd replay` does).
+//! Side-by-side: reading a candump log with [`recd_log::candump::Reader`] and with the
+//! `socketcan` crate's `dump::Reader`, on the same text, in one run: the median of interleaved
+//! rounds; both from the text in memory, and both from the file, line by line (as `recd replay`
+//! reads it).
 //!
 //!     cargo run --release -p recd-log --example candump_speed -- LOG.candump [ROUNDS]
 //!
 //! (a log from `recd sim --cycle nedc --candump LOG.candump`). Both readers start from the bytes
 //! in memory and end with every frame as a `firmware::Frame` and its time in µs, as
-//! `recd replay` needs them; the UTF-8 check of the text (which `replay` does before parsing) is
-//! counted on both sides: the library's reader checks each line itself.
+//! `recd replay` needs them; both check each line's UTF-8 themselves.
 
 use firmware::{CanId, Frame};
 use socketcan::dump::Reader;
@@ -16,10 +15,17 @@ use socketcan::{CanAnyFrame, EmbeddedFrame as _, Frame as _};
 use std::path::Path;
 use std::time::Instant;
 
-/// `recd_log`'s own parser (what `recd replay` reads a candump log with).
-fn own(path: &Path, bytes: &[u8]) -> Vec<(u64, Frame)> {
-    let text = std::str::from_utf8(bytes).expect("utf-8");
-    recd_log::candump::read(path, text).expect("own parser reads the log")
+/// `recd_log`'s own reader (what `recd replay` reads a candump log with) on `src`.
+fn own(path: &Path, src: impl std::io::BufRead) -> Vec<(u64, Frame)> {
+    recd_log::candump::Reader::new(path, src)
+        .collect::<Result<_, _>>()
+        .expect("own parser reads the log")
+}
+
+/// [`own`] straight from the file, as `recd replay` reads it.
+fn own_from_file(path: &Path) -> Vec<(u64, Frame)> {
+    let file = std::fs::File::open(path).expect("open");
+    own(path, std::io::BufReader::with_capacity(64 << 10, file))
 }
 
 /// `socketcan::dump::Reader` on `src`, each record turned into the same `(µs, Frame)`.
@@ -58,7 +64,7 @@ fn main() {
     let rounds: usize = args.next().map_or(7, |r| r.parse().expect("ROUNDS"));
     let path = Path::new(&path);
     let bytes = std::fs::read(path).expect("read the log");
-    let reference = own(path, &bytes);
+    let reference = own(path, &bytes[..]);
     assert_eq!(
         library(&bytes[..], bytes.len() / 36),
         reference,
@@ -71,9 +77,9 @@ fn main() {
             let which = (round + k) % 4;
             let started = Instant::now();
             let n = match which {
-                0 => own(path, &bytes).len(),
+                0 => own(path, &bytes[..]).len(),
                 1 => library(&bytes[..], bytes.len() / 36).len(),
-                2 => own(path, &std::fs::read(path).expect("read")).len(),
+                2 => own_from_file(path).len(),
                 _ => library_from_file(path).len(),
             };
             t[which].push(started.elapsed().as_secs_f64());

@@ -7,8 +7,11 @@
 //! What it must never do: block, allocate or do I/O in [`LogSink::push`], which the 1 kHz loop
 //! calls (a push is a copy into a preallocated ring; real-time runs drop and count rather than
 //! wait); lose what was already written when a run crashes (chunks closed and files flushed twice
-//! a second); panic on a bad log (a damaged or truncated file reads to a clear end or a
-//! [`LogError`] naming the file). It knows nothing of the command line or the host's errors.
+//! a second); panic on a bad log, or let a log's sizes decide its memory: logs come from other
+//! people's machines, so the readers stream them with every length checked against a limit
+//! before use ([`mcap_stream::MAX_RECORD_BYTES`], [`mcap_stream::MAX_CHUNK_BYTES`],
+//! [`candump::MAX_LINE_BYTES`]); a truncated file reads to a clear end, a damaged or hostile one
+//! to an error naming it. It knows nothing of the command line or the host's errors.
 //!
 //! The loop pushes fixed-size [`Record`]s into a bounded, lock-free single-producer ring
 //! (`rtrb`, preallocated: a push is a copy and an atomic store, no allocation, no syscall, never a

@@ -127,14 +127,17 @@ pub mod ros1 {
         out.extend_from_slice(&f.data);
     }
 
-    /// Parses `recd/CanFrame`.
+    /// Parses `recd/CanFrame`: `None` for anything but 11 bytes, an 11-bit identifier and a DLC
+    /// of 0–8 (a classical frame; a DLC above 8 is refused, not cut to 8).
     pub fn parse_can_frame(data: &[u8]) -> Option<Frame> {
-        if data.len() != 11 {
+        let &[lo, hi, len, ref payload @ ..] = data else {
+            return None;
+        };
+        if payload.len() != 8 {
             return None;
         }
-        let id = firmware::CanId::new(u16::from_le_bytes([data[0], data[1]]))?;
-        let len = data[2].min(8);
-        Frame::new(id, &data[3..3 + usize::from(len)])
+        let id = firmware::CanId::new(u16::from_le_bytes([lo, hi]))?;
+        Frame::new(id, payload.get(..usize::from(len))?)
     }
 
     fn f64s(out: &mut Vec<u8>, xs: &[f64]) {
@@ -196,5 +199,31 @@ pub mod ros1 {
                 f64::from(s.load_power_half_w) * 0.5,
             ],
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use firmware::Frame;
+
+    /// A logged frame is 11 bytes with a DLC of 0–8: a DLC above 8 (a hostile or CAN FD length
+    /// code) is refused, not cut to 8; so are other sizes and identifiers above 11 bits.
+    #[test]
+    fn only_classical_frames_parse() {
+        let f = Frame::new(firmware::CanId::new(0x110).expect("id"), &[1, 2, 3]).expect("frame");
+        let mut buf = Vec::new();
+        ros1::can_frame(&mut buf, &f);
+        assert_eq!(ros1::parse_can_frame(&buf), Some(f));
+        for dlc in [9u8, 15, 255] {
+            let mut bad = buf.clone();
+            bad[2] = dlc;
+            assert_eq!(ros1::parse_can_frame(&bad), None, "DLC {dlc}");
+        }
+        let mut wide = buf.clone();
+        wide[..2].copy_from_slice(&0x800u16.to_le_bytes());
+        assert_eq!(ros1::parse_can_frame(&wide), None);
+        assert_eq!(ros1::parse_can_frame(&buf[..10]), None);
+        assert_eq!(ros1::parse_can_frame(&[]), None);
     }
 }

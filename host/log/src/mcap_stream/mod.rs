@@ -1,7 +1,7 @@
 //! A streaming MCAP writer made for the 1 kHz log: records are serialised straight into an
 //! uncompressed chunk buffer, and each chunk is compressed with one zstd call when it closes.
 //!
-//! Why not the `mcap` crate's writer (which `recd` still uses to *read* logs): it feeds every
+//! Why not the `mcap` crate's writer (the crate is the tests' independent reader): it feeds every
 //! record through a streaming compressor, three small writes per message, and at four messages
 //! per simulated millisecond that per-call overhead, not the compression, was most of the
 //! logging cost. Here a message costs a `memcpy` into the chunk buffer.

@@ -1,4 +1,31 @@
 //! The MCAP readers: the whole-file and streaming readers, tolerant of a file cut short.
+//!
+//! A log comes from someone else's machine: every field is hostile. What the readers hold is
+//! bounded whatever the file says:
+//!
+//! - a record is read into memory only if the reader needs it (Chunk, Channel, Message,
+//!   Metadata) and claims at most [`MAX_RECORD_BYTES`]; any other record (an Attachment, the
+//!   Header, an unknown opcode) is skipped by reading past it, never held, whatever its length;
+//! - a chunk's records are at most [`MAX_CHUNK_BYTES`]: a chunk declaring more is refused, and its
+//!   decompression writes into a buffer of the declared size, so a decompression bomb stops
+//!   there (zstd one-shot; the peek at a chunk's first record decodes 11 bytes with a window of
+//!   at most [`MAX_CHUNK_BYTES`]);
+//! - a few chunks are in flight at a time (the reading thread, [`WORKERS`] decompression threads
+//!   with one item queued on each side), their buffers recycled: the readers' memory does not
+//!   grow with the file or the number of its chunks (`recd replay` peaks at 104 MB on a stream
+//!   of 64 chunks at the limit, 63 MB on a chunk of 8 GiB of zeros, 16 MB on a 600 s log:
+//!   `host/tests/hostile_logs.rs`);
+//! - the summary section and its indexes are never read (a linear reader stops at DataEnd), so
+//!   an index pointing outside the file, or anywhere, cannot mislead it.
+//!
+//! A file that *ends* early (a crash: cut before its footer, inside a record or a chunk) reads
+//! to the last complete record and says where it was cut ([`ReadEnd::truncated`]). A file that
+//! is *wrong* (a chunk failing its CRC or not decompressing to its declared size, a record
+//! longer than the limits, a record in a chunk cut short, a Message or Channel record too short
+//! for its fields) stops with [`McapReadError::Malformed`] naming the byte offset; an unknown
+//! compression with [`McapReadError::Unsupported`] naming it. Chunks a caller skips (the
+//! plant state under `replay --verify`) are neither decompressed nor checked. Nothing in a file
+//! makes the readers panic (`tests.rs`: any bytes overwritten, any cut; bombs; huge lengths).
 
 use super::*;
 
@@ -29,15 +56,41 @@ pub enum Event<'a> {
     Message(RawMessage<'a>),
 }
 
-/// Why the fast reader stopped without reading the whole file.
+/// Why the reader stopped without reading the whole file (a file cut short is not an error: see
+/// [`ReadEnd::truncated`]).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum McapReadError {
-    /// A chunk compression this reader does not do (the caller falls back to the `mcap` crate).
-    #[error("chunk compression {0:?} is not supported by the fast reader")]
+    /// A chunk compression this reader does not do (the name as the file gives it, escaped and
+    /// cut to 40 characters).
+    #[error("chunk compression {0} is not supported (recd reads zstd and uncompressed chunks; re-compress the file's chunks with zstd)")]
     Unsupported(String),
     /// Not an MCAP file.
     #[error("no MCAP magic")]
     NotMcap,
+    /// The file is damaged or hostile: what is wrong, and at which byte.
+    #[error("{0}")]
+    Malformed(String),
+    /// The file could not be read.
+    #[error("read error: {0}")]
+    Io(String),
+}
+
+/// Largest record the reader reads into memory (a chunk of [`MAX_CHUNK_BYTES`] records that
+/// does not compress, with its header): a longer Chunk, Channel, Message or Metadata record is
+/// [`McapReadError::Malformed`].
+pub const MAX_RECORD_BYTES: u64 = MAX_CHUNK_BYTES + (64 << 10);
+
+/// Largest chunk, in bytes of records (its declared uncompressed size): 16 MiB, sixteen times
+/// the chunks `recd` writes and more than other writers' defaults (the `mcap` crate and
+/// Foxglove's writers use under 1 MiB). A chunk declaring more is
+/// [`McapReadError::Malformed`], whatever its compressed size.
+pub const MAX_CHUNK_BYTES: u64 = 16 << 20;
+
+/// A name from the file, fit for a message: escaped, at most 40 characters.
+fn shown(name: &str) -> String {
+    let short: String = name.chars().take(40).collect();
+    let more = if short.len() < name.len() { "…" } else { "" };
+    format!("{short:?}{more}")
 }
 
 /// Streams every Channel and Message record of an MCAP file (held in memory) to `on`; see
@@ -60,8 +113,8 @@ pub struct ReadEnd {
 
 /// What the reading threads hand to the parsing one.
 pub(super) enum Item<T> {
-    /// The records of a chunk (decompressed).
-    Records(Vec<u8>),
+    /// The records of a chunk (decompressed), with the chunk's byte offset in the file.
+    Records(u64, Vec<u8>),
     /// A chunk's records digested by a worker (see [`read_digested_from`]).
     Digested(T),
     /// A chunk body still to decompress (between the reading thread and a worker), at a byte
@@ -69,12 +122,12 @@ pub(super) enum Item<T> {
     Chunk(u64, Vec<u8>, Classes),
     /// A chunk of skipped bulk channels, left compressed.
     Skipped,
-    /// A record outside chunks.
-    Record(u8, Vec<u8>),
-    /// The end: `None` for a complete data section, else why reading stopped.
+    /// A record outside chunks, at a byte offset.
+    Record(u64, u8, Vec<u8>),
+    /// The end: `None` for a complete data section, else where the file was cut.
     End(Option<String>),
-    /// A chunk compression the fast reader does not do.
-    Unsupported(String),
+    /// A file this reader refuses (damaged, hostile, an unknown compression).
+    Failed(McapReadError),
 }
 
 /// Reads exactly `buf.len()` bytes; `Ok(false)` at a clean end of input before the first byte.
@@ -99,10 +152,10 @@ pub(super) fn read_full(src: &mut impl Read, buf: &mut [u8]) -> io::Result<bool>
 
 /// Reads a record body of `len` bytes into `body` (its old contents overwritten); false if the
 /// input ends first. Grows the buffer a piece (at most 16 MiB) at a time as the bytes arrive.
-pub(super) fn read_body(src: &mut impl Read, body: &mut Vec<u8>, len: u64) -> bool {
+pub(super) fn read_body(src: &mut impl Read, body: &mut Vec<u8>, len: u64) -> io::Result<bool> {
     const PIECE: u64 = 16 << 20;
     let Ok(len) = usize::try_from(len) else {
-        return false;
+        return Ok(false);
     };
     let mut got = 0;
     while got < len {
@@ -110,25 +163,26 @@ pub(super) fn read_body(src: &mut impl Read, body: &mut Vec<u8>, len: u64) -> bo
         if body.len() < got + want {
             body.resize(got + want, 0);
         }
-        if !matches!(read_full(src, &mut body[got..got + want]), Ok(true)) {
-            return false;
+        match read_full(src, &mut body[got..got + want]) {
+            Ok(true) => {}
+            Ok(false) => return Ok(false),
+            Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => return Ok(false),
+            Err(e) => return Err(e),
         }
         got += want;
     }
     body.truncate(len);
-    true
+    Ok(true)
 }
-
-/// Largest record the reader accepts (a hostile length field cannot make it allocate more).
-pub(super) const MAX_RECORD: u64 = 1 << 32;
 
 /// Streams every Channel and Message record of an MCAP file to `on`, in file order, inside zstd
 /// or uncompressed chunks or not. The file is read sequentially and never held whole: a
 /// helper thread reads and decompresses the next chunk while this one hands over the last.
 ///
-/// Returns `None` for a complete file, or why it stopped early (a file cut by a crash, a chunk
-/// that fails its CRC): everything before that point has been handed over. Stops at DataEnd
-/// (the summary section repeats what the data section had).
+/// Returns `None` for a complete file, or where it was cut (a crash): everything before that
+/// point has been handed over. Stops at DataEnd (the summary section repeats what the data
+/// section had). A damaged or hostile file is an error (see the module docs for the limits):
+/// what came before the damage has been handed over.
 ///
 /// This is the replay's reader: the `mcap` crate's `MessageStream` allocates per message and
 /// needs the whole file in memory, and its sans-IO `LinearReader` (with `parse_record`), which
@@ -216,40 +270,54 @@ pub fn read_digested_from<T: Send>(
             scope.spawn(move || decompress_items(&raw, &done, &back, &spent, digest));
         }
         drop(spent_tx);
-        let mut end = Ok(Some("the reader stopped".to_string()));
+        let mut end: Result<Option<String>, McapReadError> =
+            Ok(Some("the reader stopped".to_string()));
         let mut skipped = 0u64;
         'items: while let Ok(w) = order_rx.recv() {
             let Ok(item) = done_rx[w].recv() else {
                 break;
             };
             match item {
-                Item::Records(buf) => {
+                Item::Records(pos, buf) => {
                     let mut at = 0;
                     loop {
-                        match next_record(&buf, at) {
+                        let why = match next_record(&buf, at) {
                             Ok(Some((op, body, next))) => {
-                                dispatch(op, body, &mut |e| on(Piece::Event(e)));
-                                at = next;
+                                match dispatch(op, body, &mut |e| on(Piece::Event(e))) {
+                                    Ok(()) => {
+                                        at = next;
+                                        continue;
+                                    }
+                                    Err(why) => why,
+                                }
                             }
                             Ok(None) => break,
-                            Err(why) => {
-                                end = Ok(Some(format!("in a chunk: {why}")));
-                                break 'items;
-                            }
-                        }
+                            Err(why) => why,
+                        };
+                        end = Err(McapReadError::Malformed(format!(
+                            "the chunk at byte {pos}: its record at offset {at}: {why}"
+                        )));
+                        break 'items;
                     }
                     let _ = back_tx[w].send(buf);
                 }
                 Item::Digested(d) => on(Piece::Digest(d)),
-                Item::Record(op, body) => dispatch(op, &body, &mut |e| on(Piece::Event(e))),
+                Item::Record(pos, op, body) => {
+                    if let Err(why) = dispatch(op, &body, &mut |e| on(Piece::Event(e))) {
+                        end = Err(McapReadError::Malformed(format!(
+                            "the record at byte {pos}: {why}"
+                        )));
+                        break;
+                    }
+                }
                 Item::Chunk(..) => {}
                 Item::Skipped => skipped += 1,
                 Item::End(why) => {
                     end = Ok(why);
                     break;
                 }
-                Item::Unsupported(c) => {
-                    end = Err(McapReadError::Unsupported(c));
+                Item::Failed(e) => {
+                    end = Err(e);
                     break;
                 }
             }
@@ -284,7 +352,12 @@ pub(super) fn read_items<T>(
     let mut w = 0; // the worker that takes the next chunk to decompress
                    // A body buffer this thread can reuse at once (a skipped chunk's).
     let mut spare: Option<Vec<u8>> = None;
-    let mut peek = zstd::stream::raw::Decoder::new().ok();
+    let mut peek = zstd::stream::raw::Decoder::new().ok().and_then(|mut d| {
+        // The peek decodes 11 bytes: a window above a chunk's limit is refused, not allocated.
+        d.set_parameter(zstd::stream::raw::DParameter::WindowLogMax(24))
+            .ok()
+            .map(|()| d)
+    });
     let end = loop {
         // Chunk bodies come back from the workers: no allocation, zeroing or page faults per
         // chunk once the first few are in circulation.
@@ -294,7 +367,7 @@ pub(super) fn read_items<T>(
             .unwrap_or_default();
         let (op, body, len) = match next_raw(&mut src, pos, body) {
             Ok(raw) => raw,
-            Err(cut) => break Item::End(Some(cut)),
+            Err(stop) => break stop,
         };
         let mask = skipped & bulk;
         let item = match op {
@@ -308,14 +381,13 @@ pub(super) fn read_items<T>(
             }
             OP_CHUNK => {
                 let chunk = Item::Chunk(pos, body, classes);
-                pos += 9 + len;
+                pos = pos.saturating_add(9 + len);
                 if order.send(w).is_err() || to[w].send(chunk).is_err() {
                     return;
                 }
                 w = (w + 1) % to.len();
                 continue;
             }
-            OP_DATA_END | OP_FOOTER => break Item::End(None),
             OP_CHANNEL => {
                 if let (Some(id), Some((topic, _))) = (u16_at(&body, 0), str_at(&body, 4)) {
                     if id < 64 {
@@ -325,22 +397,25 @@ pub(super) fn read_items<T>(
                         classes[usize::from(id)] = classify(topic);
                     }
                 }
-                Item::Record(op, body)
+                Item::Record(pos, op, body)
             }
-            OP_MESSAGE => Item::Record(op, body),
+            OP_MESSAGE => Item::Record(pos, op, body),
             OP_METADATA => {
                 if let Some(ids) = layout_of(&body) {
                     bulk = ids;
                 }
-                pos += 9 + len;
+                spare = Some(body);
+                pos = pos.saturating_add(9 + len);
                 continue;
             }
+            // A record skipped unread (`next_raw` read past it).
             _ => {
-                pos += 9 + len;
+                spare = Some(body);
+                pos = pos.saturating_add(9).saturating_add(len);
                 continue;
             }
         };
-        pos += 9 + len;
+        pos = pos.saturating_add(9 + len);
         if order.send(w).is_err() || to[w].send(item).is_err() {
             return;
         }
@@ -350,35 +425,60 @@ pub(super) fn read_items<T>(
     }
 }
 
-/// The next record at byte `pos`, read into `body` (a recycled buffer): (opcode, body, length);
-/// or why the file ends there (cut inside a header or a record, or a record claiming more than
-/// [`MAX_RECORD`] bytes).
-fn next_raw(
+/// Records the reader reads into memory; any other is read past, unheld.
+fn held(op: u8) -> bool {
+    matches!(op, OP_CHUNK | OP_CHANNEL | OP_MESSAGE | OP_METADATA)
+}
+
+/// The next record at byte `pos`: (opcode, body, length), its body read into `body` (a recycled
+/// buffer) if the reader needs it ([`held`]), else skipped unread (`body` comes back as it
+/// was). Or how reading ends there: the end of the data section (DataEnd or Footer, their bodies
+/// unread), a file cut inside a header or a record, a record longer than [`MAX_RECORD_BYTES`],
+/// a read error.
+fn next_raw<T>(
     src: &mut impl Read,
     pos: u64,
     mut body: Vec<u8>,
-) -> Result<(u8, Vec<u8>, u64), String> {
+) -> Result<(u8, Vec<u8>, u64), Item<T>> {
+    let cut = |what: &str| Item::End(Some(format!("the file is cut {what} at byte {pos}")));
+    let io_error = |e: io::Error| Item::Failed(McapReadError::Io(format!("at byte {pos}: {e}")));
     let mut head = [0u8; 9];
     match read_full(src, &mut head) {
         Ok(true) => {}
-        Ok(false) => return Err(format!("the file is cut at byte {pos}, before its footer")),
-        Err(_) => {
-            return Err(format!(
-                "the file is cut inside a record header at byte {pos}"
-            ))
+        Ok(false) => return Err(cut("before its footer")),
+        Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => {
+            return Err(cut("inside a record header"))
         }
+        Err(e) => return Err(io_error(e)),
     }
-    let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
-    if len > MAX_RECORD {
-        return Err(format!("the record at byte {pos} claims {len} bytes"));
+    let (op, len) = (
+        head[0],
+        u64::from_le_bytes(head[1..9].try_into().unwrap_or_default()),
+    );
+    if matches!(op, OP_DATA_END | OP_FOOTER) {
+        return Err(Item::End(None));
+    }
+    if !held(op) {
+        // Read past, in the reader's buffer: any length, no allocation.
+        return match io::copy(&mut src.by_ref().take(len), &mut io::sink()) {
+            Ok(n) if n == len => Ok((op, body, len)),
+            Ok(_) => Err(cut("inside a record")),
+            Err(e) => Err(io_error(e)),
+        };
+    }
+    if len > MAX_RECORD_BYTES {
+        return Err(Item::Failed(McapReadError::Malformed(format!(
+            "the record at byte {pos} (opcode 0x{op:02X}) claims {len} bytes, more than the {MAX_RECORD_BYTES} a record may have"
+        ))));
     }
     // Straight into the (recycled) buffer: only its growth is zeroed, and a large read bypasses
-    // the caller's buffered reader. The length is checked against what is left of the file as
-    // it is read, in pieces: a hostile length cannot make it allocate.
-    if !read_body(src, &mut body, len) {
-        return Err(format!("the file is cut inside a record at byte {pos}"));
+    // the caller's buffered reader. The buffer grows in pieces as the bytes arrive: a length
+    // beyond the end of the file allocates no more than the file holds.
+    match read_body(src, &mut body, len) {
+        Ok(true) => Ok((op, body, len)),
+        Ok(false) => Err(cut("inside a record")),
+        Err(e) => Err(io_error(e)),
     }
-    Ok((head[0], body, len))
 }
 
 /// A decompression worker: chunks become records, the rest passes through.
@@ -400,18 +500,20 @@ pub(super) fn decompress_items<T>(
                     .or_else(|| back.try_recv().ok())
                     .unwrap_or_default();
                 let item = match zstd.as_mut().map(|z| chunk_records(&body, &mut out, z)) {
-                    Some(Ok(true)) => match digest(&classes, &out) {
+                    Some(Ok(())) => match digest(&classes, &out) {
                         Some(d) => {
                             kept = Some(out);
                             Item::Digested(d)
                         }
-                        None => Item::Records(out),
+                        None => Item::Records(pos, out),
                     },
-                    Some(Ok(false)) => Item::End(Some(format!(
-                        "the chunk at byte {pos} is malformed or fails its CRC"
-                    ))),
-                    Some(Err(c)) => Item::Unsupported(c),
-                    None => Item::Unsupported("zstd (no decompressor)".into()),
+                    Some(Err(McapReadError::Malformed(why))) => Item::Failed(
+                        McapReadError::Malformed(format!("the chunk at byte {pos} {why}")),
+                    ),
+                    Some(Err(e)) => Item::Failed(e),
+                    None => Item::Failed(McapReadError::Io(
+                        "no zstd decompressor could be made".into(),
+                    )),
                 };
                 let _ = spent.send(body);
                 item
@@ -488,7 +590,7 @@ pub(super) fn u16_at(b: &[u8], at: usize) -> Option<u16> {
 }
 pub(super) fn str_at(b: &[u8], at: usize) -> Option<(&str, usize)> {
     let n = u32_at(b, at)? as usize;
-    let s = std::str::from_utf8(b.get(at + 4..at + 4 + n)?).ok()?;
+    let s = std::str::from_utf8(b.get(at + 4..(at + 4).checked_add(n)?)?).ok()?;
     Some((s, at + 4 + n))
 }
 
@@ -527,7 +629,7 @@ pub(super) fn first_channel(
     use zstd::stream::raw::{InBuffer, Operation, OutBuffer};
     let (compression, at) = str_at(body, 28)?;
     let n = usize::try_from(u64_at(body, at)?).ok()?;
-    let data = body.get(at + 8..at + 8 + n)?;
+    let data = body.get(at + 8..(at + 8).checked_add(n)?)?;
     let mut head = [0u8; 11];
     match compression {
         "" => head.copy_from_slice(data.get(..11)?),
@@ -552,64 +654,103 @@ pub(super) fn first_channel(
     (head[0] == OP_MESSAGE).then(|| u16::from_le_bytes([head[9], head[10]]))
 }
 
-/// Puts the records of a chunk body into `out` (decompressed if needed): `Ok(false)` if
-/// malformed or failing its CRC, `Err(compression)` for one this reader does not do.
+/// Puts the records of a chunk body into `out` (decompressed if needed), at most its declared
+/// size, which is at most [`MAX_CHUNK_BYTES`]: `Malformed` (with what is wrong, to follow "the
+/// chunk at byte N") for a header that does not add up, a size over the limit, data that does
+/// not decompress to the declared size (a bomb stops at it), a failed CRC; `Unsupported` for a
+/// compression this reader does not do.
 pub(super) fn chunk_records(
     body: &[u8],
     out: &mut Vec<u8>,
     zstd: &mut zstd::bulk::Decompressor<'static>,
-) -> Result<bool, String> {
+) -> Result<(), McapReadError> {
+    let bad = |why: String| Err(McapReadError::Malformed(why));
     let parse = || -> Option<(u64, u32, &str, &[u8])> {
         let size = u64_at(body, 16)?;
         let crc = u32_at(body, 24)?;
         let (compression, at) = str_at(body, 28)?;
         let n = usize::try_from(u64_at(body, at)?).ok()?;
-        Some((size, crc, compression, body.get(at + 8..at + 8 + n)?))
+        let start = at.checked_add(8)?;
+        Some((
+            size,
+            crc,
+            compression,
+            body.get(start..start.checked_add(n)?)?,
+        ))
     };
     let Some((size, crc, compression, data)) = parse() else {
-        return Ok(false);
+        return bad("has a header that does not fit its record".into());
     };
+    if size > MAX_CHUNK_BYTES {
+        return bad(format!(
+            "declares {size} bytes of records, more than the {MAX_CHUNK_BYTES} a chunk may hold"
+        ));
+    }
+    let size = size as usize; // at most MAX_CHUNK_BYTES
     out.clear();
     match compression {
-        "" => out.extend_from_slice(data),
+        "" if data.len() == size => out.extend_from_slice(data),
+        "" => {
+            return bad(format!(
+                "declares {size} bytes of records but holds {}",
+                data.len()
+            ))
+        }
         "zstd" => {
-            // A hostile header cannot make us allocate without bound.
-            let Ok(size) = usize::try_from(size) else {
-                return Ok(false);
-            };
-            if size > data.len().saturating_mul(1024).max(1 << 20) {
-                return Ok(false);
-            }
-            out.reserve(size);
+            // The output is capped by the buffer: a frame that would decode to more stops.
+            out.reserve_exact(size);
             match zstd.decompress_to_buffer(data, out) {
                 Ok(n) if n == size => {}
-                _ => return Ok(false),
+                Ok(n) => {
+                    return bad(format!(
+                        "decompresses to {n} bytes, not the {size} it declares"
+                    ))
+                }
+                Err(e) => {
+                    return bad(format!(
+                        "does not decompress to the {size} bytes it declares ({e})"
+                    ))
+                }
             }
         }
-        other => return Err(other.to_string()),
+        other => return Err(McapReadError::Unsupported(shown(other))),
     }
-    Ok(crc == 0 || crc32fast::hash(out) == crc)
+    if crc != 0 && crc32fast::hash(out) != crc {
+        return bad("fails its CRC".into());
+    }
+    Ok(())
 }
 
-pub(super) fn dispatch(op: u8, body: &[u8], on: &mut impl FnMut(Event<'_>)) {
+/// Hands a Channel or Message record to `on` (others are ignored); what is wrong with one too
+/// short for its fields.
+pub(super) fn dispatch(op: u8, body: &[u8], on: &mut impl FnMut(Event<'_>)) -> Result<(), String> {
     match op {
         OP_CHANNEL => {
-            if let (Some(id), Some((topic, _))) = (u16_at(body, 0), str_at(body, 4)) {
-                on(Event::Channel { id, topic });
-            }
+            let (Some(id), Some((topic, _))) = (u16_at(body, 0), str_at(body, 4)) else {
+                return Err(format!(
+                    "a Channel record of {} bytes without its id and a UTF-8 topic",
+                    body.len()
+                ));
+            };
+            on(Event::Channel { id, topic });
         }
         OP_MESSAGE => {
-            if let (Some(channel_id), Some(log_time_ns), Some(publish_time_ns)) =
+            let (Some(channel_id), Some(log_time_ns), Some(publish_time_ns)) =
                 (u16_at(body, 0), u64_at(body, 6), u64_at(body, 14))
-            {
-                on(Event::Message(RawMessage {
-                    channel_id,
-                    log_time_ns,
-                    publish_time_ns,
-                    data: &body[22..],
-                }));
-            }
+            else {
+                return Err(format!(
+                    "a Message record of {} bytes, shorter than its 22-byte header",
+                    body.len()
+                ));
+            };
+            on(Event::Message(RawMessage {
+                channel_id,
+                log_time_ns,
+                publish_time_ns,
+                data: &body[22..],
+            }));
         }
         _ => {}
     }
+    Ok(())
 }

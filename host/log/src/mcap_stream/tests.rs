@@ -175,14 +175,18 @@ fn the_fast_reader_reads_what_the_mcap_crate_writes() {
 }
 
 /// A cut file hands over its complete chunks and says where it stopped; a corrupted chunk
-/// fails its CRC; something else is not MCAP.
+/// is an error (it was once reported as a cut file); something else is not MCAP.
 #[test]
 fn the_fast_reader_stops_cleanly_on_bad_files() {
     let bytes = ten_chunks_of_ten();
-    let count = |b: &[u8]| {
+    let count_or = |b: &[u8]| {
         let mut n = 0;
-        let end = read_messages(b, |e| n += matches!(e, Event::Message(_)) as u32).expect("mcap");
+        let end = read_messages(b, |e| n += matches!(e, Event::Message(_)) as u32);
         (n, end)
+    };
+    let count = |b: &[u8]| {
+        let (n, end) = count_or(b);
+        (n, end.expect("mcap"))
     };
     assert_eq!(count(&bytes), (100, None));
     for cut in [bytes.len() / 3, bytes.len() / 2] {
@@ -196,9 +200,10 @@ fn the_fast_reader_stops_cleanly_on_bad_files() {
     let mut bad = bytes.clone();
     let mid = bad.len() / 2;
     bad[mid] ^= 0x55;
-    let (n, end) = count(&bad);
-    assert!(n < 100);
-    assert!(end.is_some());
+    let (n, end) = count_or(&bad);
+    assert!(n < 100 && n % 10 == 0, "{n}");
+    let why = end.expect_err("a damaged chunk is an error").to_string();
+    assert!(why.starts_with("the chunk at byte "), "{why}");
     assert_eq!(read_messages(b"hello", |_| {}), Err(McapReadError::NotMcap));
 }
 
@@ -346,4 +351,327 @@ fn digests_come_in_file_order() {
     // Nine chunks digested; the one with message 55 handed over message by message.
     assert_eq!(pieces.iter().filter(|(d, _)| *d).count(), 9);
     assert_eq!(pieces.iter().filter(|(d, _)| !*d).count(), 10);
+}
+
+/// A file made by hand, for what [`McapStream`] never writes: the magic, a Header, a Channel
+/// (id 1, `/a`), the records `body` writes, DataEnd, an empty summary, the Footer.
+fn hand_made(body: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+    let mut b = MAGIC.to_vec();
+    write::record(&mut b, OP_HEADER, |b| {
+        write::put_str(b, "");
+        write::put_str(b, "hostile");
+    });
+    write::record(&mut b, OP_CHANNEL, |b| {
+        b.extend_from_slice(&1u16.to_le_bytes());
+        b.extend_from_slice(&0u16.to_le_bytes());
+        write::put_str(b, "/a");
+        write::put_str(b, "ros1");
+        b.extend_from_slice(&0u32.to_le_bytes());
+    });
+    body(&mut b);
+    write::record(&mut b, OP_DATA_END, |b| {
+        b.extend_from_slice(&0u32.to_le_bytes())
+    });
+    write::record(&mut b, OP_FOOTER, |b| b.extend_from_slice(&[0; 20]));
+    b.extend_from_slice(MAGIC);
+    b
+}
+
+/// A Message record on channel 1 at `t` ns.
+fn message_record(b: &mut Vec<u8>, t: u64, data: &[u8]) {
+    write::record(b, OP_MESSAGE, |b| {
+        b.extend_from_slice(&1u16.to_le_bytes());
+        b.extend_from_slice(&0u32.to_le_bytes());
+        b.extend_from_slice(&t.to_le_bytes());
+        b.extend_from_slice(&t.to_le_bytes());
+        b.extend_from_slice(data);
+    });
+}
+
+/// A Chunk record declaring `size` bytes of records and `crc`, holding `data` compressed with
+/// `compression`.
+fn chunk_record(b: &mut Vec<u8>, size: u64, crc: u32, compression: &str, data: &[u8]) {
+    write::record(b, OP_CHUNK, |b| {
+        b.extend_from_slice(&0u64.to_le_bytes());
+        b.extend_from_slice(&0u64.to_le_bytes());
+        b.extend_from_slice(&size.to_le_bytes());
+        b.extend_from_slice(&crc.to_le_bytes());
+        write::put_str(b, compression);
+        b.extend_from_slice(&(data.len() as u64).to_le_bytes());
+        b.extend_from_slice(data);
+    });
+}
+
+/// `n` bytes of zeros as one zstd frame, compressed a MiB at a time (a few bytes per 128 KiB
+/// block: 1 GiB of zeros is about 32 kB).
+fn zstd_zeros(n: u64) -> Vec<u8> {
+    use std::io::Write as _;
+    let mut e = zstd::stream::write::Encoder::new(Vec::new(), 1).expect("encoder");
+    let mib = vec![0u8; 1 << 20];
+    let mut left = n;
+    while left > 0 {
+        let k = left.min(mib.len() as u64) as usize;
+        e.write_all(&mib[..k]).expect("compress");
+        left -= k as u64;
+    }
+    e.finish().expect("finish")
+}
+
+/// What a hand-made file reads to: the messages handed over, and how it ended.
+fn read_all(bytes: &[u8]) -> (usize, Result<Option<String>, McapReadError>) {
+    let mut n = 0;
+    let end = read_messages(bytes, |e| n += usize::from(matches!(e, Event::Message(_))));
+    (n, end)
+}
+
+/// The hand-made files are MCAP as far as the `mcap` crate is concerned: the good one reads
+/// the same there and here, so the hostile ones below differ from it only in what they test.
+#[test]
+fn a_hand_made_file_is_mcap() {
+    let bytes = hand_made(|b| {
+        message_record(b, 5, &[1, 2, 3]);
+        let mut records = Vec::new();
+        message_record(&mut records, 6, &[4]);
+        message_record(&mut records, 7, &[5]);
+        chunk_record(
+            b,
+            records.len() as u64,
+            crc32fast::hash(&records),
+            "",
+            &records,
+        );
+    });
+    assert_eq!(read_all(&bytes), (3, Ok(None)));
+    let theirs = mcap::MessageStream::new(&bytes).expect("mcap");
+    assert_eq!(
+        theirs
+            .map(|m| m.expect("message").log_time)
+            .collect::<Vec<_>>(),
+        [5, 6, 7]
+    );
+}
+
+/// Record lengths from a hostile file: a held record (Chunk, Message, Channel) claiming more
+/// than the limit is an error at once, whatever the file holds (no allocation, no read to the
+/// end); a record the reader skips (an Attachment, an unknown opcode) is read past, never held,
+/// and one claiming more than the file has is a cut file.
+#[test]
+fn huge_record_lengths_are_refused_or_read_past() {
+    for op in [OP_CHUNK, OP_MESSAGE, OP_CHANNEL] {
+        for len in [MAX_RECORD_BYTES + 1, 1 << 40, 1 << 63, u64::MAX] {
+            let bytes = hand_made(|b| {
+                message_record(b, 1, &[]);
+                b.push(op);
+                b.extend_from_slice(&len.to_le_bytes());
+                b.extend_from_slice(&[0; 64]);
+            });
+            let (n, end) = read_all(&bytes);
+            assert_eq!(n, 1, "what came before is handed over");
+            let why = end.expect_err("refused").to_string();
+            assert!(
+                why.contains(&format!("claims {len} bytes, more than the")),
+                "{why}"
+            );
+        }
+    }
+    // Skipped records: an Attachment of 2^63 bytes, an unknown opcode of u64::MAX: read past
+    // to the end of the file, which is then cut.
+    for (op, len) in [(0x09u8, 1u64 << 63), (0x7F, u64::MAX)] {
+        let bytes = hand_made(|b| {
+            message_record(b, 1, &[]);
+            b.push(op);
+            b.extend_from_slice(&len.to_le_bytes());
+        });
+        let (n, end) = read_all(&bytes);
+        let cut = end.expect("a cut file").expect("says where");
+        assert!(n == 1 && cut.contains("cut inside a record"), "{n} {cut}");
+    }
+    // A skipped record of a sane length is read past: the messages after it arrive.
+    let bytes = hand_made(|b| {
+        write::record(b, 0x09, |b| b.extend_from_slice(&[7; 100_000]));
+        message_record(b, 2, &[]);
+    });
+    assert_eq!(read_all(&bytes), (1, Ok(None)));
+}
+
+/// Decompression bombs: a zstd chunk of 1 GiB of zeros (a few kB in the file). Declared as
+/// what it is, it is more than a chunk may hold; declared as a small chunk, its decompression
+/// stops at the declared size. Either way an error naming the chunk, in no more memory than
+/// the declared size. (An earlier reader refused them by a ratio and called the file cut.)
+#[test]
+fn decompression_bombs_stop_at_the_declared_size() {
+    let gib = 1u64 << 30;
+    let bomb = zstd_zeros(gib);
+    assert!(bomb.len() < 100_000, "{} bytes", bomb.len());
+    for (declared, why) in [
+        (
+            gib,
+            format!("declares {gib} bytes of records, more than the {MAX_CHUNK_BYTES}"),
+        ),
+        (
+            1 << 20,
+            "does not decompress to the 1048576 bytes it declares".to_string(),
+        ),
+        (
+            MAX_CHUNK_BYTES,
+            format!("does not decompress to the {MAX_CHUNK_BYTES} bytes it declares"),
+        ),
+        (
+            0,
+            "does not decompress to the 0 bytes it declares".to_string(),
+        ),
+    ] {
+        let bytes = hand_made(|b| chunk_record(b, declared, 0, "zstd", &bomb));
+        let (n, end) = read_all(&bytes);
+        let e = end.expect_err("a bomb is refused").to_string();
+        assert!(
+            n == 0 && e.contains("the chunk at byte") && e.contains(&why),
+            "{e}"
+        );
+    }
+    // A chunk of exactly the limit is read (its records, of opcode 0, skipped): empty ones,
+    // and one of a byte to end at the limit.
+    let mut records = vec![0u8; MAX_CHUNK_BYTES as usize];
+    records[MAX_CHUNK_BYTES as usize - 9] = 1;
+    let full = zstd::bulk::compress(&records, 1).expect("compress");
+    let bytes = hand_made(|b| chunk_record(b, MAX_CHUNK_BYTES, 0, "zstd", &full));
+    assert_eq!(read_all(&bytes), (0, Ok(None)));
+    // An uncompressed chunk whose size does not match what it holds.
+    let bytes = hand_made(|b| chunk_record(b, 1 << 20, 0, "", &[0; 18]));
+    let e = read_all(&bytes).1.expect_err("refused").to_string();
+    assert!(
+        e.contains("declares 1048576 bytes of records but holds 18"),
+        "{e}"
+    );
+}
+
+/// A compression the reader does not do is an error naming it (escaped, cut to 40
+/// characters), not a file cut short and not a fallback that cannot read it either.
+#[test]
+fn unknown_compressions_are_named() {
+    for (compression, shown) in [
+        ("lz4", "\"lz4\""),
+        ("bzip2\n\u{1b}[31m", "\"bzip2\\n\\u{1b}[31m\""),
+    ] {
+        let bytes = hand_made(|b| chunk_record(b, 4, 0, compression, &[1, 2, 3, 4]));
+        assert_eq!(
+            read_all(&bytes),
+            (0, Err(McapReadError::Unsupported(shown.to_string())))
+        );
+    }
+    let long = "x".repeat(100_000);
+    let bytes = hand_made(|b| chunk_record(b, 4, 0, &long, &[1, 2, 3, 4]));
+    let e = read_all(&bytes).1.expect_err("refused").to_string();
+    assert!(
+        e.len() < 200 && e.contains("…") && e.contains("not supported"),
+        "{e}"
+    );
+}
+
+/// Records too short for their fields, and records cut inside a chunk (whose length the chunk
+/// vouches for): errors naming the chunk and the offset. They were handed over silently or
+/// reported as a cut file.
+#[test]
+fn truncated_and_short_records_are_malformed() {
+    // A Message of 10 bytes outside chunks, then one inside a chunk.
+    let bytes = hand_made(|b| write::record(b, OP_MESSAGE, |b| b.extend_from_slice(&[0; 10])));
+    let e = read_all(&bytes).1.expect_err("short").to_string();
+    assert!(
+        e.contains("a Message record of 10 bytes, shorter than its 22-byte header"),
+        "{e}"
+    );
+    let mut short = Vec::new();
+    message_record(&mut short, 1, &[]);
+    write::record(&mut short, OP_MESSAGE, |b| b.extend_from_slice(&[0; 21]));
+    let bytes = hand_made(|b| chunk_record(b, short.len() as u64, 0, "", &short));
+    let (n, end) = read_all(&bytes);
+    let e = end.expect_err("short").to_string();
+    assert!(
+        n == 1 && e.contains("its record at offset 31: a Message record of 21"),
+        "{e}"
+    );
+    // A record inside a chunk claiming more than the chunk has.
+    let mut cut = Vec::new();
+    message_record(&mut cut, 1, &[]);
+    cut.push(OP_MESSAGE);
+    cut.extend_from_slice(&(1u64 << 62).to_le_bytes());
+    let bytes = hand_made(|b| chunk_record(b, cut.len() as u64, 0, "", &cut));
+    let e = read_all(&bytes).1.expect_err("cut").to_string();
+    assert!(
+        e.contains("its record at offset 31: the file is cut inside a record"),
+        "{e}"
+    );
+    // A Channel record without a UTF-8 topic.
+    let bytes = hand_made(|b| {
+        write::record(b, OP_CHANNEL, |b| {
+            b.extend_from_slice(&[2, 0, 0, 0, 2, 0, 0, 0, 0xFF, 0xFE]);
+        })
+    });
+    let e = read_all(&bytes).1.expect_err("bad channel").to_string();
+    assert!(
+        e.contains("a Channel record of 10 bytes without its id and a UTF-8 topic"),
+        "{e}"
+    );
+    // The file cut inside a Message record outside chunks: a crash, not an error.
+    let mut bytes = hand_made(|b| message_record(b, 1, &[0; 100]));
+    let at = bytes
+        .iter()
+        .rposition(|b| *b == OP_MESSAGE)
+        .expect("message");
+    bytes.truncate(at + 50);
+    let (n, end) = read_all(&bytes);
+    assert!(
+        n == 0
+            && end
+                .expect("cut")
+                .expect("says")
+                .contains("cut inside a record")
+    );
+}
+
+/// The reader never reads the summary section: an index pointing outside the file (or
+/// anywhere) changes nothing, and the messages are those of the data section.
+#[test]
+fn indexes_pointing_outside_the_file_are_never_followed() {
+    let good = ten_chunks_of_ten();
+    let mut bad = good.clone();
+    // The Footer's summary start and summary offset start, then every Chunk Index's chunk
+    // offset: u64::MAX.
+    let footer = bad.len() - 8 - 29;
+    assert_eq!(bad[footer], OP_FOOTER);
+    bad[footer + 9..footer + 25].fill(0xFF);
+    let mut at = 8;
+    let mut indexes = 0;
+    while let Ok(Some((op, _, next))) = next_record(&bad, at) {
+        if op == OP_CHUNK_INDEX {
+            bad[at + 9 + 16..at + 9 + 24].fill(0xFF);
+            indexes += 1;
+        }
+        at = next;
+    }
+    assert_eq!(indexes, 10);
+    assert_eq!(read_all(&bad), read_all(&good));
+    assert_eq!(read_all(&good), (100, Ok(None)));
+}
+
+/// Many tiny chunks (one message each, 50,000 of them): every message in order, the buffers
+/// recycled (no growth per chunk).
+#[test]
+fn many_tiny_chunks_read_in_order() {
+    let n = 50_000u64;
+    let bytes = hand_made(|b| {
+        for t in 0..n {
+            let mut r = Vec::new();
+            message_record(&mut r, t, &t.to_le_bytes());
+            chunk_record(b, r.len() as u64, crc32fast::hash(&r), "", &r);
+        }
+    });
+    let mut times = Vec::new();
+    let end = read_messages(&bytes, |e| {
+        if let Event::Message(m) = e {
+            times.push(m.log_time_ns);
+        }
+    });
+    assert_eq!(end, Ok(None));
+    assert_eq!(times, (0..n).collect::<Vec<_>>());
 }
