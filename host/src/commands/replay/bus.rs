@@ -25,6 +25,9 @@ pub(super) fn rerun(
     compare: &mut Compare<'_>,
 ) -> Result<(), HostError> {
     let wait = crate::cli::value::ms(args.wait_ms);
+    if args.realtime {
+        realtime_schedule(ticks).map_err(|why| super::bad_log(&args.log, why))?;
+    }
     summary.params_source = format!("the firmware on {iface}");
     let mut bus = CanBus::open(iface)?;
     if args.realtime {
@@ -34,7 +37,31 @@ pub(super) fn rerun(
     }
 }
 
-/// Original timing: inbound frames at their absolute deadlines; what comes back is collected
+/// Longest wait between two ticks a real-time replay plays, µs: a log whose clock jumps further
+/// (a broken or hostile timestamp: a jump of years would hold the replay for years) is refused
+/// before anything is sent.
+pub(super) const MAX_REALTIME_GAP_US: u64 = 60_000_000;
+
+/// Whether `ticks` (in time order) can be played at their logged timing: no gap between two
+/// ticks longer than [`MAX_REALTIME_GAP_US`] (the first tick is played at once, whatever its
+/// time).
+pub(super) fn realtime_schedule(ticks: &Ticks) -> Result<(), String> {
+    let times = || ticks.iter().map(|(t, _, _)| t);
+    match times()
+        .zip(times().skip(1))
+        .find(|(a, b)| b.saturating_sub(*a) > MAX_REALTIME_GAP_US)
+    {
+        Some((a, b)) => Err(format!(
+            "the log's clock jumps from {:.6} s to {:.6} s: --realtime waits at most {} s between two ticks",
+            a as f64 * 1e-6,
+            b as f64 * 1e-6,
+            MAX_REALTIME_GAP_US / 1_000_000
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Original timing: inbound frames at their deadlines (relative to the first tick); what comes back is collected
 /// as a stream and compared in order with the logged outbound stream (a reply may cross a
 /// tick boundary on the wall clock).
 fn realtime(
@@ -59,12 +86,14 @@ fn realtime(
     let (played, _notes) =
         crate::realtime::runner::run(options, &stop, |ctx| -> Result<(), HostError> {
             let t0 = Instant::now() + Duration::from_millis(5);
+            let first_us = ticks.spans.first().map_or(0, |t| t.t_us);
             for (k, (t_us, inbound, _)) in ticks.iter().enumerate() {
                 if ctx.stop_requested() {
                     break;
                 }
-                collect(bus, corner, t0 + Duration::from_micros(t_us), &mut got)?;
-                wait_until(t0 + Duration::from_micros(t_us));
+                let deadline = t0 + Duration::from_micros(t_us - first_us);
+                collect(bus, corner, deadline, &mut got)?;
+                wait_until(deadline);
                 // Real time: the firmware keeps its own clock, as on a bench; a
                 // lockstep log's clock frames are not played.
                 for f in inbound
@@ -81,7 +110,7 @@ fn realtime(
                 }
             }
             let end = t0
-                + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us))
+                + Duration::from_micros(ticks.spans.last().map_or(0, |t| t.t_us) - first_us)
                 + Duration::from_millis(100);
             collect(bus, corner, end, &mut got)
         })?;

@@ -7,6 +7,12 @@
 //! relative to the first frame). Frames are grouped by tick; each tick is one `Firmware::step`.
 //! A candump log has no direction: frames are sorted by kind (PHASE_*, HOST_CONTROL,
 //! STAGE_STATUS in; LOAD_COMMAND, FW_STATUS out) for the log's corner, others are ignored.
+//!
+//! A log is someone else's file: it is read through the bounded readers of `recd_log` (see
+//! `mcap_stream::read` and `candump`), the frames held are bounded ([`MAX_HELD_FRAMES`],
+//! [`MAX_HELD_TICKS`]), the parameters message is at most [`MAX_PARAMS_BYTES`], and a file that
+//! is malformed (not one that is only cut short) is bad input, exit 2 with the reason. `--log`
+//! never names the log being replayed (the same file by any path or link).
 
 mod bus;
 mod report;
@@ -58,7 +64,14 @@ pub struct LogContents {
     pub keep_ticks: bool,
     /// `/run/params` came after a frame.
     pub params_after_frames: bool,
+    /// The first message that is not what its channel carries (a frame that is not a CAN frame,
+    /// parameters too long or not JSON): the log is refused.
+    pub malformed: Option<String>,
 }
+
+/// Longest `/run/params` message read (a `recd` log's is a few kB): parsed JSON takes several
+/// times its text, so a hostile one cannot take more than a few MB.
+pub const MAX_PARAMS_BYTES: usize = 1 << 20;
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
@@ -77,32 +90,53 @@ fn direction(frame: &Frame, corner: Corner) -> Option<Dir> {
     }
 }
 
-/// Reads a candump log for `corner` (None: from the first LOAD_COMMAND identifier, else 0).
+/// Reads a candump log for `corner` (None: from the first LOAD_COMMAND identifier, else 0), a
+/// line at a time: the corner in a first pass (to the first LOAD_COMMAND), the frames in a
+/// second, so only the frames of the corner are held (at most [`MAX_HELD_FRAMES`]).
 pub fn read_candump(
     path: &Path,
-    text: &str,
     corner: Option<Corner>,
 ) -> Result<(LogContents, Corner), HostError> {
-    let raw = crate::log::candump::read(path, text)?;
-    let corner = corner.unwrap_or_else(|| {
-        raw.iter()
-            .find_map(|(_, f)| {
-                (0x100..=0x103)
-                    .contains(&f.id.raw())
-                    .then(|| Corner::new((f.id.raw() - 0x100) as u8))
-                    .flatten()
-            })
-            .unwrap_or_default()
-    });
-    let t0 = raw.first().map_or(0, |(t, _)| *t);
-    let messages = raw.len() as u64;
+    let open = || -> Result<_, HostError> {
+        let file = std::fs::File::open(path).map_err(|source| HostError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(crate::log::candump::Reader::new(
+            path,
+            std::io::BufReader::with_capacity(64 << 10, file),
+        ))
+    };
+    let corner = match corner {
+        Some(c) => c,
+        None => {
+            let mut found = None;
+            for line in open()? {
+                let (_, f) = line?;
+                if (0x100..=0x103).contains(&f.id.raw()) {
+                    found = Corner::new((f.id.raw() - 0x100) as u8);
+                    break;
+                }
+            }
+            found.unwrap_or_default()
+        }
+    };
+    let mut lines = open()?;
+    let mut t0 = None;
+    let mut messages = 0u64;
     let mut ticks = Ticks::default();
     let mut last = 0;
-    for (t, frame) in raw {
+    for line in lines.by_ref() {
+        let (t, frame) = line?;
+        messages += 1;
+        let t0 = *t0.get_or_insert(t);
         if let Some(dir) = direction(&frame, corner) {
             last = t.saturating_sub(t0);
             ticks.push(last, dir, frame);
         }
+    }
+    if ticks.full() {
+        return Err(too_many_frames(path));
     }
     ticks.finish();
     Ok((
@@ -119,9 +153,22 @@ pub fn read_candump(
             params: None,
             last_publish_ns: None,
             last_log_time_us: last,
+            malformed: None,
         },
         corner,
     ))
+}
+
+/// A log whose frames would go past what a whole-file read holds.
+fn too_many_frames(path: &Path) -> HostError {
+    bad_log(path, held_limit())
+}
+
+/// Why a log is refused for [`MAX_HELD_FRAMES`] or [`MAX_HELD_TICKS`].
+fn held_limit() -> String {
+    format!(
+        "more than {MAX_HELD_FRAMES} frames or {MAX_HELD_TICKS} ticks to hold: a replay that reads the log whole (--bus, --m4, a candump log, ticks out of time order, parameters after the first frame) or a single tick holds at most that many"
+    )
 }
 
 /// What a channel of a log carries, for the replay.
@@ -199,6 +246,7 @@ fn empty_mcap_contents(keep_ticks: bool) -> LogContents {
         frames_out: 0,
         keep_ticks,
         params_after_frames: false,
+        malformed: None,
     }
 }
 
@@ -213,15 +261,30 @@ impl LogContents {
         self.last_log_time_us = self.last_log_time_us.max(t_us);
         match usage {
             ChannelUse::Frames(dir) => {
-                if let Some(frame) = ros1::parse_can_frame(data) {
-                    match dir {
-                        Dir::HostToFirmware => self.frames_in += 1,
-                        Dir::FirmwareToHost => self.frames_out += 1,
-                    }
-                    if self.keep_ticks {
-                        self.ticks.push(t_us, dir, frame);
-                    }
+                let Some(frame) = ros1::parse_can_frame(data) else {
+                    self.malformed.get_or_insert_with(|| {
+                        format!(
+                            "a frame message at log time {log_time_ns} ns is not a CAN frame (11 bytes: an 11-bit identifier, a DLC of 0-8, 8 data bytes)"
+                        )
+                    });
+                    return;
+                };
+                match dir {
+                    Dir::HostToFirmware => self.frames_in += 1,
+                    Dir::FirmwareToHost => self.frames_out += 1,
                 }
+                if self.keep_ticks {
+                    self.ticks.push(t_us, dir, frame);
+                }
+            }
+            ChannelUse::Params if data.len() > MAX_PARAMS_BYTES => {
+                self.malformed.get_or_insert_with(|| {
+                    format!(
+                        "the {} message at log time {log_time_ns} ns is {} bytes, more than the {MAX_PARAMS_BYTES} read",
+                        topics::RUN_PARAMS.name,
+                        data.len()
+                    )
+                });
             }
             ChannelUse::Params => {
                 self.params_after_frames |= self.frames_in + self.frames_out > 0;
@@ -235,15 +298,26 @@ impl LogContents {
 /// Why an MCAP log could not be read.
 #[derive(Debug)]
 pub enum ReadFailure {
-    /// The file could not be read.
+    /// The file could not be opened.
     Io(std::io::Error),
-    /// Not MCAP, or unreadable.
+    /// Not MCAP, malformed, an unsupported compression, or more than a whole-file read holds:
+    /// why.
     Bad(String),
 }
 
-/// Reads an MCAP log, stopping (and saying why) at a truncated end. zstd and uncompressed
-/// chunks (what `recd` writes) go through the streaming reader of [`crate::log::mcap_stream`]
-/// (the file is never held whole); any other file through the `mcap` crate.
+/// Why the MCAP reader refused a file, for the message.
+fn refused(e: &crate::log::mcap_stream::McapReadError) -> String {
+    use crate::log::mcap_stream::McapReadError;
+    match e {
+        McapReadError::NotMcap => format!("not a readable MCAP file: {e}"),
+        McapReadError::Malformed(_) => format!("malformed MCAP: {e}"),
+        McapReadError::Unsupported(_) | McapReadError::Io(_) => e.to_string(),
+    }
+}
+
+/// Reads an MCAP log, stopping (and saying why) at a truncated end, through the streaming
+/// reader of [`crate::log::mcap_stream`] (the file is never held whole; zstd and uncompressed
+/// chunks, what `recd` writes: another compression is refused, naming it).
 ///
 /// `frames_only`: leave the chunks of bulk channels (the plant state) undecoded where the log's
 /// layout allows, and keep the frames grouped by tick (what `--verify` and `--bus` need is the
@@ -260,7 +334,7 @@ pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFail
                 ChannelUse::Frames(_) | ChannelUse::Params
             )
     };
-    let fast = crate::log::mcap_stream::read_messages_from(src, skip, |e| match e {
+    let end = crate::log::mcap_stream::read_messages_from(src, skip, |e| match e {
         Event::Channel { id, topic } => {
             let id = usize::from(id);
             if uses.len() <= id {
@@ -269,80 +343,85 @@ pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFail
             uses[id] = channel_use(topic);
         }
         Event::Message(m) => {
+            if out.malformed.is_some() {
+                return;
+            }
             let usage = uses
                 .get(usize::from(m.channel_id))
                 .copied()
                 .unwrap_or(ChannelUse::Other);
             out.take_message(usage, m.log_time_ns, m.publish_time_ns, m.data);
         }
-    });
-    match fast {
-        Ok(end) => {
-            out.truncated = end.truncated;
-            out.chunks_skipped = end.chunks_skipped;
-            out.ticks.finish();
-            Ok(out)
-        }
-        Err(crate::log::mcap_stream::McapReadError::Unsupported(_)) => {
-            let bytes = std::fs::read(path).map_err(ReadFailure::Io)?;
-            read_mcap_with_crate(&bytes, frames_only).map_err(ReadFailure::Bad)
-        }
-        Err(e) => Err(ReadFailure::Bad(format!("not a readable MCAP file: {e}"))),
+    })
+    .map_err(|e| ReadFailure::Bad(refused(&e)))?;
+    if let Some(why) = out.malformed.take() {
+        return Err(ReadFailure::Bad(format!("malformed log: {why}")));
     }
-}
-
-/// [`read_mcap`] through the `mcap` crate (any compression it supports).
-fn read_mcap_with_crate(bytes: &[u8], keep_ticks: bool) -> Result<LogContents, String> {
-    let stream =
-        mcap::MessageStream::new(bytes).map_err(|e| format!("not a readable MCAP file: {e}"))?;
-    let mut out = empty_mcap_contents(keep_ticks);
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            Err(e) => {
-                out.truncated = Some(e.to_string());
-                break;
-            }
-        };
-        out.take_message(
-            channel_use(&m.channel.topic),
-            m.log_time,
-            m.publish_time,
-            &m.data,
-        );
+    if out.ticks.full() {
+        return Err(ReadFailure::Bad(held_limit()));
     }
+    out.truncated = end.truncated;
+    out.chunks_skipped = end.chunks_skipped;
     out.ticks.finish();
     Ok(out)
 }
 
+/// Most frames a [`Ticks`] holds: a replay that reads the log whole (`--bus`, `--m4`, a
+/// candump log, an MCAP log with ticks out of time order or parameters after its first frame)
+/// holds every frame, 12 bytes each. A 600 s NEDC closed loop logs 2.5 million frames in
+/// 600,000 ticks, so 8,000,000 is about 1,900 s (the whole NEDC is 1,180 s). A streamed
+/// `--verify` holds a few thousand ticks at a time: there this bounds only a single hostile
+/// tick. At both limits, out of time order (sorted: the frames twice), a replay peaks at 365 MB
+/// (`host/tests/hostile_logs.rs`).
+pub const MAX_HELD_FRAMES: usize = 8_000_000;
+
+/// Most ticks a [`Ticks`] holds (24 bytes each): 2,000,000 is 2,000 s at 1 kHz.
+pub const MAX_HELD_TICKS: usize = 2_000_000;
+
 /// A log's frames grouped by tick time, in time order: three vectors for the whole log, no
-/// allocation per tick.
+/// allocation per tick. Holds at most [`MAX_HELD_FRAMES`] frames in [`MAX_HELD_TICKS`] ticks:
+/// what would go past is refused and [`Ticks::full`] says so (the caller refuses the log).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Ticks {
     spans: Vec<TickSpan>,
     inbound: Vec<Frame>,
     outbound: Vec<Frame>,
     unsorted: bool,
+    full: bool,
 }
 
+/// One tick: its time and where its frames are (u32 offsets: the limits keep them small).
 #[derive(Debug, Clone, PartialEq)]
 struct TickSpan {
     t_us: u64,
-    inbound: std::ops::Range<usize>,
-    outbound: std::ops::Range<usize>,
+    inbound: std::ops::Range<u32>,
+    outbound: std::ops::Range<u32>,
+}
+
+fn range(r: &std::ops::Range<u32>) -> std::ops::Range<usize> {
+    r.start as usize..r.end as usize
 }
 
 impl Ticks {
     /// Adds a frame read at tick `t_us` (frames of one tick arrive together in a log written by
-    /// `recd`; anything else is sorted by [`Ticks::finish`]).
+    /// `recd`; anything else is sorted by [`Ticks::finish`]). Past the limits the frame is
+    /// dropped and the ticks marked [`Ticks::full`].
     pub fn push(&mut self, t_us: u64, dir: Dir, frame: Frame) {
+        if self.inbound.len() + self.outbound.len() >= MAX_HELD_FRAMES {
+            self.full = true;
+            return;
+        }
         match self.spans.last() {
             Some(last) if last.t_us == t_us => {}
             last => {
+                if self.spans.len() >= MAX_HELD_TICKS {
+                    self.full = true;
+                    return;
+                }
                 if last.is_some_and(|l| l.t_us > t_us) {
                     self.unsorted = true;
                 }
-                let (i, o) = (self.inbound.len(), self.outbound.len());
+                let (i, o) = (self.inbound.len() as u32, self.outbound.len() as u32);
                 self.spans.push(TickSpan {
                     t_us,
                     inbound: i..i,
@@ -356,31 +435,58 @@ impl Ticks {
         match dir {
             Dir::HostToFirmware => {
                 self.inbound.push(frame);
-                span.inbound.end = self.inbound.len();
+                span.inbound.end = self.inbound.len() as u32;
             }
             Dir::FirmwareToHost => {
                 self.outbound.push(frame);
-                span.outbound.end = self.outbound.len();
+                span.outbound.end = self.outbound.len() as u32;
             }
         }
     }
 
+    /// Whether frames were refused for the limits ([`MAX_HELD_FRAMES`], [`MAX_HELD_TICKS`]).
+    pub fn full(&self) -> bool {
+        self.full
+    }
+
     /// Puts out-of-order ticks in time order (a stable sort: the frames of a tick keep their
-    /// order) and merges ticks that share a time.
+    /// order) and merges ticks that share a time. The spans are sorted in place and the frames
+    /// copied once into vectors of their exact size: at most the frames twice, never a copy of
+    /// every frame with its time.
     pub fn finish(&mut self) {
         if !self.unsorted {
             return;
         }
-        let mut all: Vec<(u64, Dir, Frame)> = Vec::new();
-        for (t, i, o) in self.iter() {
-            all.extend(i.iter().map(|f| (t, Dir::HostToFirmware, *f)));
-            all.extend(o.iter().map(|f| (t, Dir::FirmwareToHost, *f)));
+        self.spans.sort_by_key(|s| s.t_us);
+        let mut inbound = Vec::with_capacity(self.inbound.len());
+        let mut outbound = Vec::with_capacity(self.outbound.len());
+        // Spans are rewritten in place: the one written (w) is never after the one read (k).
+        let mut w = 0;
+        for k in 0..self.spans.len() {
+            let (t_us, i, o) = {
+                let s = &self.spans[k];
+                (s.t_us, range(&s.inbound), range(&s.outbound))
+            };
+            let (i0, o0) = (inbound.len() as u32, outbound.len() as u32);
+            inbound.extend_from_slice(&self.inbound[i]);
+            outbound.extend_from_slice(&self.outbound[o]);
+            let (i1, o1) = (inbound.len() as u32, outbound.len() as u32);
+            if w > 0 && self.spans[w - 1].t_us == t_us {
+                self.spans[w - 1].inbound.end = i1;
+                self.spans[w - 1].outbound.end = o1;
+            } else {
+                self.spans[w] = TickSpan {
+                    t_us,
+                    inbound: i0..i1,
+                    outbound: o0..o1,
+                };
+                w += 1;
+            }
         }
-        all.sort_by_key(|(t, _, _)| *t);
-        *self = Ticks::default();
-        for (t, d, f) in all {
-            self.push(t, d, f);
-        }
+        self.spans.truncate(w);
+        self.inbound = inbound;
+        self.outbound = outbound;
+        self.unsorted = false;
     }
 
     /// Moves every tick but the last (which may still be filling) out into a batch: `fresh` (a
@@ -388,20 +494,18 @@ impl Ticks {
     fn split_last(&mut self, mut fresh: Ticks) -> Ticks {
         fresh.clear();
         if let Some(last) = self.spans.pop() {
+            let (i, o) = (range(&last.inbound), range(&last.outbound));
             fresh.spans.push(TickSpan {
                 t_us: last.t_us,
-                inbound: 0..last.inbound.len(),
-                outbound: 0..last.outbound.len(),
+                inbound: 0..i.len() as u32,
+                outbound: 0..o.len() as u32,
             });
-            fresh
-                .inbound
-                .extend_from_slice(&self.inbound[last.inbound.clone()]);
-            fresh
-                .outbound
-                .extend_from_slice(&self.outbound[last.outbound.clone()]);
-            self.inbound.truncate(last.inbound.start);
-            self.outbound.truncate(last.outbound.start);
+            fresh.inbound.extend_from_slice(&self.inbound[i.clone()]);
+            fresh.outbound.extend_from_slice(&self.outbound[o.clone()]);
+            self.inbound.truncate(i.start);
+            self.outbound.truncate(o.start);
         }
+        fresh.full = self.full;
         std::mem::replace(self, fresh)
     }
 
@@ -409,25 +513,33 @@ impl Ticks {
     /// joins it; an earlier one marks the ticks unsorted.
     fn append(&mut self, other: &Ticks) {
         self.unsorted |= other.unsorted;
-        for s in &other.spans {
-            let (i, o) = (self.inbound.len(), self.outbound.len());
-            self.inbound
-                .extend_from_slice(&other.inbound[s.inbound.clone()]);
-            self.outbound
-                .extend_from_slice(&other.outbound[s.outbound.clone()]);
+        self.full |= other.full;
+        for (t_us, inbound, outbound) in other.iter() {
+            let joins = self.spans.last().is_some_and(|l| l.t_us == t_us);
+            if self.inbound.len() + self.outbound.len() + inbound.len() + outbound.len()
+                > MAX_HELD_FRAMES
+                || (!joins && self.spans.len() >= MAX_HELD_TICKS)
+            {
+                self.full = true;
+                return;
+            }
+            let (i, o) = (self.inbound.len() as u32, self.outbound.len() as u32);
+            self.inbound.extend_from_slice(inbound);
+            self.outbound.extend_from_slice(outbound);
+            let (i1, o1) = (self.inbound.len() as u32, self.outbound.len() as u32);
             match self.spans.last_mut() {
-                Some(last) if last.t_us == s.t_us => {
-                    last.inbound.end = self.inbound.len();
-                    last.outbound.end = self.outbound.len();
+                Some(last) if joins => {
+                    last.inbound.end = i1;
+                    last.outbound.end = o1;
                 }
                 last => {
-                    if last.is_some_and(|l| l.t_us > s.t_us) {
+                    if last.is_some_and(|l| l.t_us > t_us) {
                         self.unsorted = true;
                     }
                     self.spans.push(TickSpan {
-                        t_us: s.t_us,
-                        inbound: i..self.inbound.len(),
-                        outbound: o..self.outbound.len(),
+                        t_us,
+                        inbound: i..i1,
+                        outbound: o..o1,
                     });
                 }
             }
@@ -440,6 +552,7 @@ impl Ticks {
         self.inbound.clear();
         self.outbound.clear();
         self.unsorted = false;
+        self.full = false;
     }
 
     /// The time of the first and of the last tick, µs.
@@ -450,9 +563,19 @@ impl Ticks {
     /// A truncated log ends mid-tick: its last tick is left out of a comparison.
     fn drop_last(&mut self) {
         if let Some(s) = self.spans.pop() {
-            self.inbound.truncate(s.inbound.start);
-            self.outbound.truncate(s.outbound.start);
+            self.inbound.truncate(s.inbound.start as usize);
+            self.outbound.truncate(s.outbound.start as usize);
         }
+    }
+
+    /// Ticks held.
+    pub fn len(&self) -> usize {
+        self.spans.len()
+    }
+
+    /// Whether no tick is held.
+    pub fn is_empty(&self) -> bool {
+        self.spans.is_empty()
     }
 
     /// Frames into the firmware.
@@ -470,8 +593,8 @@ impl Ticks {
         self.spans.iter().map(|s| {
             (
                 s.t_us,
-                &self.inbound[s.inbound.clone()],
-                &self.outbound[s.outbound.clone()],
+                &self.inbound[range(&s.inbound)],
+                &self.outbound[range(&s.outbound)],
             )
         })
     }
@@ -535,6 +658,7 @@ pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
 /// `--bus` always does (the tests compare the two).
 pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, HostError> {
     let started = Instant::now();
+    refuse_to_overwrite(args)?;
     let is_mcap = {
         let _read = tracing::info_span!("replay phase", phase = "sniff").entered();
         sniff(&args.log)?
@@ -566,6 +690,30 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
     let verdict = rerun_ticks(args, &ticks, &params, corner, &mut summary, &mut log)?;
     verdict.write_into(&mut summary);
     finish(summary, log, started)
+}
+
+/// `--log` naming the log being replayed, by any path (`./x.mcap`, a symbolic or hard link):
+/// refused before anything is opened for writing, as the re-run's log would truncate it.
+fn refuse_to_overwrite(args: &ReplayArgs) -> Result<(), HostError> {
+    use std::os::unix::fs::MetadataExt;
+    let Some(out) = &args.out_log else {
+        return Ok(());
+    };
+    // A `--log` that does not exist yet is not the input, which does.
+    let (Ok(input), Ok(output)) = (std::fs::metadata(&args.log), std::fs::metadata(out)) else {
+        return Ok(());
+    };
+    if (input.dev(), input.ino()) == (output.dev(), output.ino()) {
+        return Err(HostError::BadValue {
+            option: "--log",
+            why: format!(
+                "{} is the log being replayed ({}): the re-run's log would overwrite it",
+                out.display(),
+                args.log.display()
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// Whether the log is MCAP (by its magic); an empty file, or one named `.mcap` without the
@@ -619,10 +767,7 @@ fn read_log(
         let corner = mcap_corner(args.corner, c.params.as_ref());
         Ok((c, corner))
     } else {
-        let bytes = std::fs::read(&args.log).map_err(io)?;
-        let text = String::from_utf8(bytes)
-            .map_err(|_| bad_log(&args.log, "neither MCAP nor candump text".into()))?;
-        let (c, corner) = read_candump(&args.log, &text, args.corner)?;
+        let (c, corner) = read_candump(&args.log, args.corner)?;
         Ok((c, args.corner.unwrap_or(corner)))
     }
 }

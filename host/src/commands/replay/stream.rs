@@ -79,8 +79,9 @@ fn rerun_batches(
 impl Pass<'_> {
     /// The reader reached the end of the file (or of what a crash left of it): the last ticks
     /// go to the re-run, which starts now if no frame started it (a log without frames still
-    /// gets its empty re-run); a file this reader does not support is handed to the whole-file
-    /// path.
+    /// gets its empty re-run). A file the reader refuses (malformed, an unsupported
+    /// compression), a message that is not what its channel carries, or a tick past the limits
+    /// fails the replay, whatever was verified before it.
     fn end_of_file(
         &mut self,
         end: Result<crate::log::mcap_stream::ReadEnd, crate::log::mcap_stream::McapReadError>,
@@ -90,13 +91,17 @@ impl Pass<'_> {
                 self.contents.truncated = end.truncated;
                 self.contents.chunks_skipped = end.chunks_skipped;
             }
-            Err(crate::log::mcap_stream::McapReadError::Unsupported(_)) => self.give_up = true,
             Err(e) => {
-                self.error = Some(bad_log(
-                    &self.args.log,
-                    format!("not a readable MCAP file: {e}"),
-                ))
+                self.error
+                    .get_or_insert(bad_log(&self.args.log, refused(&e)));
             }
+        }
+        if let Some(why) = self.contents.malformed.take() {
+            self.error
+                .get_or_insert(bad_log(&self.args.log, format!("malformed log: {why}")));
+        }
+        if self.contents.ticks.full() {
+            self.error.get_or_insert(too_many_frames(&self.args.log));
         }
         if !self.give_up && self.error.is_none() {
             self.start();
@@ -113,8 +118,12 @@ impl Pass<'_> {
     }
 
     /// A chunk a decompression thread read: the same as its messages one by one.
-    fn on_digest(&mut self, c: LogContents) {
-        if self.give_up || self.error.is_some() {
+    fn on_digest(&mut self, mut c: LogContents) {
+        if self.give_up || self.error.is_some() || self.contents.malformed.is_some() {
+            return;
+        }
+        if let Some(why) = c.malformed.take() {
+            self.contents.malformed = Some(why);
             return;
         }
         if c.params.is_some() {
@@ -147,7 +156,7 @@ impl Pass<'_> {
     }
 
     fn on_event(&mut self, e: Event<'_>) {
-        if self.give_up || self.error.is_some() {
+        if self.give_up || self.error.is_some() || self.contents.malformed.is_some() {
             return;
         }
         match e {
@@ -254,8 +263,7 @@ impl Pass<'_> {
 ///
 /// The configuration is fixed at the log's first frame (a log `recd` writes carries
 /// `/run/params` before it). `Ok(None)` where one pass cannot do and the caller reads the log
-/// whole: ticks out of time order, `/run/params` after a frame, or a chunk compression the
-/// fast reader does not do.
+/// whole: ticks out of time order, or `/run/params` after a frame.
 pub(super) fn verify_streaming(
     args: &ReplayArgs,
     arg_corner: Option<Corner>,

@@ -61,6 +61,13 @@ impl std::fmt::Display for ReportSummary {
 pub fn command(args: &ReportArgs) -> Result<String, HostError> {
     let started = std::time::Instant::now();
     let inputs = runs::gather(&args.inputs)?;
+    runs::refuse_to_overwrite(&inputs, &args.out)?;
+    // The logs first: a bad one is refused before the figures take their seconds.
+    let run_figures: Vec<figures::Figure> = inputs
+        .logs
+        .iter()
+        .map(|p| runs::time_series(p))
+        .collect::<Result<_, _>>()?;
     let params = crate::params::RunParams::default();
     let mut paper = vec![
         figures::force_velocity(&params),
@@ -83,11 +90,6 @@ pub fn command(args: &ReportArgs) -> Result<String, HostError> {
     paper.push(figures::comfort_and_road_holding(&ride, &source));
     paper.push(figures::piston_speed(&ride));
     paper.push(figures::body_transfer_function(&params));
-    let run_figures: Vec<figures::Figure> = inputs
-        .logs
-        .iter()
-        .map(|p| runs::time_series(p))
-        .collect::<Result<_, _>>()?;
     let stem = args
         .out
         .file_stem()

@@ -1,9 +1,15 @@
 //! The report's inputs: plan folders (their `results.json`) and MCAP logs, read back into
 //! verdict rows and time series.
+//!
+//! A log may come from anywhere: it is streamed through `recd_log`'s bounded reader (never held
+//! whole), and what is kept of it is bounded whatever its length: at most 2 × [`MAX_POINTS`]
+//! plant ticks (decimated as they come), [`MAX_STATE_CHANGES`] changes of the firmware state,
+//! a summary of at most [`MAX_SUMMARY_BYTES`]. A malformed log is bad input (exit 2, the reason
+//! named); a log cut short (a crash) is plotted as far as it goes.
 
 use super::figures::{Chart, Figure, Series, Style};
 use crate::error::HostError;
-use crate::log::mcap_stream::{read_messages, Event};
+use crate::log::mcap_stream::{read_messages_from, Event};
 use crate::log::topics as table;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -77,6 +83,33 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
         }
     }
     Ok(out)
+}
+
+/// `--out` naming one of the inputs (a log, a plan's `results.json`, a sweep table), by any path
+/// or link: refused before anything is read, as the page would replace it.
+pub fn refuse_to_overwrite(inputs: &Inputs, out: &Path) -> Result<(), HostError> {
+    use std::os::unix::fs::MetadataExt;
+    let Ok(page) = std::fs::metadata(out) else {
+        return Ok(());
+    };
+    let results: Vec<PathBuf> = inputs
+        .plans
+        .iter()
+        .map(|p| p.dir.join("results.json"))
+        .collect();
+    for input in inputs.logs.iter().chain(&results).chain(&inputs.sweep) {
+        if std::fs::metadata(input).is_ok_and(|m| (m.dev(), m.ino()) == (page.dev(), page.ino())) {
+            return Err(HostError::BadValue {
+                option: "--out",
+                why: format!(
+                    "{} is an input of the report ({}): the page would replace it",
+                    out.display(),
+                    input.display()
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 fn verdicts(path: &Path) -> Result<PlanVerdicts, HostError> {
@@ -173,47 +206,183 @@ fn f32_at(data: &[u8], i: usize) -> f64 {
     })
 }
 
-/// A log's ticks, firmware statuses (t, state, faults) and summary JSON.
-type LogData = (Vec<Tick>, Vec<(f64, f64, u16)>, String);
+/// Longest `/run/summary` message read (a run's is a few kB; its JSON is parsed twice).
+const MAX_SUMMARY_BYTES: usize = 1 << 20;
+
+/// Changes of the firmware state drawn per run (a run has a handful; a hostile log could have
+/// one per status): later ones are counted, not drawn.
+const MAX_STATE_CHANGES: usize = 10_000;
+
+/// What a channel carries, for the report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Carries {
+    Plant,
+    FwStatus,
+    Summary,
+    Other,
+}
+
+/// Plant ticks kept for plotting as they are read: every `stride`-th, the stride doubled (every
+/// other point kept dropped) whenever 2 × [`MAX_POINTS`] are kept, so at most that many are
+/// held however long the log.
+#[derive(Debug)]
+struct Decimated {
+    kept: Vec<Tick>,
+    stride: usize,
+    seen: usize,
+}
+
+impl Default for Decimated {
+    fn default() -> Self {
+        Decimated {
+            kept: Vec::new(),
+            stride: 1,
+            seen: 0,
+        }
+    }
+}
+
+impl Decimated {
+    fn push(&mut self, tick: Tick) {
+        if self.seen.is_multiple_of(self.stride) {
+            self.kept.push(tick);
+            if self.kept.len() == 2 * MAX_POINTS {
+                let mut k = 0;
+                self.kept.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+                self.stride *= 2;
+            }
+        }
+        self.seen += 1;
+    }
+
+    /// At most [`MAX_POINTS`] evenly spaced ticks, the step between them (in ticks), and how
+    /// many ticks the log has.
+    fn finish(self) -> (Vec<Tick>, usize, usize) {
+        let every = self.kept.len().div_ceil(MAX_POINTS).max(1);
+        let points = self.kept.into_iter().step_by(every).collect();
+        (points, self.stride * every, self.seen)
+    }
+}
+
+/// The firmware state as a step line, built status by status: the first status, one point on
+/// each side of every change, the last status (a 100 Hz status stream of a long run, without
+/// its thousands of repeats); and the statuses where a fault is first latched (again after a
+/// reset). At most [`MAX_STATE_CHANGES`] changes and latches are drawn.
+#[derive(Debug, Default)]
+struct StateLine {
+    points: Vec<(f64, f64)>,
+    faults: Vec<(f64, f64)>,
+    /// The last status: (t, state, faults), and whether it is drawn already.
+    last: Option<((f64, f64, u16), bool)>,
+    changes: usize,
+    not_drawn: usize,
+}
+
+impl StateLine {
+    fn push(&mut self, s: (f64, f64, u16)) {
+        let before = self.last.map(|(b, _)| b);
+        let changed = before.is_some_and(|b| b.1 != s.1);
+        let latched = s.2 != 0 && before.map_or(0, |b| b.2) == 0;
+        if changed || latched {
+            self.changes += 1;
+            if self.changes > MAX_STATE_CHANGES {
+                self.not_drawn += 1;
+                self.last = Some((s, false));
+                return;
+            }
+        }
+        if latched {
+            self.faults.push((s.0, s.1));
+        }
+        if let (true, Some(b)) = (changed, before) {
+            self.points.push((s.0, b.1));
+        }
+        let drawn = before.is_none() || changed;
+        if drawn {
+            self.points.push((s.0, s.1));
+        }
+        self.last = Some((s, drawn));
+    }
+
+    fn finish(mut self) -> Self {
+        if let Some((s, false)) = self.last {
+            self.points.push((s.0, s.1));
+            self.last = Some((s, true));
+        }
+        self
+    }
+}
+
+/// A log's plant ticks (decimated), firmware state, summary JSON, and where it was cut, if it
+/// was.
+type LogData = (Decimated, StateLine, String, Option<String>);
 
 fn read_log(path: &Path) -> Result<LogData, HostError> {
-    let bytes = std::fs::read(path).map_err(|source| HostError::Io {
+    let file = std::fs::File::open(path).map_err(|source| HostError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
-    let mut plant: Vec<Tick> = Vec::new();
-    let mut states: Vec<(f64, f64, u16)> = Vec::new();
+    let mut carries: Vec<Carries> = Vec::new();
+    let mut plant = Decimated::default();
+    let mut states = StateLine::default();
     let mut summary = String::new();
-    read_messages(&bytes, |e| match e {
-        Event::Channel { id, topic } => {
-            topics.insert(id, topic.to_string());
-        }
-        Event::Message(m) => {
-            let t = m.log_time_ns as f64 * 1e-9;
-            match topics.get(&m.channel_id).map(String::as_str) {
-                Some(name) if name == table::PLANT.name => plant.push((
-                    t,
-                    f32_at(m.data, 6),
-                    [f32_at(m.data, 10), f32_at(m.data, 11), f32_at(m.data, 12)],
-                    f32_at(m.data, 22),
-                )),
-                Some(name) if name == table::FW_STATUS.name && m.data.len() >= 3 => {
-                    states.push((
+    let mut malformed: Option<String> = None;
+    let src = std::io::BufReader::with_capacity(64 << 10, file);
+    let end = read_messages_from(
+        src,
+        |_| false,
+        |e| match e {
+            Event::Channel { id, topic } => {
+                let id = usize::from(id);
+                if carries.len() <= id {
+                    carries.resize(id + 1, Carries::Other);
+                }
+                carries[id] = match topic {
+                    t if t == table::PLANT.name => Carries::Plant,
+                    t if t == table::FW_STATUS.name => Carries::FwStatus,
+                    t if t == table::RUN_SUMMARY.name => Carries::Summary,
+                    _ => Carries::Other,
+                };
+            }
+            Event::Message(m) => {
+                let t = m.log_time_ns as f64 * 1e-9;
+                match carries.get(usize::from(m.channel_id)) {
+                    Some(Carries::Plant) => plant.push((
+                        t,
+                        f32_at(m.data, 6),
+                        [f32_at(m.data, 10), f32_at(m.data, 11), f32_at(m.data, 12)],
+                        f32_at(m.data, 22),
+                    )),
+                    Some(Carries::FwStatus) if m.data.len() >= 3 => states.push((
                         t,
                         f64::from(m.data[0]),
                         u16::from_le_bytes([m.data[1], m.data[2]]),
-                    ));
+                    )),
+                    Some(Carries::Summary) if m.data.len() > MAX_SUMMARY_BYTES => {
+                        malformed.get_or_insert_with(|| {
+                            format!(
+                                "its {} message is {} bytes, more than the {MAX_SUMMARY_BYTES} read",
+                                table::RUN_SUMMARY.name,
+                                m.data.len()
+                            )
+                        });
+                    }
+                    Some(Carries::Summary) => {
+                        summary = String::from_utf8_lossy(m.data).into_owned()
+                    }
+                    _ => {}
                 }
-                Some(name) if name == table::RUN_SUMMARY.name => {
-                    summary = String::from_utf8_lossy(m.data).into_owned()
-                }
-                _ => {}
             }
-        }
-    })
+        },
+    )
     .map_err(|e| bad(path, &format!("not a readable MCAP log: {e}")))?;
-    Ok((plant, states, summary))
+    if let Some(why) = malformed {
+        return Err(bad(path, &format!("not a readable MCAP log: {why}")));
+    }
+    Ok((plant, states.finish(), summary, end.truncated))
 }
 
 /// The text beside a run's charts: what was plotted, real-time lateness, fail-safe events.
@@ -239,20 +408,14 @@ fn notes(ticks: usize, step: usize, summary: &str) -> String {
     paper
 }
 
-/// The state as a step line: the first status, one point on each side of every change, the
-/// last status (a 100 Hz status stream of a long run, without its thousands of repeats).
+/// The state as a step line (see [`StateLine`]) of a whole list of statuses.
+#[cfg(test)]
 fn steps(states: &[(f64, f64, u16)]) -> Vec<(f64, f64)> {
-    let mut out: Vec<(f64, f64)> = Vec::new();
-    for (i, s) in states.iter().enumerate() {
-        let changed = i > 0 && states[i - 1].1 != s.1;
-        if changed {
-            out.push((s.0, states[i - 1].1));
-        }
-        if i == 0 || changed || i + 1 == states.len() {
-            out.push((s.0, s.1));
-        }
+    let mut line = StateLine::default();
+    for s in states {
+        line.push(*s);
     }
-    out
+    line.finish().points
 }
 
 /// The summary's lateness histogram (`loop_lateness_histogram_us`), when it has bins.
@@ -272,21 +435,32 @@ type Tick = (f64, f64, [f64; 3], f64);
 
 /// A logged run's time series.
 pub fn time_series(path: &Path) -> Result<Figure, HostError> {
-    let (plant, states, summary) = read_log(path)?;
-    let step = plant.len().div_ceil(MAX_POINTS).max(1);
+    let (plant, states, summary, truncated) = read_log(path)?;
+    let (plant, step, ticks) = plant.finish();
     let name = path
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    let mut paper = notes(plant.len(), step, &summary);
-    if plant.is_empty() {
+    let mut paper = notes(ticks, step, &summary);
+    if ticks == 0 {
         paper.insert_str(
             0,
             "No plant state in this log (a bench log holds the bus frames). ",
         );
     }
+    if let Some(cut) = truncated {
+        paper.push_str(&format!(
+            " The log is cut short ({cut}): drawn as far as it goes."
+        ));
+    }
+    if states.not_drawn > 0 {
+        paper.push_str(&format!(
+            " The firmware state changed or latched a fault {} more times than drawn (the first {MAX_STATE_CHANGES} are).",
+            states.not_drawn
+        ));
+    }
     // A bench log holds frames, not the plant: only what a log has is drawn.
-    let mut charts = plant_charts(&plant, step);
-    charts.extend(state_chart(&states));
+    let mut charts = plant_charts(&plant);
+    charts.extend(state_chart(states));
     charts.extend(lateness_chart(&summary));
     Ok(Figure {
         id: format!("run-{}", name.trim_end_matches(".mcap")),
@@ -306,12 +480,11 @@ fn time_chart(title: &str, y: &str, series: Vec<Series>) -> Chart {
     }
 }
 
-/// Piston speed, R_L per phase, harvested power: every `step`-th tick.
-fn plant_charts(plant: &[Tick], step: usize) -> Vec<Chart> {
-    if plant.is_empty() {
+/// Piston speed, R_L per phase, harvested power, at the ticks kept.
+fn plant_charts(kept: &[Tick]) -> Vec<Chart> {
+    if kept.is_empty() {
         return Vec::new();
     }
-    let kept: Vec<&Tick> = plant.iter().step_by(step).collect();
     let series = |name: &str, f: &dyn Fn(&Tick) -> f64| Series {
         name: name.into(),
         points: kept.iter().map(|p| (p.0, f(p))).collect(),
@@ -343,23 +516,18 @@ fn plant_charts(plant: &[Tick], step: usize) -> Vec<Chart> {
 
 /// The firmware state as a step line, faults marked where first latched (and again after a
 /// reset), not at every status after.
-fn state_chart(states: &[(f64, f64, u16)]) -> Option<Chart> {
-    if states.is_empty() {
+fn state_chart(states: StateLine) -> Option<Chart> {
+    if states.points.is_empty() {
         return None;
     }
-    let faults: Vec<(f64, f64)> = states
-        .iter()
-        .zip(std::iter::once(&(0.0, 0.0, 0u16)).chain(states))
-        .filter(|(s, before)| s.2 != 0 && before.2 == 0)
-        .map(|(s, _)| (s.0, s.1))
-        .collect();
+    let StateLine { points, faults, .. } = states;
     Some(time_chart(
         "Firmware state (faults marked)",
         "state",
         vec![
             Series {
                 name: "state".into(),
-                points: steps(states),
+                points,
                 style: Style::Line,
             },
             Series {
