@@ -12,9 +12,9 @@
 //!   at most [`MAX_CHUNK_BYTES`]);
 //! - a few chunks are in flight at a time (the reading thread, [`WORKERS`] decompression threads
 //!   with one item queued on each side), their buffers recycled: the readers' memory does not
-//!   grow with the file or the number of its chunks (`recd replay` peaks at 104 MB on a stream
-//!   of 64 chunks at the limit, 63 MB on a chunk of 8 GiB of zeros, 16 MB on a 600 s log:
-//!   `host/tests/hostile_logs.rs`);
+//!   grow with the file or the number of its chunks (peak RSS of `recd replay`, by GNU time:
+//!   101 MiB on a stream of 64 chunks at the limit, 22 MiB on a chunk hiding 8 GiB of zeros,
+//!   16 MiB on a 600 s log; the files are those of `host/tests/hostile_logs.rs`);
 //! - the summary section and its indexes are never read (a linear reader stops at DataEnd), so
 //!   an index pointing outside the file, or anywhere, cannot mislead it.
 //!

@@ -371,8 +371,8 @@ pub fn read_mcap(path: &Path, frames_only: bool) -> Result<LogContents, ReadFail
 /// holds every frame, 12 bytes each. A 600 s NEDC closed loop logs 2.5 million frames in
 /// 600,000 ticks, so 8,000,000 is about 1,900 s (the whole NEDC is 1,180 s). A streamed
 /// `--verify` holds a few thousand ticks at a time: there this bounds only a single hostile
-/// tick. At both limits, out of time order (sorted: the frames twice), a replay peaks at 365 MB
-/// (`host/tests/hostile_logs.rs`).
+/// tick. Near both limits, out of time order (sorted: the frames twice), `replay --verify`
+/// peaked at 327–365 MB in runs here (`host/tests/hostile_logs.rs`, `most-held.mcap`).
 pub const MAX_HELD_FRAMES: usize = 8_000_000;
 
 /// Most ticks a [`Ticks`] holds (24 bytes each): 2,000,000 is 2,000 s at 1 kHz.
