@@ -279,24 +279,8 @@ pub fn read_digested_from<T: Send>(
             };
             match item {
                 Item::Records(pos, buf) => {
-                    let mut at = 0;
-                    loop {
-                        let why = match next_record(&buf, at) {
-                            Ok(Some((op, body, next))) => {
-                                match dispatch(op, body, &mut |e| on(Piece::Event(e))) {
-                                    Ok(()) => {
-                                        at = next;
-                                        continue;
-                                    }
-                                    Err(why) => why,
-                                }
-                            }
-                            Ok(None) => break,
-                            Err(why) => why,
-                        };
-                        end = Err(McapReadError::Malformed(format!(
-                            "the chunk at byte {pos}: its record at offset {at}: {why}"
-                        )));
+                    if let Err(e) = dispatch_chunk(pos, &buf, &mut |e| on(Piece::Event(e))) {
+                        end = Err(e);
                         break 'items;
                     }
                     let _ = back_tx[w].send(buf);
@@ -331,6 +315,32 @@ pub fn read_digested_from<T: Send>(
     })
 }
 
+/// Every record of a decompressed chunk (at byte `pos` of the file) to `on`; the first
+/// malformed one is an error naming the chunk and the offset.
+fn dispatch_chunk(
+    pos: u64,
+    buf: &[u8],
+    on: &mut impl FnMut(Event<'_>),
+) -> Result<(), McapReadError> {
+    let mut at = 0;
+    loop {
+        let why = match next_record(buf, at) {
+            Ok(Some((op, body, next))) => match dispatch(op, body, on) {
+                Ok(()) => {
+                    at = next;
+                    continue;
+                }
+                Err(why) => why,
+            },
+            Ok(None) => return Ok(()),
+            Err(why) => why,
+        };
+        return Err(McapReadError::Malformed(format!(
+            "the chunk at byte {pos}: its record at offset {at}: {why}"
+        )));
+    }
+}
+
 /// Decompression threads (the parsing thread is the third; two cores here).
 pub(super) const WORKERS: usize = 2;
 
@@ -352,12 +362,7 @@ pub(super) fn read_items<T>(
     let mut w = 0; // the worker that takes the next chunk to decompress
                    // A body buffer this thread can reuse at once (a skipped chunk's).
     let mut spare: Option<Vec<u8>> = None;
-    let mut peek = zstd::stream::raw::Decoder::new().ok().and_then(|mut d| {
-        // The peek decodes 11 bytes: a window above a chunk's limit is refused, not allocated.
-        d.set_parameter(zstd::stream::raw::DParameter::WindowLogMax(24))
-            .ok()
-            .map(|()| d)
-    });
+    let mut peek = peek_decoder();
     let end = loop {
         // Chunk bodies come back from the workers: no allocation, zeroing or page faults per
         // chunk once the first few are in circulation.
@@ -389,14 +394,7 @@ pub(super) fn read_items<T>(
                 continue;
             }
             OP_CHANNEL => {
-                if let (Some(id), Some((topic, _))) = (u16_at(&body, 0), str_at(&body, 4)) {
-                    if id < 64 {
-                        if skip(topic) {
-                            skipped |= 1 << id;
-                        }
-                        classes[usize::from(id)] = classify(topic);
-                    }
-                }
+                note_channel(&body, skip, classify, &mut skipped, &mut classes);
                 Item::Record(pos, op, body)
             }
             OP_MESSAGE => Item::Record(pos, op, body),
@@ -422,6 +420,34 @@ pub(super) fn read_items<T>(
     };
     if order.send(w).is_ok() {
         let _ = to[w].send(end);
+    }
+}
+
+/// The decoder that peeks at a chunk's first bytes: it decodes 11 bytes, and a window above a
+/// chunk's limit is refused, not allocated.
+fn peek_decoder() -> Option<zstd::stream::raw::Decoder<'static>> {
+    zstd::stream::raw::Decoder::new().ok().and_then(|mut d| {
+        d.set_parameter(zstd::stream::raw::DParameter::WindowLogMax(24))
+            .ok()
+            .map(|()| d)
+    })
+}
+
+/// A Channel record: whether the caller skips the channel, and its class (ids under 64).
+fn note_channel(
+    body: &[u8],
+    skip: &dyn Fn(&str) -> bool,
+    classify: &dyn Fn(&str) -> u8,
+    skipped: &mut u64,
+    classes: &mut Classes,
+) {
+    if let (Some(id), Some((topic, _))) = (u16_at(body, 0), str_at(body, 4)) {
+        if id < 64 {
+            if skip(topic) {
+                *skipped |= 1 << id;
+            }
+            classes[usize::from(id)] = classify(topic);
+        }
     }
 }
 
