@@ -261,7 +261,13 @@ fn the_quiet_time_starts_again_with_a_new_simulation() {
     // E2E latched at 1.2 s; then the host goes silent: 50 ms of wall time lose the clock, the
     // simulation ends.
     events.extend(five_corrupted.clone());
-    events.push((BusEvent::Tick { v_mps: 0.3, reset: false }, 500));
+    events.push((
+        BusEvent::Tick {
+            v_mps: 0.3,
+            reset: false,
+        },
+        500,
+    ));
     events.push((BusEvent::Silence { wall_us: 100_000 }, 0));
     // The next simulation's first tick takes in the corrupted frames kept between runs.
     events.push((BusEvent::Restart, 0));
@@ -270,7 +276,10 @@ fn the_quiet_time_starts_again_with_a_new_simulation() {
     let (latches, clears) =
         check_latched_faults(ClockMode::Simulation, &events).expect("the rule holds");
     // Cleared twice: by the new simulation, then by the reset in it.
-    assert!(latches >= 1 && clears >= 2, "{latches} latched, {clears} cleared");
+    assert!(
+        latches >= 1 && clears >= 2,
+        "{latches} latched, {clears} cleared"
+    );
 }
 
 /// The invariant above is not vacuous: over random bus histories, faults are latched and

@@ -2,11 +2,11 @@
 //! parses is, field for field, the `candump -l` line of what it returned (seconds as decimal
 //! digits that give the time without wrapping, the identifier and data as hex), and the writer's
 //! line of it parses back to the same; `read` of the whole text gives the lines' frames in
-//! order, or the first bad line's number.
+//! order, or the first bad line's number (a line over `MAX_LINE_BYTES` is a bad line).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use recd_log::candump::{parse_line, read, write_line};
+use recd_log::candump::{parse_line, read, write_line, MAX_LINE_BYTES};
 use recd_log::LogError;
 use std::path::Path;
 
@@ -54,8 +54,14 @@ fuzz_target!(|bytes: &[u8]| {
     let text = String::from_utf8_lossy(bytes);
     let mut expected = Vec::new();
     let mut first_bad = None;
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
+    // Lines as the reader takes them: split at '\n' only, a line longer than MAX_LINE_BYTES
+    // (a '\r' before the '\n' counted) refused before it is parsed.
+    for (i, raw) in text.split('\n').enumerate() {
+        let line = raw.trim();
+        if raw.len() > MAX_LINE_BYTES {
+            first_bad.get_or_insert(i + 1);
+            continue;
+        }
         if line.is_empty() {
             continue;
         }

@@ -329,7 +329,7 @@ mod tests {
 
     /// Hostile lines are errors naming the field, never a panic: multi-byte characters in any
     /// field (the data field was sliced by bytes), seconds that overflow the µs clock (were
-    /// wrapped), a sign before the seconds, more than eight data bytes.
+    /// wrapped), a sign before the seconds, the identifier or the data, more than eight data bytes.
     #[test]
     fn hostile_lines_are_errors_not_panics() {
         for (line, why) in [
@@ -342,6 +342,9 @@ mod tests {
             ("(1.00000é) vcan0 110#01", "expected six digits"),
             ("(é.000000) vcan0 110#01", "bad seconds"),
             ("(+1.000000) vcan0 110#01", "bad seconds"),
+            // Signs that `from_str_radix` takes (the fuzzer's find, fuzz/artifacts/).
+            ("(1.000000) vcan0 +10#01", "identifier `+10` is not hex"),
+            ("(1.000000) vcan0 110#+0", "data `+0` is not hex"),
             (
                 "(18446744073709.551616) vcan0 110#01",
                 "timestamp `18446744073709.551616` is out of range",
