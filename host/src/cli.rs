@@ -2,6 +2,8 @@
 
 use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
+use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
+use crate::spec::SimSpec;
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
 use std::path::PathBuf;
@@ -9,12 +11,19 @@ use std::path::PathBuf;
 /// clap value parsers for the checks that `FromStr` of a plain number does not make: each says
 /// why a value is refused, and clap's message names the option (exit 2).
 pub mod value {
+    use crate::spec::check;
+
     /// A damper corner 0–3.
     pub fn corner(text: &str) -> Result<firmware::Corner, String> {
-        let n: u8 = text
+        let n: i64 = text
             .parse()
             .map_err(|_| format!("`{text}` is not a corner 0–3"))?;
-        firmware::Corner::new(n).ok_or_else(|| format!("{n} is not a corner 0–3"))
+        check::corner(n)
+    }
+
+    /// `internal` or `external`.
+    pub fn firmware_side(text: &str) -> Result<crate::spec::sim::FirmwareSide, String> {
+        text.parse()
     }
 
     /// A finite number.
@@ -27,12 +36,7 @@ pub mod value {
 
     /// A finite positive number (a timeout, a wait, a frequency).
     pub fn positive(text: &str) -> Result<f64, String> {
-        let v = number(text)?;
-        if v > 0.0 {
-            Ok(v)
-        } else {
-            Err(format!("{v} must be positive"))
-        }
+        check::positive(number(text)?)
     }
 
     /// An ISO 8608 road class A..H.
@@ -43,22 +47,12 @@ pub mod value {
 
     /// A vehicle speed of 0–300 km/h.
     pub fn speed_kmh(text: &str) -> Result<f64, String> {
-        let v = number(text)?;
-        if (0.0..=300.0).contains(&v) {
-            Ok(v)
-        } else {
-            Err(format!("{v} km/h must be between 0 and 300"))
-        }
+        check::speed_kmh(number(text)?)
     }
 
     /// A simulated duration: positive, at most 1e7 s.
     pub fn duration_s(text: &str) -> Result<f64, String> {
-        let v = number(text)?;
-        if v > 0.0 && v <= 1e7 {
-            Ok(v)
-        } else {
-            Err(format!("{v} s must be positive and at most 1e7 s"))
-        }
+        check::duration_s(number(text)?)
     }
 
     /// A duration given in ms (already checked by one of the parsers above).
@@ -68,12 +62,7 @@ pub mod value {
 
     /// A wait of 0–100 ms.
     pub fn wait_0_100_ms(text: &str) -> Result<f64, String> {
-        let v = number(text)?;
-        if (0.0..=100.0).contains(&v) {
-            Ok(v)
-        } else {
-            Err(format!("{v} must be in 0–100"))
-        }
+        check::wait_0_100_ms(number(text)?)
     }
 }
 
@@ -338,54 +327,6 @@ pub struct FirmwareArgs {
     pub json: bool,
 }
 
-/// `--bus` of `recd sim`: the in-process loopback bus or a SocketCAN interface.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum BusArg {
-    /// `loopback`.
-    Loopback,
-    /// An interface name such as `vcan0` or `can0`.
-    Can(String),
-}
-
-impl core::str::FromStr for BusArg {
-    type Err = String;
-
-    /// `loopback`, or an interface name as Linux allows it (1–15 bytes, no `/`, no white space).
-    fn from_str(text: &str) -> Result<Self, String> {
-        if text == "loopback" {
-            return Ok(Self::Loopback);
-        }
-        if text.is_empty()
-            || text.len() > 15
-            || text.contains(['/', ':'])
-            || text.chars().any(char::is_whitespace)
-        {
-            return Err(format!(
-                "`{text}` is neither `loopback` nor a CAN interface name (1–15 characters, no `/`, `:` or spaces)"
-            ));
-        }
-        Ok(Self::Can(text.to_string()))
-    }
-}
-
-/// `--firmware` of `recd sim`: where the firmware of a SocketCAN run is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum FirmwareSide {
-    /// In this process.
-    Internal,
-    /// A `recd firmware` process on the bus.
-    External,
-}
-
-impl core::fmt::Display for FirmwareSide {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(match self {
-            Self::Internal => "internal",
-            Self::External => "external",
-        })
-    }
-}
-
 /// `recd sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
@@ -404,7 +345,7 @@ pub struct SimArgs {
     /// Damper: `rec` (the REC damper under the firmware, over the loopback bus), `hydraulic`
     /// (the paper's reference) or `passive:C` (C in N·s/m).
     #[arg(long, default_value = "rec")]
-    pub damper: crate::commands::sim::DamperChoice,
+    pub damper: DamperChoice,
     /// Controller for the REC damper: `comfort`, `harvest`, `blend:W` (0 ≤ W ≤ 1) or `skyhook`.
     #[arg(long, default_value = "comfort")]
     pub controller: Controller,
@@ -416,7 +357,7 @@ pub struct SimArgs {
     pub bus: BusArg,
     /// With a SocketCAN bus: run the firmware in this process (`internal`) or expect a
     /// `recd firmware` process on the bus (`external`).
-    #[arg(long, value_enum, default_value_t = FirmwareSide::Internal)]
+    #[arg(long, default_value_t = FirmwareSide::Internal, value_parser = value::firmware_side)]
     pub firmware: FirmwareSide,
     /// With a SocketCAN bus: how long to wait (wall time) for each tick's LOAD_COMMAND before the
     /// tick counts as missed, ms (lockstep; after three misses in a row the host stops waiting
@@ -453,6 +394,31 @@ pub struct SimArgs {
     /// Print one JSON object (SPEC §5) instead of the text summary.
     #[arg(long)]
     pub json: bool,
+}
+
+impl SimArgs {
+    /// The run these flags ask for (`--json` is the binary's: how the summary is printed).
+    pub fn spec(&self) -> SimSpec {
+        SimSpec {
+            road: self.road,
+            speed: self.speed,
+            cycle: self.cycle.clone(),
+            duration: self.duration,
+            damper: self.damper,
+            controller: self.controller,
+            corner: self.corner,
+            bus: self.bus.clone(),
+            firmware: self.firmware,
+            command_wait_ms: self.command_wait_ms,
+            realtime: self.realtime,
+            no_rt_priority: self.no_rt_priority,
+            inject: self.inject.clone(),
+            seed: self.seed,
+            params: self.params.clone(),
+            log: self.log.clone(),
+            candump: self.candump.clone(),
+        }
+    }
 }
 
 /// `recd replay`.
@@ -542,4 +508,21 @@ pub struct CalibrateArgs {
     /// Pole pitch to write with the parameters, mm.
     #[arg(long, default_value_t = 18.0, value_parser = value::positive)]
     pub pole_pitch_mm: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The command line's defaults are the spec's: one definition, whichever front end.
+    #[test]
+    fn sim_flags_left_out_give_the_spec_s_defaults() {
+        let Command::Sim(args) = Cli::try_parse_from(["recd", "sim"])
+            .expect("parses")
+            .command
+        else {
+            panic!("not sim")
+        };
+        assert_eq!(args.spec(), SimSpec::default());
+    }
 }

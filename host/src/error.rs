@@ -78,6 +78,10 @@ pub enum HostError {
         /// What is wrong.
         why: String,
     },
+    /// A run spec's field is malformed, out of range or in conflict with another; the command
+    /// line says it as `--field`, a sweep file as the key on its line.
+    #[error(transparent)]
+    Spec(#[from] crate::spec::SpecError),
     /// The emulated microcontroller could not run the firmware, or it stopped (a panic, a
     /// HardFault, a report of failure).
     #[error("Cortex-M4 emulator: {0}")]

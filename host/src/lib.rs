@@ -18,6 +18,7 @@ pub use recd_log as log;
 pub mod params;
 pub mod progress;
 pub mod realtime;
+pub mod spec;
 pub mod summary;
 pub mod toml_file;
 
@@ -39,7 +40,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
 
 fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
-        Command::Sim(args) => commands::sim::command(&args),
+        Command::Sim(args) => commands::sim::command(&args.spec(), args.json),
         Command::Calibrate(args) => commands::calibrate::command(&args),
         Command::Replay(args) => commands::replay::command(&args),
         Command::Firmware(args) => commands::firmware_process::command(&args),

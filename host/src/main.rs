@@ -29,8 +29,16 @@ fn main() -> ExitCode {
                 let _ = out.write_all(stdout.as_bytes());
                 let _ = out.flush();
             }
-            eprintln!("recd: {e}");
+            eprintln!("recd: {}", message(&e));
             ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(1))
         }
+    }
+}
+
+/// The error as the command line says it: a spec's field is the flag `--field`.
+fn message(e: &host::error::HostError) -> String {
+    match e {
+        host::error::HostError::Spec(s) => format!("invalid value for --{}: {}", s.field, s.why),
+        e => e.to_string(),
     }
 }

@@ -1,238 +1,70 @@
-//! `recd sim`: the lockstep simulation runner.
+//! `recd sim`: runs a [`SimPlan`] (a [`crate::spec::SimSpec`] resolved) in lockstep or paced in
+//! real time, and sums it up.
 
-use crate::cli::{BusArg, FirmwareSide, SimArgs};
-use crate::closed_loop::{BusChoice, ClosedLoop, ClosedLoopConfig};
+use crate::closed_loop::{ClosedLoop, ClosedLoopConfig};
 use crate::error::HostError;
 use crate::log::{Backpressure, LogSink, Record};
-use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
+use crate::spec::{SimPlan, SimSpec};
 use crate::summary::Lateness;
 use crate::summary::SimSummary;
-use models::cycle::DriveCycle;
-use models::{DamperModel, Params, PhaseLoads, SimConfig, Simulation, SpeedProfile};
-use std::path::PathBuf;
-use std::sync::atomic::Ordering;
+use models::{PhaseLoads, SimConfig, Simulation, SpeedProfile};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// `recd sim`: the run's SPEC §5 summary.
-pub fn command(args: &SimArgs) -> Result<String, HostError> {
-    super::output(&run(args)?, args.json, None)
-}
-
-/// `--damper` as clap parses it; [`DamperChoice::model`] gives it the parameters of the run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum DamperChoice {
-    /// The REC damper under the firmware.
-    Rec,
-    /// The paper's hydraulic reference damper.
-    Hydraulic,
-    /// A linear damper.
-    Passive {
-        /// Damping, N·s/m (positive).
-        damping_ns_per_m: f64,
-    },
-}
-
-impl core::str::FromStr for DamperChoice {
-    type Err = String;
-
-    /// Parses `rec`, `hydraulic` or `passive:C` (C in N·s/m, positive).
-    fn from_str(text: &str) -> Result<Self, String> {
-        match text {
-            "hydraulic" => Ok(Self::Hydraulic),
-            "rec" => Ok(Self::Rec),
-            _ => {
-                let c = text.strip_prefix("passive:").ok_or_else(|| {
-                    format!("`{text}`: expected `rec`, `hydraulic` or `passive:C` (C in N·s/m)")
-                })?;
-                let c: f64 = c
-                    .parse()
-                    .map_err(|_| format!("`{c}` in `{text}` is not a number (N·s/m)"))?;
-                if !(c.is_finite() && c > 0.0) {
-                    return Err(format!("damping {c} N·s/m must be positive"));
-                }
-                Ok(Self::Passive {
-                    damping_ns_per_m: c,
-                })
-            }
-        }
-    }
-}
-
-impl core::fmt::Display for DamperChoice {
-    /// The spelling of the command line (and of the summary's `damper`).
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Self::Rec => f.write_str("rec"),
-            Self::Hydraulic => f.write_str("hydraulic"),
-            Self::Passive { damping_ns_per_m } => write!(f, "passive:{damping_ns_per_m}"),
-        }
-    }
-}
-
-impl DamperChoice {
-    /// The damper model with the run's parameters.
-    pub fn model(self, params: &Params) -> DamperModel {
-        match self {
-            Self::Rec => DamperModel::Rec(params.rec),
-            Self::Hydraulic => DamperModel::Hydraulic(params.hydraulic),
-            Self::Passive { damping_ns_per_m } => DamperModel::Linear { damping_ns_per_m },
-        }
-    }
-}
-
-/// Parses `--cycle`.
-pub fn load_cycle(text: &str) -> Result<DriveCycle, HostError> {
-    if text.eq_ignore_ascii_case("nedc") {
-        return Ok(DriveCycle::nedc());
-    }
-    let path = PathBuf::from(text);
-    let body = crate::files::read_text(&path)?;
-    let name = path
-        .file_name()
-        .map_or_else(|| text.to_string(), |n| n.to_string_lossy().into_owned());
-    DriveCycle::from_csv(&name, &body).map_err(|source| HostError::Cycle { path, source })
-}
-
-/// Builds the run from the command line.
-pub fn config_from_args(args: &SimArgs) -> Result<(SimConfig, String, RunParams), HostError> {
-    config_with_params(args, RunParams::load(args.params.as_deref())?)
-}
-
-/// Builds the run from the command line with the parameters already loaded (`args.params` is
-/// not read): `recd sweep` builds each case's parameters in memory.
-pub fn config_with_params(
-    args: &SimArgs,
-    run_params: RunParams,
-) -> Result<(SimConfig, String, RunParams), HostError> {
-    let params = run_params.models;
-    let road_class = args.road;
-    let (damper, damper_name) = (args.damper.model(&params), args.damper.to_string());
-    let (speed, default_duration) = match &args.cycle {
-        Some(c) => {
-            let cycle = load_cycle(c)?;
-            let d = cycle.duration_s();
-            (SpeedProfile::Cycle(cycle), d)
-        }
-        None => {
-            let speed_kmh = args.speed.unwrap_or(35.0);
-            (SpeedProfile::Constant { speed_kmh }, 60.0)
-        }
-    };
-    let duration_s = args.duration.unwrap_or(default_duration);
-    Ok((
-        SimConfig {
-            params,
-            road_class,
-            speed,
-            duration_s,
-            seed: args.seed,
-            damper,
-        },
-        damper_name,
-        run_params,
-    ))
-}
-
-/// A `recd sim` command line checked and resolved: everything the run needs before its first
-/// tick. `recd sweep` builds one per case up front, so a bad case stops the sweep before any runs.
-#[derive(Debug, Clone)]
-pub struct Plan {
-    /// The simulation.
-    pub config: SimConfig,
-    /// The damper's name in the summary.
-    pub damper_name: String,
-    /// Physics, firmware and stage parameters.
-    pub run_params: RunParams,
-    /// The damper corner.
-    pub corner: firmware::Corner,
-    /// Whether the damper is the REC damper under the firmware (a closed loop).
-    pub is_rec: bool,
-    /// The bus of the closed loop.
-    pub bus: BusChoice,
-    /// Lockstep wait for each LOAD_COMMAND over SocketCAN.
-    pub command_wait: std::time::Duration,
-}
-
-/// Checks a `recd sim` command line against its parameters and resolves it.
-pub fn plan(args: &SimArgs, run_params: RunParams) -> Result<Plan, HostError> {
-    let (config, damper_name, run_params) = config_with_params(args, run_params)?;
-    let corner = args.corner;
-    let is_rec = matches!(config.damper, DamperModel::Rec(_));
-    if args.realtime && !is_rec {
-        return Err(HostError::BadValue {
-            option: "--realtime",
-            why: "the real-time loop paces the firmware closed loop: use `--damper rec`".into(),
-        });
-    }
-    if !is_rec && !args.inject.is_empty() {
-        return Err(HostError::BadValue {
-            option: "--inject",
-            why: "faults are injected into the firmware loop: use `--damper rec`".into(),
-        });
-    }
-    let bus = match (&args.bus, args.firmware) {
-        (BusArg::Loopback, FirmwareSide::Internal) => BusChoice::Loopback,
-        (BusArg::Loopback, FirmwareSide::External) => {
-            return Err(HostError::BadValue {
-                option: "--firmware",
-                why: "`external`: the loopback bus carries only the in-process firmware (use --bus IFACE for `external`)".into(),
-            })
-        }
-        (BusArg::Can(iface), FirmwareSide::Internal) => BusChoice::CanInternal(iface.clone()),
-        (BusArg::Can(iface), FirmwareSide::External) => BusChoice::CanExternal(iface.clone()),
-    };
-    if !is_rec && bus != BusChoice::Loopback {
-        return Err(HostError::BadValue {
-            option: "--bus",
-            why: "only the REC damper has a firmware and a bus: use `--damper rec`".into(),
-        });
-    }
-    let command_wait = std::time::Duration::from_secs_f64(args.command_wait_ms * 1e-3);
-    Ok(Plan {
-        config,
-        damper_name,
-        run_params,
-        corner,
-        is_rec,
-        bus,
-        command_wait,
-    })
-}
-
-/// Runs `recd sim` and returns its summary.
-pub fn run(args: &SimArgs) -> Result<SimSummary, HostError> {
-    let run_params = RunParams::load(args.params.as_deref())?;
+/// `recd sim`: the run's SPEC §5 summary, as text or JSON.
+pub fn command(spec: &SimSpec, json: bool) -> Result<String, HostError> {
+    let plan = spec.plan()?;
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
     let stop = crate::realtime::runner::stop_on_signals()?;
-    run_with(args, run_params, &stop)
+    let options = RunOptions {
+        progress: !json,
+        stop: Some(&stop),
+    };
+    super::output(&run(plan, &options)?, json, None)
 }
 
-/// Runs `recd sim` with its parameters loaded and a stop flag of the caller's (set, the run
-/// ends at its next tick with a summary of what ran): `recd sweep` runs many on threads.
-pub fn run_with(
-    args: &SimArgs,
-    run_params: RunParams,
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<SimSummary, HostError> {
-    let Plan {
+/// How a caller runs a plan.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct RunOptions<'a> {
+    /// Draw a progress bar on a terminal's stderr.
+    pub progress: bool,
+    /// Set, the run ends at its next tick with a summary of what ran (`recd sweep` runs many on
+    /// threads; `recd sim` sets it on SIGINT/SIGTERM).
+    pub stop: Option<&'a AtomicBool>,
+}
+
+/// Runs a simulation plan to its end (or the stop flag) and returns its summary; its logs, if
+/// the plan has any, are complete when it returns.
+pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostError> {
+    let never = AtomicBool::new(false);
+    let stop = options.stop.unwrap_or(&never);
+    let quiet = !options.progress;
+    let SimPlan {
         config,
         damper_name,
+        cycle_name,
         run_params,
         corner,
         is_rec,
         bus,
         command_wait,
-    } = plan(args, run_params)?;
-    let cycle_name = match &config.speed {
-        SpeedProfile::Cycle(c) => Some(c.name().to_string()),
-        SpeedProfile::Constant { .. } => None,
-    };
-    let injections = args.inject.clone();
-    let controller = args.controller;
+        controller,
+        injections,
+        realtime,
+        log,
+        candump,
+        log_fields,
+    } = plan;
     let bus_name = bus.name().to_string();
     let stopped = || stop.load(Ordering::Relaxed);
-    let mut log = start_log(args, &run_params, &bus_name)?;
+    let mut log = start_log(
+        (log, candump),
+        &run_params.to_toml(),
+        log_fields,
+        &bus_name,
+        realtime.is_some(),
+    )?;
     let mut realtime_setup = Vec::new();
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
@@ -244,22 +76,18 @@ pub fn run_with(
             injections,
             bus,
             command_wait,
-            realtime: args.realtime,
+            realtime: realtime.is_some(),
         })?;
         if let Some(sink) = log.take() {
             run.attach_log(sink);
         }
-        realtime_setup = drive(&mut run, args, stop)?;
+        realtime_setup = drive(&mut run, realtime, quiet, stop)?;
         run.finish()?;
         let stats = run.stats();
         log = run.take_log();
         (run.sim().clone(), Some(stats), Some(controller.name()))
     } else {
-        (
-            run_passive(config, &mut log, args.json, &stopped),
-            None,
-            None,
-        )
+        (run_passive(config, &mut log, quiet, &stopped), None, None)
     };
     let mut summary = summarize(
         Ran {
@@ -285,15 +113,16 @@ pub fn run_with(
 /// `--realtime`, else as fast as it goes. Returns the real-time set-up notes.
 fn drive(
     run: &mut ClosedLoop,
-    args: &SimArgs,
-    stop: &std::sync::atomic::AtomicBool,
+    realtime: Option<crate::spec::sim::Realtime>,
+    quiet: bool,
+    stop: &AtomicBool,
 ) -> Result<Vec<String>, HostError> {
-    if args.realtime {
+    if let Some(realtime) = realtime {
         // The loop on the real-time thread; signals and the progress bar on tokio's side.
         let options = crate::realtime::runner::RtOptions {
-            fifo: !args.no_rt_priority,
+            fifo: realtime.fifo,
             total_ticks: run.sim().total_ticks(),
-            quiet: args.json,
+            quiet,
         };
         let (result, notes) =
             crate::realtime::runner::run(options, stop, |ctx| -> Result<(), HostError> {
@@ -311,7 +140,7 @@ fn drive(
         result?;
         Ok(notes)
     } else {
-        let mut progress = Progress::new(run.sim().total_ticks(), "ticks", args.json);
+        let mut progress = Progress::new(run.sim().total_ticks(), "ticks", quiet);
         while !stop.load(Ordering::Relaxed) && run.tick()? {
             if run.sim().ticks_done() & CHECK_MASK == 0 {
                 progress.update(run.sim().ticks_done());
@@ -324,28 +153,25 @@ fn drive(
 
 /// The run's log (MCAP and/or candump), with its parameters written first, when asked for.
 fn start_log(
-    args: &SimArgs,
-    run_params: &RunParams,
+    (mcap, candump): (Option<std::path::PathBuf>, Option<std::path::PathBuf>),
+    params_toml: &str,
+    fields: serde_json::Value,
     bus_name: &str,
+    realtime: bool,
 ) -> Result<Option<LogSink>, HostError> {
     let mut log = LogSink::start(
-        args.log.clone(),
-        args.candump.clone(),
-        if bus_name == "loopback" {
-            "loopback"
-        } else {
-            bus_name
-        },
+        mcap,
+        candump,
+        bus_name,
         std::time::SystemTime::now(),
-        if args.realtime {
+        if realtime {
             Backpressure::Drop
         } else {
             Backpressure::Block
         },
     )?;
     if let Some(log) = &mut log {
-        let fields = sim_fields(args, run_params, bus_name);
-        log.run_params("sim", &run_params.to_toml(), fields);
+        log.run_params("sim", params_toml, fields);
     }
     Ok(log)
 }
@@ -448,22 +274,4 @@ fn run_passive(
     }
     progress.finish();
     sim
-}
-
-/// The run's own fields of its `/run/params` document.
-fn sim_fields(args: &SimArgs, params: &RunParams, bus: &str) -> serde_json::Value {
-    serde_json::json!({
-        "road": args.road.letter().to_string(),
-        "speed_kmh": args.speed,
-        "cycle": args.cycle,
-        "duration_s": args.duration,
-        "damper": args.damper.to_string(),
-        "controller": args.controller.name(),
-        "corner": args.corner.raw(),
-        "seed": args.seed,
-        "bus": bus,
-        "firmware": args.firmware.to_string(),
-        "inject": args.inject.iter().map(ToString::to_string).collect::<Vec<_>>(),
-        "tick_s": params.models.sim.tick_s,
-    })
 }

@@ -51,6 +51,13 @@ impl core::str::FromStr for Controller {
     }
 }
 
+impl core::fmt::Display for Controller {
+    /// The name as given on the command line.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
 impl Controller {
     /// Parses `comfort|harvest|blend:W|skyhook` (the error names `--controller`).
     pub fn parse(text: &str) -> Result<Self, HostError> {

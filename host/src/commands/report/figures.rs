@@ -357,15 +357,18 @@ pub fn ride_sweep() -> Result<Ride, HostError> {
     let mut sums: Sums = Default::default();
     for (case, outcome) in cases.iter().zip(outcomes) {
         let s = outcome.map_err(HostError::RunFailed)?;
-        let setup = if case.args.damper == crate::commands::sim::DamperChoice::Hydraulic {
+        let setup = if matches!(case.plan.config.damper, models::DamperModel::Hydraulic(_)) {
             "hydraulic reference"
         } else {
             "REC comfort"
         };
         let key = (
             setup.to_string(),
-            case.args.road.letter().to_string(),
-            case.args.speed.unwrap_or(0.0) as i64,
+            case.plan.config.road_class.letter().to_string(),
+            match case.plan.config.speed {
+                models::SpeedProfile::Constant { speed_kmh } => speed_kmh as i64,
+                models::SpeedProfile::Cycle(_) => 0,
+            },
         );
         let e = sums.entry(key).or_default();
         e.0 += s.ride.rms_weighted_body_accel_mps2;

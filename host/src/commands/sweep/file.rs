@@ -44,10 +44,9 @@
 use super::axes::{
     axis_columns, axis_levels, cell, for_each_combination, setting, At, Level, Setting,
 };
-use crate::cli::{Cli, Command, SimArgs};
 use crate::error::HostError;
 use crate::params::RunParams;
-use clap::Parser;
+use crate::spec::{SimPlan, SimSpec};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -82,10 +81,8 @@ pub struct Case {
     pub seed: u64,
     /// The value of each of [`Sweep::axis_columns`] ("" where the case does not set it).
     pub axis_cells: Vec<String>,
-    /// The case as `recd sim` arguments.
-    pub args: SimArgs,
-    /// Its parameters.
-    pub params: RunParams,
+    /// The case's run, checked and resolved (its parameters with the sweep's overrides).
+    pub plan: SimPlan,
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -330,8 +327,7 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, HostError> {
         }
         None => spec.base_seed.wrapping_add(u64::from(spec.replicate)),
     };
-    let (argv, overrides) = command_line(&settings, seed, spec.base_table);
-    let args = sim_args(at, &settings, &argv, spec.index)?;
+    let (sim_spec, overrides) = case_spec(at, &settings, seed, spec.base_table, spec.index)?;
     let params_text = toml::to_string(&overrides)
         .map_err(|e| HostError::RunFailed(format!("parameters: {e}")))?;
     let params = RunParams::from_toml(at.path, &params_text).map_err(|e| {
@@ -343,15 +339,15 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, HostError> {
         let (key, line) = first_line(&settings, &keys);
         at.err(line, &key, format!("case {}: {e}", spec.index))
     })?;
-    if let Err(e) = crate::commands::sim::plan(&args, params) {
+    let plan = sim_spec.plan_with(params).map_err(|e| {
         let option = match &e {
-            HostError::BadValue { option, .. } => option.trim_start_matches("--").to_string(),
+            HostError::Spec(e) => e.field.to_string(),
             HostError::Cycle { .. } | HostError::Io { .. } => "cycle".into(),
             _ => String::new(),
         };
         let (key, line) = first_line(&settings, &[option.as_str()]);
-        return Err(at.err(line, &key, format!("case {}: {e}", spec.index)));
-    }
+        at.err(line, &key, format!("case {}: {e}", spec.index))
+    })?;
     let mut id = Fnv::new();
     for (k, s) in settings.iter().filter(|(k, _)| **k != "seed") {
         id.write(format!("{k}={}\n", s.cell).as_bytes());
@@ -363,8 +359,7 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, HostError> {
         replicate: spec.replicate,
         seed,
         axis_cells: axis_cells(&spec),
-        args,
-        params,
+        plan,
     })
 }
 
@@ -379,13 +374,16 @@ fn first_line(settings: &Settings<'_>, keys: &[&str]) -> (String, usize) {
         .unwrap_or_default()
 }
 
-/// The case as `recd sim` arguments, and its parameters with the overrides applied.
-fn command_line(
+/// The case as a `recd sim` spec (its settings under the flags' names, and its seed), and its
+/// parameters with the overrides applied. A setting the spec refuses is named with its line.
+fn case_spec(
+    at: &At<'_>,
     settings: &Settings<'_>,
     seed: u64,
     base: &toml::Table,
-) -> (Vec<String>, toml::Table) {
-    let mut argv: Vec<String> = vec!["recd".into(), "sim".into(), "--json".into()];
+    index: usize,
+) -> Result<(SimSpec, toml::Table), HostError> {
+    let mut table = toml::Table::new();
     let mut overrides = base.clone();
     for (key, s) in settings {
         if let Some((section, field)) = key.split_once('.') {
@@ -395,60 +393,31 @@ fn command_line(
             {
                 t.insert(field.to_string(), s.value.clone());
             }
-            continue;
-        }
-        let values = match &s.value {
-            toml::Value::Array(items) => items.clone(),
-            v => vec![v.clone()],
-        };
-        if *key != "seed" {
-            for v in values {
-                argv.push(format!("--{key}"));
-                argv.push(cell(&v));
-            }
+        } else if *key != "seed" {
+            table.insert(key.to_string(), s.value.clone());
         }
     }
-    argv.push("--seed".into());
-    argv.push(seed.to_string());
-    (argv, overrides)
-}
-
-/// Parses a case's command line as `recd sim` would; an error names the setting's line.
-fn sim_args(
-    at: &At<'_>,
-    settings: &Settings<'_>,
-    argv: &[String],
-    index: usize,
-) -> Result<SimArgs, HostError> {
-    let e = match Cli::try_parse_from(argv) {
-        Ok(Cli {
-            command: Command::Sim(args),
-        }) => return Ok(args),
-        Ok(_) => {
-            return Err(HostError::RunFailed(
-                "a sweep case is not `recd sim`".into(),
-            ))
-        }
-        Err(e) => e,
+    let refused = |e: toml::de::Error| {
+        // The first setting that the spec refuses on its own is the one at fault.
+        let key = table
+            .iter()
+            .find(|(k, v)| {
+                let one = toml::Table::from_iter([((*k).clone(), (*v).clone())]);
+                toml::Value::Table(one).try_into::<SimSpec>().is_err()
+            })
+            .map_or("", |(k, _)| k.as_str());
+        let (key, line) = first_line(settings, &[key]);
+        at.err(
+            line,
+            &key,
+            format!("case {index}: invalid value for `{key}`: {}", e.message()),
+        )
     };
-    let option = e
-        .get(clap::error::ContextKind::InvalidArg)
-        .map(|a| a.to_string())
-        .unwrap_or_default();
-    let key = option
-        .trim_start_matches("--")
-        .split([' ', '='])
-        .next()
-        .unwrap_or_default()
-        .to_string();
-    let (key, line) = first_line(settings, &[key.as_str()]);
-    let why = e.to_string();
-    let why = why.lines().next().unwrap_or_default();
-    Err(at.err(
-        line,
-        &key,
-        format!("case {index}: {}", why.trim_start_matches("error: ")),
-    ))
+    let mut spec: SimSpec = toml::Value::Table(table.clone())
+        .try_into()
+        .map_err(refused)?;
+    spec.seed = seed;
+    Ok((spec, overrides))
 }
 
 /// The case's setting cells: a zipped axis's column holds its label; every key a level sets
@@ -539,8 +508,11 @@ mod tests {
         let indexes: Vec<usize> = s.cases.iter().map(|c| c.index).collect();
         assert_eq!(indexes, [0, 1, 2, 3, 4, 5]);
         // The options reach `recd sim` as given.
-        assert_eq!(s.cases[4].args.road, models::RoadClass::C);
-        assert_eq!(s.cases[4].args.speed, Some(20.0));
+        assert_eq!(s.cases[4].plan.config.road_class, models::RoadClass::C);
+        assert_eq!(
+            s.cases[4].plan.config.speed,
+            models::SpeedProfile::Constant { speed_kmh: 20.0 }
+        );
     }
 
     #[test]
@@ -549,7 +521,10 @@ mod tests {
         let v: Vec<f64> = s
             .cases
             .iter()
-            .map(|c| c.args.speed.expect("speed"))
+            .map(|c| match c.plan.config.speed {
+                models::SpeedProfile::Constant { speed_kmh } => speed_kmh,
+                models::SpeedProfile::Cycle(_) => panic!("a constant speed"),
+            })
             .collect();
         assert_eq!(v, (1..=13).map(|k| f64::from(k) * 10.0).collect::<Vec<_>>());
         let s = sweep("[axes]\nduration = { from = 0.1, to = 0.7, step = 0.2 }\n");
@@ -563,7 +538,7 @@ mod tests {
         let s = sweep("[sweep]\nreplicates = 3\nseed = 7\n[axes]\nroad = [\"B\", \"C\"]\n");
         let seeds: Vec<u64> = s.cases.iter().map(|c| c.seed).collect();
         assert_eq!(seeds, [7, 8, 9, 7, 8, 9]);
-        let args: Vec<u64> = s.cases.iter().map(|c| c.args.seed).collect();
+        let args: Vec<u64> = s.cases.iter().map(|c| c.plan.config.seed).collect();
         assert_eq!(args, seeds);
         assert_eq!(s.cases[5].replicate, 2);
         // Without `seed`, the first replicate is `recd sim`'s default seed.
@@ -583,7 +558,8 @@ mod tests {
             s.cases
                 .iter()
                 .find(|c| {
-                    c.args.road.letter().to_string() == road && c.args.damper.to_string() == damper
+                    c.plan.config.road_class.letter().to_string() == road
+                        && c.plan.damper_name == damper
                 })
                 .map(|c| c.id.clone())
                 .expect("case")
@@ -624,10 +600,9 @@ mod tests {
         assert_eq!(a.cases[0].id, b.cases[0].id);
         assert_eq!(a.hash, b.hash);
         assert_eq!(values(&a, "cycle"), ["trace.csv", "nedc"]);
-        assert_eq!(
-            a.cases[0].args.cycle.as_deref(),
-            Some(trace.to_str().expect("utf-8"))
-        );
+        // The case ran the file's cycle (its name is the file's), the other NEDC.
+        assert_eq!(a.cases[0].plan.cycle_name.as_deref(), Some("trace.csv"));
+        assert_eq!(a.cases[0].plan.config.duration_s, 20.0);
         std::fs::write(&trace, "time_s,speed_kmh\n0,0\n10,60\n20,0\n").expect("trace");
         let c = parse(&sweep, text, 99).expect("sweep");
         assert_ne!(a.hash, c.hash);
@@ -643,20 +618,20 @@ mod tests {
             ["hyd", "controller=harvest damper=rec"]
         );
         assert_eq!(values(&s, "controller"), ["", "harvest"]);
-        assert_eq!(s.cases[1].args.controller.name(), "harvest");
+        assert_eq!(s.cases[1].plan.controller.name(), "harvest");
     }
 
     #[test]
     fn parameter_overrides_reach_the_case_and_nothing_else() {
         let s = sweep("[axes]\n\"rec.r_i_ohm\" = [12, 21.5]\n");
-        assert_eq!(s.cases[0].params.models.rec.r_i_ohm, 12.0);
-        assert_eq!(s.cases[1].params.models.rec.r_i_ohm, 21.5);
+        assert_eq!(s.cases[0].plan.run_params.models.rec.r_i_ohm, 12.0);
+        assert_eq!(s.cases[1].plan.run_params.models.rec.r_i_ohm, 21.5);
         let d = RunParams::default();
         assert_eq!(
-            s.cases[1].params.models.rec.k_e_vs_per_m,
+            s.cases[1].plan.run_params.models.rec.k_e_vs_per_m,
             d.models.rec.k_e_vs_per_m
         );
-        assert_eq!(s.cases[1].params.firmware, d.firmware);
+        assert_eq!(s.cases[1].plan.run_params.firmware, d.firmware);
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //!
 //! The sweep file ([`file`](mod@file)) defines the cases; this module picks the process's shard, runs its
 //! cases on worker threads and writes the table ([`table`]). Each case is the same lockstep
-//! closed loop as `recd sim` ([`crate::commands::sim::run_with`]) on its own thread, so the
+//! closed loop as `recd sim` ([`crate::commands::sim::run`]) on its own thread, so the
 //! per-tick path is the one `recd sim` has (no allocation, no I/O); the threads share nothing
 //! but a case counter and a channel for the finished rows.
 //!
@@ -209,7 +209,11 @@ pub fn run_cases(
                     break;
                 }
                 let case = cases[k];
-                let outcome = crate::commands::sim::run_with(&case.args, case.params, stop)
+                let options = crate::commands::sim::RunOptions {
+                    progress: false,
+                    stop: Some(stop),
+                };
+                let outcome = crate::commands::sim::run(case.plan.clone(), &options)
                     .map_err(|e| e.to_string());
                 tracing::debug!(case = case.index, id = %case.id, ok = outcome.is_ok(), "case done");
                 if tx.send((k, outcome)).is_err() {

@@ -534,12 +534,8 @@ mod tests {
             super::super::DEFAULT_MAX_CASES,
         )
         .expect("sweep");
-        let summary = crate::commands::sim::run_with(
-            &s.cases[0].args,
-            s.cases[0].params,
-            &std::sync::atomic::AtomicBool::new(false),
-        )
-        .expect("run");
+        let summary =
+            crate::commands::sim::run(s.cases[0].plan.clone(), &Default::default()).expect("run");
         let value = serde_json::to_value(&summary).expect("json");
         let keys: Vec<&str> = value
             .as_object()

@@ -266,12 +266,14 @@ pub(super) fn check_command_line(
     let parsed = Cli::try_parse_from(&argv).map_err(clap_err)?;
     match &parsed.command {
         Command::Sim(args) => {
-            let params = crate::params::RunParams::load(args.params.as_deref())?;
-            match crate::commands::sim::plan(args, params) {
+            let spec = args.spec();
+            let params = crate::params::RunParams::load(spec.params.as_deref())?;
+            match spec.plan_with(params) {
                 Ok(plan) => Ok(Some(plan.config.duration_s)),
                 Err(e) => {
                     let option = match &e {
                         HostError::BadValue { option, .. } => option.to_string(),
+                        HostError::Spec(e) => format!("--{}", e.field),
                         _ => String::new(),
                     };
                     let (line, key) = key_of(&option);

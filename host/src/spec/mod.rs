@@ -1,0 +1,187 @@
+//! Typed run specs: what a run is asked to do, as a value a program builds, a file
+//! deserializes, or the command line fills in, before anything runs.
+//!
+//! A spec holds the run's options under the names of `recd`'s flags (`road`, `command-wait-ms`,
+//! …), so a sweep or plan file that names an option as its flag deserializes into the spec
+//! directly, and unknown names are refused ([`serde`]'s `deny_unknown_fields`). A spec is checked
+//! and resolved once into a complete plan ([`sim::SimSpec::plan`]); the run reads only the plan.
+//!
+//! Errors name the spec's field ([`SpecError`]); each front end says it in its own terms: the
+//! command line as `--field`, a sweep file as the key on its line.
+//!
+//! What this module must never do: read a clap type, or read a file other than the ones a
+//! spec names (its parameter file and drive cycle).
+
+pub mod sim;
+
+pub use sim::{SimPlan, SimSpec};
+
+use thiserror::Error;
+
+/// A spec whose field is malformed, out of range, or in conflict with another field.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{field}: {why}")]
+pub struct SpecError {
+    /// The field at fault, as the flag is named (`realtime`, `command-wait-ms`).
+    pub field: &'static str,
+    /// What is wrong.
+    pub why: String,
+}
+
+impl SpecError {
+    /// A field's error.
+    pub fn new(field: &'static str, why: impl Into<String>) -> Self {
+        Self {
+            field,
+            why: why.into(),
+        }
+    }
+}
+
+/// The checks of single values, shared by the specs and the command line's value parsers (one
+/// definition of each range). Each says why a value is refused.
+pub mod check {
+    /// A finite number.
+    pub fn finite(v: f64) -> Result<f64, String> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(format!("`{v}` is not a finite number"))
+        }
+    }
+
+    /// A finite positive number (a timeout, a wait, a frequency).
+    pub fn positive(v: f64) -> Result<f64, String> {
+        let v = finite(v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{v} must be positive"))
+        }
+    }
+
+    /// A vehicle speed of 0–300 km/h.
+    pub fn speed_kmh(v: f64) -> Result<f64, String> {
+        let v = finite(v)?;
+        if (0.0..=300.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("{v} km/h must be between 0 and 300"))
+        }
+    }
+
+    /// A simulated duration: positive, at most 1e7 s.
+    pub fn duration_s(v: f64) -> Result<f64, String> {
+        let v = finite(v)?;
+        if v > 0.0 && v <= 1e7 {
+            Ok(v)
+        } else {
+            Err(format!("{v} s must be positive and at most 1e7 s"))
+        }
+    }
+
+    /// A wait of 0–100 ms.
+    pub fn wait_0_100_ms(v: f64) -> Result<f64, String> {
+        let v = finite(v)?;
+        if (0.0..=100.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("{v} must be in 0–100"))
+        }
+    }
+
+    /// A damper corner 0–3.
+    pub fn corner(n: i64) -> Result<firmware::Corner, String> {
+        u8::try_from(n)
+            .ok()
+            .and_then(firmware::Corner::new)
+            .ok_or_else(|| format!("{n} is not a corner 0–3"))
+    }
+}
+
+/// serde adapters: a field given as text and parsed by its type's [`FromStr`], as on the
+/// command line, so a file spells a value as the flag takes it (`blend:0.5`, `crc@10`).
+pub(crate) mod text {
+    use core::str::FromStr;
+    use serde::{de::Error, Deserialize, Deserializer, Serializer};
+
+    /// A value from its text.
+    pub fn de<'de, D, T>(d: D) -> Result<T, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: FromStr<Err = String>,
+    {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(D::Error::custom)
+    }
+
+    /// A list of values, each from its text (one value alone is a list of one, as one flag).
+    pub fn de_vec<'de, D, T>(d: D) -> Result<Vec<T>, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: FromStr<Err = String>,
+    {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum OneOrMany {
+            One(String),
+            Many(Vec<String>),
+        }
+        let items = match OneOrMany::deserialize(d)? {
+            OneOrMany::One(s) => vec![s],
+            OneOrMany::Many(v) => v,
+        };
+        items
+            .iter()
+            .map(|s| s.parse().map_err(D::Error::custom))
+            .collect()
+    }
+
+    /// A number, or a string that holds one (as the command line takes it: `speed = "80"`).
+    pub fn number<'de, D, T>(d: D) -> Result<T, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: FromStr + Deserialize<'de>,
+    {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum NumberOrText<T> {
+            Number(T),
+            Text(String),
+        }
+        match NumberOrText::<T>::deserialize(d)? {
+            NumberOrText::Number(v) => Ok(v),
+            NumberOrText::Text(s) => s
+                .trim()
+                .parse()
+                .map_err(|_| D::Error::custom(format!("`{s}` is not a number"))),
+        }
+    }
+
+    /// An optional [`number`].
+    pub fn opt_number<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: FromStr + Deserialize<'de>,
+    {
+        number(d).map(Some)
+    }
+
+    /// A value as its text.
+    pub fn ser<S, T>(v: &T, s: S) -> Result<S::Ok, S::Error>
+    where
+        S: Serializer,
+        T: core::fmt::Display,
+    {
+        s.collect_str(v)
+    }
+
+    /// A list of values, each as its text.
+    pub fn ser_vec<S, T>(v: &[T], s: S) -> Result<S::Ok, S::Error>
+    where
+        S: Serializer,
+        T: core::fmt::Display,
+    {
+        s.collect_seq(v.iter().map(ToString::to_string))
+    }
+}
