@@ -255,26 +255,66 @@ pub fn physics_diff(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String>
         .collect()
 }
 
-/// One `recd` example line of the README (in an indented code block).
+/// One `recd` example line of the README or the manual (in an indented code block).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Example {
-    /// Line number in README.md.
+    /// The document, relative to the workspace root (`README.md`, `docs/usage.md`).
+    pub file: &'static str,
+    /// Line number in that document.
     pub line: usize,
     /// The command, without its comment and without a trailing `&`.
     pub command: String,
-    /// The README starts it in the background (`… &`).
+    /// The document starts it in the background (`… &`).
     pub background: bool,
 }
 
-/// The workspace's README.md.
-pub fn readme_path() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
+/// The documents whose examples the tests run, in the order they run: the README, then the
+/// manual in `docs/`. An example may use what an earlier one made or started (a log, a
+/// background firmware), in its own document or an earlier one.
+pub const DOCUMENTS: &[&str] = &[
+    "README.md",
+    "docs/usage.md",
+    "docs/testing.md",
+    "docs/cortex-m4.md",
+    "docs/campaigns.md",
+    "docs/bench.md",
+    "docs/benchmarks.md",
+    "docs/contract.md",
+];
+
+/// A path relative to the workspace root.
+fn workspace_path(relative: &str) -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(relative)
 }
 
-/// Every example line of README.md that runs `recd`: a line of an indented code block that
-/// starts with `recd `, or a `hil-tests/guest-run` line whose command runs `recd`.
+/// Every example line of [`DOCUMENTS`] that runs `recd`, in their order: a line of an indented
+/// code block that starts with `recd `, or a `hil-tests/guest-run` line whose command runs
+/// `recd`. Fails when `docs/` holds a Markdown file that [`DOCUMENTS`] does not list, so that no
+/// document's examples escape the tests.
 pub fn readme_examples() -> Vec<Example> {
-    let text = std::fs::read_to_string(readme_path()).expect("README.md");
+    let mut in_docs: Vec<String> = std::fs::read_dir(workspace_path("docs"))
+        .expect("docs/")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|name| name.ends_with(".md"))
+        .map(|name| format!("docs/{name}"))
+        .collect();
+    in_docs.sort();
+    let mut listed: Vec<String> = DOCUMENTS
+        .iter()
+        .filter(|d| d.starts_with("docs/"))
+        .map(|d| d.to_string())
+        .collect();
+    listed.sort();
+    assert_eq!(
+        in_docs, listed,
+        "the documents in docs/ and hil_tests::DOCUMENTS differ (add a new one to DOCUMENTS)"
+    );
+    DOCUMENTS.iter().copied().flat_map(examples_in).collect()
+}
+
+/// The `recd` example lines of one document.
+fn examples_in(file: &'static str) -> Vec<Example> {
+    let text = std::fs::read_to_string(workspace_path(file)).expect(file);
     text.lines()
         .enumerate()
         .filter(|(_, l)| l.starts_with("    "))
@@ -286,6 +326,7 @@ pub fn readme_examples() -> Vec<Example> {
             runs_recd.then(|| {
                 let background = command.ends_with(" &");
                 Example {
+                    file,
                     line: i + 1,
                     command: command.trim_end_matches(" &").trim_end().to_string(),
                     background,
@@ -295,11 +336,11 @@ pub fn readme_examples() -> Vec<Example> {
         .collect()
 }
 
-/// How a test runs one README example: the README's command with the options of `extra` (a
+/// How a test runs one example of the documents: its command with the options of `extra` (a
 /// shorter `--duration`, say) in place of its own or added, expecting `status`.
 #[derive(Debug, Clone, Copy)]
 pub struct Plan {
-    /// The README's command, exactly.
+    /// The document's command, exactly.
     pub command: &'static str,
     /// `--option value` pairs that replace the command's, or are added.
     pub extra: &'static str,
@@ -326,10 +367,10 @@ pub fn with_options(command: &str, extra: &str) -> String {
     words.join(" ") + quote
 }
 
-/// Runs the README's examples `selected` (those `covers` says are this test's) in README order in
-/// `dir`, each as its plan says, with `recd` on the PATH and `cwd` as working directory;
+/// Runs the examples of [`DOCUMENTS`] `selected` (those `covers` says are this test's) in their
+/// order in `dir`, each as its plan says, with `recd` on the PATH and `cwd` as working directory;
 /// background lines are started (and awaited ready) and stopped at the end. Fails when a
-/// selected example has no plan or a plan no example (the README and the test drift apart), and
+/// selected example has no plan or a plan no example (the documents and the test drift apart), and
 /// on any unexpected exit status. Returns the foreground runs' outputs by command.
 pub fn run_readme_examples(
     plans: &[Plan],
@@ -340,7 +381,8 @@ pub fn run_readme_examples(
     for e in &examples {
         assert!(
             plans.iter().any(|p| p.command == e.command),
-            "README.md line {}: `{}` is not run by this test (add it to its plans)",
+            "{} line {}: `{}` is not run by this test (add it to its plans)",
+            e.file,
             e.line,
             e.command
         );
@@ -348,7 +390,7 @@ pub fn run_readme_examples(
     for p in plans {
         assert!(
             examples.iter().any(|e| e.command == p.command),
-            "`{}` is no longer in README.md (remove it from the plans)",
+            "`{}` is no longer in README.md or docs/ (remove it from the plans)",
             p.command
         );
     }
@@ -371,7 +413,7 @@ pub fn run_readme_examples(
             .find(|p| p.command == e.command)
             .expect("checked");
         let command = with_options(plan.command, plan.extra);
-        eprintln!("  README line {}: {command}", e.line);
+        eprintln!("  {} line {}: {command}", e.file, e.line);
         if e.background {
             background.push(spawn_ready_command(&mut shell(&format!("exec {command}"))));
         } else {
@@ -385,7 +427,8 @@ pub fn run_readme_examples(
             assert_eq!(
                 out.status.code(),
                 Some(plan.status),
-                "README.md line {}: `{command}`: {}",
+                "{} line {}: `{command}`: {}",
+                e.file,
                 e.line,
                 String::from_utf8_lossy(&out.stderr)
             );
@@ -396,7 +439,7 @@ pub fn run_readme_examples(
         let out = server.terminate();
         assert!(
             out.status.success(),
-            "a background README example ended with {}",
+            "a background example of the documents ended with {}",
             out.status
         );
     }

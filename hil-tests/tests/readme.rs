@@ -1,6 +1,7 @@
-//! Every `recd` example of README.md that needs no CAN bus runs, as the README gives it, and
-//! exits as documented (the vcan ones run in the guest: `tests/vcan.rs`). So the README cannot
-//! drift from what works: a new example line fails this test until it is added here.
+//! Every `recd` example of README.md and of the manual in `docs/` (`hil_tests::DOCUMENTS`) that
+//! needs no CAN bus runs, as the document gives it, and exits as documented (the vcan ones run in
+//! the guest: `tests/vcan.rs`). So the documents cannot drift from what works: a new example line
+//! fails this test until it is added here.
 
 use hil_tests::{run_readme_examples, Example, Plan};
 
@@ -82,7 +83,7 @@ fn readme_examples_run_as_documented() {
         "time_s,speed_kmh,road_class\n0,0,B\n10,50,B\n20,50,C\n30,0,C\n",
     )
     .expect("trace");
-    // The shipped plans and sweep files, where the README's lines find them.
+    // The shipped plans and sweep files, where the documents' lines find them.
     std::fs::create_dir_all(dir.join("plans")).expect("dir");
     for name in ["paper.toml", "faults.toml"] {
         std::fs::copy(
@@ -100,12 +101,13 @@ fn readme_examples_run_as_documented() {
         .expect("sweep file");
     }
     std::fs::write(dir.join("new.toml"), "[firmware]\nvoltage_limit_v = 20.0\n").expect("toml");
-    // The Cortex-M4 harness where the README's `cargo build` puts it.
+    // The Cortex-M4 harness where docs/cortex-m4.md's `cargo build` puts it.
     let m4 = dir.join("firmware/cortex-m4/target/thumbv7em-none-eabihf/release");
     std::fs::create_dir_all(&m4).expect("dir");
     std::fs::copy(hil_tests::cortex_m4_elf("replay"), m4.join("replay")).expect("M4 ELF");
     let outputs = run_readme_examples(PLANS, needs_no_bus, &dir);
-    // The JSON ones print the SPEC summary; the calibration wrote its parameters.
+    // The JSON ones print the summary of docs/contract.md §5.3; the calibration wrote its
+    // parameters.
     for (command, out) in &outputs {
         if command.contains("--json") {
             let v: serde_json::Value = serde_json::from_slice(&out.stdout)

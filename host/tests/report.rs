@@ -266,10 +266,10 @@ fn the_page_renders_in_chromium_without_errors() {
     );
 }
 
-/// The README's figure is the one this build draws (regenerate it with
+/// The figure of docs/campaigns.md is the one this build draws (regenerate it with
 /// `recd report --out r.html && cp r-data/fig10b-damping-power-vs-load-3.svg docs/fig10b-load-power.svg`).
 #[test]
-fn the_readme_figure_is_the_current_one() {
+fn the_documented_figure_is_the_current_one() {
     let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/fig10b-load-power.svg");
     let drawn = report().1.join("fig10b-damping-power-vs-load-3.svg");
     assert_eq!(
@@ -277,10 +277,10 @@ fn the_readme_figure_is_the_current_one() {
         std::fs::read_to_string(&drawn).expect("drawn"),
         "docs/fig10b-load-power.svg is stale"
     );
-    let readme =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
-            .expect("README");
-    assert!(readme.contains("](docs/fig10b-load-power.svg)"));
+    let page =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/campaigns.md"))
+            .expect("docs/campaigns.md");
+    assert!(page.contains("](fig10b-load-power.svg)"));
 }
 
 /// Bad inputs exit 2 naming the file, and write no page.

@@ -1,5 +1,5 @@
-//! The README's examples that need a CAN bus, run over vcan as the README gives them (the rest:
-//! `tests/readme.rs`), some with a shorter `--duration`.
+//! The examples of the README and `docs/` that need a CAN bus, run over vcan as the documents
+//! give them (the rest: `tests/readme.rs`), some with a shorter `--duration`.
 
 use hil_tests::{run_readme_examples, Example, Plan};
 
@@ -51,9 +51,10 @@ fn needs_a_bus(e: &Example) -> bool {
     e.command.contains("vcan")
 }
 
-/// The vcan examples in README order in a scratch directory: the guest-run line (from the
-/// repository root), then the SocketCAN block. `run.mcap` there is the log of a 3 s run (the
-/// README's own is the whole NEDC, which `tests/readme.rs` makes and verifies offline).
+/// The vcan examples in the documents' order in a scratch directory: the guest-run line (from the
+/// repository root), then the SocketCAN lines of `docs/usage.md` and `docs/bench.md`. `run.mcap`
+/// there is the log of a 3 s run (the documents' own is the whole NEDC, which `tests/readme.rs`
+/// makes and verifies offline).
 pub fn examples_over_vcan() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("readme-vcan");
     std::fs::create_dir_all(&dir).expect("dir");

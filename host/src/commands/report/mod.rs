@@ -102,7 +102,7 @@ pub fn command(args: &ReportArgs) -> Result<String, HostError> {
     for f in paper.iter().chain(&run_figures) {
         let path = data_dir.join(format!("{}.csv", f.id));
         crate::files::write_atomically(&path, f.csv().as_bytes())?;
-        // Each chart on its own too, for slides and documents (the README's figure is one).
+        // Each chart on its own too, for slides and documents (docs/campaigns.md's figure is one).
         for (k, c) in f.charts.iter().enumerate() {
             let path = data_dir.join(format!("{}-{}.svg", f.id, k + 1));
             crate::files::write_atomically(&path, html::svg(c)?.as_bytes())?;
