@@ -1,9 +1,9 @@
 //! Firmware configuration. The damper constants come from the host's calibrated parameters (one
-//! source of truth); the limits are the SPEC §4 defaults, each configurable.
+//! source of truth); the limits are the docs/contract.md §4.6 defaults, each configurable.
 
 use crate::protocol::Corner;
 
-/// Reduced-order REC damper constants the estimator and scheduler need (SPEC §2.5).
+/// Reduced-order REC damper constants the estimator and scheduler need (docs/contract.md §2.5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DamperConstants {
     /// Back-EMF constant, per-phase peak, V·s/m.
@@ -23,7 +23,7 @@ impl DamperConstants {
     }
 }
 
-/// The hydraulic reference force–velocity curve the comfort mode tracks (SPEC §2.4).
+/// The hydraulic reference force–velocity curve the comfort mode tracks (docs/contract.md §2.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceCurve {
     /// Rebound slope below the blow-off, N·s/m.
@@ -51,7 +51,7 @@ impl ReferenceCurve {
     }
 }
 
-/// Limits and timeouts (SPEC §4 defaults).
+/// Limits and timeouts (docs/contract.md §4.6 defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "serde",
@@ -122,9 +122,9 @@ pub struct Config {
 
 impl Config {
     /// A complete configuration with the values of the shipped FE stand-in table's header
-    /// (K_e 180.67 V·s/m, R_i 16.667 Ω, c_iron 559.6 N·s/m, L 7.5 mH), SPEC §2.4's reference
-    /// curve and the default limits, for corner 0. For tests, benches and examples: a real
-    /// firmware is configured from the host's calibration (`recd params`).
+    /// (K_e 180.67 V·s/m, R_i 16.667 Ω, c_iron 559.6 N·s/m, L 7.5 mH), docs/contract.md §2.4's
+    /// reference curve and the default limits, for corner 0. For tests, benches and examples: a
+    /// real firmware is configured from the host's calibration (`recd params`).
     pub fn example() -> Self {
         Self {
             damper: DamperConstants {

@@ -482,7 +482,7 @@ impl Firmware {
 mod tests {
     use super::*;
 
-    /// SPEC/issue budget: the whole firmware state, buffers included, within 4 KiB.
+    /// The firmware's memory budget: the whole firmware state, buffers included, within 4 KiB.
     #[test]
     fn state_fits_in_4_kib() {
         let size = core::mem::size_of::<Firmware>();

@@ -14,7 +14,7 @@
 //!   `fallback_us` of wall time it steps on its own clock, at `previous tick + elapsed wall
 //!   time`, so silences are detected as on hardware. A SIM_CLOCK is an unexpected frame here:
 //!   counted ([`crate::Counters::unexpected_frames`]) and ignored. The node never power-cycles
-//!   its core: latched faults leave only by the SPEC §4 fault reset.
+//!   its core: latched faults leave only by the docs/contract.md §4.3 fault reset.
 //! - **Simulation** (feature `sim-clock`; a lockstep host: `recd sim`, `recd replay --bus`,
 //!   `recd rig-sim` under a lockstep bench). The host ends its part of every tick with a
 //!   SIM_CLOCK frame carrying the simulation time (see [`crate::protocol`]); the node steps the

@@ -1,6 +1,6 @@
-//! E2E supervision of one received identifier (SPEC §4): a saturating error counter, +1 per bad
-//! CRC, repeated, skipped or out-of-sequence alive counter, −1 per good frame; the fault is raised
-//! at the threshold (default 5).
+//! E2E supervision of one received identifier (docs/contract.md §3.4): a saturating error counter,
+//! +1 per bad CRC, repeated, skipped or out-of-sequence alive counter, −1 per good frame; the fault
+//! is raised at the threshold (default 5).
 //!
 //! The alive counter is 4 bits (0–15, +1 mod 16 per frame). Of a frame that passed its CRC, the
 //! distance `Δ = (counter − last) mod 16` from the last counter whose data were used decides, as

@@ -1,4 +1,4 @@
-//! Piston velocity from the electrical signals alone (SPEC §4).
+//! Piston velocity from the electrical signals alone (docs/contract.md §4.1).
 //!
 //! EMF per phase `e_p = V_p + R_i·i_p + L·di_p/dt` (the derivative by a backward difference
 //! between samples). With `e_p = K_e·v·sin(θ + 2πp/3)`, the Clarke transform gives

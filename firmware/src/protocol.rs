@@ -1,5 +1,5 @@
-//! The CAN protocol of SPEC §3: the one definition of every frame, used by the firmware and the
-//! host alike. Classic CAN 2.0A, 8-byte payloads, little-endian signals.
+//! The CAN protocol of docs/contract.md §3: the one definition of every frame, used by the firmware
+//! and the host alike. Classic CAN 2.0A, 8-byte payloads, little-endian signals.
 //!
 //! Every frame carries the E2E trailer: byte 6 bits 0–3 an alive counter (+1 mod 16 per frame of
 //! that ID), bits 4–7 defined per frame; byte 7 the CRC-8/SAE-J1850 over
@@ -7,11 +7,12 @@
 //!
 //! `corner` (0–3) is added to the base ID of the damper frames (0x100–0x220) so four dampers can
 //! share a bus. **Choice made here:** the rig frames (0x300, 0x301) are not offset by the corner:
-//! `0x300 + 1` would collide with `0x301`, and the rig belongs on its own bus (SPEC §3).
+//! `0x300 + 1` would collide with `0x301`, and the rig belongs on its own bus
+//! (docs/contract.md §3.6).
 //!
 //! Decoding never panics: every field is range-checked and reserved bytes must be zero.
 //!
-//! **Extension of SPEC §3: SIM_CLOCK (0x230 + corner), simulation only.** In a lockstep run the
+//! **SIM_CLOCK (0x230 + corner), simulation only (docs/contract.md §3.5).** In a lockstep run the
 //! host announces the simulation time on the bus every tick, as ROS 2 publishes `/clock` for
 //! `use_sim_time` (or CARLA's synchronous mode ticks its world): bytes 0–5 the simulation time
 //! in µs (u48, little-endian; 8.9 years), byte 6 bit 4 *end of simulation*, the E2E trailer as on
@@ -120,7 +121,7 @@ pub mod id {
     pub const SIM_CLOCK: u16 = 0x230;
 }
 
-/// The frame kinds of SPEC §3.
+/// The frame kinds of docs/contract.md §3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Kind {
     /// 0x100.
@@ -201,7 +202,7 @@ impl Kind {
         }
     }
 
-    /// The frame's name as in SPEC §3 and the DBC file.
+    /// The frame's name as in docs/contract.md §3 and the DBC file.
     pub const fn name(self) -> &'static str {
         match self {
             Kind::LoadCommand => "LOAD_COMMAND",
@@ -1066,7 +1067,7 @@ mod tests {
         assert_eq!(decode(&f, C0), Err(DecodeError::OutOfRange));
     }
 
-    /// SPEC §3's reserved bits and bytes must be zero: each one set alone is refused.
+    /// docs/contract.md §3.3's reserved bits and bytes must be zero: each one set alone is refused.
     #[test]
     fn reserved_bits_are_refused_one_by_one() {
         let host = encode(&Message::HostControl(HostControl::default()), C0, 0);
@@ -1100,7 +1101,7 @@ mod tests {
         assert!(decode(&f, C0).is_ok());
     }
 
-    /// SPEC §3's table: periods, and which side sends each kind.
+    /// docs/contract.md §3.2's table: periods, and which side sends each kind.
     #[test]
     fn kinds_know_their_period_and_direction() {
         let period = |k: Kind| k.period_us();

@@ -1,4 +1,4 @@
-//! Fault flags, the firmware state machine and its transition trace (SPEC §4).
+//! Fault flags, the firmware state machine and its transition trace (docs/contract.md §4).
 //!
 //! One `match` on (state, event) defines every transition; each one is recorded with its time and
 //! reason in a fixed ring buffer (no allocation), oldest overwritten first.
@@ -129,7 +129,7 @@ impl core::fmt::Display for Faults {
     }
 }
 
-/// Firmware state (SPEC §4).
+/// Firmware state (docs/contract.md §4.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum State {
     /// Waiting for the first valid sensor frames. Commands short circuit.

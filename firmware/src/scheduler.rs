@@ -1,4 +1,4 @@
-//! The R_L scheduler (SPEC §4): a damping target per mode, realised per phase by
+//! The R_L scheduler (docs/contract.md §4.1): a damping target per mode, realised per phase by
 //! `R_L = 1.5·K_e²/(c_target − c_iron) − R_i`, clamped to [0, open], then lowered per phase where
 //! the terminal voltage would exceed the voltage limit.
 //!

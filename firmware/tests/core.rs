@@ -1,4 +1,4 @@
-//! Firmware behaviour of SPEC §4, frame by frame.
+//! Firmware behaviour of docs/contract.md §4, frame by frame.
 
 mod common;
 use common::*;

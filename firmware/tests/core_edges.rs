@@ -1,7 +1,7 @@
-//! The core's edges, each against numbers worked out by hand from SPEC §4 and the scheduler's
-//! definition: limits exactly at and one step past their value, the wire scaling of HOST_CONTROL,
-//! the load power in FW_STATUS, the FW_STATUS schedule under late ticks, and what the core's
-//! accessors report.
+//! The core's edges, each against numbers worked out by hand from docs/contract.md §4 and the
+//! scheduler's definition: limits exactly at and one step past their value, the wire scaling of
+//! HOST_CONTROL, the load power in FW_STATUS, the FW_STATUS schedule under late ticks, and what the
+//! core's accessors report.
 
 mod common;
 use common::*;

@@ -1,4 +1,4 @@
-//! Golden candump vectors (made by `golden/gen_vectors.py` from SPEC §3 alone, with an
+//! Golden candump vectors (made by `golden/gen_vectors.py` from docs/contract.md §3 alone, with an
 //! independent bit-wise CRC): every frame decodes to the expected fields and re-encodes to the
 //! same bytes.
 

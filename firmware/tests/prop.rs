@@ -193,11 +193,11 @@ fn took_a_reset(tick: &Tick) -> bool {
     })
 }
 
-/// The fail-safe invariant of SPEC §4 on a node fed `events`: a latched fault leaves only by a
-/// fault reset that arrived with the tick that clears it, at least the quiet time after the
-/// fault set grew last, recorded as a Reset transition; in simulation, also by a new
-/// simulation (a power cycle of the virtual ECU), and that only after the last one ended.
-/// Returns how often faults were latched and cleared, for the caller's coverage check.
+/// The fail-safe invariant of docs/contract.md §4.3 on a node fed `events`: a latched fault leaves
+/// only by a fault reset that arrived with the tick that clears it, at least the quiet time after
+/// the fault set grew last, recorded as a Reset transition; in simulation, also by a new simulation
+/// (a power cycle of the virtual ECU), and that only after the last one ended. Returns how often
+/// faults were latched and cleared, for the caller's coverage check.
 fn check_latched_faults(
     mode: ClockMode,
     events: &[(BusEvent, u64)],
@@ -345,8 +345,8 @@ fn the_latched_fault_property_sees_latches_and_resets() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
-    /// SPEC §4 on a real-time node: whatever arrives (clock frames of any time and flag among
-    /// it), a latched fault leaves only by the fault reset and its quiet time.
+    /// docs/contract.md §4.5 on a real-time node: whatever arrives (clock frames of any time and
+    /// flag among it), a latched fault leaves only by the fault reset and its quiet time.
     #[test]
     fn a_latched_fault_leaves_only_by_the_reset_in_real_time(
         events in prop::collection::vec((arb_bus_event(), 0u64..1_500), 1..1500),
@@ -354,7 +354,8 @@ proptest! {
         check_latched_faults(ClockMode::Samples, &events)?;
     }
 
-    /// SPEC §4 on a lockstep node: the same, and a new simulation only after the last ended.
+    /// docs/contract.md §4.5 on a lockstep node: the same, and a new simulation only after the last
+    /// ended.
     #[test]
     fn a_latched_fault_leaves_only_by_the_reset_in_simulation(
         events in prop::collection::vec((arb_bus_event(), 0u64..1_500), 1..1500),
@@ -483,7 +484,7 @@ proptest! {
                 (2, Some(prev)) => prev,
                 _ => { counter = (counter + 1) & 15; fresh }
             };
-            // The rule of SPEC §4, applied to the frame as delivered.
+            // The rule of docs/contract.md §3.4, applied to the frame as delivered.
             match decode(&frame, c) {
                 Err(_) => expected += 1,
                 Ok(d) => match last_accepted {

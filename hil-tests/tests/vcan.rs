@@ -650,7 +650,8 @@ fn bench_over_vcan() {
         r["messages_recovered"].as_u64().expect("n") > 2 * 3000,
         "{r}"
     );
-    // HOST_CONTROL asks for blend 0.5: 127 or 128 of 255 (SPEC §3), body velocity 0 (no body).
+    // HOST_CONTROL asks for blend 0.5: 127 or 128 of 255 (docs/contract.md §3.3), body velocity 0
+    // (no body).
     let controls = log_read::host_controls(&log, Corner::default());
     assert!(
         controls.len() >= 290,

@@ -1,4 +1,4 @@
-//! The `recd` command line (SPEC §5).
+//! The `recd` command line (docs/contract.md §5.1).
 
 use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
@@ -168,7 +168,7 @@ pub struct SweepArgs {
     /// `merge DIR`: join the shard files in DIR into DIR/results.csv.
     #[command(subcommand)]
     pub action: Option<SweepAction>,
-    /// The sweep file (TOML: `[sweep]`, `[fixed]`, `[axes]`; see the README).
+    /// The sweep file (TOML: `[sweep]`, `[fixed]`, `[axes]`; see docs/campaigns.md).
     #[arg(required = true, value_name = "SWEEP.toml")]
     pub file: Option<PathBuf>,
     /// The folder for the table (`results.csv`, or `shard-I-of-N.csv` for a shard).
@@ -450,7 +450,7 @@ pub struct SimArgs {
     /// Log the CAN frames to this file in the `candump -l` format.
     #[arg(long)]
     pub candump: Option<PathBuf>,
-    /// Print one JSON object (SPEC §5) instead of the text summary.
+    /// Print one JSON object (docs/contract.md §5.3) instead of the text summary.
     #[arg(long)]
     pub json: bool,
 }

@@ -1,4 +1,5 @@
-//! The host's typed errors and their exit statuses (SPEC §5: 1 the run failed, 2 bad input).
+//! The host's typed errors and their exit statuses (docs/contract.md §5.5: 1 the run failed, 2 bad
+//! input).
 
 use std::path::PathBuf;
 use thiserror::Error;

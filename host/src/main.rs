@@ -5,8 +5,8 @@ use std::io::Write;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    // Diagnostics go to stderr through `tracing`, filtered by RUST_LOG (SPEC §5; default: warnings
-    // and errors); stdout stays the command's output (`--json` stays parseable).
+    // Diagnostics go to stderr through `tracing`, filtered by RUST_LOG (docs/contract.md §5.2;
+    // default: warnings and errors); stdout stays the command's output (`--json` stays parseable).
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     tracing_subscriber::fmt()

@@ -26,7 +26,7 @@ pub struct RunParams {
 #[serde(deny_unknown_fields, default)]
 pub struct StageSettings {
     /// No valid LOAD_COMMAND for longer than this and the stage shorts the phases by itself, ms
-    /// (SPEC §4: 5 ms).
+    /// (docs/contract.md §4.4: 5 ms).
     pub command_timeout_ms: u64,
 }
 

@@ -1,5 +1,5 @@
 //! Progress reporting for long runs: a bar on stderr, only on a terminal, only when not in
-//! `--json` mode, and only once the run has taken more than a second (SPEC §5).
+//! `--json` mode, and only once the run has taken more than a second (docs/contract.md §5.2).
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;

@@ -1,4 +1,4 @@
-//! The JSON run summary of SPEC §5, and its text form.
+//! The JSON run summary of docs/contract.md §5.3, and its text form.
 
 use models::metrics::RideSummary;
 use serde::Serialize;

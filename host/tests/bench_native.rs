@@ -183,9 +183,9 @@ fn lockstep_bench_is_deterministic_and_holds_a_silent_rig() {
 }
 
 /// The bench's HOST_CONTROL comes from the one host node, read back from the bench's own MCAP log:
-/// `--controller blend:0.5` goes out as weight 127 or 128 of 255 (SPEC §3: W·255), body velocity
-/// 0 on a sine profile (no vehicle body); skyhook on the quarter-car profile sends the simulated
-/// body's velocity, the one input skyhook control has.
+/// `--controller blend:0.5` goes out as weight 127 or 128 of 255 (docs/contract.md §3.3: W·255),
+/// body velocity 0 on a sine profile (no vehicle body); skyhook on the quarter-car profile sends
+/// the simulated body's velocity, the one input skyhook control has.
 #[test]
 fn bench_host_control_carries_the_controller_and_the_body_velocity() {
     let _one = one_bench();

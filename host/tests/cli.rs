@@ -58,7 +58,7 @@ fn sim_json_has_the_spec_keys() {
     assert_eq!(v["road_class"], "C");
     assert_eq!(v["speed_kmh"], 35.0);
     assert_eq!(v["damper"], "hydraulic");
-    // Defaults (SPEC §5): ISO C at 35 km/h, 0.583 km in 60 s.
+    // Defaults (docs/contract.md §5.2): ISO C at 35 km/h, 0.583 km in 60 s.
     let o = recd(&["sim", "--damper", "passive:2000", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(v["sim_time_s"], 60.0);
@@ -320,7 +320,7 @@ fn firmware_limits_from_params_take_effect() {
 #[test]
 fn stage_timeout_from_params_takes_effect() {
     // A dead firmware: the stage shorts once its command timeout has passed, 5 ms by default
-    // (SPEC §4), 20 ms when `[stage] command_timeout_ms = 20`.
+    // (docs/contract.md §4.4), 20 ms when `[stage] command_timeout_ms = 20`.
     let latency = |extra: &[&str]| {
         let mut args = vec![
             "sim",
@@ -448,7 +448,8 @@ fn lockstep_announces_each_tick_last() {
     assert_eq!(host_frames_since_clock, 0, "every tick ends with its clock");
 }
 
-/// SPEC §5: RUST_LOG controls tracing output, on stderr; `--json` stays valid JSON on stdout.
+/// docs/contract.md §5.2: RUST_LOG controls tracing output, on stderr; `--json` stays valid JSON on
+/// stdout.
 #[test]
 fn rust_log_traces_on_stderr_and_json_stays_clean() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_recd"))

@@ -1,5 +1,5 @@
 //! The closed loop (plant + power stage + firmware over the loopback bus) against the paper's
-//! numbers and the fail-safe rules of SPEC §4.
+//! numbers and the fail-safe rules of docs/contract.md §4.
 
 use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller, LoopStats};
 use host::devices::inject::{FaultKind, Injection};
@@ -24,7 +24,7 @@ fn run(
     (lp.sim().summary(), lp.stats())
 }
 
-/// SPEC §5 default run: REC, comfort, ISO C, 35 km/h, 60 s.
+/// docs/contract.md §5.2 default run: REC, comfort, ISO C, 35 km/h, 60 s.
 #[test]
 fn default_run_is_clean() {
     let (ride, stats) = run(RoadClass::C, 35.0, 60.0, 1, Controller::Comfort, vec![]);
@@ -38,7 +38,7 @@ fn default_run_is_clean() {
     assert!(ride.rms_road_holding < 1.0);
     assert!(ride.mean_load_power_w > 0.0);
     // 3 frames/ms + 2 per 10 ms + 1 per 100 ms (+ event-triggered STAGE_STATUS) at 135 bits:
-    // SPEC §3 says ≈ 43% of 1 Mbit/s.
+    // docs/contract.md §3.6 says ≈ 43% of 1 Mbit/s.
     assert!(
         (stats.bus_load_pct - 43.3).abs() < 0.2,
         "{}",

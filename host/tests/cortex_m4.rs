@@ -82,8 +82,8 @@ fn golden_vectors_give_the_same_bytes_on_the_cortex_m4() {
             .expect("corner");
         let frame_text = line.split_whitespace().nth(2).expect("frame");
         records.push((corner, parse_candump(line)));
-        // The .expect file's fields (from SPEC §3 by an independent generator) and the frame's
-        // own bytes, re-encoded.
+        // The .expect file's fields (from docs/contract.md §3 by an independent generator) and the
+        // frame's own bytes, re-encoded.
         wanted.push(format!("{want}|{frame_text}"));
     }
     assert!(records.len() >= 15, "{} vectors", records.len());

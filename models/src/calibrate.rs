@@ -1,4 +1,5 @@
-//! Calibration of the reduced-order REC damper from finite-element result tables (SPEC §2.6).
+//! Calibration of the reduced-order REC damper from finite-element result tables
+//! (docs/contract.md §2.6).
 //!
 //! # Tables
 //! CSV with a header (`#` comments and blank lines allowed, columns in any order):
@@ -701,7 +702,7 @@ mod tests {
         .expect("fits")
     }
 
-    /// The generating values stated in the table's header (SPEC §2.5).
+    /// The generating values stated in the table's header (docs/contract.md §2.5).
     #[test]
     fn recovers_the_generating_parameters_within_1_percent() {
         let r = shipped();

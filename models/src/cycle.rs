@@ -157,7 +157,8 @@ const EUDC: [(f64, f64); 22] = [
 ];
 
 impl DriveCycle {
-    /// The New European Driving Cycle: 4 × ECE-15 (195 s each) + EUDC (400 s) = 1180 s (SPEC §2.7).
+    /// The New European Driving Cycle: 4 × ECE-15 (195 s each) + EUDC (400 s) = 1180 s
+    /// (docs/contract.md §2.7).
     pub fn nedc() -> Self {
         let mut points = Vec::with_capacity(4 * ECE15.len() + EUDC.len());
         let mut push = |offset: f64, table: &[(f64, f64)]| {
@@ -355,7 +356,7 @@ mod tests {
         let c = DriveCycle::nedc();
         assert_eq!(c.duration_s(), 1180.0);
         assert_eq!(c.max_speed_kmh(), 120.0);
-        // SPEC §2.7: linear interpolation gives ≈ 11.03 km (standard 11.007 km).
+        // docs/contract.md §2.7: linear interpolation gives ≈ 11.03 km (standard 11.007 km).
         let km = c.distance_m() / 1000.0;
         assert!((km - 11.03).abs() < 0.02, "{km}");
         // Mean speed 33.6 km/h (standard).

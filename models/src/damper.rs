@@ -1,18 +1,19 @@
 //! Damper force laws: the paper's hydraulic reference, a passive linear damper, and the
 //! reduced-order 3-phase regenerative eddy-current (REC) damper.
 //!
-//! Sign convention (SPEC §2): piston velocity `v = ż_s − ż_us`, positive in extension (rebound);
-//! the damper force `F` returned here is the force that *opposes* `v` (positive when resisting
-//! extension). It acts as `−F` on the body and `+F` on the wheel.
+//! Sign convention (docs/contract.md §2): piston velocity `v = ż_s − ż_us`, positive in extension
+//! (rebound); the damper force `F` returned here is the force that *opposes* `v` (positive when
+//! resisting extension). It acts as `−F` on the body and `+F` on the wheel.
 
 use serde::{Deserialize, Serialize};
 
-/// The paper's hydraulic reference damper (Fig. 2), piecewise linear; values of SPEC §2.4.
+/// The paper's hydraulic reference damper (Fig. 2), piecewise linear; values of
+/// docs/contract.md §2.4.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HydraulicParams {
     /// Rebound slope below the blow-off, `C1`, N·s/m. Not printed in the paper: 4100 is the value
-    /// for which this quarter car reproduces the paper's rms piston speeds (SPEC §2.4).
+    /// for which this quarter car reproduces the paper's rms piston speeds (docs/contract.md §2.4).
     pub c1_ns_per_m: f64,
     /// Blow-off velocity in rebound, m/s.
     pub blow_off_mps: f64,
@@ -60,7 +61,7 @@ impl HydraulicParams {
     }
 }
 
-/// Constants of the reduced-order REC damper (SPEC §2.5).
+/// Constants of the reduced-order REC damper (docs/contract.md §2.5).
 ///
 /// Per phase `p`: back-EMF `e_p = K_e·v·sin(θ + 2πp/3)`, `θ = π·z/τ_p`; current
 /// `L·di_p/dt = e_p − (R_i + R_L,p)·i_p`; force `F = Σ K_e·sin(θ + 2πp/3)·i_p + c_iron·v`.
@@ -83,9 +84,9 @@ pub struct RecParams {
     pub pole_pitch_m: f64,
 }
 
-/// Default inductance when the FE data do not resolve it, H (SPEC §2.5).
+/// Default inductance when the FE data do not resolve it, H (docs/contract.md §2.5).
 pub const DEFAULT_INDUCTANCE_H: f64 = 7.5e-3;
-/// Default pole pitch, m (SPEC §2.5).
+/// Default pole pitch, m (docs/contract.md §2.5).
 pub const DEFAULT_POLE_PITCH_M: f64 = 0.018;
 
 impl RecParams {
@@ -150,7 +151,7 @@ mod tests {
             inductance_h: 0.0,
             pole_pitch_m: 0.018,
         };
-        // SPEC §2.5: c(21 Ω) ≈ 1859 N·s/m, short circuit ≈ 3497 N·s/m.
+        // docs/contract.md §2.5: c(21 Ω) ≈ 1859 N·s/m, short circuit ≈ 3497 N·s/m.
         assert!((p.equivalent_damping_ns_per_m(21.0) - 1859.0).abs() < 2.0);
         assert!((p.equivalent_damping_ns_per_m(0.0) - 3497.0).abs() < 2.0);
         assert!((p.load_for_damping_ohm(1859.2) - 21.0).abs() < 0.05);

@@ -68,7 +68,7 @@ impl RunningMean {
     }
 }
 
-/// The physics metrics of SPEC §2.3, accumulated tick by tick.
+/// The physics metrics of docs/contract.md §2.3, accumulated tick by tick.
 #[derive(Debug, Clone, Default)]
 pub struct RideMetrics {
     piston_speed: RunningRms,

@@ -168,7 +168,7 @@ mod tests {
     #[test]
     fn default_rec_is_the_spec_calibration() {
         let r = RecParams::default();
-        // SPEC §2.5: K_e ≈ 180.7, R_i = 16.667, c_iron ≈ 560, L ≈ 7.5 mH, τ_p = 18 mm.
+        // docs/contract.md §2.5: K_e ≈ 180.7, R_i = 16.667, c_iron ≈ 560, L ≈ 7.5 mH, τ_p = 18 mm.
         assert!((r.k_e_vs_per_m / 180.7 - 1.0).abs() < 0.01);
         assert!((r.r_i_ohm / 16.667 - 1.0).abs() < 0.01);
         assert!((r.c_iron_ns_per_m / 560.0 - 1.0).abs() < 0.01);

@@ -88,7 +88,7 @@ mod tests {
 
     #[test]
     fn modes_match_spec_derivation() {
-        // SPEC §2.1: body ≈ 1.21 Hz, wheel hop ≈ 11.5 Hz.
+        // docs/contract.md §2.1: body ≈ 1.21 Hz, wheel hop ≈ 11.5 Hz.
         let (body, wheel) = QuarterCarParams::default().natural_frequencies_hz();
         assert!((body - 1.21).abs() < 0.01, "{body}");
         assert!((wheel - 11.5).abs() < 0.1, "{wheel}");

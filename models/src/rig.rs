@@ -164,7 +164,7 @@ mod tests {
         }
     }
 
-    /// SPEC §2.5 / issue: with L = 0 the equivalent damping is `c_iron + 1.5·K_e²/(R_i + R_L)`.
+    /// docs/contract.md §2.5: with L = 0 the equivalent damping is `c_iron + 1.5·K_e²/(R_i + R_L)`.
     #[test]
     fn equivalent_damping_with_zero_inductance() {
         let p = rec(0.0);

@@ -1,8 +1,8 @@
 //! ISO 8608 road profiles (paper eq. 8–9).
 //!
 //! The paper filters unit white noise with `H(s) = 2π·sqrt(G_r·v_c)/(s + 2π·f0)`, `f0 = v_c/λ0`,
-//! `λ0 = 100 m`. Read as SPEC §2.2 fixes it, the one-sided temporal PSD of the elevation is
-//! `G(f) = n0²·Gd(n0)·v_c/(f² + f0²)`, ISO 8608's `Gd(n0)·(n/n0)⁻²` above `f0`.
+//! `λ0 = 100 m`. Read as docs/contract.md §2.2 fixes it, the one-sided temporal PSD of the
+//! elevation is `G(f) = n0²·Gd(n0)·v_c/(f² + f0²)`, ISO 8608's `Gd(n0)·(n/n0)⁻²` above `f0`.
 //!
 //! **Choice made here:** that temporal process at constant speed is exactly the *spatial*
 //! Ornstein–Uhlenbeck process `dz/dx = −(2π/λ0)·z + noise` sampled at `x = v_c·t`. We therefore
@@ -184,7 +184,7 @@ mod tests {
     #[test]
     fn sigma_matches_spec_values() {
         let p = RoadParams::default();
-        // SPEC §2.2: 10.03 mm (B), 20.05 mm (C).
+        // docs/contract.md §2.2: 10.03 mm (B), 20.05 mm (C).
         assert!((p.sigma_m(RoadClass::B) * 1e3 - 10.03).abs() < 0.01);
         assert!((p.sigma_m(RoadClass::C) * 1e3 - 20.05).abs() < 0.01);
     }

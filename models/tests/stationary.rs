@@ -168,7 +168,7 @@ fn mean_dissipated_power_matches_the_road_input() {
         * class.gd_m3()
         * speed_kmh
         / 3.6;
-    // SPEC §2.2: 47.7 W for class C at 35 km/h.
+    // docs/contract.md §2.2: 47.7 W for class C at 35 km/h.
     assert!((expected - 47.7).abs() < 0.1, "{expected}");
     let dampers = [
         (

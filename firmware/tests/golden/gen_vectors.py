@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent reference for the codec's golden vectors (SPEC section 3).
+"""Independent reference for the codec's golden vectors (docs/contract.md section 3).
 
 Written from the spec alone, without the Rust code: a bit-by-bit CRC-8/SAE-J1850 and
 struct.pack for the little-endian fields. Writes `vectors.log` (candump -l format) and

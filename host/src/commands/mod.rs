@@ -18,8 +18,8 @@ pub mod test_plan;
 
 use crate::error::HostError;
 
-/// What a command reports: its JSON form is the `Serialize` of the value (SPEC §5 for `sim`),
-/// its text form [`Report::to_text`].
+/// What a command reports: its JSON form is the `Serialize` of the value (docs/contract.md §5.3 for
+/// `sim`), its text form [`Report::to_text`].
 pub trait Report: serde::Serialize {
     /// The human-readable form (what stdout gets without `--json`).
     fn to_text(&self) -> String;

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-/// `recd sim`: the run's SPEC §5 summary.
+/// `recd sim`: the run's docs/contract.md §5.3 summary.
 pub fn command(args: &SimArgs) -> Result<String, HostError> {
     super::output(&run(args)?, args.json, None)
 }

@@ -1,5 +1,5 @@
-//! The host node: the one producer of HOST_CONTROL (SPEC §3), for every run that commands a
-//! firmware (the closed loop on loopback or SocketCAN, and the bench).
+//! The host node: the one producer of HOST_CONTROL (docs/contract.md §3.3), for every run that
+//! commands a firmware (the closed loop on loopback or SocketCAN, and the bench).
 //!
 //! HOST_CONTROL carries the controller the firmware runs (mode and, for `blend:W`, the weight
 //! `W` on 0–255), the vehicle body's vertical velocity (the skyhook controller's one input, in
@@ -146,7 +146,8 @@ mod tests {
         }
     }
 
-    /// SPEC §3: blend weight 0–255 for W 0–1, body velocity in mm/s; the counter runs 0–15.
+    /// docs/contract.md §3.3: blend weight 0–255 for W 0–1, body velocity in mm/s; the counter runs
+    /// 0–15.
     #[test]
     fn frames_carry_the_weight_the_body_velocity_and_a_running_counter() {
         let mut node = HostNode::new(

@@ -1,4 +1,4 @@
-//! `--inject FAULT@SECONDS` (SPEC §5).
+//! `--inject FAULT@SECONDS` (docs/contract.md §5.1).
 
 use crate::error::HostError;
 

@@ -3,10 +3,11 @@
 //! LOAD_COMMAND **one tick later** (a command received during tick k holds over tick k+1).
 //!
 //! It falls back to short circuit by itself when no valid LOAD_COMMAND (CRC, counter, range)
-//! arrived for more than its command timeout (5 ms, SPEC §4; `[stage] command_timeout_ms` in the
-//! run parameters), and reports that in STAGE_STATUS: a dead firmware fails safe.
-//! STAGE_STATUS goes out every 100 ms and, so that a change is seen at once, immediately when the
-//! hardware short engages or releases, or the coil temperature crosses 150 °C or 180 °C.
+//! arrived for more than its command timeout (5 ms, docs/contract.md §4.4; `[stage]
+//! command_timeout_ms` in the run parameters), and reports that in STAGE_STATUS: a dead firmware
+//! fails safe. STAGE_STATUS goes out every 100 ms and, so that a change is seen at once,
+//! immediately when the hardware short engages or releases, or the coil temperature crosses 150 °C
+//! or 180 °C.
 //!
 //! Fault injection hooks live here too (the stage is where a bench would inject them).
 

@@ -1,4 +1,5 @@
-//! `recd bench`'s report: what a bench run measured (SPEC §5's bench keys), as text and JSON.
+//! `recd bench`'s report: what a bench run measured (docs/contract.md §5.4's bench keys), as text
+//! and JSON.
 
 use serde::Serialize;
 

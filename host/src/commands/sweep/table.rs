@@ -2,11 +2,11 @@
 //!
 //! Columns: `case` (index), `case_id`, `replicate`, `seed`, the setting columns (one per key the
 //! axes set, as written in the sweep file; a zipped axis's column holds its label), `error`
-//! (empty for a case that ran), then every SPEC §5 summary key that a setting column does not
-//! already hold. A row is a function of the sweep file and the recd build alone: the wall-clock
-//! keys (`wall_time_s`, `realtime_factor`, `realtime_setup`) are left out, so a case gives the
-//! same cells on a laptop, on any shard of a cluster, and in a re-run (the lateness histogram of
-//! a real-time run is wall-clock too, and a sweep runs none); lists and objects
+//! (empty for a case that ran), then every docs/contract.md §5.3 summary key that a setting column
+//! does not already hold. A row is a function of the sweep file and the recd build alone: the
+//! wall-clock keys (`wall_time_s`, `realtime_factor`, `realtime_setup`) are left out, so a case
+//! gives the same cells on a laptop, on any shard of a cluster, and in a re-run (the lateness
+//! histogram of a real-time run is wall-clock too, and a sweep runs none); lists and objects
 //! (`failsafe_events`, `loop_lateness_us`) are compact JSON in their cell, null is empty, and
 //! numbers are written in the shortest form that reads back to the same f64.
 //!
@@ -22,7 +22,7 @@ use crate::summary::SimSummary;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The summary keys of a row, in SPEC §5 order.
+/// The summary keys of a row, in docs/contract.md §5.3 order.
 pub const SUMMARY_COLUMNS: &[&str] = &[
     "sim_time_s",
     "road_class",
