@@ -3,6 +3,10 @@
 //! function longer than 80 lines or a file longer than 800 fails, unless the allow-list below
 //! names it; an allowed one may shrink but never grow past its recorded size, and an entry that
 //! no longer needs its exception must be removed (so the list only gets shorter).
+//!
+//! And no file of the repository refers to anything outside it: the contract is
+//! `docs/contract.md`, and a citation of one of its sections names one it has
+//! (`references_stay_inside_the_repository`).
 
 use std::path::{Path, PathBuf};
 
@@ -184,4 +188,135 @@ fn the_counter_sees_functions_braces_and_literals() {
         functions(text),
         vec![("a".into(), 6), ("b".into(), 1), ("c".into(), 2)]
     );
+}
+
+/// Every file of the repository (build outputs, Git's own files and installed packages left
+/// out), with its path relative to the root; files over 4 MiB are not ours to read.
+fn repository_files(dir: &Path, root: &Path, out: &mut Vec<(String, String)>) {
+    for entry in std::fs::read_dir(dir).expect("a folder") {
+        let path = entry.expect("entry").path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if path.is_dir() {
+            if !["target", ".git", "node_modules"].contains(&name) {
+                repository_files(&path, root, out);
+            }
+        } else if std::fs::metadata(&path).is_ok_and(|m| m.len() <= 4 << 20) {
+            let bytes = std::fs::read(&path).expect("read");
+            let rel = path.strip_prefix(root).expect("under the root");
+            out.push((
+                rel.to_string_lossy().replace('\\', "/"),
+                String::from_utf8_lossy(&bytes).into_owned(),
+            ));
+        }
+    }
+}
+
+/// The section numbers of docs/contract.md (`3`, `3.4`), each from a heading that carries its
+/// anchor (`<a id="s3-4"></a>3.4 …`).
+fn contract_sections(contract: &str) -> Vec<String> {
+    let mut sections = Vec::new();
+    for line in contract.lines().filter(|l| l.starts_with('#')) {
+        let Some(rest) = line.split("<a id=\"s").nth(1) else {
+            continue;
+        };
+        let (id, title) = rest.split_once("\"></a>").expect("an anchor closes");
+        let number = title.split_whitespace().next().unwrap_or("");
+        let number = number.trim_end_matches('.');
+        assert_eq!(
+            id.replace('-', "."),
+            number,
+            "docs/contract.md: the anchor `s{id}` is not its heading's number: {line}"
+        );
+        sections.push(number.to_string());
+    }
+    sections
+}
+
+/// The section numbers cited in `text` after each of `markers` (`docs/contract.md §3.4`).
+fn citations<'a>(text: &'a str, markers: &[&str]) -> Vec<&'a str> {
+    let mut out = Vec::new();
+    for marker in markers {
+        for (at, _) in text.match_indices(marker) {
+            let rest = &text[at + marker.len()..];
+            let end = rest
+                .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+                .unwrap_or(rest.len());
+            let number = rest[..end].trim_end_matches('.');
+            if !number.is_empty() {
+                out.push(number);
+            }
+        }
+    }
+    out
+}
+
+/// Nothing in the repository points outside it: no file names the product specification or the
+/// shared folder it lived in beside the repository (a clone has neither); the contract is
+/// `docs/contract.md`, and every citation of one of its sections (`docs/contract.md §3.4`, in
+/// files that cannot hold `§`: `docs/contract.md section 3.4`, and `§3.4` inside the contract)
+/// names a section it has, whose anchor is its number.
+#[test]
+fn references_stay_inside_the_repository() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut files = Vec::new();
+    repository_files(&root, &root, &mut files);
+    let contract = files
+        .iter()
+        .find(|(p, _)| p == "docs/contract.md")
+        .map(|(_, t)| t.clone())
+        .expect("docs/contract.md");
+    let sections = contract_sections(&contract);
+    assert!(sections.len() > 20, "the contract's sections: {sections:?}");
+    // Spelled in pieces, so that this file does not name them itself.
+    let outside = [
+        ["SPEC", ".md"].concat(),
+        ["SPEC", " §"].concat(),
+        ["SPEC", " section"].concat(),
+        ["..", "/shared"].concat(),
+    ];
+    let anchor_link = ["contract.md", "#s"].concat();
+    let mut problems = Vec::new();
+    for (path, text) in &files {
+        for (i, line) in text.lines().enumerate() {
+            for needle in &outside {
+                if line.contains(needle.as_str()) {
+                    problems.push(format!(
+                        "{path}:{}: `{needle}` is outside the repository",
+                        i + 1
+                    ));
+                }
+            }
+        }
+        let mut markers = vec!["docs/contract.md §", "docs/contract.md section "];
+        if path == "docs/contract.md" {
+            markers.push("§");
+        }
+        for number in citations(text, &markers) {
+            if !sections.iter().any(|s| s == number) {
+                problems.push(format!("{path}: docs/contract.md has no section {number}"));
+            }
+        }
+        for (at, _) in text.match_indices(anchor_link.as_str()) {
+            let id: String = text[at + anchor_link.len()..]
+                .chars()
+                .take_while(|c| c.is_ascii_digit() || *c == '-')
+                .collect();
+            if !sections.contains(&id.replace('-', ".")) {
+                problems.push(format!("{path}: docs/contract.md has no anchor `s{id}`"));
+            }
+        }
+    }
+    assert!(problems.is_empty(), "tidy:\n{}", problems.join("\n"));
+}
+
+#[test]
+fn citations_are_read_with_their_numbers() {
+    let text = "see docs/contract.md §3.4. and docs/contract.md §5, docs/contract.md §N, \
+                docs/contract.md section 4.2: done";
+    assert_eq!(
+        citations(text, &["docs/contract.md §", "docs/contract.md section "]),
+        ["3.4", "5", "4.2"]
+    );
+    let contract = "# T\n## <a id=\"s3\"></a>3. CAN\n### <a id=\"s3-4\"></a>3.4 E2E\n";
+    assert_eq!(contract_sections(contract), ["3", "3.4"]);
 }
