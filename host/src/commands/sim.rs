@@ -12,7 +12,7 @@ use models::{PhaseLoads, SimConfig, Simulation, SpeedProfile};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// `recd sim`: the run's SPEC §5 summary, as text or JSON.
+/// `recd sim`: the run's docs/contract.md §5.3 summary, as text or JSON.
 pub fn command(spec: &SimSpec, json: bool) -> Result<String, HostError> {
     let plan = spec.plan()?;
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
