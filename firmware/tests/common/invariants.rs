@@ -1,4 +1,4 @@
-//! The fail-safe invariants of SPEC §4 on a `driver::Node`, checked step by step against the
+//! The fail-safe invariants of docs/contract.md §4 on a `driver::Node`, checked step by step against the
 //! rule, not against the core's own bookkeeping: shared by the property tests (`tests/prop.rs`)
 //! and the fuzz target `fuzz/fuzz_targets/node_sequence.rs` (which includes this file by path,
 //! so it uses nothing but the `firmware` crate).
