@@ -1,5 +1,6 @@
 //! The Cortex-M4F harness (`firmware/cortex-m4`) for the tests that run the firmware in
-//! `qemu-system-arm`: built once, with the rustup target and the emulator added where missing.
+//! `qemu-system-arm`: built once. The rustup target and the emulator come from `cargo xtask
+//! setup`; a test fails, naming that command, where either is missing.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -13,58 +14,15 @@ fn run_tool(cmd: &mut Command) -> Output {
         .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"))
 }
 
-/// The rustup target, added if missing.
-fn ensure_target() {
-    let installed = run_tool(Command::new("rustup").args(["target", "list", "--installed"]));
-    if String::from_utf8_lossy(&installed.stdout)
-        .lines()
-        .any(|l| l.trim() == M4_TARGET)
-    {
-        return;
-    }
-    eprintln!("cortex_m4: adding the rustup target {M4_TARGET}");
-    let add = run_tool(Command::new("rustup").args(["target", "add", M4_TARGET]));
-    assert!(
-        add.status.success(),
-        "`rustup target add {M4_TARGET}` failed: {}",
-        String::from_utf8_lossy(&add.stderr)
-    );
-}
-
-/// qemu-system-arm, installed with apt-get if missing (root only).
-fn ensure_qemu() {
-    let has = || {
-        Command::new("qemu-system-arm")
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if has() {
-        return;
-    }
-    eprintln!("cortex_m4: installing Debian's qemu-system-arm");
-    let apt = Command::new("apt-get")
-        .args(["install", "-y", "-qq", "--no-install-recommends"])
-        .arg("qemu-system-arm")
-        .env("DEBIAN_FRONTEND", "noninteractive")
-        .output();
-    assert!(
-        has(),
-        "qemu-system-arm is missing and could not be installed (apt-get, as root: {:?}); \
-         install Debian's qemu-system-arm",
-        apt.map(|o| String::from_utf8_lossy(&o.stderr).into_owned())
-    );
-}
-
 /// A binary of the Cortex-M4F harness (`firmware/cortex-m4`: `replay`, `codec`, `escape`), built once per
-/// test binary into `target/cortex-m4/`, with what it needs: the rustup target
-/// `thumbv7em-none-eabihf` and Debian's `qemu-system-arm` to run it, each added when missing
-/// (the latter as root); a test fails, naming the missing piece, where that cannot be done.
+/// test binary into `target/cortex-m4/`. It needs the rustup target `thumbv7em-none-eabihf` and
+/// Debian's `qemu-system-arm` to run it; a test fails with one line naming the missing one and
+/// `cargo xtask setup`.
 pub fn cortex_m4_elf(name: &str) -> PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     let dir = DIR.get_or_init(|| {
-        ensure_target();
-        ensure_qemu();
+        crate::tools::rust_target(M4_TARGET);
+        crate::tools::command("qemu-system-arm");
         let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
         let target_dir = root.join("target/cortex-m4");
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());

@@ -89,55 +89,12 @@ pub fn assert_body_velocity_sent(path: &Path, corner: Corner) -> usize {
     checked
 }
 
-/// Where the JavaScript readers live: `target/tmp/js-readers` of this workspace.
-fn js_dir() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/tmp/js-readers")
-}
-
-/// The npm packages of [`indexed_read`], at the versions checked.
-const JS_PACKAGES: &[&str] = &[
-    "@mcap/core@2",
-    "@mcap/nodejs@1",
-    "@mcap/support@1",
-    "@foxglove/rosmsg@5",
-    "@foxglove/rosmsg-serialization@2",
-];
-
-/// Installs Foxglove's MCAP readers with npm into `target/tmp/js-readers` once (a new user who
-/// runs only the README's test command gets them too); returns their `node_modules`. Inside the
-/// emulated guest (no network) they must have been provisioned before it booted.
+/// The `node_modules` of Foxglove's MCAP readers, installed by `cargo xtask setup` (the npm
+/// packages of `xtask::needs::JS_PACKAGES` in `target/tmp/js-readers`); fails, naming the set-up
+/// command, where they are missing. Inside the emulated guest (no network) they are read from the
+/// shared working tree.
 pub fn js_readers() -> std::path::PathBuf {
-    static ONCE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _one = ONCE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let dir = js_dir();
-    let modules = dir.join("node_modules");
-    if modules.join("@foxglove/rosmsg-serialization").is_dir() {
-        return modules;
-    }
-    assert!(
-        std::env::var_os("RECD_IN_GUEST").is_none(),
-        "the JavaScript readers were not provisioned before the guest booted (no network in it)"
-    );
-    std::fs::create_dir_all(&dir).expect("js-readers dir");
-    std::fs::write(dir.join("package.json"), "{\"private\": true}\n").expect("package.json");
-    eprintln!(
-        "log tests: installing Foxglove's MCAP readers (npm) into {}",
-        dir.display()
-    );
-    let out = std::process::Command::new("npm")
-        .args(["install", "--silent", "--no-audit", "--no-fund"])
-        .args(JS_PACKAGES)
-        .current_dir(&dir)
-        .output()
-        .unwrap_or_else(|e| panic!("npm does not run ({e}): the log tests need Node.js and npm"));
-    assert!(
-        out.status.success(),
-        "npm install {JS_PACKAGES:?} failed (the log tests need npm and its registry): {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    modules
+    crate::tools::js_modules()
 }
 
 /// What [`indexed_read`] found.
@@ -159,7 +116,7 @@ pub struct IndexedRead {
 pub fn indexed_read(path: &Path) -> IndexedRead {
     let modules = js_readers();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("readers/indexed.cjs");
-    let out = std::process::Command::new("node")
+    let out = std::process::Command::new(crate::tools::command("node"))
         .arg(&script)
         .arg(path)
         .env("NODE_PATH", &modules)

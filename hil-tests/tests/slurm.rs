@@ -5,64 +5,14 @@
 //! cell with the one-process sweep of the same file. Then a task SIGKILLed mid-run: the merge
 //! refuses the missing shard, and the task re-submitted alone completes the same table.
 //!
-//! The packages are installed with apt-get where they are missing (as root, as `.ci/run` does);
-//! where Slurm cannot start the test fails, naming what is missing. It never skips. The daemons
-//! are stopped when the test ends, also when it fails (`Drop`).
+//! The packages come from `cargo xtask setup`; where one is missing the test fails with one line
+//! naming it and that command, and where Slurm cannot start it fails with the daemon's log. It
+//! never skips. The daemons are stopped when the test ends, also when it fails (`Drop`).
 
 use hil_tests::recd_path;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-const COMMANDS: &[&str] = &[
-    "munged",
-    "mungekey",
-    "munge",
-    "unmunge",
-    "slurmctld",
-    "slurmd",
-    "sbatch",
-    "sinfo",
-    "squeue",
-    "scontrol",
-    "scancel",
-];
-const PACKAGES: &[&str] = &["slurmctld", "slurmd", "slurm-client", "munge"];
-
-fn has(cmd: &str) -> bool {
-    Command::new("sh")
-        .args(["-c", &format!("command -v {cmd}")])
-        .stdout(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
-/// Debian's Slurm and munge, installed with apt-get if missing (root only).
-fn ensure_slurm() {
-    if COMMANDS.iter().all(|c| has(c)) {
-        return;
-    }
-    eprintln!("slurm: installing Debian's {}", PACKAGES.join(", "));
-    let install = || {
-        Command::new("apt-get")
-            .args(["install", "-y", "-qq", "--no-install-recommends"])
-            .args(PACKAGES)
-            .env("DEBIAN_FRONTEND", "noninteractive")
-            .output()
-    };
-    if !install().is_ok_and(|o| o.status.success()) {
-        let _ = Command::new("apt-get").args(["update", "-qq"]).output();
-        let _ = install();
-    }
-    let missing: Vec<&str> = COMMANDS.iter().copied().filter(|c| !has(c)).collect();
-    assert!(
-        missing.is_empty(),
-        "Slurm cannot start: {} missing and apt-get (as root) could not install them; install \
-         Debian's {}",
-        missing.join(", "),
-        PACKAGES.join(" ")
-    );
-}
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -101,7 +51,7 @@ struct Cluster {
 
 impl Cluster {
     fn start() -> Self {
-        ensure_slurm();
+        hil_tests::tools::require_for("slurm");
         // munged refuses a socket folder that is not world-executable all the way up: /tmp.
         let dir = PathBuf::from(format!("/tmp/recd-slurm-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);

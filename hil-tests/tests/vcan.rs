@@ -445,7 +445,7 @@ fn missing_interface_is_a_clear_error() {
         assert!(String::from_utf8_lossy(&out.stderr).contains("vcan9"));
     }
     let ip = |state: &str| {
-        std::process::Command::new("ip")
+        std::process::Command::new(tools::command("ip"))
             .args(["link", "set", state, RIG_BUS])
             .status()
     };
@@ -835,7 +835,9 @@ fn main() {
             eprintln!("vcan tests: inside the guest but {BUS} is missing");
             std::process::exit(1);
         }
-        // The guest has no network: the npm readers of the log checks are installed first.
+        // What the guest boots, and the npm readers of the log checks (it has no network), come
+        // from `cargo xtask setup`: checked here, before the boot, failing in one line naming it.
+        hil_tests::tools::require_for(xtask::needs::VCAN_GUEST);
         hil_tests::log_read::js_readers();
         let runner = concat!(env!("CARGO_MANIFEST_DIR"), "/guest-run");
         eprintln!("vcan tests: this kernel has no {BUS}: running them in a qemu guest ({runner})");

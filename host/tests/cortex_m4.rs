@@ -13,9 +13,9 @@
 //! - an ELF cannot reach the host (issue 21): semihosting calls (`SYS_SYSTEM`, `SYS_OPEN`) fault
 //!   and leave no trace on the host, and an ELF that hangs or floods the UART is stopped.
 //!
-//! What the tests need they install where they can (`hil_tests::cortex_m4_elf`), as a new user's
-//! `cargo test` would: the `thumbv7em-none-eabihf` target (rustup) and Debian's
-//! `qemu-system-arm` (apt-get, as root). Where either cannot be had the tests fail, naming it.
+//! What the tests need comes from `cargo xtask setup`: the `thumbv7em-none-eabihf` target
+//! (rustup) and Debian's `qemu-system-arm`. Where either is missing the tests fail with one line
+//! naming it and that command (`hil_tests::cortex_m4_elf`).
 
 use firmware::protocol::{decode, Kind};
 use firmware::{CanId, Config, Corner, Firmware, Frame};

@@ -20,10 +20,10 @@ fn json(o: &Output) -> serde_json::Value {
 }
 
 /// A Python with the independent readers (the `mcap` package and python-can; see
-/// [`common::python_with`]).
+/// [`common::python`]).
 fn python_with_readers() -> &'static Path {
     static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    PYTHON.get_or_init(|| common::python_with("mcap, can", &["mcap", "python-can"], "py-readers"))
+    PYTHON.get_or_init(|| common::python("py-readers"))
 }
 
 fn python(code: &str, arg: &Path) -> String {

@@ -149,38 +149,9 @@ fn fig15_body_peak_is_at_the_body_natural_frequency() {
     );
 }
 
-/// Chromium, installed with apt-get if missing (root), as `.ci/run` does.
+/// Chromium (from `cargo xtask setup`; a missing one fails the test naming that command).
 fn chromium() -> PathBuf {
-    let has = |c: &str| {
-        Command::new(c)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    if !has("chromium") {
-        eprintln!("report: installing Debian's chromium");
-        let install = || {
-            Command::new("apt-get")
-                .args([
-                    "install",
-                    "-y",
-                    "-qq",
-                    "--no-install-recommends",
-                    "chromium",
-                ])
-                .env("DEBIAN_FRONTEND", "noninteractive")
-                .output()
-        };
-        if !install().is_ok_and(|o| o.status.success()) {
-            let _ = Command::new("apt-get").args(["update", "-qq"]).output();
-            let _ = install();
-        }
-    }
-    assert!(
-        has("chromium"),
-        "the report test needs Debian's chromium (apt-get install chromium, as root)"
-    );
-    PathBuf::from("chromium")
+    hil_tests::tools::command("chromium")
 }
 
 /// Headless Chromium with the network off (no proxy, every host unresolvable).

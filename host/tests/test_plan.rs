@@ -14,10 +14,10 @@ fn shipped(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// A Python with `junitparser` (see [`common::python_with`]).
+/// A Python with `junitparser` (see [`common::python`]).
 fn python() -> &'static Path {
     static PYTHON: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    PYTHON.get_or_init(|| common::python_with("junitparser", &["junitparser"], "py-junit"))
+    PYTHON.get_or_init(|| common::python("py-junit"))
 }
 
 /// (suites, tests, failures) and each failure's message, as junitparser reads the file.

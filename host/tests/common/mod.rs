@@ -1,5 +1,5 @@
 //! What the tests of `recd` as a user runs it share: running the binary, reading its output,
-//! temporary folders, and a Python with the independent readers the tests check against.
+//! temporary folders, and the Python with the independent readers the tests check against.
 //!
 //! Each test file is a crate of its own and uses only some of these.
 #![allow(dead_code)]
@@ -61,39 +61,9 @@ pub fn temp_dir(suite: &str, name: &str) -> PathBuf {
     dir
 }
 
-/// A Python 3 that can `import {modules}`: the system's if it can, else a virtual environment
-/// `target/tmp/{venv}` made once with pip installing `packages` (where the system Python
-/// refuses `pip install`, a venv still takes it), so the README's test command needs no set-up
-/// step of its own.
-pub fn python_with(modules: &str, packages: &[&str], venv: &str) -> PathBuf {
-    let has = |py: &Path| {
-        Command::new(py)
-            .args(["-c", &format!("import {modules}")])
-            .output()
-            .is_ok_and(|o| o.status.success())
-    };
-    let system = PathBuf::from("python3");
-    if has(&system) {
-        return system;
-    }
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(venv);
-    let py = venv.join("bin").join("python3");
-    if has(&py) {
-        return py;
-    }
-    eprintln!("installing {packages:?} into {}", venv.display());
-    let run = |cmd: &mut Command| {
-        let out = cmd.output().expect("python3 runs");
-        assert!(
-            out.status.success(),
-            "{cmd:?} failed (the tests need Python 3 with venv and pip, and PyPI): {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    };
-    run(Command::new("python3").args(["-m", "venv", s(&venv)]));
-    run(Command::new(&py)
-        .args(["-m", "pip", "install", "--quiet"])
-        .args(packages));
-    assert!(has(&py), "{} still cannot import {modules}", py.display());
-    py
+/// The Python of the set-up's virtual environment `target/tmp/{venv}` (`py-readers`, `py-junit`:
+/// `xtask/src/needs.rs` lists what each holds), made by `cargo xtask setup`; a test fails, naming
+/// that command, where it is missing.
+pub fn python(venv: &str) -> PathBuf {
+    hil_tests::tools::python(Path::new(env!("CARGO_TARGET_TMPDIR")), venv)
 }
