@@ -1,7 +1,8 @@
 //! Helpers for the whole-system tests over vcan: locating the `recd` binary, running it as a
 //! process (waiting for its `ready` line, not for a guess of time), reading its JSON, and a raw
 //! socket to watch and put frames on the bus; and for all the workspace's tests, the machine's
-//! tools found through the set-up list ([`tools`]).
+//! tools found through the set-up list ([`tools`]) and the one retry of real-time runs
+//! ([`retry`]).
 //!
 //! What it must never do: pass a test that did not run, or install anything. Without vcan the
 //! tests re-run themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot,
@@ -9,6 +10,7 @@
 
 pub mod cortex_m4;
 pub mod log_read;
+pub mod retry;
 pub mod tools;
 
 pub use cortex_m4::cortex_m4_elf;

@@ -13,7 +13,7 @@
 //!   `logs_replay_onto_the_bus`): wall-clock pacing inside an emulated guest, which the machine
 //!   can starve. These keep wall-clock timing and give the firmware a long own-clock fallback; a
 //!   real-time run the guest disturbed is run again, each attempt's figures printed, and the test
-//!   fails when more than one attempt of three misses. Real-time behaviour proper (pacing,
+//!   fails when two attempts miss (`hil_tests::retry`). Real-time behaviour proper (pacing,
 //!   lateness, the 10 ms feedback watchdog, holds) is tested natively, in process
 //!   (`host/tests/bench_native.rs`).
 
@@ -457,28 +457,6 @@ fn missing_interface_is_a_clear_error() {
     assert!(err.contains(RIG_BUS) && err.contains("down"), "{err}");
 }
 
-/// A real-time test in the emulated guest: runs `attempt` up to three times, printing each
-/// attempt's figures; passes on the first good one, fails when two miss. `attempt` returns
-/// `Err(figures)` for a run the starved guest disturbed, `Ok(value)` for a good one.
-fn real_time_attempts<T>(what: &str, mut attempt: impl FnMut(u32) -> Result<T, String>) -> T {
-    let mut misses = Vec::new();
-    for n in 1..=3 {
-        match attempt(n) {
-            Ok(v) => return v,
-            Err(figures) => {
-                eprintln!("  {what}, attempt {n}: disturbed ({figures})");
-                misses.push(figures);
-                assert!(
-                    misses.len() < 2,
-                    "{what}: {} of {n} attempts disturbed: {misses:?}",
-                    misses.len()
-                );
-            }
-        }
-    }
-    unreachable!("two misses fail above")
-}
-
 /// Real time over vcan with the firmware in another process (no clock frame: it ticks on the
 /// samples, as on a bench): the loop keeps wall-clock pace and runs to the end without a fault.
 /// How well it holds its deadlines is real-time behaviour, tested natively where time is real
@@ -567,7 +545,7 @@ fn logs_replay_onto_the_bus() {
     eprintln!("  the firmware's log in Foxglove's reader: {fox:?}");
     // Real time: the original timing (2 s of log take about 2 s). A real-time test: the
     // firmware's own-clock fallback is long (see realtime_over_vcan_holds_the_loop).
-    let (wall, bad, all) = real_time_attempts("real-time replay over vcan", |_| {
+    let (wall, bad, all) = retry::real_time_attempts("real-time replay over vcan", |_| {
         let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
         let t = Instant::now();
         let out = recd(&["replay", log_s, "--bus", BUS, "--realtime", "--json"]);

@@ -74,10 +74,10 @@ fn bench_against_rig(o: &BenchOptions, answer: u64) -> (BenchSummary, u64) {
 /// [`bench_against_rig`] in real time. A run that a stall of this machine disturbed (a tick more
 /// than 20 ms late: the feedback watchdog then rightly holds the rig, since it cannot tell a
 /// stalled host from a silent rig) is run again; every attempt's lateness is printed, and the test
-/// fails when two of (at most) three attempts were disturbed.
+/// fails when two attempts were disturbed (`hil_tests::retry`).
 fn undisturbed_bench(profile: &str, duration_s: f64, answer: u64) -> (BenchSummary, u64) {
-    let mut disturbed = Vec::new();
-    for attempt in 1..=3 {
+    let what = format!("{profile} disturbed by a stall of this machine");
+    hil_tests::retry::real_time_attempts(&what, |attempt| {
         let (summary, answered) = bench_against_rig(&options(profile, duration_s), answer);
         let worst_ms = summary.loop_lateness_us.map_or(0.0, |l| l.max / 1e3);
         eprintln!(
@@ -85,16 +85,11 @@ fn undisturbed_bench(profile: &str, duration_s: f64, answer: u64) -> (BenchSumma
             summary.deadline_misses
         );
         if worst_ms < 20.0 {
-            return (summary, answered);
+            Ok((summary, answered))
+        } else {
+            Err(format!("worst tick {worst_ms:.1} ms late"))
         }
-        disturbed.push(worst_ms);
-        assert!(
-            disturbed.len() < 2,
-            "{profile}: {} of {attempt} attempts disturbed by a stall of this machine (worst ticks {disturbed:?} ms late)",
-            disturbed.len()
-        );
-    }
-    unreachable!("two disturbed attempts fail above")
+    })
 }
 
 fn options(profile: &str, duration_s: f64) -> BenchOptions {

@@ -484,8 +484,8 @@ fn rust_log_traces_on_stderr_and_json_stays_clean() {
 /// release build, 5% in a debug build, beside the other CLI tests), no command is missed, and
 /// the physics is the lockstep run's bit for bit (the firmware is in process: lateness moves
 /// the ticks in wall time, not in simulated time). A run that a stall of this machine disturbed
-/// (a tick more than 20 ms late) is run again; every attempt is printed, two disturbed of at most
-/// three fail.
+/// (a tick more than 20 ms late) is run again; every attempt is printed, two disturbed fail
+/// (`hil_tests::retry`).
 #[test]
 fn realtime_loop_holds_its_deadlines() {
     let run = |extra: &[&str]| {
@@ -494,27 +494,20 @@ fn realtime_loop_holds_its_deadlines() {
         json_ok(&recd(&args))
     };
     let lockstep = run(&[]);
-    let mut disturbed = Vec::new();
-    let v = loop {
+    let what = "real time disturbed by stalls of this machine";
+    let v = hil_tests::retry::real_time_attempts(what, |attempt| {
         let v = run(&["--realtime", "--no-rt-priority"]);
         let worst_ms = v["loop_lateness_us"]["max"].as_f64().expect("max") / 1e3;
         eprintln!(
-            "real time, attempt {}: lateness {} µs, {} deadline misses, {} missed commands",
-            disturbed.len() + 1,
-            v["loop_lateness_us"],
-            v["deadline_misses"],
-            v["missed_commands"]
+            "real time, attempt {attempt}: lateness {} µs, {} deadline misses, {} missed commands",
+            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"]
         );
         if worst_ms < 20.0 {
-            break v;
+            Ok(v)
+        } else {
+            Err(format!("worst tick {worst_ms:.1} ms late"))
         }
-        disturbed.push(worst_ms);
-        assert!(
-            disturbed.len() < 2,
-            "{} attempts disturbed by stalls of this machine (worst ticks {disturbed:?} ms late)",
-            disturbed.len()
-        );
-    };
+    });
     let rt = v["realtime_factor"].as_f64().expect("rtf");
     assert!((0.9..1.05).contains(&rt), "real-time factor {rt}");
     let p50 = v["loop_lateness_us"]["p50"].as_f64().expect("p50");
