@@ -1,12 +1,17 @@
 //! Helpers for the whole-system tests over vcan: locating the `recd` binary, running it as a
 //! process (waiting for its `ready` line, not for a guess of time), reading its JSON, and a raw
-//! socket to watch and put frames on the bus.
+//! socket to watch and put frames on the bus; and for all the workspace's tests, the machine's
+//! tools found through the set-up list ([`tools`]) and the one retry of real-time runs
+//! ([`retry`]).
 //!
-//! What it must never do: pass a test that did not run. Without vcan the tests re-run
-//! themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot, they fail.
+//! What it must never do: pass a test that did not run, or install anything. Without vcan the
+//! tests re-run themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot,
+//! they fail; a missing tool fails a test with one line naming `cargo xtask setup`.
 
 pub mod cortex_m4;
 pub mod log_read;
+pub mod retry;
+pub mod tools;
 
 pub use cortex_m4::cortex_m4_elf;
 
@@ -26,7 +31,7 @@ pub fn recd_path() -> PathBuf {
     let path = dir.join("recd");
     assert!(
         path.exists(),
-        "{} not found: build it first (`cargo build --release -p host`, or run the whole `cargo test --release --workspace`)",
+        "{} not found: build it first (`cargo build --release -p host`, or run the whole `cargo xtask test`)",
         path.display()
     );
     path

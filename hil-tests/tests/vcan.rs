@@ -13,7 +13,7 @@
 //!   `logs_replay_onto_the_bus`): wall-clock pacing inside an emulated guest, which the machine
 //!   can starve. These keep wall-clock timing and give the firmware a long own-clock fallback; a
 //!   real-time run the guest disturbed is run again, each attempt's figures printed, and the test
-//!   fails when more than one attempt of three misses. Real-time behaviour proper (pacing,
+//!   fails when two attempts miss (`hil_tests::retry`). Real-time behaviour proper (pacing,
 //!   lateness, the 10 ms feedback watchdog, holds) is tested natively, in process
 //!   (`host/tests/bench_native.rs`).
 
@@ -445,7 +445,7 @@ fn missing_interface_is_a_clear_error() {
         assert!(String::from_utf8_lossy(&out.stderr).contains("vcan9"));
     }
     let ip = |state: &str| {
-        std::process::Command::new("ip")
+        std::process::Command::new(tools::command("ip"))
             .args(["link", "set", state, RIG_BUS])
             .status()
     };
@@ -455,28 +455,6 @@ fn missing_interface_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(RIG_BUS) && err.contains("down"), "{err}");
-}
-
-/// A real-time test in the emulated guest: runs `attempt` up to three times, printing each
-/// attempt's figures; passes on the first good one, fails when two miss. `attempt` returns
-/// `Err(figures)` for a run the starved guest disturbed, `Ok(value)` for a good one.
-fn real_time_attempts<T>(what: &str, mut attempt: impl FnMut(u32) -> Result<T, String>) -> T {
-    let mut misses = Vec::new();
-    for n in 1..=3 {
-        match attempt(n) {
-            Ok(v) => return v,
-            Err(figures) => {
-                eprintln!("  {what}, attempt {n}: disturbed ({figures})");
-                misses.push(figures);
-                assert!(
-                    misses.len() < 2,
-                    "{what}: {} of {n} attempts disturbed: {misses:?}",
-                    misses.len()
-                );
-            }
-        }
-    }
-    unreachable!("two misses fail above")
 }
 
 /// Real time over vcan with the firmware in another process (no clock frame: it ticks on the
@@ -567,7 +545,7 @@ fn logs_replay_onto_the_bus() {
     eprintln!("  the firmware's log in Foxglove's reader: {fox:?}");
     // Real time: the original timing (2 s of log take about 2 s). A real-time test: the
     // firmware's own-clock fallback is long (see realtime_over_vcan_holds_the_loop).
-    let (wall, bad, all) = real_time_attempts("real-time replay over vcan", |_| {
+    let (wall, bad, all) = retry::real_time_attempts("real-time replay over vcan", |_| {
         let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
         let t = Instant::now();
         let out = recd(&["replay", log_s, "--bus", BUS, "--realtime", "--json"]);
@@ -836,7 +814,9 @@ fn main() {
             eprintln!("vcan tests: inside the guest but {BUS} is missing");
             std::process::exit(1);
         }
-        // The guest has no network: the npm readers of the log checks are installed first.
+        // What the guest boots, and the npm readers of the log checks (it has no network), come
+        // from `cargo xtask setup`: checked here, before the boot, failing in one line naming it.
+        hil_tests::tools::require_for(xtask::needs::VCAN_GUEST);
         hil_tests::log_read::js_readers();
         let runner = concat!(env!("CARGO_MANIFEST_DIR"), "/guest-run");
         eprintln!("vcan tests: this kernel has no {BUS}: running them in a qemu guest ({runner})");
