@@ -197,7 +197,10 @@ fn repository_files(dir: &Path, root: &Path, out: &mut Vec<(String, String)>) {
         let path = entry.expect("entry").path();
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
         if path.is_dir() {
-            if !["target", ".git", "node_modules"].contains(&name) {
+            // Fuzz inputs (fuzz/corpus, fuzz/artifacts) are the fuzzer's mutations of the
+            // shipped files, not documents: they may hold any text.
+            let fuzz_data = dir.ends_with("fuzz") && ["corpus", "artifacts"].contains(&name);
+            if !["target", ".git", "node_modules"].contains(&name) && !fuzz_data {
                 repository_files(&path, root, out);
             }
         } else if std::fs::metadata(&path).is_ok_and(|m| m.len() <= 4 << 20) {
