@@ -1,6 +1,7 @@
 //! Property tests: the codec and the fail-safe invariant under arbitrary input.
 
 mod common;
+use common::honest_host::HonestHost;
 use common::*;
 use firmware::driver::{ClockMode, Node};
 use firmware::protocol::*;
@@ -110,73 +111,6 @@ fn expand(events: &[(BusEvent, u64)]) -> Vec<(BusEvent, u64)> {
     out
 }
 
-/// The honest host (and stage) of [`BusEvent::Tick`]: its time and alive counters.
-struct HonestHost {
-    k: u64,
-    cv: u8,
-    ci: u8,
-    ch: u8,
-    cc: u8,
-}
-
-impl HonestHost {
-    fn new() -> Self {
-        Self {
-            k: 0,
-            cv: 0,
-            ci: 0,
-            ch: 0,
-            cc: 0,
-        }
-    }
-
-    fn next(c: &mut u8) -> u8 {
-        let v = *c;
-        *c = (*c + 1) & 15;
-        v
-    }
-
-    /// Tick `k`'s frames, in the order a host sends them.
-    fn tick(&mut self, v_mps: f32, reset: bool, sample: bool, clock: bool) -> Vec<Frame> {
-        let c = Corner::default();
-        let mut out = Vec::new();
-        if reset || self.k.is_multiple_of(10) {
-            let m = Message::HostControl(HostControl {
-                mode: WireMode::Comfort,
-                enable: true,
-                fault_reset: reset,
-                ..HostControl::default()
-            });
-            out.push(encode(&m, c, Self::next(&mut self.ch)));
-        }
-        if sample {
-            let theta = self.k as f32 * 1e-3 * core::f32::consts::PI * v_mps / 0.018;
-            let e = [0, 1, 2].map(|p| {
-                180.67 * v_mps * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin()
-            });
-            out.push(encode(
-                &Message::PhaseVoltage(PhaseVoltage::from_volts(e)),
-                c,
-                Self::next(&mut self.cv),
-            ));
-            out.push(encode(
-                &Message::PhaseCurrent(PhaseCurrent::default()),
-                c,
-                Self::next(&mut self.ci),
-            ));
-        }
-        if clock {
-            let m = Message::SimClock(SimClock {
-                time_us: self.k * 1000,
-                end: false,
-            });
-            out.push(encode(&m, c, Self::next(&mut self.cc)));
-        }
-        self.k += 1;
-        out
-    }
-}
-
 /// The fail-safe invariant of docs/contract.md §4.3 on a node fed `events`
 /// ([`invariants::LatchedFaults`]: a latched fault leaves only by the fault reset and its quiet
 /// time, or in simulation by a new simulation after the last one ended). Returns how often
@@ -187,7 +121,7 @@ fn check_latched_faults(
 ) -> Result<(u32, u32), TestCaseError> {
     let mut node = Node::new(Firmware::new(config()), mode, 1000, 2_000, 50_000);
     let sim = mode == ClockMode::Simulation;
-    let mut host = HonestHost::new();
+    let mut host = HonestHost::default();
     let mut wall = 0u64;
     let mut rule = invariants::LatchedFaults::new(&node);
     for (event, dt) in &expand(events) {
@@ -196,8 +130,10 @@ fn check_latched_faults(
         let mut frames = Vec::new();
         let mut poll = false;
         match event {
-            BusEvent::Tick { v_mps, reset } => frames = host.tick(*v_mps, *reset, true, sim),
-            BusEvent::NoSample => frames = host.tick(0.0, false, false, sim),
+            BusEvent::Tick { v_mps, reset } => {
+                frames = host.tick(Corner::default(), *v_mps, *reset, true, sim)
+            }
+            BusEvent::NoSample => frames = host.tick(Corner::default(), 0.0, false, false, sim),
             BusEvent::Frame(f) => frames.push(*f),
             BusEvent::Clock {
                 time_us,
@@ -228,7 +164,7 @@ fn check_latched_faults(
                 wall += wall_us;
                 poll = true;
             }
-            BusEvent::Restart => host = HonestHost::new(),
+            BusEvent::Restart => host = HonestHost::default(),
             BusEvent::Calm { .. } => unreachable!("expanded"),
         }
         let mut ticks = Vec::new();

@@ -7,13 +7,15 @@
 //! `firmware/tests/common/invariants.rs`, which the property tests use too.
 #![no_main]
 
+#[path = "../../firmware/tests/common/honest_host.rs"]
+mod honest_host;
 #[path = "../../firmware/tests/common/invariants.rs"]
 mod invariants;
 
+use honest_host::HonestHost;
+
 use firmware::driver::{ClockMode, Node};
-use firmware::protocol::{
-    encode, HostControl, Message, PhaseCurrent, PhaseVoltage, SimClock, WireMode,
-};
+use firmware::protocol::{encode, Message, SimClock};
 use firmware::{BusError, CanId, Config, Corner, Firmware, Frame};
 use libfuzzer_sys::{arbitrary, fuzz_target};
 
@@ -59,64 +61,6 @@ enum Event {
     /// 400 + `extra` honest ticks, 0.5 ms of wall time apart, a fault reset every 10th from the
     /// 400th: long enough for the quiet time.
     Calm { extra: u8 },
-}
-
-/// The honest host (and stage): its time and alive counters.
-#[derive(Default)]
-struct HonestHost {
-    k: u64,
-    cv: u8,
-    ci: u8,
-    ch: u8,
-    cc: u8,
-}
-
-fn next(c: &mut u8) -> u8 {
-    let v = *c;
-    *c = (*c + 1) & 15;
-    v
-}
-
-impl HonestHost {
-    /// Tick `k`'s frames in the order a host sends them.
-    fn tick(
-        &mut self,
-        c: Corner,
-        v_mps: f32,
-        reset: bool,
-        sample: bool,
-        clock: bool,
-    ) -> Vec<Frame> {
-        let mut out = Vec::new();
-        if reset || self.k.is_multiple_of(10) {
-            let m = Message::HostControl(HostControl {
-                mode: WireMode::Comfort,
-                enable: true,
-                fault_reset: reset,
-                ..HostControl::default()
-            });
-            out.push(encode(&m, c, next(&mut self.ch)));
-        }
-        if sample {
-            let theta = self.k as f32 * 1e-3 * core::f32::consts::PI * v_mps / 0.018;
-            let e = [0, 1, 2].map(|p| {
-                180.67 * v_mps * (theta + 2.0 * core::f32::consts::PI * p as f32 / 3.0).sin()
-            });
-            let v = Message::PhaseVoltage(PhaseVoltage::from_volts(e));
-            out.push(encode(&v, c, next(&mut self.cv)));
-            let i = Message::PhaseCurrent(PhaseCurrent::default());
-            out.push(encode(&i, c, next(&mut self.ci)));
-        }
-        if clock {
-            let m = Message::SimClock(SimClock {
-                time_us: self.k * 1000,
-                end: false,
-            });
-            out.push(encode(&m, c, next(&mut self.cc)));
-        }
-        self.k += 1;
-        out
-    }
 }
 
 /// A frame on an input identifier of corner `c` with its CRC right.

@@ -1,6 +1,7 @@
 //! A bench for the firmware core: a simulated stage and host that produce valid frames.
 #![allow(dead_code)]
 
+pub mod honest_host;
 pub mod invariants;
 
 use firmware::protocol::*;
