@@ -82,7 +82,7 @@ pub enum HostError {
     /// A run spec's field is malformed, out of range or in conflict with another; the command
     /// line says it as `--field`, a sweep file as the key on its line.
     #[error(transparent)]
-    Spec(#[from] crate::spec::SpecError),
+    Spec(#[from] SpecError),
     /// The emulated microcontroller could not run the firmware, or it stopped (a panic, a
     /// HardFault, a report of failure).
     #[error("Cortex-M4 emulator: {0}")]
@@ -127,6 +127,26 @@ impl HostError {
             | HostError::Emulator(_)
             | HostError::FailedWithReport { .. } => 1,
             _ => 2,
+        }
+    }
+}
+
+/// A spec whose field is malformed, out of range, or in conflict with another field.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{field}: {why}")]
+pub struct SpecError {
+    /// The field at fault, as the flag is named (`realtime`, `command-wait-ms`).
+    pub field: &'static str,
+    /// What is wrong.
+    pub why: String,
+}
+
+impl SpecError {
+    /// A field's error.
+    pub fn new(field: &'static str, why: impl Into<String>) -> Self {
+        Self {
+            field,
+            why: why.into(),
         }
     }
 }

@@ -18,6 +18,7 @@ pub use recd_log as log;
 pub mod params;
 pub mod progress;
 pub mod realtime;
+pub mod render;
 pub mod spec;
 pub mod summary;
 pub mod toml_file;

@@ -217,7 +217,7 @@ pub struct SimSummary {
     pub log_dropped_records: u64,
 }
 
-impl crate::commands::Report for SimSummary {
+impl crate::render::Report for SimSummary {
     fn to_text(&self) -> String {
         let r = &self.ride;
         let mut out = String::new();

@@ -323,3 +323,208 @@ fn citations_are_read_with_their_numbers() {
     let contract = "# T\n## <a id=\"s3\"></a>3. CAN\n### <a id=\"s3-4\"></a>3.4 E2E\n";
     assert_eq!(contract_sections(contract), ["3", "3.4"]);
 }
+
+/// The layers of `host/src`, lowest first: a module may use modules of its own layer and of the
+/// layers below it, never one above (ARCHITECTURE.md, "Layers"). A module is a top-level file or
+/// folder of `host/src`, and under `commands/` a command's file or folder.
+const LAYERS: &[(&str, &[&str])] = &[
+    (
+        "base",
+        &["error", "files", "toml_file", "progress", "render", "log"],
+    ),
+    (
+        "parts",
+        &["devices", "bus", "params", "summary", "realtime"],
+    ),
+    ("loop", &["closed_loop"]),
+    ("spec", &["spec"]),
+    (
+        "runs",
+        &[
+            "commands/sim",
+            "commands/replay",
+            "commands/bench",
+            "commands/rig_sim",
+            "commands/firmware_process",
+            "commands/calibrate",
+        ],
+    ),
+    (
+        "campaigns",
+        &[
+            "commands/sweep",
+            "commands/test_plan",
+            "commands/report",
+            "commands",
+        ],
+    ),
+    ("front", &["cli", "lib", "main"]),
+];
+
+/// Imports that still point up, each with what removes it. The list may only shrink: an entry
+/// that no longer occurs fails the test until it is removed.
+const UPWARD_STILL: &[(&str, &str, &str)] = &[
+    (
+        "commands/bench",
+        "cli",
+        "bench takes its clap struct until it has a BenchSpec",
+    ),
+    (
+        "commands/calibrate",
+        "cli",
+        "calibrate takes its clap struct",
+    ),
+    (
+        "commands/firmware_process",
+        "cli",
+        "firmware takes its clap struct",
+    ),
+    (
+        "commands/replay",
+        "cli",
+        "replay takes its clap struct until it has a ReplaySpec",
+    ),
+    ("commands/rig_sim", "cli", "rig-sim takes its clap struct"),
+    ("commands/report", "cli", "report takes its clap struct"),
+    ("commands/sweep", "cli", "sweep takes its clap struct"),
+    (
+        "commands/test_plan",
+        "cli",
+        "a plan's steps are parsed as recd command lines",
+    ),
+];
+
+/// The module (see [`LAYERS`]) of the path `parts` under `host/src` (its last part a file's stem
+/// or a folder's `mod`); the re-exports of `render` through `commands` count as `render`.
+fn module_of(parts: &[&str]) -> String {
+    match parts {
+        ["commands", "output" | "render" | "Report", ..] => "render".into(),
+        ["commands", "mod"] | ["commands"] => "commands".into(),
+        ["commands", m, ..] => format!("commands/{m}"),
+        [m, ..] => m.to_string(),
+        [] => String::new(),
+    }
+}
+
+/// Every `crate::…` and `super::…` path of a file's code, as (line, the module it names).
+fn imports(file_parts: &[&str], text: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let code = code_of(line);
+        let t = code.trim_start();
+        if t.starts_with("//") || t.starts_with('#') && t.contains("doc") {
+            continue;
+        }
+        for start in ["crate::", "super::"] {
+            for (at, _) in code.match_indices(start) {
+                let prev = code[..at].chars().next_back();
+                if prev.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == '$' || c == ':') {
+                    continue;
+                }
+                let path: Vec<&str> = code[at..]
+                    .split(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+                    .next()
+                    .unwrap_or("")
+                    .split("::")
+                    .filter(|s| !s.is_empty())
+                    .collect();
+                let mut base: Vec<&str> = Vec::new();
+                let mut rest = &path[..];
+                if path.first() == Some(&"crate") {
+                    rest = &path[1..];
+                } else {
+                    // `super` of a file `a/b.rs` is `a`; of `a/b/mod.rs`, also `a`.
+                    base.extend_from_slice(file_parts);
+                    if base.last() == Some(&"mod") {
+                        base.pop();
+                    }
+                    while rest.first() == Some(&"super") {
+                        base.pop();
+                        rest = &rest[1..];
+                    }
+                }
+                base.extend_from_slice(rest);
+                out.push((i + 1, module_of(&base)));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn layers_point_down() {
+    let layer_of = |m: &str| LAYERS.iter().position(|(_, ms)| ms.contains(&m));
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    files.sort();
+    let mut problems = Vec::new();
+    let mut upward = std::collections::BTreeSet::new();
+    for path in &files {
+        let rel = path.strip_prefix(&src).expect("under src");
+        let rel_text = rel.with_extension("").to_string_lossy().replace('\\', "/");
+        let parts: Vec<&str> = rel_text.split('/').collect();
+        let own = module_of(&parts);
+        let Some(own_layer) = layer_of(&own) else {
+            problems.push(format!(
+                "host/src/{rel_text}: module `{own}` is in no layer"
+            ));
+            continue;
+        };
+        let text = std::fs::read_to_string(path).expect("read");
+        let code = text.split("#[cfg(test)]").next().unwrap_or("");
+        for (line, target) in imports(&parts, code) {
+            if target == own || target.is_empty() {
+                continue;
+            }
+            let Some(layer) = layer_of(&target) else {
+                problems.push(format!(
+                    "host/src/{rel_text}.rs:{line}: `{target}` is in no layer"
+                ));
+                continue;
+            };
+            if layer > own_layer {
+                if UPWARD_STILL
+                    .iter()
+                    .any(|(a, b, _)| *a == own && *b == target)
+                {
+                    upward.insert((own.clone(), target.clone()));
+                } else {
+                    problems.push(format!(
+                        "host/src/{rel_text}.rs:{line}: `{own}` ({}) uses `{target}` ({}), a layer above",
+                        LAYERS[own_layer].0, LAYERS[layer].0
+                    ));
+                }
+            }
+        }
+    }
+    for (a, b, why) in UPWARD_STILL {
+        if !upward.contains(&(a.to_string(), b.to_string())) {
+            problems.push(format!(
+                "`{a}` no longer uses `{b}` ({why}): remove it from UPWARD_STILL"
+            ));
+        }
+    }
+    assert!(problems.is_empty(), "layers:\n{}", problems.join("\n"));
+}
+
+/// The import scanner resolves `crate::` and `super::` paths to their modules.
+#[test]
+fn the_layer_scanner_reads_paths() {
+    let got = imports(
+        &["commands", "sweep", "file"],
+        "use crate::cli::Cli;\nuse super::axes;\nlet x = super::super::output(r);\n// crate::summary\n",
+    );
+    assert_eq!(
+        got,
+        [
+            (1, "cli".to_string()),
+            (2, "commands/sweep".to_string()),
+            (3, "render".to_string())
+        ]
+    );
+    assert_eq!(
+        imports(&["summary"], "impl crate::commands::Report for S {}"),
+        [(1, "render".to_string())]
+    );
+}

@@ -16,14 +16,7 @@ pub mod sim;
 pub mod sweep;
 pub mod test_plan;
 
-use crate::error::HostError;
-
-/// What a command reports: its JSON form is the `Serialize` of the value (docs/contract.md §5.3 for
-/// `sim`), its text form [`Report::to_text`].
-pub trait Report: serde::Serialize {
-    /// The human-readable form (what stdout gets without `--json`).
-    fn to_text(&self) -> String;
-}
+pub use crate::render::{output, render, Report};
 
 /// Reports whose text form is their `Display` (tables and verdict lists written with `write!`).
 macro_rules! text_is_display {
@@ -42,29 +35,3 @@ text_is_display!(
     test_plan::TestReport,
     report::ReportSummary,
 );
-
-/// The report as text or pretty JSON.
-pub fn render(report: &impl Report, json: bool) -> String {
-    if json {
-        // Serialising plain structs of numbers and strings cannot fail; non-finite floats become
-        // null.
-        serde_json::to_string_pretty(report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
-            + "\n"
-    } else {
-        report.to_text()
-    }
-}
-
-/// What to print for a finished command: the rendered report, or, when `failure` names why the
-/// run failed, an error that carries the report for stdout and the reason for stderr.
-pub fn output(
-    report: &impl Report,
-    json: bool,
-    failure: Option<String>,
-) -> Result<String, HostError> {
-    let stdout = render(report, json);
-    match failure {
-        None => Ok(stdout),
-        Some(message) => Err(HostError::FailedWithReport { stdout, message }),
-    }
-}

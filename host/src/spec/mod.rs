@@ -16,27 +16,7 @@ pub mod sim;
 
 pub use sim::{SimPlan, SimSpec};
 
-use thiserror::Error;
-
-/// A spec whose field is malformed, out of range, or in conflict with another field.
-#[derive(Debug, Clone, PartialEq, Error)]
-#[error("{field}: {why}")]
-pub struct SpecError {
-    /// The field at fault, as the flag is named (`realtime`, `command-wait-ms`).
-    pub field: &'static str,
-    /// What is wrong.
-    pub why: String,
-}
-
-impl SpecError {
-    /// A field's error.
-    pub fn new(field: &'static str, why: impl Into<String>) -> Self {
-        Self {
-            field,
-            why: why.into(),
-        }
-    }
-}
+pub use crate::error::SpecError;
 
 /// The checks of single values, shared by the specs and the command line's value parsers (one
 /// definition of each range). Each says why a value is refused.
