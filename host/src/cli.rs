@@ -3,7 +3,7 @@
 use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
 use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
-use crate::spec::SimSpec;
+use crate::spec::{CalibrateSpec, SimSpec};
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
 use std::path::PathBuf;
@@ -500,14 +500,27 @@ pub struct CalibrateArgs {
     #[arg(long)]
     pub json: bool,
     /// Frequency of the FE sinusoidal test, Hz.
-    #[arg(long, default_value_t = 10.0, value_parser = value::positive)]
+    #[arg(long, default_value_t = CalibrateSpec::DEFAULT_FREQUENCY_HZ, value_parser = value::positive)]
     pub frequency_hz: f64,
     /// Displacement amplitude of the FE sinusoidal test, mm.
-    #[arg(long, default_value_t = 4.5, value_parser = value::positive)]
+    #[arg(long, default_value_t = CalibrateSpec::DEFAULT_AMPLITUDE_MM, value_parser = value::positive)]
     pub amplitude_mm: f64,
     /// Pole pitch to write with the parameters, mm.
-    #[arg(long, default_value_t = 18.0, value_parser = value::positive)]
+    #[arg(long, default_value_t = CalibrateSpec::DEFAULT_POLE_PITCH_MM, value_parser = value::positive)]
     pub pole_pitch_mm: f64,
+}
+
+impl CalibrateArgs {
+    /// The fit these flags ask for (`--json` is the binary's).
+    pub fn spec(&self) -> CalibrateSpec {
+        CalibrateSpec {
+            file: self.file.clone(),
+            out: self.out.clone(),
+            frequency_hz: self.frequency_hz,
+            amplitude_mm: self.amplitude_mm,
+            pole_pitch_mm: self.pole_pitch_mm,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -516,7 +529,7 @@ mod tests {
 
     /// The command line's defaults are the spec's: one definition, whichever front end.
     #[test]
-    fn sim_flags_left_out_give_the_spec_s_defaults() {
+    fn flags_left_out_give_the_spec_s_defaults() {
         let Command::Sim(args) = Cli::try_parse_from(["recd", "sim"])
             .expect("parses")
             .command
@@ -524,5 +537,12 @@ mod tests {
             panic!("not sim")
         };
         assert_eq!(args.spec(), SimSpec::default());
+        let Command::Calibrate(args) = Cli::try_parse_from(["recd", "calibrate", "fe.csv"])
+            .expect("parses")
+            .command
+        else {
+            panic!("not calibrate")
+        };
+        assert_eq!(args.spec(), crate::spec::CalibrateSpec::new("fe.csv"));
     }
 }

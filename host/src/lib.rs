@@ -42,7 +42,7 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
 fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
         Command::Sim(args) => commands::sim::command(&args.spec(), args.json),
-        Command::Calibrate(args) => commands::calibrate::command(&args),
+        Command::Calibrate(args) => commands::calibrate::command(&args.spec(), args.json),
         Command::Replay(args) => commands::replay::command(&args),
         Command::Firmware(args) => commands::firmware_process::command(&args),
         Command::Bench(args) => commands::bench::command(&args),

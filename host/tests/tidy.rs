@@ -370,11 +370,6 @@ const UPWARD_STILL: &[(&str, &str, &str)] = &[
         "bench takes its clap struct until it has a BenchSpec",
     ),
     (
-        "commands/calibrate",
-        "cli",
-        "calibrate takes its clap struct",
-    ),
-    (
         "commands/firmware_process",
         "cli",
         "firmware takes its clap struct",

@@ -1,12 +1,13 @@
 //! `recd calibrate`: fits the REC model to an FE table, reports every row, writes a `[rec]` TOML.
 
-use crate::cli::CalibrateArgs;
 use crate::error::HostError;
+use crate::spec::CalibrateSpec;
 use models::calibrate::{calibrate, CalibrationReport, FeTable, TestCondition};
 use serde::Serialize;
 
-/// Runs the calibration and returns the report.
-pub fn run(args: &CalibrateArgs) -> Result<CalibrationReport, HostError> {
+/// Runs the calibration and returns the report (and writes the parameter file, if asked for).
+pub fn run(args: &CalibrateSpec) -> Result<CalibrationReport, HostError> {
+    args.check()?;
     let text = crate::files::read_text(&args.file)?;
     let calibration_error = |source| HostError::Calibration {
         path: args.file.clone(),
@@ -30,7 +31,7 @@ struct RecSection {
 }
 
 /// The `[rec]` parameter file for `recd sim --params`.
-pub fn rec_toml(report: &CalibrationReport, args: &CalibrateArgs) -> String {
+pub fn rec_toml(report: &CalibrationReport, args: &CalibrateSpec) -> String {
     let rec = report.rec_params(args.pole_pitch_mm * 1e-3);
     let body = toml::to_string(&RecSection { rec }).unwrap_or_default();
     format!(
@@ -42,8 +43,8 @@ pub fn rec_toml(report: &CalibrationReport, args: &CalibrateArgs) -> String {
 }
 
 /// `recd calibrate`: the fit's report (and the parameter file with `--out`).
-pub fn command(args: &CalibrateArgs) -> Result<String, HostError> {
-    super::output(&run(args)?, args.json, None)
+pub fn command(spec: &CalibrateSpec, json: bool) -> Result<String, HostError> {
+    super::output(&run(spec)?, json, None)
 }
 
 impl super::Report for CalibrationReport {

@@ -12,8 +12,10 @@
 //! What this module must never do: read a clap type, or read a file other than the ones a
 //! spec names (its parameter file and drive cycle).
 
+pub mod calibrate;
 pub mod sim;
 
+pub use calibrate::CalibrateSpec;
 pub use sim::{SimPlan, SimSpec};
 
 pub use crate::error::SpecError;
