@@ -3,7 +3,7 @@
 use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
 use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
-use crate::spec::{CalibrateSpec, SimSpec};
+use crate::spec::{CalibrateSpec, FirmwareSpec, RigSimSpec, SimSpec};
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
 use std::path::PathBuf;
@@ -57,7 +57,7 @@ pub mod value {
 
     /// A duration given in ms (already checked by one of the parsers above).
     pub fn ms(ms: f64) -> std::time::Duration {
-        std::time::Duration::from_secs_f64(ms * 1e-3)
+        check::ms(ms)
     }
 
     /// A wait of 0–100 ms.
@@ -286,6 +286,20 @@ pub struct RigSimArgs {
     pub host_lost_ms: f64,
 }
 
+impl RigSimArgs {
+    /// The server these flags ask for.
+    pub fn spec(&self) -> RigSimSpec {
+        RigSimSpec {
+            bus: self.bus.clone(),
+            rig_bus: self.rig_bus.clone(),
+            corner: self.corner,
+            params: self.params.clone(),
+            command_wait_ms: self.command_wait_ms,
+            host_lost_ms: self.host_lost_ms,
+        }
+    }
+}
+
 /// `recd firmware`.
 #[derive(Debug, Args)]
 pub struct FirmwareArgs {
@@ -305,7 +319,7 @@ pub struct FirmwareArgs {
     pub lockstep: bool,
     /// Real time: tick on the firmware's own clock when no sample (PHASE_CURRENT) arrived for
     /// this long, ms.
-    #[arg(long, default_value_t = 2.0, value_parser = value::positive)]
+    #[arg(long, default_value_t = FirmwareSpec::DEFAULT_SAMPLE_TIMEOUT_MS, value_parser = value::positive)]
     pub sample_timeout_ms: f64,
     /// Lockstep: a host that sends no SIM_CLOCK for this long (wall time, ms) is gone for good:
     /// the firmware faults (`clock_lost`, short circuit) and the simulation ends.
@@ -325,6 +339,23 @@ pub struct FirmwareArgs {
     /// Print the exit summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+impl FirmwareArgs {
+    /// The process these flags ask for (`--json` is the binary's).
+    pub fn spec(&self) -> FirmwareSpec {
+        FirmwareSpec {
+            bus: self.bus.clone(),
+            corner: self.corner,
+            params: self.params.clone(),
+            lockstep: self.lockstep,
+            sample_timeout_ms: self.sample_timeout_ms,
+            host_lost_ms: self.host_lost_ms,
+            once: self.once,
+            log: self.log.clone(),
+            candump: self.candump.clone(),
+        }
+    }
 }
 
 /// `recd sim`.
@@ -544,5 +575,14 @@ mod tests {
             panic!("not calibrate")
         };
         assert_eq!(args.spec(), crate::spec::CalibrateSpec::new("fe.csv"));
+        let parse = |argv: &[&str]| Cli::try_parse_from(argv).expect("parses").command;
+        let Command::RigSim(args) = parse(&["recd", "rig-sim", "--bus", "vcan0"]) else {
+            panic!("not rig-sim")
+        };
+        assert_eq!(args.spec(), RigSimSpec::new("vcan0"));
+        let Command::Firmware(args) = parse(&["recd", "firmware", "--bus", "vcan0"]) else {
+            panic!("not firmware")
+        };
+        assert_eq!(args.spec(), FirmwareSpec::new("vcan0"));
     }
 }

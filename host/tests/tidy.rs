@@ -370,16 +370,10 @@ const UPWARD_STILL: &[(&str, &str, &str)] = &[
         "bench takes its clap struct until it has a BenchSpec",
     ),
     (
-        "commands/firmware_process",
-        "cli",
-        "firmware takes its clap struct",
-    ),
-    (
         "commands/replay",
         "cli",
         "replay takes its clap struct until it has a ReplaySpec",
     ),
-    ("commands/rig_sim", "cli", "rig-sim takes its clap struct"),
     ("commands/report", "cli", "report takes its clap struct"),
     ("commands/sweep", "cli", "sweep takes its clap struct"),
     (

@@ -11,10 +11,10 @@
 //! on SIGINT/SIGTERM, printing what it saw (frame counters, state, faults, transitions).
 
 use crate::bus::{BusEvent, CanBus};
-use crate::cli::FirmwareArgs;
 use crate::error::HostError;
 use crate::log::{Backpressure, Dir, LogSink, Record};
 use crate::params::RunParams;
+use crate::spec::FirmwareSpec as FirmwareArgs;
 use firmware::driver::{ClockMode, Ending, Node, Phase, Tick};
 use firmware::Firmware;
 use serde::Serialize;
@@ -199,7 +199,7 @@ fn log_transitions(log: &mut LogSink, fw: &Firmware, logged: &mut u32) {
 /// `--lockstep`, else the samples.
 fn node(args: &FirmwareArgs, params: &RunParams) -> Node {
     let fw = Firmware::new(params.firmware_config(args.corner));
-    let us = |ms: f64| crate::cli::value::ms(ms).as_micros() as u64;
+    let us = |ms: f64| crate::spec::check::ms(ms).as_micros() as u64;
     let mode = if args.lockstep {
         ClockMode::Simulation
     } else {
@@ -216,6 +216,7 @@ fn node(args: &FirmwareArgs, params: &RunParams) -> Node {
 
 /// Runs until SIGINT/SIGTERM.
 pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
+    args.check()?;
     let params = RunParams::load(args.params.as_deref())?;
     let mut bus = CanBus::open(&args.bus)?;
     let mut log = start_log(args, &params)?;
@@ -293,7 +294,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
 
 /// `recd firmware`: serves until stopped (or one run with `--once`: exit 1 when its lockstep host
 /// was lost).
-pub fn command(args: &FirmwareArgs) -> Result<String, HostError> {
+pub fn command(args: &FirmwareArgs, json: bool) -> Result<String, HostError> {
     let summary = run(args)?;
     let failure = (args.once && summary.ending.as_deref() == Some("clock_lost")).then(|| {
         format!(
@@ -302,7 +303,7 @@ pub fn command(args: &FirmwareArgs) -> Result<String, HostError> {
             summary.last_tick_s.unwrap_or(0.0)
         )
     });
-    super::output(&summary, args.json, failure)
+    super::output(&summary, json, failure)
 }
 
 impl super::Report for FirmwareSummary {

@@ -17,8 +17,9 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// `recd rig-sim`: checks the arguments and serves rigs until stopped.
-pub fn command(args: &crate::cli::RigSimArgs) -> Result<String, HostError> {
-    use crate::cli::value::ms;
+pub fn command(args: &crate::spec::RigSimSpec) -> Result<String, HostError> {
+    use crate::spec::check::ms;
+    args.check()?;
     rig_sim(&RigSimOptions {
         bus: args.bus.clone(),
         rig_bus: args.rig_bus.clone(),

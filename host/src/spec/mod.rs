@@ -13,9 +13,13 @@
 //! spec names (its parameter file and drive cycle).
 
 pub mod calibrate;
+pub mod firmware;
+pub mod rig_sim;
 pub mod sim;
 
 pub use calibrate::CalibrateSpec;
+pub use firmware::FirmwareSpec;
+pub use rig_sim::RigSimSpec;
 pub use sim::{SimPlan, SimSpec};
 
 pub use crate::error::SpecError;
@@ -70,6 +74,11 @@ pub mod check {
         } else {
             Err(format!("{v} must be in 0–100"))
         }
+    }
+
+    /// A duration given in ms (already checked).
+    pub fn ms(ms: f64) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(ms * 1e-3)
     }
 
     /// A damper corner 0–3.
@@ -147,6 +156,16 @@ pub(crate) mod text {
         T: FromStr + Deserialize<'de>,
     {
         number(d).map(Some)
+    }
+
+    /// A damper corner 0–3, as a number (or a string holding one).
+    pub fn corner<'de, D: Deserializer<'de>>(d: D) -> Result<firmware::Corner, D::Error> {
+        crate::spec::check::corner(number::<D, i64>(d)?).map_err(D::Error::custom)
+    }
+
+    /// A corner as its number.
+    pub fn corner_ser<S: Serializer>(c: &firmware::Corner, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u8(c.raw())
     }
 
     /// A value as its text.

@@ -58,7 +58,7 @@ pub struct SimSpec {
     #[serde(deserialize_with = "text::de", serialize_with = "text::ser")]
     pub controller: Controller,
     /// Damper corner 0–3 (offsets the CAN identifiers).
-    #[serde(deserialize_with = "corner_de", serialize_with = "corner_ser")]
+    #[serde(deserialize_with = "text::corner", serialize_with = "text::corner_ser")]
     pub corner: Corner,
     /// `loopback` (in-process) or a SocketCAN interface such as `vcan0`.
     #[serde(deserialize_with = "text::de", serialize_with = "text::ser")]
@@ -117,14 +117,6 @@ fn road_de<'de, D: serde::Deserializer<'de>>(d: D) -> Result<RoadClass, D::Error
     let s = String::deserialize(d)?;
     RoadClass::parse(&s)
         .ok_or_else(|| serde::de::Error::custom(format!("`{s}` is not an ISO 8608 class A..H")))
-}
-
-fn corner_de<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Corner, D::Error> {
-    check::corner(text::number::<D, i64>(d)?).map_err(serde::de::Error::custom)
-}
-
-fn corner_ser<S: serde::Serializer>(c: &Corner, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_u8(c.raw())
 }
 
 /// `damper`: which damper the quarter car carries; [`DamperChoice::model`] gives it the run's
