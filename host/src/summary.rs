@@ -3,6 +3,52 @@
 use models::metrics::RideSummary;
 use serde::Serialize;
 
+/// The keys of a [`SimSummary`] that are results (every key but the wall-clock ones, the
+/// nested `ride` keys flattened as the JSON has them), in docs/contract.md §5.3 order: the
+/// columns of a sweep's table and the keys a plan's checks may name. A test in
+/// `commands/sweep/table.rs` holds them to the serialized type.
+pub const SUMMARY_COLUMNS: &[&str] = &[
+    "sim_time_s",
+    "road_class",
+    "speed_kmh",
+    "cycle",
+    "damper",
+    "controller",
+    "bus",
+    "distance_m",
+    "rms_piston_speed_mps",
+    "rms_weighted_body_accel_mps2",
+    "rms_road_holding",
+    "max_road_holding",
+    "mean_load_power_w",
+    "mean_coil_loss_w",
+    "mean_iron_loss_w",
+    "mean_damper_power_w",
+    "harvested_energy_j",
+    "frames_sent",
+    "frames_received",
+    "e2e_errors",
+    "failsafe_events",
+    "deadline_misses",
+    "loop_lateness_us",
+    "bus_load_pct",
+    "sim_clock_frames",
+    "sim_clock_load_pct",
+    "velocity_estimate_rms_error_mps",
+    "dropped_frames",
+    "missed_commands",
+    "round_trip_us",
+    "log_dropped_records",
+];
+
+/// Summary keys that are wall-clock measurements, not results: not in the table.
+pub const WALL_CLOCK_KEYS: &[&str] = &[
+    "wall_time_s",
+    "realtime_factor",
+    "realtime_setup",
+    "loop_lateness_histogram_us",
+];
+
 /// One fail-safe event (a fault that put the damper into short circuit).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct FailsafeEvent {

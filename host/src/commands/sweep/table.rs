@@ -22,48 +22,7 @@ use crate::summary::SimSummary;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The summary keys of a row, in docs/contract.md §5.3 order.
-pub const SUMMARY_COLUMNS: &[&str] = &[
-    "sim_time_s",
-    "road_class",
-    "speed_kmh",
-    "cycle",
-    "damper",
-    "controller",
-    "bus",
-    "distance_m",
-    "rms_piston_speed_mps",
-    "rms_weighted_body_accel_mps2",
-    "rms_road_holding",
-    "max_road_holding",
-    "mean_load_power_w",
-    "mean_coil_loss_w",
-    "mean_iron_loss_w",
-    "mean_damper_power_w",
-    "harvested_energy_j",
-    "frames_sent",
-    "frames_received",
-    "e2e_errors",
-    "failsafe_events",
-    "deadline_misses",
-    "loop_lateness_us",
-    "bus_load_pct",
-    "sim_clock_frames",
-    "sim_clock_load_pct",
-    "velocity_estimate_rms_error_mps",
-    "dropped_frames",
-    "missed_commands",
-    "round_trip_us",
-    "log_dropped_records",
-];
-
-/// Summary keys that are wall-clock measurements, not results: not in the table.
-pub const WALL_CLOCK_KEYS: &[&str] = &[
-    "wall_time_s",
-    "realtime_factor",
-    "realtime_setup",
-    "loop_lateness_histogram_us",
-];
+pub use crate::summary::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
 
 /// The leading columns of every row.
 const CASE_COLUMNS: &[&str] = &["case", "case_id", "replicate", "seed"];

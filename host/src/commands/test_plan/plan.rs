@@ -73,7 +73,7 @@ pub const KINDS: &[&str] = &["sim", "replay", "bench"];
 /// The keys of a `sim` step's summary (docs/contract.md §5.3): the sweep table's columns, the
 /// wall-clock keys it leaves out, the seed, and the step's exit status.
 pub fn sim_keys() -> Vec<&'static str> {
-    use crate::commands::sweep::table::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
+    use crate::summary::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
     let mut keys: Vec<&'static str> = SUMMARY_COLUMNS
         .iter()
         .chain(WALL_CLOCK_KEYS)
