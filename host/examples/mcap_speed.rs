@@ -33,8 +33,13 @@ struct Found {
 
 /// The real `recd replay LOG --verify --json` (in process).
 fn own_verify(path: &Path) -> Found {
-    let args = host::cli::ReplayArgs::verify_json(path, &[]).expect("arguments");
-    let s = host::commands::replay::run(&args).expect("replays");
+    let spec = host::spec::ReplaySpec {
+        log: path.to_path_buf(),
+        verify: true,
+        ..Default::default()
+    };
+    let plan = spec.plan().expect("plan");
+    let s = host::commands::replay::run(&plan, &Default::default()).expect("replays");
     assert!(s.streamed);
     Found {
         ticks: s.ticks,

@@ -3,7 +3,7 @@
 use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
 use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
-use crate::spec::{CalibrateSpec, FirmwareSpec, RigSimSpec, SimSpec};
+use crate::spec::{CalibrateSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
 use std::path::PathBuf;
@@ -500,21 +500,31 @@ pub struct ReplayArgs {
 }
 
 impl ReplayArgs {
-    /// The source log's name, for the re-run's own log.
-    pub fn log_source_name(&self) -> String {
-        self.log.display().to_string()
-    }
-
-    /// `recd replay LOG --verify --json EXTRA…` as the command line parses it (its defaults,
-    /// its checks): for code that calls the replay directly, such as tests.
-    pub fn verify_json(log: &std::path::Path, extra: &[&str]) -> Result<Self, clap::Error> {
-        let mut argv: Vec<std::ffi::OsString> = vec!["recd".into(), "replay".into()];
-        argv.push(log.as_os_str().to_owned());
-        argv.extend(["--verify", "--json"].iter().chain(extra).map(Into::into));
-        match Cli::try_parse_from(argv)?.command {
-            Command::Replay(args) => Ok(args),
-            _ => Err(clap::Error::new(clap::error::ErrorKind::InvalidSubcommand)),
+    /// The replay these flags ask for (`--json` is the binary's: how the report is printed;
+    /// `--log` is the spec's `out-log`).
+    pub fn spec(&self) -> ReplaySpec {
+        ReplaySpec {
+            log: self.log.clone(),
+            verify: self.verify,
+            params: self.params.clone(),
+            bus: self.bus.clone(),
+            m4: self.m4.clone(),
+            realtime: self.realtime,
+            wait_ms: self.wait_ms,
+            corner: self.corner,
+            out_log: self.out_log.clone(),
+            show: self.show,
         }
+    }
+}
+
+/// The long flag (without `--`) of a spec's field ([`crate::spec::SpecError::field`]): the
+/// field's own name, but for the replay's `out-log`, which is `--log` (the replay's `log` is
+/// its positional input).
+pub fn flag_of(field: &'static str) -> &'static str {
+    match field {
+        "out-log" => "log",
+        other => other,
     }
 }
 
@@ -584,5 +594,70 @@ mod tests {
             panic!("not firmware")
         };
         assert_eq!(args.spec(), FirmwareSpec::new("vcan0"));
+    }
+
+    /// `recd replay X` is the replay spec of X with the spec's defaults.
+    #[test]
+    fn replay_flags_left_out_give_the_spec_s_defaults() {
+        let Command::Replay(args) = Cli::try_parse_from(["recd", "replay", "x.mcap"])
+            .expect("parses")
+            .command
+        else {
+            panic!("not replay")
+        };
+        assert_eq!(
+            args.spec(),
+            ReplaySpec {
+                log: "x.mcap".into(),
+                ..ReplaySpec::default()
+            }
+        );
+    }
+
+    /// Each replay flag lands in its own field: the re-run's `--log` in `out-log`, not in the
+    /// input `log`.
+    #[test]
+    fn replay_flags_fill_their_fields() {
+        let Command::Replay(args) = Cli::try_parse_from([
+            "recd",
+            "replay",
+            "in.mcap",
+            "--verify",
+            "--params",
+            "p.toml",
+            "--bus",
+            "vcan2",
+            "--realtime",
+            "--wait-ms",
+            "3.5",
+            "--corner",
+            "1",
+            "--log",
+            "out.mcap",
+            "--show",
+            "2",
+        ])
+        .expect("parses")
+        .command
+        else {
+            panic!("not replay")
+        };
+        assert_eq!(
+            args.spec(),
+            ReplaySpec {
+                log: "in.mcap".into(),
+                verify: true,
+                params: Some("p.toml".into()),
+                bus: Some("vcan2".into()),
+                m4: None,
+                realtime: true,
+                wait_ms: 3.5,
+                corner: Corner::new(1),
+                out_log: Some("out.mcap".into()),
+                show: 2,
+            }
+        );
+        assert_eq!(flag_of("out-log"), "log");
+        assert_eq!(flag_of("wait-ms"), "wait-ms");
     }
 }

@@ -135,7 +135,8 @@ impl HostError {
 #[derive(Debug, Clone, PartialEq, Error)]
 #[error("{field}: {why}")]
 pub struct SpecError {
-    /// The field at fault, as the flag is named (`realtime`, `command-wait-ms`).
+    /// The field at fault, as the flag is named (`realtime`, `command-wait-ms`; the replay's
+    /// `out-log` is the flag `--log`).
     pub field: &'static str,
     /// What is wrong.
     pub why: String,

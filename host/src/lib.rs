@@ -43,7 +43,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
         Command::Sim(args) => commands::sim::command(&args.spec(), args.json),
         Command::Calibrate(args) => commands::calibrate::command(&args.spec(), args.json),
-        Command::Replay(args) => commands::replay::command(&args),
+        Command::Replay(args) => commands::replay::command(&args.spec(), args.json),
         Command::Firmware(args) => commands::firmware_process::command(&args.spec(), args.json),
         Command::Bench(args) => commands::bench::command(&args),
         Command::RigSim(args) => commands::rig_sim::command(&args.spec()),

@@ -35,10 +35,16 @@ fn main() -> ExitCode {
     }
 }
 
-/// The error as the command line says it: a spec's field is the flag `--field`.
+/// The error as the command line says it: a spec's field is its flag (`--field`).
 fn message(e: &host::error::HostError) -> String {
     match e {
-        host::error::HostError::Spec(s) => format!("invalid value for --{}: {}", s.field, s.why),
+        host::error::HostError::Spec(s) => {
+            format!(
+                "invalid value for --{}: {}",
+                host::cli::flag_of(s.field),
+                s.why
+            )
+        }
         e => e.to_string(),
     }
 }

@@ -345,10 +345,19 @@ fn streamed_and_whole_log_verification_agree() {
     let limit = d.join("agree-limit.toml");
     std::fs::write(&limit, "[firmware]\nvoltage_limit_v = 5.0\n").expect("write");
     for (log, params) in [(&mcap, None), (&mcap, Some(&limit)), (&cut, None)] {
-        let extra: Vec<&str> = params.map_or(vec![], |p| vec!["--params", s(p)]);
-        let args = host::cli::ReplayArgs::verify_json(log, &extra).expect("arguments");
-        let timeless = |streaming| {
-            let mut r = host::commands::replay::run_with(&args, streaming).expect("replays");
+        let spec = host::spec::ReplaySpec {
+            log: log.clone(),
+            verify: true,
+            params: params.cloned(),
+            ..Default::default()
+        };
+        let plan = spec.plan().expect("plan");
+        let timeless = |streaming: bool| {
+            let options = host::commands::replay::ReplayOptions {
+                whole_log: !streaming,
+                ..Default::default()
+            };
+            let mut r = host::commands::replay::run(&plan, &options).expect("replays");
             (r.wall_time_s, r.read_time_s, r.throughput) = (0.0, 0.0, 0.0);
             r
         };

@@ -369,11 +369,6 @@ const UPWARD_STILL: &[(&str, &str, &str)] = &[
         "cli",
         "bench takes its clap struct until it has a BenchSpec",
     ),
-    (
-        "commands/replay",
-        "cli",
-        "replay takes its clap struct until it has a ReplaySpec",
-    ),
     ("commands/report", "cli", "report takes its clap struct"),
     ("commands/sweep", "cli", "sweep takes its clap struct"),
     (

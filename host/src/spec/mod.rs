@@ -4,21 +4,26 @@
 //! A spec holds the run's options under the names of `recd`'s flags (`road`, `command-wait-ms`,
 //! …), so a sweep or plan file that names an option as its flag deserializes into the spec
 //! directly, and unknown names are refused ([`serde`]'s `deny_unknown_fields`). A spec is checked
-//! and resolved once into a complete plan ([`sim::SimSpec::plan`]); the run reads only the plan.
+//! and resolved once into a complete plan ([`sim::SimSpec::plan`], [`replay::ReplaySpec::plan`]);
+//! the run reads only the plan.
 //!
 //! Errors name the spec's field ([`SpecError`]); each front end says it in its own terms: the
-//! command line as `--field`, a sweep file as the key on its line.
+//! command line as `--field` (the flag of each field is its name, but for the replay's `out-log`,
+//! the flag `--log`), a sweep file as the key on its line.
 //!
 //! What this module must never do: read a clap type, or read a file other than the ones a
-//! spec names (its parameter file and drive cycle).
+//! spec names (its parameter file and drive cycle; a replay's log is read by the replay, and
+//! only looked at here so that its re-run's log does not overwrite it).
 
 pub mod calibrate;
 pub mod firmware;
+pub mod replay;
 pub mod rig_sim;
 pub mod sim;
 
 pub use calibrate::CalibrateSpec;
 pub use firmware::FirmwareSpec;
+pub use replay::{ReplayPlan, ReplaySpec};
 pub use rig_sim::RigSimSpec;
 pub use sim::{SimPlan, SimSpec};
 

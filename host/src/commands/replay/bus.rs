@@ -3,37 +3,54 @@
 
 use super::{direction, Compare, Ticks, Verdict};
 use crate::bus::{BusEvent, CanBus};
-use crate::cli::ReplayArgs;
 use crate::closed_loop::sim_clock_frame;
 use crate::error::HostError;
 use crate::log::Dir;
 use crate::realtime::pacing::wait_until;
+use crate::spec::replay::BusPacing;
 use firmware::protocol::{AliveCounter, Kind};
 use firmware::{Corner, Frame};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Plays `ticks` onto `iface` and compares what the firmware there sends with the log: lockstep
-/// (this replay is the firmware's host and announces the log's times), or with `--realtime` at
-/// the log's original timing.
-pub(super) fn rerun(
-    args: &ReplayArgs,
-    iface: &str,
-    ticks: &Ticks,
-    corner: Corner,
-    summary: &mut super::ReplaySummary,
-    verdict: &mut Verdict,
-    compare: &mut Compare<'_>,
-) -> Result<(), HostError> {
-    let wait = crate::cli::value::ms(args.wait_ms);
-    if args.realtime {
-        realtime_schedule(ticks).map_err(|why| super::bad_log(&args.log, why))?;
-    }
-    summary.params_source = format!("the firmware on {iface}");
-    let mut bus = CanBus::open(iface)?;
-    if args.realtime {
-        realtime(args, &mut bus, ticks, corner, summary, verdict, compare)
-    } else {
-        lockstep(&mut bus, wait, ticks, corner, verdict, compare)
+/// A log played onto a bus, as its plan says.
+pub(super) struct Playback<'a> {
+    /// The interface.
+    pub iface: &'a str,
+    pub pacing: BusPacing,
+    /// The log played (for its errors).
+    pub log: &'a Path,
+    /// Mismatches kept in the report.
+    pub show: usize,
+    /// No progress line from the real-time thread.
+    pub quiet: bool,
+}
+
+impl Playback<'_> {
+    /// Plays `ticks` onto the interface and compares what the firmware there sends with the
+    /// log: lockstep (this replay is the firmware's host and announces the log's times), or in
+    /// real time at the log's original timing.
+    pub(super) fn rerun(
+        &self,
+        ticks: &Ticks,
+        corner: Corner,
+        summary: &mut super::ReplaySummary,
+        verdict: &mut Verdict,
+        compare: &mut Compare<'_>,
+    ) -> Result<(), HostError> {
+        if self.pacing == BusPacing::Realtime {
+            realtime_schedule(ticks).map_err(|why| super::bad_log(self.log, why))?;
+        }
+        summary.params_source = format!("the firmware on {}", self.iface);
+        let mut bus = CanBus::open(self.iface)?;
+        match self.pacing {
+            BusPacing::Realtime => {
+                realtime(self, &mut bus, ticks, corner, summary, verdict, compare)
+            }
+            BusPacing::Lockstep { wait } => {
+                lockstep(&mut bus, wait, ticks, corner, verdict, compare)
+            }
+        }
     }
 }
 
@@ -65,7 +82,7 @@ pub(super) fn realtime_schedule(ticks: &Ticks) -> Result<(), String> {
 /// as a stream and compared in order with the logged outbound stream (a reply may cross a
 /// tick boundary on the wall clock).
 fn realtime(
-    args: &ReplayArgs,
+    playback: &Playback<'_>,
     bus: &mut CanBus,
     ticks: &Ticks,
     corner: Corner,
@@ -80,7 +97,7 @@ fn realtime(
     let options = crate::realtime::runner::RtOptions {
         fifo: false,
         total_ticks: ticks.spans.len() as u64,
-        quiet: args.json,
+        quiet: playback.quiet,
     };
     let stop = crate::realtime::runner::stop_on_signals()?;
     let (played, _notes) =
@@ -123,7 +140,7 @@ fn realtime(
     }
     // Frames beyond the log's are mismatches too.
     for extra in &got[k.min(got.len())..] {
-        verdict.compare_one(args.show, summary.sim_time_s, None, Some(extra));
+        verdict.compare_one(playback.show, summary.sim_time_s, None, Some(extra));
     }
     Ok(())
 }

@@ -13,6 +13,9 @@
 //! [`MAX_HELD_TICKS`]), the parameters message is at most [`MAX_PARAMS_BYTES`], and a file that
 //! is malformed (not one that is only cut short) is bad input, exit 2 with the reason. `--log`
 //! never names the log being replayed (the same file by any path or link).
+//!
+//! It runs a [`ReplayPlan`] (a [`crate::spec::ReplaySpec`] resolved) and reads nothing else of
+//! what it was asked.
 
 mod bus;
 mod report;
@@ -25,12 +28,13 @@ pub use ticks::{Ticks, MAX_HELD_FRAMES, MAX_HELD_TICKS};
 pub use verdict::{signal_diff, Mismatch};
 use verdict::{Compare, Verdict};
 
-use crate::cli::ReplayArgs;
 use crate::error::HostError;
 use crate::log::mcap_stream::Event;
 use crate::log::{ros1, topics, Backpressure, Dir, LogSink};
 use crate::params::RunParams;
 use crate::progress::{Progress, CHECK_MASK};
+use crate::spec::replay::{ParamsFile, Rerun};
+use crate::spec::ReplayPlan;
 use firmware::protocol::Kind;
 use firmware::{Corner, Firmware, Frame};
 use serde::Serialize;
@@ -416,37 +420,40 @@ pub struct ReplaySummary {
     pub m4: Option<crate::devices::cortex_m4::M4Report>,
 }
 
-/// Runs `recd replay`.
-pub fn run(args: &ReplayArgs) -> Result<ReplaySummary, HostError> {
-    run_with(args, true)
+/// How a caller runs a replay plan.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct ReplayOptions {
+    /// Draw a progress bar on a terminal's stderr.
+    pub progress: bool,
+    /// Read the whole log before re-running it, as a re-run on a bus or on the Cortex-M4 build
+    /// always does; else the firmware in this process is re-run on an MCAP log while it is
+    /// being read (see `stream::verify_streaming`). The tests compare the two.
+    pub whole_log: bool,
 }
 
-/// [`run`]. With `streaming`, `--verify` of an MCAP log re-runs the firmware while the log is
-/// being read (see `stream::verify_streaming`); without, it reads the whole log first, the way
-/// `--bus` always does (the tests compare the two).
-pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, HostError> {
+/// Runs a replay plan: reads its log and, where the plan has a re-run, re-runs it and compares;
+/// the re-run's log, if the plan has one, is complete when it returns.
+pub fn run(plan: &ReplayPlan, options: &ReplayOptions) -> Result<ReplaySummary, HostError> {
     let started = Instant::now();
-    refuse_to_overwrite(args)?;
     let is_mcap = {
         let _read = tracing::info_span!("replay phase", phase = "sniff").entered();
-        sniff(&args.log)?
+        sniff(&plan.log)?
     };
-    let rerun = args.verify || args.bus.is_some() || args.m4.is_some();
-    if is_mcap && streaming && args.verify && args.bus.is_none() && args.m4.is_none() {
+    if is_mcap && !options.whole_log && plan.rerun == Some(Rerun::InProcess) {
         let _verify = tracing::info_span!("replay phase", phase = "read and verify").entered();
-        if let Some(summary) = stream::verify_streaming(args, args.corner, started)? {
+        if let Some(summary) = stream::verify_streaming(plan, options, started)? {
             return Ok(summary);
         }
     }
     let (contents, corner) = {
         let _read = tracing::info_span!("replay phase", phase = "read").entered();
-        read_log(args, is_mcap, rerun)?
+        read_log(plan, is_mcap, plan.rerun.is_some())?
     };
-    let (params, params_source) = resolve_params(args, contents.params.as_ref())?;
-    let mut summary = new_summary(args, &contents, params_source);
-    if !rerun {
+    let (params, params_source) = resolve_params(plan, contents.params.as_ref())?;
+    let mut summary = new_summary(plan, &contents, params_source);
+    let Some(rerun) = &plan.rerun else {
         return Ok(summary);
-    }
+    };
     summary.verified = true;
     let mut ticks = contents.ticks;
     if contents.truncated.is_some() {
@@ -454,34 +461,17 @@ pub fn run_with(args: &ReplayArgs, streaming: bool) -> Result<ReplaySummary, Hos
     }
     summary.read_time_s = started.elapsed().as_secs_f64();
     let _verify = tracing::info_span!("replay phase", phase = "verify").entered();
-    let mut log = start_out_log(args, &params, corner)?;
-    let verdict = rerun_ticks(args, &ticks, &params, corner, &mut summary, &mut log)?;
+    let mut log = start_out_log(plan, &params, corner)?;
+    let run = Rerunning {
+        plan,
+        rerun,
+        quiet: !options.progress,
+        params: &params,
+        corner,
+    };
+    let verdict = run.ticks(&ticks, &mut summary, &mut log)?;
     verdict.write_into(&mut summary);
     finish(summary, log, started)
-}
-
-/// `--log` naming the log being replayed, by any path (`./x.mcap`, a symbolic or hard link):
-/// refused before anything is opened for writing, as the re-run's log would truncate it.
-fn refuse_to_overwrite(args: &ReplayArgs) -> Result<(), HostError> {
-    use std::os::unix::fs::MetadataExt;
-    let Some(out) = &args.out_log else {
-        return Ok(());
-    };
-    // A `--log` that does not exist yet is not the input, which does.
-    let (Ok(input), Ok(output)) = (std::fs::metadata(&args.log), std::fs::metadata(out)) else {
-        return Ok(());
-    };
-    if (input.dev(), input.ino()) == (output.dev(), output.ino()) {
-        return Err(HostError::BadValue {
-            option: "--log",
-            why: format!(
-                "{} is the log being replayed ({}): the re-run's log would overwrite it",
-                out.display(),
-                args.log.display()
-            ),
-        });
-    }
-    Ok(())
 }
 
 /// Whether the log is MCAP (by its magic); an empty file, or one named `.mcap` without the
@@ -519,85 +509,100 @@ fn sniff(path: &Path) -> Result<bool, HostError> {
 
 /// The whole log read (its ticks kept when they are to be re-run), and the corner it is for.
 fn read_log(
-    args: &ReplayArgs,
+    plan: &ReplayPlan,
     is_mcap: bool,
     keep_ticks: bool,
 ) -> Result<(LogContents, Corner), HostError> {
     let io = |source| HostError::Io {
-        path: args.log.clone(),
+        path: plan.log.clone(),
         source,
     };
     if is_mcap {
-        let c = read_mcap(&args.log, keep_ticks).map_err(|e| match e {
+        let c = read_mcap(&plan.log, keep_ticks).map_err(|e| match e {
             ReadFailure::Io(source) => io(source),
-            ReadFailure::Bad(why) => bad_log(&args.log, why),
+            ReadFailure::Bad(why) => bad_log(&plan.log, why),
         })?;
-        let corner = mcap_corner(args.corner, c.params.as_ref());
+        let corner = mcap_corner(plan.corner, c.params.as_ref());
         Ok((c, corner))
     } else {
-        let (c, corner) = read_candump(&args.log, args.corner)?;
-        Ok((c, args.corner.unwrap_or(corner)))
+        let (c, corner) = read_candump(&plan.log, plan.corner)?;
+        Ok((c, plan.corner.unwrap_or(corner)))
     }
 }
 
-/// Re-runs the logged ticks on the firmware (in process, on the Cortex-M4 build in qemu, or on
-/// a bus) and compares what it sends with the log, tick by tick.
-fn rerun_ticks(
-    args: &ReplayArgs,
-    ticks: &Ticks,
-    params: &RunParams,
+/// A re-run of the whole log's ticks, configured.
+struct Rerunning<'a> {
+    plan: &'a ReplayPlan,
+    rerun: &'a Rerun,
+    /// No progress bar.
+    quiet: bool,
+    params: &'a RunParams,
     corner: Corner,
-    summary: &mut ReplaySummary,
-    log: &mut Option<LogSink>,
-) -> Result<Verdict, HostError> {
-    let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", args.json);
-    let mut verdict = Verdict::new(corner);
-    let mut compare =
-        |verdict: &mut Verdict, t_us: u64, inbound: &[Frame], logged: &[Frame], got: &[Frame]| {
+}
+
+impl Rerunning<'_> {
+    /// Re-runs the logged ticks on the firmware (in process, on the Cortex-M4 build in qemu, or
+    /// on a bus) and compares what it sends with the log, tick by tick.
+    fn ticks(
+        &self,
+        ticks: &Ticks,
+        summary: &mut ReplaySummary,
+        log: &mut Option<LogSink>,
+    ) -> Result<Verdict, HostError> {
+        let (params, corner, show) = (self.params, self.corner, self.plan.show);
+        let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", self.quiet);
+        let mut verdict = Verdict::new(corner);
+        let mut compare = |verdict: &mut Verdict,
+                           t_us: u64,
+                           inbound: &[Frame],
+                           logged: &[Frame],
+                           got: &[Frame]| {
             log_tick(log, t_us, inbound, got);
-            verdict.tick(args.show, t_us, logged, got);
+            verdict.tick(show, t_us, logged, got);
             if verdict.ticks & CHECK_MASK == 0 {
                 progress.update(verdict.ticks);
             }
         };
-    match (&args.bus, &args.m4) {
-        (None, Some(elf)) => {
-            let cfg = params.firmware_config(corner);
-            let (outs, report) = crate::devices::cortex_m4::rerun(
-                elf,
-                &cfg,
-                ticks.iter().map(|(t_us, inbound, _)| (t_us, inbound)),
-            )?;
-            for ((t_us, inbound, logged), got) in ticks.iter().zip(&outs) {
-                compare(&mut verdict, t_us, inbound, logged, got);
+        match self.rerun {
+            Rerun::M4 { elf } => {
+                let cfg = params.firmware_config(corner);
+                let (outs, report) = crate::devices::cortex_m4::rerun(
+                    elf,
+                    &cfg,
+                    ticks.iter().map(|(t_us, inbound, _)| (t_us, inbound)),
+                )?;
+                for ((t_us, inbound, logged), got) in ticks.iter().zip(&outs) {
+                    compare(&mut verdict, t_us, inbound, logged, got);
+                }
+                summary.m4 = Some(report);
             }
-            summary.m4 = Some(report);
-        }
-        (None, None) => {
-            let mut fw = Firmware::new(params.firmware_config(corner));
-            for (t_us, inbound, logged) in ticks.iter() {
-                let got = fw.step(t_us, inbound);
-                compare(&mut verdict, t_us, inbound, logged, &got);
+            Rerun::InProcess => {
+                let mut fw = Firmware::new(params.firmware_config(corner));
+                for (t_us, inbound, logged) in ticks.iter() {
+                    let got = fw.step(t_us, inbound);
+                    compare(&mut verdict, t_us, inbound, logged, &got);
+                }
+            }
+            Rerun::Bus { iface, pacing } => {
+                let playback = bus::Playback {
+                    iface,
+                    pacing: *pacing,
+                    log: &self.plan.log,
+                    show,
+                    quiet: self.quiet,
+                };
+                playback.rerun(ticks, corner, summary, &mut verdict, &mut compare)?;
             }
         }
-        (Some(iface), _) => bus::rerun(
-            args,
-            iface,
-            ticks,
-            corner,
-            summary,
-            &mut verdict,
-            &mut compare,
-        )?,
+        progress.finish();
+        Ok(verdict)
     }
-    progress.finish();
-    Ok(verdict)
 }
 
-/// The report's fields that reading the log gives.
-fn new_summary(args: &ReplayArgs, contents: &LogContents, params_source: String) -> ReplaySummary {
+/// The report's fields that reading the log gives (`verified`: whether it is a re-run's).
+fn new_summary(plan: &ReplayPlan, contents: &LogContents, params_source: String) -> ReplaySummary {
     ReplaySummary {
-        log: args.log.display().to_string(),
+        log: plan.log.display().to_string(),
         format: contents.format.to_string(),
         messages_recovered: contents.messages,
         chunks_skipped: contents.chunks_skipped,
@@ -606,7 +611,7 @@ fn new_summary(args: &ReplayArgs, contents: &LogContents, params_source: String)
         last_message_wall_s: contents.last_publish_ns.map(|n| n as f64 * 1e-9),
         frames_in: contents.frames_in,
         frames_out: contents.frames_out,
-        verified: args.verify,
+        verified: false,
         ticks: 0,
         frames_compared: 0,
         mismatches: 0,
@@ -638,16 +643,16 @@ fn finish(
     Ok(summary)
 }
 
-/// The firmware configuration of a re-run: `--params`, else the log's own `/run/params`, else
-/// the defaults; with where it came from.
+/// The firmware configuration of a re-run: the plan's parameter file's, else the log's own
+/// `/run/params`, else the defaults; with where it came from.
 fn resolve_params(
-    args: &ReplayArgs,
+    plan: &ReplayPlan,
     logged: Option<&serde_json::Value>,
 ) -> Result<(RunParams, String), HostError> {
-    match (&args.params, logged.and_then(|p| p["params_toml"].as_str())) {
-        (Some(p), _) => Ok((RunParams::load(Some(p))?, p.display().to_string())),
+    match (&plan.params, logged.and_then(|p| p["params_toml"].as_str())) {
+        (Some(ParamsFile { path, params }), _) => Ok((*params, path.display().to_string())),
         (None, Some(toml)) => Ok((
-            RunParams::from_toml(&args.log, toml)?,
+            RunParams::from_toml(&plan.log, toml)?,
             "the log's /run/params".to_string(),
         )),
         (None, None) => Ok((
@@ -657,7 +662,7 @@ fn resolve_params(
     }
 }
 
-/// The corner of an MCAP log: `--corner`, else the log's `/run/params`, else corner 0.
+/// The corner of an MCAP log: the plan's, else the log's `/run/params`, else corner 0.
 fn mcap_corner(arg: Option<Corner>, logged: Option<&serde_json::Value>) -> Corner {
     arg.or_else(|| {
         logged
@@ -668,24 +673,25 @@ fn mcap_corner(arg: Option<Corner>, logged: Option<&serde_json::Value>) -> Corne
     .unwrap_or_default()
 }
 
-/// `--log` of a replay: the frames that went into the re-run firmware and what came out.
+/// The re-run's own log (`--log` of a replay): the frames that went into the re-run firmware
+/// and what came out.
 fn start_out_log(
-    args: &ReplayArgs,
+    plan: &ReplayPlan,
     params: &RunParams,
     corner: Corner,
 ) -> Result<Option<LogSink>, HostError> {
     let mut log = LogSink::start(
-        args.out_log.clone(),
+        plan.out_log.clone(),
         None,
-        args.bus.as_deref().unwrap_or("replay"),
+        plan.bus().unwrap_or("replay"),
         std::time::SystemTime::now(),
         Backpressure::Block,
     )?;
     if let Some(log) = &mut log {
         let fields = serde_json::json!({
-            "source": args.log_source_name(),
+            "source": plan.log.display().to_string(),
             "corner": corner.raw(),
-            "bus": args.bus,
+            "bus": plan.bus(),
         });
         log.run_params("replay", &params.to_toml(), fields);
     }

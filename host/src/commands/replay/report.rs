@@ -1,18 +1,24 @@
 //! `recd replay`'s report as the command prints it: the text form, and when a run that has a
 //! report still fails (a verification that compared nothing, a mismatch).
 
-use super::{run, ReplaySummary};
-use crate::cli::ReplayArgs;
+use super::{run, ReplayOptions, ReplaySummary};
 use crate::error::HostError;
+use crate::spec::ReplaySpec;
 
-/// `recd replay`: the report; exit 1 when a verification compared nothing or found a mismatch.
-pub fn command(args: &ReplayArgs) -> Result<String, HostError> {
-    let summary = run(args)?;
+/// `recd replay`: the report, as text or JSON; exit 1 when a verification compared nothing or
+/// found a mismatch.
+pub fn command(spec: &ReplaySpec, json: bool) -> Result<String, HostError> {
+    let plan = spec.plan()?;
+    let options = ReplayOptions {
+        progress: !json,
+        whole_log: false,
+    };
+    let summary = run(&plan, &options)?;
     let failure = if summary.verified && (summary.frames_out == 0 || summary.frames_compared == 0) {
         // A check that compared nothing is no pass: a log without the firmware's frames.
         Some(format!(
             "replay: {}: the log holds no firmware frames to compare ({} messages, {} frames in): nothing was checked",
-            args.log.display(),
+            plan.log.display(),
             summary.messages_recovered,
             summary.frames_in
         ))
@@ -30,7 +36,7 @@ pub fn command(args: &ReplayArgs) -> Result<String, HostError> {
     } else {
         None
     };
-    crate::commands::output(&summary, args.json, failure)
+    crate::commands::output(&summary, json, failure)
 }
 
 impl crate::commands::Report for ReplaySummary {

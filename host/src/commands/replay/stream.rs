@@ -30,8 +30,7 @@ impl<R: std::io::Read> std::io::Read for Counted<'_, R> {
 
 /// The reading side of [`verify_streaming`].
 struct Pass<'a> {
-    args: &'a ReplayArgs,
-    arg_corner: Option<Corner>,
+    plan: &'a ReplayPlan,
     contents: LogContents,
     uses: Vec<ChannelUse>,
     /// Until the first frame (which fixes the configuration).
@@ -49,27 +48,27 @@ struct Pass<'a> {
 
 /// What the re-run thread of [`verify_streaming`] hands back: the verdict, the re-run's log,
 /// where its parameters came from (None: the reading pass gave up before it started).
-type Rerun = Option<(Verdict, Option<LogSink>, String)>;
+type Outcome = Option<(Verdict, Option<LogSink>, String)>;
 
 /// The re-run thread of [`verify_streaming`]: steps the firmware on each batch of ticks as the
 /// reading pass sends them, and hands each spent batch back for reuse.
 fn rerun_batches(
-    args: &ReplayArgs,
+    plan: &ReplayPlan,
     start_rx: &Receiver<Start>,
     batch_rx: &Receiver<Ticks>,
     spent_tx: &Sender<Ticks>,
-) -> Result<Rerun, HostError> {
+) -> Result<Outcome, HostError> {
     let Ok(start) = start_rx.recv() else {
         return Ok(None);
     };
     let mut fw = Firmware::new(start.params.firmware_config(start.corner));
-    let mut log = start_out_log(args, &start.params, start.corner)?;
+    let mut log = start_out_log(plan, &start.params, start.corner)?;
     let mut verdict = Verdict::new(start.corner);
     for batch in batch_rx.iter() {
         for (t_us, inbound, logged) in batch.iter() {
             let got = fw.step(t_us, inbound);
             log_tick(&mut log, t_us, inbound, &got);
-            verdict.tick(args.show, t_us, logged, &got);
+            verdict.tick(plan.show, t_us, logged, &got);
         }
         let _ = spent_tx.send(batch);
     }
@@ -93,15 +92,15 @@ impl Pass<'_> {
             }
             Err(e) => {
                 self.error
-                    .get_or_insert(bad_log(&self.args.log, refused(&e)));
+                    .get_or_insert(bad_log(&self.plan.log, refused(&e)));
             }
         }
         if let Some(why) = self.contents.malformed.take() {
             self.error
-                .get_or_insert(bad_log(&self.args.log, format!("malformed log: {why}")));
+                .get_or_insert(bad_log(&self.plan.log, format!("malformed log: {why}")));
         }
         if self.contents.ticks.full() {
-            self.error.get_or_insert(too_many_frames(&self.args.log));
+            self.error.get_or_insert(too_many_frames(&self.plan.log));
         }
         if !self.give_up && self.error.is_none() {
             self.start();
@@ -215,12 +214,12 @@ impl Pass<'_> {
             return;
         };
         let logged = self.contents.params.as_ref();
-        match resolve_params(self.args, logged) {
+        match resolve_params(self.plan, logged) {
             Ok((params, params_source)) => {
                 let start = Start {
                     params,
                     params_source,
-                    corner: mcap_corner(self.arg_corner, logged),
+                    corner: mcap_corner(self.plan.corner, logged),
                 };
                 // A re-run that is gone has failed: its error is what the join reports.
                 if tx.send(start).is_err() {
@@ -265,12 +264,12 @@ impl Pass<'_> {
 /// `/run/params` before it). `Ok(None)` where one pass cannot do and the caller reads the log
 /// whole: ticks out of time order, or `/run/params` after a frame.
 pub(super) fn verify_streaming(
-    args: &ReplayArgs,
-    arg_corner: Option<Corner>,
+    plan: &ReplayPlan,
+    options: &ReplayOptions,
     started: Instant,
 ) -> Result<Option<ReplaySummary>, HostError> {
-    let file = std::fs::File::open(&args.log).map_err(|source| HostError::Io {
-        path: args.log.clone(),
+    let file = std::fs::File::open(&plan.log).map_err(|source| HostError::Io {
+        path: plan.log.clone(),
         source,
     })?;
     let file_mib = file.metadata().map_or(0, |m| m.len() >> 20);
@@ -293,10 +292,9 @@ pub(super) fn verify_streaming(
     let (batch_tx, batch_rx) = sync_channel::<Ticks>(2);
     let (spent_tx, spent_rx) = channel::<Ticks>();
     std::thread::scope(|scope| {
-        let rerun = scope.spawn(move || rerun_batches(args, &start_rx, &batch_rx, &spent_tx));
+        let rerun = scope.spawn(move || rerun_batches(plan, &start_rx, &batch_rx, &spent_tx));
         let mut pass = Pass {
-            args,
-            arg_corner,
+            plan,
             contents: empty_mcap_contents(true),
             uses: Vec::new(),
             start_tx: Some(start_tx),
@@ -305,7 +303,7 @@ pub(super) fn verify_streaming(
             last_sent_t_us: None,
             give_up: false,
             error: None,
-            progress: Progress::new(file_mib, "MiB", args.json),
+            progress: Progress::new(file_mib, "MiB", !options.progress),
             bytes_read: &bytes_read,
         };
         let end = crate::log::mcap_stream::read_digested_from(
@@ -330,7 +328,7 @@ pub(super) fn verify_streaming(
         let (false, Some((verdict, log, params_source))) = (pass.give_up, rerun) else {
             return Ok(None);
         };
-        let mut summary = new_summary(args, &pass.contents, params_source);
+        let mut summary = new_summary(plan, &pass.contents, params_source);
         summary.verified = true;
         summary.streamed = true;
         summary.read_time_s = read_time_s;

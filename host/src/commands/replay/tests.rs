@@ -64,9 +64,16 @@ fn logs_out_of_time_order_are_read_whole() {
     let mut shuffled = forward.clone();
     shuffled.swap(10, 30);
     shuffled.swap(3, 44);
-    let args = |log: PathBuf| ReplayArgs::verify_json(&log, &[]).expect("arguments");
-    let in_order = run(&args(write("forward.mcap", &forward))).expect("replays");
-    let out_of_order = run(&args(write("shuffled.mcap", &shuffled))).expect("replays");
+    let verify = |log: PathBuf| {
+        let spec = crate::spec::ReplaySpec {
+            log,
+            verify: true,
+            ..Default::default()
+        };
+        run(&spec.plan().expect("plan"), &ReplayOptions::default()).expect("replays")
+    };
+    let in_order = verify(write("forward.mcap", &forward));
+    let out_of_order = verify(write("shuffled.mcap", &shuffled));
     assert!(in_order.streamed && !out_of_order.streamed);
     assert_eq!(in_order.ticks, 50);
     assert!(in_order.frames_compared > 0);
