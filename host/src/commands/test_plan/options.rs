@@ -205,38 +205,41 @@ fn not_settable(argv: &[String], positional: Option<&str>) -> Result<Vec<String>
     Ok(refused)
 }
 
+/// The line and key an option of a step was spelled from (an exact name, or one clap took as an
+/// abbreviation); the step's first line and no key for an option the table does not hold.
+fn key_of(at: &At<'_>, t: &Table, start: usize, option: &str) -> (usize, String) {
+    let long = option
+        .trim_start_matches("--")
+        .split([' ', '='])
+        .next()
+        .unwrap_or_default();
+    let norm = |k: &String| k.replace('_', "-");
+    let found = t
+        .iter()
+        .find(|(k, _)| norm(k.get_ref()) == long)
+        .or_else(|| {
+            t.iter().find(|(k, _)| {
+                !PLAN_KEYS.contains(&k.get_ref().as_str())
+                    && !norm(k.get_ref()).is_empty()
+                    && long.starts_with(&norm(k.get_ref()))
+            })
+        });
+    found.map_or((start, String::new()), |(k, _)| {
+        (at.line(k.span().start), k.get_ref().clone())
+    })
+}
+
 /// Parses the step's command line as `recd` would: its own options must be ones a plan may set,
 /// and with the plan's own added (a stand-in log) it must be a valid run (a sim step's values
-/// are checked as `recd sim` checks them); an error names the option's line. Returns the
-/// step's duration (simulated s) for a `sim` or `bench`.
+/// are checked as `recd sim` checks them, a replay step's as its spec checks them); an error
+/// names the option's line. Returns the step's duration (simulated s) for a `sim` or `bench`.
 pub(super) fn check_command_line(
     at: &At<'_>,
     t: &Table,
     start: usize,
     step: &Step,
 ) -> Result<Option<f64>, HostError> {
-    // The key an option was spelled from (an exact name, or one clap took as an abbreviation).
-    let key_of = |option: &str| {
-        let long = option
-            .trim_start_matches("--")
-            .split([' ', '='])
-            .next()
-            .unwrap_or_default();
-        let norm = |k: &String| k.replace('_', "-");
-        let found = t
-            .iter()
-            .find(|(k, _)| norm(k.get_ref()) == long)
-            .or_else(|| {
-                t.iter().find(|(k, _)| {
-                    !PLAN_KEYS.contains(&k.get_ref().as_str())
-                        && !norm(k.get_ref()).is_empty()
-                        && long.starts_with(&norm(k.get_ref()))
-                })
-            });
-        found.map_or((start, String::new()), |(k, _)| {
-            (at.line(k.span().start), k.get_ref().clone())
-        })
-    };
+    let key_of = |option: &str| key_of(at, t, start, option);
     let clap_err = |e: clap::Error| {
         let option = e
             .get(clap::error::ContextKind::InvalidArg)
@@ -264,22 +267,30 @@ pub(super) fn check_command_line(
     let mut argv = vec!["recd".to_string()];
     argv.extend(step.command_line(stand_in));
     let parsed = Cli::try_parse_from(&argv).map_err(clap_err)?;
+    // A run's error, on the line of the option it names.
+    let run_err = |e: HostError| {
+        let option = match &e {
+            HostError::BadValue { option, .. } => option.to_string(),
+            HostError::Spec(e) => format!("--{}", crate::cli::flag_of(e.field)),
+            _ => String::new(),
+        };
+        let (line, key) = key_of(&option);
+        at.err(line, &key, e.to_string())
+    };
     match &parsed.command {
         Command::Sim(args) => {
             let spec = args.spec();
             let params = crate::params::RunParams::load(spec.params.as_deref())?;
-            match spec.plan_with(params) {
-                Ok(plan) => Ok(Some(plan.config.duration_s)),
-                Err(e) => {
-                    let option = match &e {
-                        HostError::BadValue { option, .. } => option.to_string(),
-                        HostError::Spec(e) => format!("--{}", e.field),
-                        _ => String::new(),
-                    };
-                    let (line, key) = key_of(&option);
-                    Err(at.err(line, &key, e.to_string()))
-                }
-            }
+            let plan = spec.plan_with(params).map_err(run_err)?;
+            Ok(Some(plan.config.duration_s))
+        }
+        // The replay's values and conflicts, as its spec checks them (its files are read when
+        // the step runs).
+        Command::Replay(args) => {
+            args.spec()
+                .check()
+                .map_err(|e| run_err(HostError::Spec(e)))?;
+            Ok(None)
         }
         Command::Bench(args) => Ok(Some(args.duration)),
         _ => Ok(None),
