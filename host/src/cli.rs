@@ -1,9 +1,9 @@
 //! The `recd` command line (docs/contract.md §5.1).
 
-use crate::commands::bench::ProfileSpec;
 use crate::devices::host_node::Controller;
+use crate::devices::rig::ProfileSpec;
 use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
-use crate::spec::{CalibrateSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
+use crate::spec::{BenchSpec, CalibrateSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
 use std::path::PathBuf;
@@ -219,25 +219,25 @@ pub struct BenchArgs {
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Road seed (quarter-car).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = BenchSpec::DEFAULT_SEED)]
     pub seed: u64,
     /// Quarter-car: the longest a tick waits for the feedback to its last setpoint before it
     /// integrates with an older force, ms (longer than the 1 ms tick makes ticks late but keeps
     /// the loop's delay at one tick).
-    #[arg(long, default_value_t = crate::commands::bench::HIL_FEEDBACK_WAIT.as_micros() as f64 / 1000.0, value_parser = value::wait_0_100_ms)]
+    #[arg(long, default_value_t = BenchSpec::DEFAULT_HIL_WAIT_MS, value_parser = value::wait_0_100_ms)]
     pub hil_wait_ms: f64,
     /// Duration including the 0.5 s ramps in and out, s.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = BenchSpec::DEFAULT_DURATION_S)]
     pub duration: f64,
     /// Controller the firmware is asked for: comfort, harvest, blend:W or skyhook.
-    #[arg(long, default_value = "comfort")]
+    #[arg(long, default_value_t = BenchSpec::DEFAULT_CONTROLLER)]
     pub controller: Controller,
     /// Damper corner 0–3.
     #[arg(long, default_value = "0", value_parser = value::corner)]
     pub corner: Corner,
     /// The longest the rig may move without RIG_FEEDBACK, ms: the bench commands a hold on the
     /// last 1 ms tick before this (and exits 1).
-    #[arg(long, default_value_t = 10.0, value_parser = value::positive)]
+    #[arg(long, default_value_t = BenchSpec::DEFAULT_FEEDBACK_TIMEOUT_MS, value_parser = value::positive)]
     pub feedback_timeout_ms: f64,
     /// Do not ask for SCHED_FIFO (when the rig simulator or firmware share the CPUs).
     #[arg(long)]
@@ -259,6 +259,28 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+impl BenchArgs {
+    /// The bench run these flags ask for (`--json` is the binary's: how the report is printed).
+    pub fn spec(&self) -> BenchSpec {
+        BenchSpec {
+            bus: self.bus.clone(),
+            rig_bus: self.rig_bus.clone(),
+            profile: self.profile.clone(),
+            params: self.params.clone(),
+            seed: self.seed,
+            hil_wait_ms: self.hil_wait_ms,
+            duration: self.duration,
+            controller: self.controller,
+            corner: self.corner,
+            feedback_timeout_ms: self.feedback_timeout_ms,
+            no_rt_priority: self.no_rt_priority,
+            lockstep: self.lockstep,
+            rig_lost_ms: self.rig_lost_ms,
+            log: self.log.clone(),
+        }
+    }
 }
 
 /// `recd rig-sim`.
@@ -594,6 +616,20 @@ mod tests {
             panic!("not firmware")
         };
         assert_eq!(args.spec(), FirmwareSpec::new("vcan0"));
+        // `--bus` and `--profile` have no default.
+        assert!(Cli::try_parse_from(["recd", "bench"]).is_err());
+        let Command::Bench(args) = parse(&[
+            "recd",
+            "bench",
+            "--bus",
+            "vcan0",
+            "--profile",
+            "sine:4.5:15",
+        ]) else {
+            panic!("not bench")
+        };
+        let sine = "sine:4.5:15".parse().expect("profile");
+        assert_eq!(args.spec(), BenchSpec::new("vcan0", sine));
     }
 
     /// `recd replay X` is the replay spec of X with the spec's defaults.
@@ -659,5 +695,64 @@ mod tests {
         );
         assert_eq!(flag_of("out-log"), "log");
         assert_eq!(flag_of("wait-ms"), "wait-ms");
+    }
+
+    /// Each bench flag lands in its own field.
+    #[test]
+    fn bench_flags_fill_their_fields() {
+        let Command::Bench(args) = Cli::try_parse_from([
+            "recd",
+            "bench",
+            "--bus",
+            "vcan0",
+            "--rig-bus",
+            "vcan1",
+            "--profile",
+            "quarter-car:B:80",
+            "--params",
+            "p.toml",
+            "--seed",
+            "7",
+            "--hil-wait-ms",
+            "2.5",
+            "--duration",
+            "3",
+            "--controller",
+            "skyhook",
+            "--corner",
+            "3",
+            "--feedback-timeout-ms",
+            "20",
+            "--no-rt-priority",
+            "--lockstep",
+            "--rig-lost-ms",
+            "900",
+            "--log",
+            "b.mcap",
+        ])
+        .expect("parses")
+        .command
+        else {
+            panic!("not bench")
+        };
+        assert_eq!(
+            args.spec(),
+            BenchSpec {
+                bus: "vcan0".into(),
+                rig_bus: Some("vcan1".into()),
+                profile: "quarter-car:B:80".parse().expect("profile"),
+                params: Some("p.toml".into()),
+                seed: 7,
+                hil_wait_ms: 2.5,
+                duration: 3.0,
+                controller: Controller::Skyhook,
+                corner: Corner::new(3).expect("corner"),
+                feedback_timeout_ms: 20.0,
+                no_rt_priority: true,
+                lockstep: true,
+                rig_lost_ms: 900.0,
+                log: Some("b.mcap".into()),
+            }
+        );
     }
 }

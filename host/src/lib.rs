@@ -45,7 +45,7 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         Command::Calibrate(args) => commands::calibrate::command(&args.spec(), args.json),
         Command::Replay(args) => commands::replay::command(&args.spec(), args.json),
         Command::Firmware(args) => commands::firmware_process::command(&args.spec(), args.json),
-        Command::Bench(args) => commands::bench::command(&args),
+        Command::Bench(args) => commands::bench::command(&args.spec(), args.json),
         Command::RigSim(args) => commands::rig_sim::command(&args.spec()),
         Command::Sweep(args) => commands::sweep::command(&args),
         Command::Test(args) => commands::test_plan::command(&args),

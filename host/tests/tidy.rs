@@ -364,11 +364,6 @@ const LAYERS: &[(&str, &[&str])] = &[
 /// Imports that still point up, each with what removes it. The list may only shrink: an entry
 /// that no longer occurs fails the test until it is removed.
 const UPWARD_STILL: &[(&str, &str, &str)] = &[
-    (
-        "commands/bench",
-        "cli",
-        "bench takes its clap struct until it has a BenchSpec",
-    ),
     ("commands/report", "cli", "report takes its clap struct"),
     ("commands/sweep", "cli", "sweep takes its clap struct"),
     (

@@ -15,12 +15,14 @@
 //! spec names (its parameter file and drive cycle; a replay's log is read by the replay, and
 //! only looked at here so that its re-run's log does not overwrite it).
 
+pub mod bench;
 pub mod calibrate;
 pub mod firmware;
 pub mod replay;
 pub mod rig_sim;
 pub mod sim;
 
+pub use bench::BenchSpec;
 pub use calibrate::CalibrateSpec;
 pub use firmware::FirmwareSpec;
 pub use replay::{ReplayPlan, ReplaySpec};

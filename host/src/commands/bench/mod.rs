@@ -8,26 +8,28 @@
 //! RIG_FEEDBACK stops for longer than the feedback timeout, the bench commands the rig to hold
 //! where it is (zero velocity) and exits with status 1, reporting how quickly it stopped.
 //!
-//! The module: [`profile`] (the motions and the rig limits), [`phase`] (arm, ramp in, profile,
-//! ramp out, hold: the phases and their one transition function), `run` (the loop of one run,
-//! a tick per phase), [`report`] (what a run measured).
+//! The module: [`phase`] (arm, ramp in, profile, ramp out, hold: the phases and their one
+//! transition function), `run` (the loop of one run, a tick per phase), [`report`] (what a run
+//! measured); the motions and the rig limits are [`crate::devices::rig`]'s. It runs a
+//! [`BenchSpec`] and reads nothing else of what it was asked.
 
 use crate::bus::{CanBus, FrameBus};
-use crate::cli::BenchArgs;
 use crate::devices::host_node::Controller;
 use crate::error::HostError;
 use crate::log::{Backpressure, LogSink};
 use crate::params::RunParams;
+use crate::spec::bench::{check_lockstep_rig_bus, check_ramps};
+use crate::spec::{check, BenchSpec};
 use firmware::Corner;
 use models::{DamperModel, SimConfig, Simulation, SpeedProfile};
 use std::time::Duration;
 
 pub mod phase;
-pub mod profile;
 pub mod report;
 mod run;
 
-pub use profile::{Profile, ProfileSpec, RigLimits, RAMP_S};
+pub use crate::devices::rig::{Profile, ProfileSpec, RigLimits, RAMP_S};
+pub use crate::spec::bench::HIL_FEEDBACK_WAIT;
 pub use report::{BenchSummary, QuarterCarReport};
 
 /// What `recd bench` runs.
@@ -68,12 +70,6 @@ pub struct BenchOptions {
     pub lockstep: Option<Duration>,
 }
 
-/// How long a quarter-car tick waits by default for the feedback to the last setpoint before it
-/// integrates with an older force (counted in [`QuarterCarReport::stale_force_ticks`]):
-/// `--hil-wait-ms`. A wait longer than the tick makes ticks late (counted as deadline misses)
-/// but keeps the loop at one tick of delay in simulated time.
-pub const HIL_FEEDBACK_WAIT: Duration = Duration::from_micros(800);
-
 /// The longest the bench waits, before the profile, for the firmware to report Active (it asks
 /// for a fault reset while the firmware reports Fault: a fault latched before the run, e.g. a
 /// sensor gap while the rig stood still). Without any FW_STATUS for [`NO_FIRMWARE_MS`] it starts
@@ -94,37 +90,42 @@ pub(crate) fn open_buses(
     Ok((damper, rig))
 }
 
-/// `recd bench`: checks the arguments, runs, reports (exit 1 when the rig had to be held).
-pub fn command(args: &BenchArgs) -> Result<String, HostError> {
-    let summary = bench(&BenchOptions {
-        bus: args.bus.clone(),
-        rig_bus: args.rig_bus.clone(),
-        profile: args.profile.clone(),
-        duration_s: args.duration,
-        controller: args.controller,
-        corner: args.corner,
-        feedback_timeout_ms: args.feedback_timeout_ms,
-        log: args.log.clone(),
-        rt_priority: !args.no_rt_priority,
-        params: RunParams::load(args.params.as_deref())?,
-        seed: args.seed,
-        quiet: args.json,
-        hil_wait: Duration::from_secs_f64(args.hil_wait_ms * 1e-3),
-        lockstep: args
-            .lockstep
-            .then(|| Duration::from_secs_f64(args.rig_lost_ms * 1e-3)),
-    })?;
-    super::output(&summary, args.json, summary.failure())
+/// `recd bench`: checks the spec, runs, reports (exit 1 when the rig had to be held).
+pub fn command(spec: &BenchSpec, json: bool) -> Result<String, HostError> {
+    let summary = bench(&BenchOptions::from_spec(spec, json)?)?;
+    super::output(&summary, json, summary.failure())
 }
 
-/// Checks what clap cannot: the duration against the ramps.
-fn check(o: &BenchOptions) -> Result<(), HostError> {
-    if !(o.duration_s.is_finite() && o.duration_s > 2.0 * RAMP_S) {
-        return Err(HostError::BadValue {
-            option: "--duration",
-            why: format!("{} s must exceed the two {RAMP_S} s ramps", o.duration_s),
-        });
+impl BenchOptions {
+    /// The run a spec asks for: its parameter file loaded, the spec checked ([`BenchSpec::check`];
+    /// in that order, as `recd bench` always did), its waits as durations; `quiet`: no progress
+    /// bar.
+    pub fn from_spec(spec: &BenchSpec, quiet: bool) -> Result<Self, HostError> {
+        let params = RunParams::load(spec.params.as_deref())?;
+        spec.check()?;
+        Ok(Self {
+            bus: spec.bus.clone(),
+            rig_bus: spec.rig_bus.clone(),
+            profile: spec.profile.clone(),
+            duration_s: spec.duration,
+            controller: spec.controller,
+            corner: spec.corner,
+            feedback_timeout_ms: spec.feedback_timeout_ms,
+            log: spec.log.clone(),
+            rt_priority: !spec.no_rt_priority,
+            params,
+            seed: spec.seed,
+            quiet,
+            hil_wait: check::ms(spec.hil_wait_ms),
+            lockstep: spec.lockstep.then(|| check::ms(spec.rig_lost_ms)),
+        })
     }
+}
+
+/// Checks what a caller that builds the options itself may get wrong: the duration against the
+/// ramps (as [`BenchSpec::check`] does).
+fn check(o: &BenchOptions) -> Result<(), HostError> {
+    check_ramps(o.duration_s)?;
     Ok(())
 }
 
@@ -133,12 +134,7 @@ fn check(o: &BenchOptions) -> Result<(), HostError> {
 pub fn bench(o: &BenchOptions) -> Result<BenchSummary, HostError> {
     // Bad input is reported before any bus is opened.
     check(o)?;
-    if o.lockstep.is_some() && o.rig_bus.as_ref().is_none_or(|r| *r == o.bus) {
-        return Err(HostError::BadValue {
-            option: "--lockstep",
-            why: "the rig needs a bus of its own (--rig-bus): the firmware must see only the rig's relayed clock".into(),
-        });
-    }
+    check_lockstep_rig_bus(o.lockstep.is_some(), &o.bus, o.rig_bus.as_deref())?;
     let (mut damper, mut rig) = open_buses(&o.bus, o.rig_bus.as_deref())?;
     if o.lockstep.is_some() {
         damper.set_spin(crate::bus::LOCKSTEP_SPIN);

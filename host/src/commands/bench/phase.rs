@@ -9,7 +9,7 @@
 //!   any running phase ──Stop (SIGINT/SIGTERM)──▶ Done
 //! ```
 
-use super::profile::RAMP_S;
+use crate::devices::rig::RAMP_S;
 
 /// Where a bench run is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -4,11 +4,11 @@
 //! records).
 
 use super::phase::{Event, Phase};
-use super::profile::{Profile, RigLimits, RAMP_S};
 use super::{BenchOptions, BenchSummary, QuarterCarReport, ARM_MAX_MS, NO_FIRMWARE_MS};
 use crate::bus::{BusEvent, FrameBus};
 use crate::closed_loop::sim_clock_frame;
 use crate::devices::host_node::HostNode;
+use crate::devices::rig::{Profile, RigLimits, RAMP_S};
 use crate::error::HostError;
 use crate::log::{Dir, LogSink, Record};
 use crate::realtime::pacing::Pacing;

@@ -1,5 +1,7 @@
-//! The rig's motion: the kinematic profiles (sine, triangle) with their ramps, the quarter car
-//! of a HIL run, and the rig limits every command is checked against.
+//! The bench's test rig, as `recd bench` commands it: the kinematic profiles (sine, triangle)
+//! with their ramps, the quarter car of a HIL run, and the rig limits every command is checked
+//! against. Below the specs and the bench, so that a [`crate::spec::BenchSpec`] holds its
+//! profile as a checked [`ProfileSpec`] and the command line parses it the same way.
 
 use models::RoadClass;
 
@@ -154,8 +156,8 @@ impl Profile {
     }
 }
 
-/// `--profile` as clap parses it: the profile, and the text it was given as (the report and the
-/// log name the profile as given).
+/// A bench's `profile` (`--profile`), as clap and a spec's text parse it: the profile, and the
+/// text it was given as (the report and the log name the profile as given).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProfileSpec {
     /// The motion.
