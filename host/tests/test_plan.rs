@@ -632,3 +632,72 @@ fn sigterm_stops_the_step_and_writes_the_verdicts() {
     assert_eq!(r["steps"][1]["checks"][1]["verdict"], "skipped");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every flag of every subcommand a plan runs is either one a plan may set or the plan's
+/// own, and each settable one is a field of the subcommand's spec (which checks it): a flag
+/// added to `recd` later cannot become settable unnoticed.
+#[test]
+fn every_option_of_a_step_or_service_is_classified() {
+    use clap::{CommandFactory, Parser};
+    use host::cli::Cli;
+    use host::commands::test_plan::{options::options_of, options::OPTIONS, plan::KINDS};
+    use host::spec::{BenchSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
+    let cli = Cli::command();
+    let fields = |command: &str| -> Vec<String> {
+        let spec = match command {
+            "sim" => serde_json::to_value(SimSpec::default()),
+            "replay" => serde_json::to_value(ReplaySpec::default()),
+            "firmware" => serde_json::to_value(FirmwareSpec::new("vcan0")),
+            "rig-sim" => serde_json::to_value(RigSimSpec::new("vcan0")),
+            "bench" => serde_json::to_value(BenchSpec::new(
+                "vcan0",
+                "sine:1:1".parse().expect("a profile"),
+            )),
+            other => panic!("no spec for `{other}`"),
+        };
+        let spec = spec.expect("serializes");
+        spec.as_object().expect("a table").keys().cloned().collect()
+    };
+    for opts in OPTIONS {
+        let sub = cli.find_subcommand(opts.command).expect("a subcommand");
+        let longs: Vec<&str> = sub.get_arguments().filter_map(|a| a.get_long()).collect();
+        for long in longs.iter().filter(|l| !["help", "version"].contains(l)) {
+            assert!(
+                opts.settable.contains(long) || opts.owned.contains(long),
+                "`recd {}`'s `--{long}` is neither settable nor owned",
+                opts.command
+            );
+        }
+        let fields = fields(opts.command);
+        for flag in opts.settable.iter().chain(opts.owned) {
+            assert!(
+                longs.contains(flag),
+                "`recd {}` has no `--{flag}`",
+                opts.command
+            );
+        }
+        for flag in opts.settable {
+            assert!(
+                fields.iter().any(|f| f == flag),
+                "`recd {}`'s spec has no `{flag}`",
+                opts.command
+            );
+        }
+    }
+    for kind in KINDS {
+        assert!(options_of(kind).is_some(), "{kind}");
+    }
+    // Abbreviations (clap's `infer_long_args`) would be a way around the owned names: off.
+    for argv in [
+        &["recd", "sim", "--cand=/x"][..],
+        &["recd", "replay", "x.mcap", "--verif"],
+        &["recd", "firmware", "--bus=vcan0", "--lo=/x"],
+    ] {
+        let e = Cli::try_parse_from(argv).expect_err("an abbreviation");
+        assert_eq!(
+            e.kind(),
+            clap::error::ErrorKind::UnknownArgument,
+            "{argv:?}"
+        );
+    }
+}

@@ -31,6 +31,47 @@ pub use sim::{SimPlan, SimSpec};
 
 pub use crate::error::SpecError;
 
+/// A table of a spec's fields (a sweep case, a plan step) that the spec refuses: the key at
+/// fault and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableRefused {
+    /// The key at fault; `None` when no one key is (a required field is missing, or only a
+    /// combination is refused).
+    pub key: Option<String>,
+    /// The deserializer's message.
+    pub why: String,
+}
+
+/// Deserializes a spec from a table of its fields under their names. On an error the key at
+/// fault is the first one without which the spec is accepted or refused for another reason
+/// (the deserializer reports one error, the first it meets); a missing required field is no
+/// key's fault.
+pub fn from_table<T: serde::de::DeserializeOwned>(table: &toml::Table) -> Result<T, TableRefused> {
+    let refusal = |t: &toml::Table| {
+        toml::Value::Table(t.clone())
+            .try_into::<T>()
+            .map_err(|e: toml::de::Error| e.message().to_string())
+    };
+    let why = match refusal(table) {
+        Ok(spec) => return Ok(spec),
+        Err(why) => why,
+    };
+    // A missing field is no present key's fault (and without any required key present, the
+    // message would change to its own absence).
+    if why.starts_with("missing field") {
+        return Err(TableRefused { key: None, why });
+    }
+    let key = table
+        .keys()
+        .find(|k| {
+            let mut without = table.clone();
+            without.remove(k.as_str());
+            refusal(&without).err().as_ref() != Some(&why)
+        })
+        .cloned();
+    Err(TableRefused { key, why })
+}
+
 /// The checks of single values, shared by the specs and the command line's value parsers (one
 /// definition of each range). Each says why a value is refused.
 pub mod check {

@@ -397,25 +397,14 @@ fn case_spec(
             table.insert(key.to_string(), s.value.clone());
         }
     }
-    let refused = |e: toml::de::Error| {
-        // The first setting that the spec refuses on its own is the one at fault.
-        let key = table
-            .iter()
-            .find(|(k, v)| {
-                let one = toml::Table::from_iter([((*k).clone(), (*v).clone())]);
-                toml::Value::Table(one).try_into::<SimSpec>().is_err()
-            })
-            .map_or("", |(k, _)| k.as_str());
-        let (key, line) = first_line(settings, &[key]);
+    let mut spec: SimSpec = crate::spec::from_table(&table).map_err(|e| {
+        let (key, line) = first_line(settings, &[e.key.as_deref().unwrap_or_default()]);
         at.err(
             line,
             &key,
-            format!("case {index}: invalid value for `{key}`: {}", e.message()),
+            format!("case {index}: invalid value for `{key}`: {}", e.why),
         )
-    };
-    let mut spec: SimSpec = toml::Value::Table(table.clone())
-        .try_into()
-        .map_err(refused)?;
+    })?;
     spec.seed = seed;
     Ok((spec, overrides))
 }

@@ -32,7 +32,7 @@
 pub mod check;
 mod child;
 pub mod junit;
-mod options;
+pub mod options;
 pub mod plan;
 mod services;
 

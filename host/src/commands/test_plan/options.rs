@@ -1,22 +1,27 @@
 //! What a plan may set of the `recd` commands it runs (steps and services), and the checks of a
-//! step's command line against it: every output is the plan's (see [`super::plan`]).
+//! step's options against it: every output is the plan's (see [`super::plan`]).
+//!
+//! A step's options (and a service's command line) are checked by deserializing them into the
+//! kind's spec ([`crate::spec`]): the names are the flags', unknown ones are refused, and the
+//! values are checked as the spec checks them, so a plan is refused when it is read, naming the
+//! line and key. What runs is a `recd` child with the step's options as `--key=value` (the
+//! process boundary that lets a step be timed out and killed with its process group): the
+//! command line a plan builds is that child's, and is never parsed here.
 
 use super::plan::{get, Step, Table, PLAN_KEYS};
-use crate::cli::{Cli, Command};
 use crate::error::HostError;
+use crate::spec::{self, TableRefused};
 use crate::toml_file::At;
-use clap::{CommandFactory, Parser};
-use std::path::Path;
 
-/// What a plan may set of each `recd` subcommand it runs, as a step kind or as a service. An
-/// argument in neither list (one added to `recd` later) is refused until it is put in one; the
-/// unit tests check that every argument is.
+/// What a plan may set of each `recd` subcommand it runs, as a step kind or as a service, by
+/// flag name. A flag in neither list (one added to `recd` later) is refused until it is put in
+/// one; a test of the command line checks that every flag is.
 pub struct Options {
     /// The subcommand.
     pub command: &'static str,
-    /// The arguments (clap ids) a plan sets.
+    /// The flags (long names, without the dashes) a plan sets.
     pub settable: &'static [&'static str],
-    /// The arguments the plan runner sets itself or refuses: every output.
+    /// The flags the plan runner sets itself or refuses: every output.
     pub owned: &'static [&'static str],
 }
 
@@ -34,9 +39,9 @@ pub const OPTIONS: &[Options] = &[
             "corner",
             "bus",
             "firmware",
-            "command_wait_ms",
+            "command-wait-ms",
             "realtime",
-            "no_rt_priority",
+            "no-rt-priority",
             "inject",
             "seed",
             "params",
@@ -46,27 +51,28 @@ pub const OPTIONS: &[Options] = &[
     Options {
         command: "replay",
         settable: &[
-            "params", "bus", "m4", "realtime", "wait_ms", "corner", "show",
+            "params", "bus", "m4", "realtime", "wait-ms", "corner", "show",
         ],
-        // `log` is the positional input (the step's `log` key), `out_log` is `--log`.
-        owned: &["log", "out_log", "verify", "json"],
+        // The step's `log` key is the log replayed (the positional `LOG`); `--log` is the
+        // re-run's own.
+        owned: &["log", "verify", "json"],
     },
     Options {
         command: "bench",
         settable: &[
             "bus",
-            "rig_bus",
+            "rig-bus",
             "profile",
             "params",
             "seed",
-            "hil_wait_ms",
+            "hil-wait-ms",
             "duration",
             "controller",
             "corner",
-            "feedback_timeout_ms",
-            "no_rt_priority",
+            "feedback-timeout-ms",
+            "no-rt-priority",
             "lockstep",
-            "rig_lost_ms",
+            "rig-lost-ms",
         ],
         owned: &["log", "json"],
     },
@@ -77,8 +83,8 @@ pub const OPTIONS: &[Options] = &[
             "corner",
             "params",
             "lockstep",
-            "sample_timeout_ms",
-            "host_lost_ms",
+            "sample-timeout-ms",
+            "host-lost-ms",
             "once",
         ],
         owned: &["log", "candump", "json"],
@@ -87,30 +93,24 @@ pub const OPTIONS: &[Options] = &[
         command: "rig-sim",
         settable: &[
             "bus",
-            "rig_bus",
+            "rig-bus",
             "corner",
             "params",
-            "command_wait_ms",
-            "host_lost_ms",
+            "command-wait-ms",
+            "host-lost-ms",
         ],
         owned: &[],
     },
 ];
 
-pub(super) fn options_of(command: &str) -> Option<&'static Options> {
+/// The [`Options`] of a step kind or service.
+pub fn options_of(command: &str) -> Option<&'static Options> {
     OPTIONS.iter().find(|o| o.command == command)
 }
 
-/// The long names (`log`, `candump`) of the options `command` owns.
-pub(super) fn owned_longs(command: &str) -> Vec<String> {
-    let cli = Cli::command();
-    let (Some(sub), Some(opts)) = (cli.find_subcommand(command), options_of(command)) else {
-        return Vec::new();
-    };
-    sub.get_arguments()
-        .filter(|a| opts.owned.contains(&a.get_id().as_str()))
-        .filter_map(|a| a.get_long().map(str::to_string))
-        .collect()
+/// The flags (`log`, `candump`) of the options `command` owns.
+pub(super) fn owned_longs(command: &str) -> &'static [&'static str] {
+    options_of(command).map_or(&[], |o| o.owned)
 }
 
 /// Appends `--key=value` (`--key` for `true`; repeated for an array). The value is glued to its
@@ -146,160 +146,136 @@ pub(super) fn push_option(
     Ok(())
 }
 
-/// The first line of a clap error, without its `error: `.
-fn clap_why(e: &clap::Error) -> String {
-    use clap::error::ErrorKind;
-    if matches!(
-        e.kind(),
-        ErrorKind::DisplayHelp
-            | ErrorKind::DisplayVersion
-            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
-    ) {
-        return "`--help` and `--version` print and exit: not a run".into();
-    }
-    let why = e.to_string();
-    why.lines()
-        .next()
-        .unwrap_or_default()
-        .trim_start_matches("error: ")
-        .to_string()
+/// The flag a plan key names: its `_` written as `-` (`no_rt_priority` is `--no-rt-priority`).
+fn flag_of_key(key: &str) -> String {
+    key.replace('_', "-")
 }
 
-/// The long names (`--log`) of the arguments `argv` (a `recd` command line) sets that a plan
-/// may not: those of [`Options::owned`] and any not in [`Options::settable`]. `positional` is
-/// the one value the plan itself put there (a replay's log), allowed as that value only.
-fn not_settable(argv: &[String], positional: Option<&str>) -> Result<Vec<String>, clap::Error> {
-    use clap::parser::ValueSource;
-    let cli = Cli::command();
-    let matches = cli.clone().try_get_matches_from(argv)?;
-    let Some((name, sub_matches)) = matches.subcommand() else {
-        return Ok(Vec::new());
-    };
-    let (Some(sub), Some(opts)) = (cli.find_subcommand(name), options_of(name)) else {
-        return Ok(vec![name.to_string()]);
-    };
-    let mut refused = Vec::new();
-    for arg in sub.get_arguments() {
-        let id = arg.get_id().as_str();
-        if sub_matches.value_source(id) != Some(ValueSource::CommandLine)
-            || opts.settable.contains(&id)
-        {
-            continue;
-        }
-        if arg.is_positional() {
-            let raw: Vec<_> = sub_matches
-                .get_raw(id)
-                .into_iter()
-                .flatten()
-                .map(|v| v.to_string_lossy().into_owned())
-                .collect();
-            if positional.is_some_and(|p| raw == [p]) {
-                continue;
-            }
-        }
-        refused.push(
-            arg.get_long()
-                .map_or_else(|| id.to_uppercase(), |l| format!("--{l}")),
-        );
-    }
-    Ok(refused)
+/// The line and key of the step's option `flag` (a spec field, named as its flag); the step's
+/// first line and no key where the table does not hold it (a default refused in combination).
+fn key_of(at: &At<'_>, t: &Table, start: usize, flag: &str) -> (usize, String) {
+    t.iter()
+        .find(|(k, _)| {
+            !PLAN_KEYS.contains(&k.get_ref().as_str()) && flag_of_key(k.get_ref()) == flag
+        })
+        .map_or((start, String::new()), |(k, _)| {
+            (at.line(k.span().start), k.get_ref().clone())
+        })
 }
 
-/// The line and key an option of a step was spelled from (an exact name, or one clap took as an
-/// abbreviation); the step's first line and no key for an option the table does not hold.
-fn key_of(at: &At<'_>, t: &Table, start: usize, option: &str) -> (usize, String) {
-    let long = option
-        .trim_start_matches("--")
-        .split([' ', '='])
-        .next()
-        .unwrap_or_default();
-    let norm = |k: &String| k.replace('_', "-");
-    let found = t
-        .iter()
-        .find(|(k, _)| norm(k.get_ref()) == long)
-        .or_else(|| {
-            t.iter().find(|(k, _)| {
-                !PLAN_KEYS.contains(&k.get_ref().as_str())
-                    && !norm(k.get_ref()).is_empty()
-                    && long.starts_with(&norm(k.get_ref()))
-            })
-        });
-    found.map_or((start, String::new()), |(k, _)| {
-        (at.line(k.span().start), k.get_ref().clone())
-    })
-}
-
-/// Parses the step's command line as `recd` would: its own options must be ones a plan may set,
-/// and with the plan's own added (a stand-in log) it must be a valid run (a sim step's values
-/// are checked as `recd sim` checks them, a replay step's as its spec checks them); an error
-/// names the option's line. Returns the step's duration (simulated s) for a `sim` or `bench`.
+/// Checks a step's options as its kind's spec does: each must be one a plan may set (an output
+/// is the plan's, see [`super::plan::Step::command_line`]), and together they must make a
+/// valid run (a sim step's as `recd sim` resolves it, with its parameter file read; a replay
+/// step's as its spec checks them). An error names the option's line. Returns the step's
+/// duration (simulated s) for a `sim` or `bench`.
 pub(super) fn check_command_line(
     at: &At<'_>,
     t: &Table,
     start: usize,
     step: &Step,
 ) -> Result<Option<f64>, HostError> {
-    let key_of = |option: &str| key_of(at, t, start, option);
-    let clap_err = |e: clap::Error| {
-        let option = e
-            .get(clap::error::ContextKind::InvalidArg)
-            .map(|a| a.to_string())
-            .unwrap_or_default();
-        let (line, key) = key_of(&option);
-        at.err(line, &key, clap_why(&e))
+    let Some(opts) = options_of(&step.kind) else {
+        return Err(at.err(start, "run", format!("unknown step kind `{}`", step.kind)));
     };
-    let stand_in = Path::new("/recd-test-out/log.mcap");
-    let mut own = vec!["recd".to_string()];
-    own.extend(step.args.iter().cloned());
+    let mut fields = toml::Table::new();
+    for (key, value) in t {
+        let k = key.get_ref().as_str();
+        if PLAN_KEYS.contains(&k) || (step.kind == "replay" && k == "log") {
+            continue;
+        }
+        let flag = flag_of_key(k);
+        if !opts.settable.contains(&flag.as_str()) {
+            return Err(at.err(
+                at.line(key.span().start),
+                k,
+                format!(
+                    "`{k}` is not an option of `recd {}` that a plan sets (one of: {})",
+                    step.kind,
+                    opts.settable.join(", ")
+                ),
+            ));
+        }
+        fields.insert(flag, value.get_ref().clone());
+    }
     if step.kind == "replay" {
-        own.insert(2, stand_in.display().to_string());
+        // A stand-in for the log replayed: the step's log is found when the plan runs.
+        fields.insert("log".into(), "/recd-test-out/log.mcap".into());
     }
-    let positional = (step.kind == "replay").then(|| stand_in.display().to_string());
-    let refused = not_settable(&own, positional.as_deref()).map_err(clap_err)?;
-    if let Some(option) = refused.first() {
-        let (line, key) = key_of(option);
-        return Err(at.err(
-            line,
-            &key,
-            format!("`{option}` is not for a plan to set (the plan places every output itself)"),
-        ));
-    }
-    let mut argv = vec!["recd".to_string()];
-    argv.extend(step.command_line(stand_in));
-    let parsed = Cli::try_parse_from(&argv).map_err(clap_err)?;
+    let refused = |e: TableRefused| {
+        let (line, key) = key_of(at, t, start, e.key.as_deref().unwrap_or_default());
+        at.err(line, &key, format!("invalid value: {}", e.why))
+    };
     // A run's error, on the line of the option it names.
     let run_err = |e: HostError| {
-        let option = match &e {
-            HostError::BadValue { option, .. } => option.to_string(),
-            HostError::Spec(e) => format!("--{}", crate::cli::flag_of(e.field)),
-            _ => String::new(),
+        let (line, key) = match &e {
+            HostError::Spec(e) => key_of(at, t, start, e.field),
+            _ => (start, String::new()),
         };
-        let (line, key) = key_of(&option);
         at.err(line, &key, e.to_string())
     };
-    match &parsed.command {
-        Command::Sim(args) => {
-            let spec = args.spec();
+    match step.kind.as_str() {
+        "sim" => {
+            let spec: spec::SimSpec = spec::from_table(&fields).map_err(refused)?;
             let params = crate::params::RunParams::load(spec.params.as_deref())?;
             let plan = spec.plan_with(params).map_err(run_err)?;
             Ok(Some(plan.config.duration_s))
         }
         // The replay's values and conflicts, as its spec checks them (its files are read when
         // the step runs).
-        Command::Replay(args) => {
-            args.spec()
-                .check()
-                .map_err(|e| run_err(HostError::Spec(e)))?;
+        "replay" => {
+            let spec: spec::ReplaySpec = spec::from_table(&fields).map_err(refused)?;
+            spec.check().map_err(|e| run_err(HostError::Spec(e)))?;
             Ok(None)
         }
-        Command::Bench(args) => Ok(Some(args.duration)),
-        _ => Ok(None),
+        "bench" => {
+            let spec: spec::BenchSpec = spec::from_table(&fields).map_err(refused)?;
+            spec.check().map_err(|e| run_err(HostError::Spec(e)))?;
+            Ok(Some(spec.duration))
+        }
+        other => Err(at.err(start, "run", format!("`{other}` is a service, not a step"))),
     }
 }
 
+/// A service's command line (`firmware --bus vcan0 --once`) as its spec's fields: `--key=value`,
+/// `--key value`, or `--key` alone (a flag: `true`). Refuses anything else, a flag that is not
+/// settable (an output: a service writes no file) and a flag given twice.
+fn service_fields(args: &[String], opts: &Options) -> Result<toml::Table, String> {
+    let mut fields = toml::Table::new();
+    let mut rest = args.iter().skip(1).peekable();
+    while let Some(arg) = rest.next() {
+        let Some(option) = arg.strip_prefix("--") else {
+            return Err(format!(
+                "`{arg}` is not an option (`--name value` or `--name=value`)"
+            ));
+        };
+        let (name, value) = match option.split_once('=') {
+            Some((n, v)) => (n, toml::Value::String(v.into())),
+            None => match rest.peek() {
+                Some(v) if !v.starts_with("--") => (
+                    option,
+                    toml::Value::String(rest.next().cloned().unwrap_or_default()),
+                ),
+                _ => (option, toml::Value::Boolean(true)),
+            },
+        };
+        if !opts.settable.contains(&name) {
+            let why = if opts.owned.contains(&name) {
+                "a service writes no file and its output is discarded (the step's own log records the bus)"
+            } else {
+                "not an option a service sets"
+            };
+            return Err(format!("`--{name}` is refused: {why}"));
+        }
+        if fields.insert(name.to_string(), value).is_some() {
+            return Err(format!("`--{name}` is given twice"));
+        }
+    }
+    Ok(fields)
+}
+
 /// `services = ["firmware --bus vcan0 --once", "rig-sim --bus vcan0 --rig-bus vcan1"]`: each a
-/// `recd` command line of a server (`firmware` or `rig-sim`), parsed as `recd` parses it, with
-/// no output option (see the module doc).
+/// `recd` command line of a server (`firmware` or `rig-sim`), checked as its spec checks it,
+/// with no output option (see the module doc).
 pub(super) fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, HostError> {
     let Some((value, off, _)) = get(t, "services") else {
         return Ok(Vec::new());
@@ -319,27 +295,24 @@ pub(super) fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, Ho
                 .as_str()
                 .ok_or_else(|| at.err(line, "services", format!("`{item}` is not a string")))?;
             let args: Vec<String> = text.split_whitespace().map(String::from).collect();
-            if !matches!(
-                args.first().map(String::as_str),
-                Some("firmware" | "rig-sim")
-            ) {
-                return Err(at.err(
-                    line,
-                    "services",
-                    format!("`{text}`: a service is `firmware …` or `rig-sim …`"),
-                ));
+            let refuse = |why: String| at.err(line, "services", format!("`{text}`: {why}"));
+            let opts = match args.first().map(String::as_str) {
+                Some(command @ ("firmware" | "rig-sim")) => options_of(command),
+                _ => None,
             }
-            let argv: Vec<String> = std::iter::once("recd".to_string())
-                .chain(args.iter().cloned())
-                .collect();
-            let refused = not_settable(&argv, None)
-                .map_err(|e| at.err(line, "services", format!("`{text}`: {}", clap_why(&e))))?;
-            if let Some(option) = refused.first() {
-                return Err(at.err(
-                    line,
-                    "services",
-                    format!("`{text}`: `{option}` is refused: a service writes no file and its output is discarded (the step's own log records the bus)"),
-                ));
+            .ok_or_else(|| refuse("a service is `firmware …` or `rig-sim …`".into()))?;
+            let fields = service_fields(&args, opts).map_err(refuse)?;
+            let invalid = |e: TableRefused| {
+                let key = e.key.map_or_else(String::new, |k| format!(" for `--{k}`"));
+                refuse(format!("invalid value{key}: {}", e.why))
+            };
+            let spec_err = |e: spec::SpecError| refuse(format!("`--{}`: {}", e.field, e.why));
+            if opts.command == "firmware" {
+                let spec: spec::FirmwareSpec = spec::from_table(&fields).map_err(invalid)?;
+                spec.check().map_err(spec_err)?;
+            } else {
+                let spec: spec::RigSimSpec = spec::from_table(&fields).map_err(invalid)?;
+                spec.check().map_err(spec_err)?;
             }
             Ok(args)
         })

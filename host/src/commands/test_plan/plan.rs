@@ -25,7 +25,7 @@
 //! `replay` step re-runs a log with `--verify`. A step's `services` (`recd firmware …`,
 //! `recd rig-sim …` command lines) run beside it: a `sim` on a bus with an external firmware,
 //! a `bench` against `rig-sim`. Checks are described in [`super::check`]; every step also has
-//! the key `exit_status`. Each step's command line is parsed as `recd` parses it and each check
+//! the key `exit_status`. Each step's options are checked as its kind's spec checks them and each check
 //! against the keys its kind produces, when the plan is read: a malformed plan exits 2 naming
 //! the line and key, before any step runs.
 //!
@@ -36,11 +36,11 @@
 //!   dashes (at most 48), so no name (`../`, `/`, a NUL, a very long one) places it elsewhere.
 //!   An owned option is refused in every spelling: as its key, as a key that is not an option's
 //!   name (`"candump=/x" = true`, `"--log"`, `LOG`: a key is lower-case letters, digits, `-`
-//!   and `_`), and as whatever else the command line would take for it (each step's command line
-//!   is parsed with clap and every argument it sets must be one a plan may set; clap's
-//!   `infer_long_args` is off, so an abbreviation is an unknown option). A value is passed glued
-//!   to its option (`--road=C`), so a value is never read as an option of its own. Inputs may
-//!   lie anywhere (`params`, `cycle`, a replay's log as a file).
+//!   and `_`), and as whatever else would name it (every key must be a flag a plan may set, by
+//!   its exact name: an abbreviation is an unknown option; the step's options deserialize into
+//!   its kind's spec, so a value is never taken for an option). The child's command line has
+//!   each value glued to its option (`--road=C`), so a value is never read as an option of its
+//!   own there either. Inputs may lie anywhere (`params`, `cycle`, a replay's log as a file).
 //! - **Services** are `recd firmware` and `recd rig-sim` only: the servers a step talks to on a
 //!   bus. The other subcommands are steps (their outputs placed by the plan) or write where
 //!   their options say (`sweep`, `test`, `report`, `calibrate`). A service's output options
@@ -420,8 +420,8 @@ fn bound_in_time(
         (None, StepLog::OfStep(i)) => earlier[*i].duration_s,
         (None, _) => FILE_REPLAY_DURATION_S,
     };
-    // A duration that is not a positive number (a bench's is not range-checked by clap) gives
-    // the margin alone, never a negative or NaN timeout.
+    // A duration that is not a positive number gives the margin alone, never a negative or NaN
+    // timeout.
     let duration_s = Some(step.duration_s)
         .filter(|d| d.is_finite() && *d > 0.0)
         .unwrap_or(0.0);
@@ -500,7 +500,7 @@ fn command_of(
             .unwrap_or_default()
             .to_ascii_lowercase()
             .replace('_', "-");
-        if owned.contains(&bare) {
+        if owned.contains(&bare.as_str()) {
             let why = if well_formed {
                 "the plan sets this itself (it places every output: the step's log in the output folder, its summary in results.json)".to_string()
             } else {
@@ -622,54 +622,10 @@ pub fn slug(name: &str) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::super::options::{options_of, OPTIONS};
     use super::*;
-    use crate::cli::Cli;
-    use clap::{CommandFactory, Parser};
 
     fn plan(text: &str) -> Result<Plan, HostError> {
         parse(Path::new("p.toml"), text)
-    }
-
-    /// Every argument of every subcommand a plan runs is either one a plan may set or the
-    /// plan's own: an option added to `recd` later cannot become settable unnoticed.
-    #[test]
-    fn every_option_of_a_step_or_service_is_classified() {
-        let cli = Cli::command();
-        for opts in OPTIONS {
-            let sub = cli.find_subcommand(opts.command).expect("a subcommand");
-            let ids: Vec<&str> = sub
-                .get_arguments()
-                .map(|a| a.get_id().as_str())
-                .filter(|id| !["help", "version"].contains(id))
-                .collect();
-            for id in &ids {
-                assert!(
-                    opts.settable.contains(id) || opts.owned.contains(id),
-                    "`recd {}`'s argument `{id}` is neither settable nor owned",
-                    opts.command
-                );
-            }
-            for id in opts.settable.iter().chain(opts.owned) {
-                assert!(ids.contains(id), "`{}` has no `{id}`", opts.command);
-            }
-        }
-        for kind in KINDS {
-            assert!(options_of(kind).is_some(), "{kind}");
-        }
-        // Abbreviations (clap's `infer_long_args`) would be a way around the owned names: off.
-        for argv in [
-            &["recd", "sim", "--cand=/x"][..],
-            &["recd", "replay", "x.mcap", "--verif"],
-            &["recd", "firmware", "--bus=vcan0", "--lo=/x"],
-        ] {
-            let e = Cli::try_parse_from(argv).expect_err("an abbreviation");
-            assert_eq!(
-                e.kind(),
-                clap::error::ErrorKind::UnknownArgument,
-                "{argv:?}"
-            );
-        }
     }
 
     /// The default timeout is the margin and four times the duration (a sim's own, its cycle's,
@@ -687,14 +643,24 @@ mod tests {
         let t: Vec<f64> = p.steps.iter().map(|s| s.timeout_s).collect();
         // 60 + 4 × 600; 60 + 4 × 60 (the default duration); as set; as step a; 60 + 4 × 5.
         assert_eq!(t, [2460.0, 300.0, 7.5, 2460.0, 80.0]);
-        let odd = plan(
-            "[[step]]\nname = \"e\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = -100\nchecks = [\"exit_status == 0\"]\n\n\
-             [[step]]\nname = \"f\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = 1e300\nchecks = [\"exit_status == 0\"]\n\n\
-             [[step]]\nname = \"g\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = nan\nchecks = [\"exit_status == 0\"]\n",
+        // A bench duration that holds no profile between the ramps is refused when the plan is
+        // read (as `recd bench` refuses it), so no timeout is made of it.
+        for duration in ["-100", "1", "nan", "inf"] {
+            let e = plan(&format!(
+                "[[step]]\nname = \"e\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = {duration}\nchecks = [\"exit_status == 0\"]\n"
+            ))
+            .expect_err(duration)
+            .to_string();
+            assert!(e.contains("line 6, `duration`"), "{duration}: {e}");
+        }
+        let long = plan(
+            "[[step]]\nname = \"f\"\nrun = \"bench\"\nbus = \"vcan0\"\nprofile = \"sine:1:1\"\nduration = 1e300\nchecks = [\"exit_status == 0\"]\n",
         )
         .expect("plan");
-        let t: Vec<f64> = odd.steps.iter().map(|s| s.timeout_s).collect();
-        assert_eq!(t, [60.0, 1e7, 60.0], "bounded whatever the duration");
+        assert_eq!(
+            long.steps[0].timeout_s, 1e7,
+            "bounded whatever the duration"
+        );
         assert_eq!(p.steps[2].duration_s, 1180.0, "the NEDC's length");
         for (text, needle) in [
             (
