@@ -1,0 +1,169 @@
+//! The command line's unit tests: each command's flags left out give its spec's defaults, and
+//! each flag lands in its own field of the spec.
+use super::*;
+
+/// The command line's defaults are the spec's: one definition, whichever front end.
+#[test]
+fn flags_left_out_give_the_spec_s_defaults() {
+    let Command::Sim(args) = Cli::try_parse_from(["recd", "sim"])
+        .expect("parses")
+        .command
+    else {
+        panic!("not sim")
+    };
+    assert_eq!(args.spec(), SimSpec::default());
+    let Command::Calibrate(args) = Cli::try_parse_from(["recd", "calibrate", "fe.csv"])
+        .expect("parses")
+        .command
+    else {
+        panic!("not calibrate")
+    };
+    assert_eq!(args.spec(), crate::spec::CalibrateSpec::new("fe.csv"));
+    let parse = |argv: &[&str]| Cli::try_parse_from(argv).expect("parses").command;
+    let Command::RigSim(args) = parse(&["recd", "rig-sim", "--bus", "vcan0"]) else {
+        panic!("not rig-sim")
+    };
+    assert_eq!(args.spec(), RigSimSpec::new("vcan0"));
+    let Command::Firmware(args) = parse(&["recd", "firmware", "--bus", "vcan0"]) else {
+        panic!("not firmware")
+    };
+    assert_eq!(args.spec(), FirmwareSpec::new("vcan0"));
+    // `--bus` and `--profile` have no default.
+    assert!(Cli::try_parse_from(["recd", "bench"]).is_err());
+    let Command::Bench(args) = parse(&[
+        "recd",
+        "bench",
+        "--bus",
+        "vcan0",
+        "--profile",
+        "sine:4.5:15",
+    ]) else {
+        panic!("not bench")
+    };
+    let sine = "sine:4.5:15".parse().expect("profile");
+    assert_eq!(args.spec(), BenchSpec::new("vcan0", sine));
+}
+
+/// `recd replay X` is the replay spec of X with the spec's defaults.
+#[test]
+fn replay_flags_left_out_give_the_spec_s_defaults() {
+    let Command::Replay(args) = Cli::try_parse_from(["recd", "replay", "x.mcap"])
+        .expect("parses")
+        .command
+    else {
+        panic!("not replay")
+    };
+    assert_eq!(
+        args.spec(),
+        ReplaySpec {
+            log: "x.mcap".into(),
+            ..ReplaySpec::default()
+        }
+    );
+}
+
+/// Each replay flag lands in its own field: the re-run's `--log` in `out-log`, not in the
+/// input `log`.
+#[test]
+fn replay_flags_fill_their_fields() {
+    let Command::Replay(args) = Cli::try_parse_from([
+        "recd",
+        "replay",
+        "in.mcap",
+        "--verify",
+        "--params",
+        "p.toml",
+        "--bus",
+        "vcan2",
+        "--realtime",
+        "--wait-ms",
+        "3.5",
+        "--corner",
+        "1",
+        "--log",
+        "out.mcap",
+        "--show",
+        "2",
+    ])
+    .expect("parses")
+    .command
+    else {
+        panic!("not replay")
+    };
+    assert_eq!(
+        args.spec(),
+        ReplaySpec {
+            log: "in.mcap".into(),
+            verify: true,
+            params: Some("p.toml".into()),
+            bus: Some("vcan2".into()),
+            m4: None,
+            realtime: true,
+            wait_ms: 3.5,
+            corner: Corner::new(1),
+            out_log: Some("out.mcap".into()),
+            show: 2,
+        }
+    );
+    assert_eq!(flag_of("out-log"), "log");
+    assert_eq!(flag_of("wait-ms"), "wait-ms");
+}
+
+/// Each bench flag lands in its own field.
+#[test]
+fn bench_flags_fill_their_fields() {
+    let Command::Bench(args) = Cli::try_parse_from([
+        "recd",
+        "bench",
+        "--bus",
+        "vcan0",
+        "--rig-bus",
+        "vcan1",
+        "--profile",
+        "quarter-car:B:80",
+        "--params",
+        "p.toml",
+        "--seed",
+        "7",
+        "--hil-wait-ms",
+        "2.5",
+        "--duration",
+        "3",
+        "--controller",
+        "skyhook",
+        "--corner",
+        "3",
+        "--feedback-timeout-ms",
+        "20",
+        "--no-rt-priority",
+        "--lockstep",
+        "--rig-lost-ms",
+        "900",
+        "--log",
+        "b.mcap",
+    ])
+    .expect("parses")
+    .command
+    else {
+        panic!("not bench")
+    };
+    assert_eq!(
+        args.spec(),
+        BenchSpec {
+            bus: "vcan0".into(),
+            rig_bus: Some("vcan1".into()),
+            profile: "quarter-car:B:80".parse().expect("profile"),
+            params: Some("p.toml".into()),
+            seed: 7,
+            hil_wait_ms: 2.5,
+            duration: 3.0,
+            controller: Controller::Skyhook,
+            corner: Corner::new(3).expect("corner"),
+            feedback_timeout_ms: 20.0,
+            no_rt_priority: true,
+            lockstep: true,
+            rig_lost_ms: 900.0,
+            log: Some("b.mcap".into()),
+        }
+    );
+}
