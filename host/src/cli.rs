@@ -3,7 +3,11 @@
 use crate::devices::host_node::Controller;
 use crate::devices::rig::ProfileSpec;
 use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
-use crate::spec::{BenchSpec, CalibrateSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
+use crate::spec::sweep::{Shard, DEFAULT_MAX_CASES};
+use crate::spec::{
+    BenchSpec, CalibrateSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec, SweepMergeSpec,
+    SweepSpec,
+};
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
 use std::path::PathBuf;
@@ -166,16 +170,30 @@ pub struct SweepArgs {
     /// Run only the cases whose index is I modulo N and write `shard-I-of-N.csv` (default: from
     /// SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX with RECD_SHARDS; else every case).
     #[arg(long, value_name = "I/N")]
-    pub shard: Option<crate::commands::sweep::table::Shard>,
+    pub shard: Option<Shard>,
     /// Worker threads (default: SLURM_CPUS_PER_TASK in a Slurm job, else every core).
     #[arg(long)]
     pub jobs: Option<std::num::NonZeroUsize>,
     /// Refuse a sweep file that makes more cases than this (counted before any is built).
-    #[arg(long, default_value_t = crate::commands::sweep::DEFAULT_MAX_CASES)]
+    #[arg(long, default_value_t = DEFAULT_MAX_CASES)]
     pub max_cases: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+impl SweepArgs {
+    /// The sweep these flags ask for (`--json` is the binary's); `recd sweep merge`'s is
+    /// [`SweepMergeArgs::spec`]. Without `merge`, clap requires the file and `--out`.
+    pub fn spec(&self) -> SweepSpec {
+        SweepSpec {
+            file: self.file.clone().unwrap_or_default(),
+            out: self.out.clone().unwrap_or_default(),
+            shard: self.shard,
+            jobs: self.jobs,
+            max_cases: self.max_cases,
+        }
+    }
 }
 
 /// `recd sweep` subcommands.
@@ -194,11 +212,22 @@ pub struct SweepMergeArgs {
     #[arg(long, value_name = "SWEEP.toml")]
     pub sweep: Option<PathBuf>,
     /// Refuse a `--sweep` file that makes more cases than this.
-    #[arg(long, default_value_t = crate::commands::sweep::DEFAULT_MAX_CASES)]
+    #[arg(long, default_value_t = DEFAULT_MAX_CASES)]
     pub max_cases: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+impl SweepMergeArgs {
+    /// The merge these flags ask for (`--json` is the binary's).
+    pub fn spec(&self) -> SweepMergeSpec {
+        SweepMergeSpec {
+            dir: self.dir.clone(),
+            sweep: self.sweep.clone(),
+            max_cases: self.max_cases,
+        }
+    }
 }
 
 /// `recd bench`.

@@ -23,7 +23,7 @@ pub mod spec;
 pub mod summary;
 pub mod toml_file;
 
-use cli::{Cli, Command};
+use cli::{Cli, Command, SweepAction};
 use error::HostError;
 
 /// Runs a parsed command line; returns what to print on stdout.
@@ -47,7 +47,10 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         Command::Firmware(args) => commands::firmware_process::command(&args.spec(), args.json),
         Command::Bench(args) => commands::bench::command(&args.spec(), args.json),
         Command::RigSim(args) => commands::rig_sim::command(&args.spec()),
-        Command::Sweep(args) => commands::sweep::command(&args),
+        Command::Sweep(args) => match &args.action {
+            Some(SweepAction::Merge(m)) => commands::sweep::merge_command(&m.spec(), m.json),
+            None => commands::sweep::command(&args.spec(), args.json),
+        },
         Command::Test(args) => commands::test_plan::command(&args),
         Command::Report(args) => commands::report::command(&args),
         Command::Params => Ok(params::RunParams::default_document()),

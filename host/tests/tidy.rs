@@ -365,7 +365,6 @@ const LAYERS: &[(&str, &[&str])] = &[
 /// that no longer occurs fails the test until it is removed.
 const UPWARD_STILL: &[(&str, &str, &str)] = &[
     ("commands/report", "cli", "report takes its clap struct"),
-    ("commands/sweep", "cli", "sweep takes its clap struct"),
     (
         "commands/test_plan",
         "cli",

@@ -42,6 +42,18 @@ fn flags_left_out_give_the_spec_s_defaults() {
     };
     let sine = "sine:4.5:15".parse().expect("profile");
     assert_eq!(args.spec(), BenchSpec::new("vcan0", sine));
+    let Command::Sweep(args) = parse(&["recd", "sweep", "s.toml", "--out", "o"]) else {
+        panic!("not sweep")
+    };
+    assert!(args.action.is_none());
+    assert_eq!(args.spec(), SweepSpec::new("s.toml", "o"));
+    let Command::Sweep(args) = parse(&["recd", "sweep", "merge", "o"]) else {
+        panic!("not sweep")
+    };
+    let Some(SweepAction::Merge(merge)) = &args.action else {
+        panic!("not merge")
+    };
+    assert_eq!(merge.spec(), SweepMergeSpec::new("o"));
 }
 
 /// `recd replay X` is the replay spec of X with the spec's defaults.
@@ -107,6 +119,61 @@ fn replay_flags_fill_their_fields() {
     );
     assert_eq!(flag_of("out-log"), "log");
     assert_eq!(flag_of("wait-ms"), "wait-ms");
+}
+
+/// Each flag of the sweep and its merge lands in its own field.
+#[test]
+fn campaign_flags_fill_their_fields() {
+    let parse = |argv: &[&str]| Cli::try_parse_from(argv).expect("parses").command;
+    let argv = [
+        "recd",
+        "sweep",
+        "s.toml",
+        "--out",
+        "o",
+        "--shard",
+        "1/3",
+        "--jobs",
+        "2",
+        "--max-cases",
+        "9",
+    ];
+    let Command::Sweep(args) = parse(&argv) else {
+        panic!("not sweep")
+    };
+    assert_eq!(
+        args.spec(),
+        SweepSpec {
+            shard: Shard::new(1, 3),
+            jobs: std::num::NonZeroUsize::new(2),
+            max_cases: 9,
+            ..SweepSpec::new("s.toml", "o")
+        }
+    );
+    let argv = [
+        "recd",
+        "sweep",
+        "merge",
+        "o",
+        "--sweep",
+        "s.toml",
+        "--max-cases",
+        "9",
+    ];
+    let Command::Sweep(args) = parse(&argv) else {
+        panic!("not sweep")
+    };
+    let Some(SweepAction::Merge(merge)) = &args.action else {
+        panic!("not merge")
+    };
+    assert_eq!(
+        merge.spec(),
+        SweepMergeSpec {
+            dir: "o".into(),
+            sweep: Some("s.toml".into()),
+            max_cases: 9,
+        }
+    );
 }
 
 /// Each bench flag lands in its own field.

@@ -5,7 +5,9 @@
 //! …), so a sweep or plan file that names an option as its flag deserializes into the spec
 //! directly, and unknown names are refused ([`serde`]'s `deny_unknown_fields`). A spec is checked
 //! and resolved once into a complete plan ([`sim::SimSpec::plan`], [`replay::ReplaySpec::plan`]);
-//! the run reads only the plan.
+//! the run reads only the plan. A campaign's spec says what to run and where its results go
+//! ([`SweepSpec`] and [`SweepMergeSpec`]); its sweep file is read by its command, whose cases are
+//! specs of their own.
 //!
 //! Errors name the spec's field ([`SpecError`]); each front end says it in its own terms: the
 //! command line as `--field` (the flag of each field is its name, but for the replay's `out-log`,
@@ -21,6 +23,7 @@ pub mod firmware;
 pub mod replay;
 pub mod rig_sim;
 pub mod sim;
+pub mod sweep;
 
 pub use bench::BenchSpec;
 pub use calibrate::CalibrateSpec;
@@ -28,6 +31,7 @@ pub use firmware::FirmwareSpec;
 pub use replay::{ReplayPlan, ReplaySpec};
 pub use rig_sim::RigSimSpec;
 pub use sim::{SimPlan, SimSpec};
+pub use sweep::{SweepMergeSpec, SweepSpec};
 
 pub use crate::error::SpecError;
 
@@ -194,6 +198,27 @@ pub(crate) mod text {
                 .trim()
                 .parse()
                 .map_err(|_| D::Error::custom(format!("`{s}` is not a number"))),
+        }
+    }
+
+    /// An optional value from its text ([`de`]).
+    pub fn opt_de<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: FromStr<Err = String>,
+    {
+        de(d).map(Some)
+    }
+
+    /// An optional value as its text ([`ser`]), or none.
+    pub fn opt_ser<S, T>(v: &Option<T>, s: S) -> Result<S::Ok, S::Error>
+    where
+        S: Serializer,
+        T: core::fmt::Display,
+    {
+        match v {
+            Some(v) => s.serialize_some(&v.to_string()),
+            None => s.serialize_none(),
         }
     }
 

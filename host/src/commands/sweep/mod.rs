@@ -27,18 +27,15 @@ mod axes;
 pub mod file;
 pub mod table;
 
-/// The most cases a sweep file may make unless `--max-cases` says otherwise: counted from the
-/// axes before any case is built (each case holds its command line and parameters, about a
-/// kilobyte, so a million is a gigabyte).
-pub const DEFAULT_MAX_CASES: usize = 1_000_000;
+pub use crate::spec::sweep::DEFAULT_MAX_CASES;
 
 /// The largest shard file `recd sweep merge` reads (a shard of a million cases is a few hundred
 /// MiB).
 pub const MAX_SHARD_BYTES: u64 = 512 << 20;
 
-use crate::cli::{SweepArgs, SweepMergeArgs};
 use crate::error::HostError;
 use crate::progress::Progress;
+use crate::spec::{SweepMergeSpec, SweepSpec};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
@@ -94,16 +91,14 @@ impl std::fmt::Display for SweepReport {
     }
 }
 
-/// Runs `recd sweep FILE --out DIR`.
-pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
-    let (Some(path), Some(out)) = (&args.file, &args.out) else {
-        return Err(HostError::BadValue {
-            option: "--out",
-            why: "usage: recd sweep SWEEP.toml --out DIR, or recd sweep merge DIR".into(),
-        });
-    };
-    let sweep = file::load(path, args.max_cases)?;
-    let shard = match args.shard {
+/// Runs a sweep spec (`recd sweep FILE --out DIR`): its shard of the cases, into its table.
+/// `json`: the report is printed as JSON (no progress bar; a sweep with failed cases carries its
+/// report so rendered in its error).
+pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, HostError> {
+    spec.check()?;
+    let out = &spec.out;
+    let sweep = file::load(&spec.file, spec.max_cases)?;
+    let shard = match spec.shard {
         Some(s) => Some(s),
         None => shard_from_env(&|k| std::env::var(k).ok())?,
     };
@@ -112,7 +107,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
         .iter()
         .filter(|c| shard.is_none_or(|s| s.holds(c.index)))
         .collect();
-    let jobs = jobs(args.jobs, &|k| std::env::var(k).ok())?.min(mine.len().max(1));
+    let jobs = jobs(spec.jobs, &|k| std::env::var(k).ok())?.min(mine.len().max(1));
     let _span = tracing::info_span!("sweep", name = %sweep.name, shard = ?shard.map(|s| s.to_string()), jobs).entered();
     std::fs::create_dir_all(out).map_err(|source| HostError::Io {
         path: out.clone(),
@@ -120,7 +115,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
     })?;
     let stop = crate::realtime::runner::stop_on_signals()?;
     let started = Instant::now();
-    let outcomes = run_cases(&mine, jobs, &stop, args.json);
+    let outcomes = run_cases(&mine, jobs, &stop, json);
     let wall_time_s = started.elapsed().as_secs_f64();
     if stop.load(Ordering::Relaxed) {
         return Err(HostError::RunFailed(
@@ -160,7 +155,7 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
     };
     if let Some((index, why)) = failed.first() {
         return Err(HostError::FailedWithReport {
-            stdout: super::render(&report, args.json),
+            stdout: super::render(&report, json),
             message: format!(
                 "sweep: {} of {} cases failed (first: case {index}: {why}); their rows carry the error",
                 failed.len(),
@@ -171,21 +166,24 @@ pub fn run(args: &SweepArgs) -> Result<SweepReport, HostError> {
     Ok(report)
 }
 
-/// `recd sweep …` and `recd sweep merge …`: what to print on stdout.
-pub fn command(args: &SweepArgs) -> Result<String, HostError> {
-    match &args.action {
-        Some(crate::cli::SweepAction::Merge(m)) => super::output(&merge(m)?, m.json, None),
-        None => super::output(&run(args)?, args.json, None),
-    }
+/// `recd sweep …`: what to print on stdout (exit 1 with the report when a case failed).
+pub fn command(spec: &SweepSpec, json: bool) -> Result<String, HostError> {
+    super::output(&run(spec, json)?, json, None)
 }
 
-/// Runs `recd sweep merge DIR`.
-pub fn merge(args: &SweepMergeArgs) -> Result<table::MergeReport, HostError> {
-    let expect = match &args.sweep {
-        Some(p) => Some(file::load(p, args.max_cases)?.hash),
+/// `recd sweep merge …`: what to print on stdout.
+pub fn merge_command(spec: &SweepMergeSpec, json: bool) -> Result<String, HostError> {
+    super::output(&merge(spec)?, json, None)
+}
+
+/// Runs a merge spec (`recd sweep merge DIR`): the shards in its folder joined, checked against
+/// its sweep file's hash when it names one.
+pub fn merge(spec: &SweepMergeSpec) -> Result<table::MergeReport, HostError> {
+    let expect = match &spec.sweep {
+        Some(p) => Some(file::load(p, spec.max_cases)?.hash),
         None => None,
     };
-    table::merge(&args.dir, expect.as_deref())
+    table::merge(&spec.dir, expect.as_deref())
 }
 
 /// Runs the cases on `jobs` threads; outcomes in the cases' order (also the report's sweep).

@@ -22,6 +22,7 @@ use crate::summary::SimSummary;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+pub use crate::spec::sweep::Shard;
 pub use crate::summary::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
 
 /// The leading columns of every row.
@@ -82,68 +83,6 @@ pub fn row(sweep: &Sweep, case: &Case, outcome: &Outcome) -> Vec<String> {
         }
     }
     r
-}
-
-/// Which cases a process runs: those whose index is `index` modulo `count`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// From 0.
-    pub index: usize,
-    /// At least 1.
-    pub count: usize,
-}
-
-impl Shard {
-    /// `index` of `count` when index < count.
-    pub const fn new(index: usize, count: usize) -> Option<Self> {
-        if count > 0 && index < count {
-            Some(Self { index, count })
-        } else {
-            None
-        }
-    }
-
-    /// Whether the case with this index is the shard's.
-    pub fn holds(&self, case_index: usize) -> bool {
-        case_index % self.count == self.index
-    }
-
-    /// `shard-I-of-N.csv`.
-    pub fn file_name(&self) -> String {
-        format!("shard-{}-of-{}.csv", self.index, self.count)
-    }
-
-    /// Parses a shard file's name.
-    fn from_file_name(name: &str) -> Option<Self> {
-        let rest = name.strip_prefix("shard-")?.strip_suffix(".csv")?;
-        let (i, n) = rest.split_once("-of-")?;
-        Self::new(i.parse().ok()?, n.parse().ok()?)
-    }
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let (i, n) = s
-            .split_once('/')
-            .ok_or_else(|| format!("`{s}`: expected I/N, e.g. 0/4"))?;
-        let i: usize = i
-            .trim()
-            .parse()
-            .map_err(|_| format!("`{i}` in `{s}` is not a shard index"))?;
-        let n: usize = n
-            .trim()
-            .parse()
-            .map_err(|_| format!("`{n}` in `{s}` is not a shard count"))?;
-        Self::new(i, n).ok_or_else(|| format!("`{s}`: needs N ≥ 1 and 0 ≤ I < N"))
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
 }
 
 /// The first line of a shard file.
