@@ -1,9 +1,9 @@
-//! `host::commands::test_plan::plan::parse` on any text, as a file in an empty folder: no
+//! `recd_campaigns::test_plan::plan::parse` on any text, as a file in an empty folder: no
 //! panic, and a plan it accepts has steps, each a command line of a known kind with a
 //! timeout, positive and at most `MAX_TIMEOUT_S`.
 #![no_main]
 
-use host::commands::test_plan::plan::{parse, MAX_TIMEOUT_S};
+use recd_campaigns::test_plan::plan::{parse, MAX_TIMEOUT_S};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|text: &str| {

@@ -1,9 +1,9 @@
-//! `host::commands::sweep::file::parse` on any text, as a file in an empty folder, with a case
+//! `recd_campaigns::sweep::file::parse` on any text, as a file in an empty folder, with a case
 //! limit of 1,000: no panic, and what it accepts it accepts whole (at most 1,000 cases, each
 //! with a 16-hex-digit id, the ids distinct).
 #![no_main]
 
-use host::commands::sweep::file::parse;
+use recd_campaigns::sweep::file::parse;
 use libfuzzer_sys::fuzz_target;
 
 const MAX_CASES: usize = 1000;

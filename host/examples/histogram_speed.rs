@@ -19,7 +19,7 @@
 //! 10 s. "hdr raw" is the bare `Histogram::saturating_record` of integer µs.
 
 use hdrhistogram::Histogram;
-use host::summary::{LatencyHistogram, Lateness};
+use recd_engine::summary::{LatencyHistogram, Lateness};
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 use std::alloc::System;
 use std::hint::black_box;

@@ -2,10 +2,10 @@
 //! pacing with and without SCHED_FIFO/mlockall, side by side with a tokio `interval` loop doing
 //! the same work. `cargo run --release -p host --example lateness -- 60` (seconds per loop).
 
-use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
-use host::realtime::pacing::Pacing;
-use host::summary::LatencyHistogram;
 use models::RoadClass;
+use recd_engine::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
+use recd_engine::realtime::pacing::Pacing;
+use recd_engine::summary::LatencyHistogram;
 use std::time::Duration;
 
 fn closed_loop(seconds: f64) -> ClosedLoop {
@@ -84,7 +84,7 @@ fn main() {
     });
     print("tokio interval", &h, m);
     // 3. Absolute deadlines with mlockall + SCHED_FIFO (where permitted).
-    for note in host::realtime::pacing::enter_realtime(true) {
+    for note in recd_engine::realtime::pacing::enter_realtime(true) {
         println!("  {note}");
     }
     let (h, m) = paced(seconds);

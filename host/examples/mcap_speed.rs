@@ -15,9 +15,9 @@
 //! chunk's CRC before handing over its records (`prevalidate_chunk_crcs`), as the own reader does.
 
 use firmware::{Corner, Firmware, Frame};
-use host::params::RunParams;
 use mcap::records::{op, Record};
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use recd_engine::params::RunParams;
 use recd_log::{ros1, topics};
 use std::io::Read;
 use std::path::Path;
@@ -33,13 +33,13 @@ struct Found {
 
 /// The real `recd replay LOG --verify --json` (in process).
 fn own_verify(path: &Path) -> Found {
-    let spec = host::spec::ReplaySpec {
+    let spec = recd_engine::spec::ReplaySpec {
         log: path.to_path_buf(),
         verify: true,
         ..Default::default()
     };
     let plan = spec.plan().expect("plan");
-    let s = host::commands::replay::run(&plan, &Default::default()).expect("replays");
+    let s = recd_engine::runs::replay::run(&plan, &Default::default()).expect("replays");
     assert!(s.streamed);
     Found {
         ticks: s.ticks,

@@ -3,10 +3,10 @@
 //!
 //! `cargo run --release -p host --example simulate`
 
-use host::commands::sim::{run, RunOptions};
-use host::spec::SimSpec;
+use recd_engine::runs::sim::{run, RunOptions};
+use recd_engine::spec::SimSpec;
 
-fn main() -> Result<(), host::error::HostError> {
+fn main() -> Result<(), recd_engine::error::HostError> {
     let spec = SimSpec {
         road: models::RoadClass::B,
         speed: Some(80.0),

@@ -1,21 +1,21 @@
 //! The `recd` command line (docs/contract.md §5.1).
 
-use crate::devices::host_node::Controller;
-use crate::devices::rig::ProfileSpec;
-use crate::spec::sim::{BusArg, DamperChoice, FirmwareSide};
-use crate::spec::sweep::{Shard, DEFAULT_MAX_CASES};
-use crate::spec::{
-    BenchSpec, CalibrateSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec, SweepMergeSpec,
-    SweepSpec,
-};
 use clap::{Args, Parser, Subcommand};
 use firmware::Corner;
+use recd_engine::devices::host_node::Controller;
+use recd_engine::devices::rig::ProfileSpec;
+use recd_engine::spec::sim::{BusArg, DamperChoice, FirmwareSide};
+use recd_engine::spec::sweep::{Shard, DEFAULT_MAX_CASES};
+use recd_engine::spec::{
+    BenchSpec, CalibrateSpec, FirmwareSpec, ReplaySpec, ReportSpec, RigSimSpec, SimSpec,
+    SweepMergeSpec, SweepSpec, TestSpec,
+};
 use std::path::PathBuf;
 
 /// clap value parsers for the checks that `FromStr` of a plain number does not make: each says
 /// why a value is refused, and clap's message names the option (exit 2).
 pub mod value {
-    use crate::spec::check;
+    use recd_engine::spec::check;
 
     /// A damper corner 0–3.
     pub fn corner(text: &str) -> Result<firmware::Corner, String> {
@@ -26,7 +26,7 @@ pub mod value {
     }
 
     /// `internal` or `external`.
-    pub fn firmware_side(text: &str) -> Result<crate::spec::sim::FirmwareSide, String> {
+    pub fn firmware_side(text: &str) -> Result<recd_engine::spec::sim::FirmwareSide, String> {
         text.parse()
     }
 
@@ -140,6 +140,16 @@ pub struct ReportArgs {
     pub json: bool,
 }
 
+impl ReportArgs {
+    /// The report these flags ask for (`--json` is the binary's).
+    pub fn spec(&self) -> ReportSpec {
+        ReportSpec {
+            inputs: self.inputs.clone(),
+            out: self.out.clone(),
+        }
+    }
+}
+
 /// `recd test`.
 #[derive(Debug, Args)]
 pub struct TestArgs {
@@ -152,6 +162,17 @@ pub struct TestArgs {
     /// Print one JSON object (results.json) instead of the table.
     #[arg(long)]
     pub json: bool,
+}
+
+impl TestArgs {
+    /// The plan run these flags ask for (`--json` is the binary's: the table as it goes, or
+    /// results.json at the end).
+    pub fn spec(&self) -> TestSpec {
+        TestSpec {
+            plan: self.plan.clone(),
+            out: self.out.clone(),
+        }
+    }
 }
 
 /// `recd sweep`.
@@ -279,7 +300,7 @@ pub struct BenchArgs {
     pub lockstep: bool,
     /// With --lockstep: a rig that sends no RIG_FEEDBACK for this long (wall time, ms) is lost;
     /// the bench holds it and exits 1.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
+    #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub rig_lost_ms: f64,
     /// Log the bench frames (setpoints and host control out; feedback and firmware status in,
     /// with their receive times) and the summary to this MCAP file.
@@ -329,11 +350,11 @@ pub struct RigSimArgs {
     pub params: Option<PathBuf>,
     /// Lockstep (a bench that sends SIM_CLOCK): how long the stage waits (wall time) for each
     /// tick's LOAD_COMMAND before the tick counts as missed, ms.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
+    #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
     pub command_wait_ms: f64,
     /// Lockstep: a bench that sends no SIM_CLOCK for this long (wall time, ms) is gone; the rig
     /// then waits for the next bench.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
+    #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub host_lost_ms: f64,
 }
 
@@ -374,7 +395,7 @@ pub struct FirmwareArgs {
     pub sample_timeout_ms: f64,
     /// Lockstep: a host that sends no SIM_CLOCK for this long (wall time, ms) is gone for good:
     /// the firmware faults (`clock_lost`, short circuit) and the simulation ends.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
+    #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub host_lost_ms: f64,
     /// Serve one lockstep run, then exit: status 0 when the host ends it, 1 when the host is
     /// lost (see --host-lost-ms).
@@ -445,7 +466,7 @@ pub struct SimArgs {
     /// tick counts as missed, ms (lockstep; after three misses in a row the host stops waiting
     /// until a command arrives again). The simulation waits meanwhile: a firmware that stalls for
     /// less than this changes nothing.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
+    #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
     pub command_wait_ms: f64,
     /// Pace the loop at the tick rate on the wall clock (absolute deadlines) instead of running
     /// as fast as possible; over SocketCAN the host then never waits for a LOAD_COMMAND past the
@@ -459,7 +480,7 @@ pub struct SimArgs {
     /// Inject a fault: `KIND@SECONDS` with KIND one of firmware-silent, sensor-silent,
     /// host-silent, crc, counter, overvoltage, overtemp, saturated, bus-off. Repeatable.
     #[arg(long = "inject", value_name = "FAULT@SECONDS")]
-    pub inject: Vec<crate::devices::inject::Injection>,
+    pub inject: Vec<recd_engine::devices::inject::Injection>,
     /// Road seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -533,7 +554,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub realtime: bool,
     /// With --bus, lockstep: how long to wait (wall time) for a tick's frames, ms.
-    #[arg(long, default_value_t = crate::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
+    #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
     pub wait_ms: f64,
     /// Corner of a candump log (default: taken from its LOAD_COMMAND identifiers).
     #[arg(long, value_parser = value::corner)]
@@ -569,7 +590,7 @@ impl ReplayArgs {
     }
 }
 
-/// The long flag (without `--`) of a spec's field ([`crate::spec::SpecError::field`]): the
+/// The long flag (without `--`) of a spec's field ([`recd_engine::spec::SpecError::field`]): the
 /// field's own name, but for the replay's `out-log`, which is `--log` (the replay's `log` is
 /// its positional input).
 pub fn flag_of(field: &'static str) -> &'static str {

@@ -1,30 +1,17 @@
-//! The host side of the REC damper HIL system: the `recd` command.
+//! The `recd` binary's crate: the command line over the [`recd_engine`] and [`recd_campaigns`]
+//! libraries.
 //!
-//! It owns every clock, file, terminal, socket and thread; the physics is in
-//! `models` and is called as pure functions of state, inputs and time. What it must never do:
-//! panic or print a backtrace on bad input (every error is a [`error::HostError`] with an exit
-//! status), or allocate/block inside the per-tick loop.
+//! [`cli`] parses the command line with clap into each run's spec (the only place a command
+//! line is parsed: `try_parse_from` is nowhere else), [`run`] dispatches to the library call and
+//! returns what to print, and [`exit_code`] chooses the exit status of an error. What it must
+//! never do: hold a run's logic (a flag becomes a spec field, and the library does the rest), or
+//! panic or print a backtrace on bad input.
 
-pub mod bus;
 pub mod cli;
-pub mod closed_loop;
-pub mod commands;
-pub mod devices;
-pub mod error;
-pub mod files;
-/// The run-log format (its own crate, `recd-log`: a contract the simulator, firmware process,
-/// bench, replay and outside readers share).
-pub use recd_log as log;
-pub mod params;
-pub mod progress;
-pub mod realtime;
-pub mod render;
-pub mod spec;
-pub mod summary;
-pub mod toml_file;
 
 use cli::{Cli, Command, SweepAction};
-use error::HostError;
+use recd_engine::error::HostError;
+use recd_engine::{params, runs};
 
 /// Runs a parsed command line; returns what to print on stdout.
 pub fn run(cli: Cli) -> Result<String, HostError> {
@@ -34,25 +21,35 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
     let result = run_command(cli);
     match &result {
         Ok(_) => tracing::info!("done"),
-        Err(e) => tracing::info!(error = %e, exit = e.exit_code(), "failed"),
+        Err(e) => tracing::info!(error = %e, exit = exit_code(e), "failed"),
     }
     result
 }
 
 fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
-        Command::Sim(args) => commands::sim::command(&args.spec(), args.json),
-        Command::Calibrate(args) => commands::calibrate::command(&args.spec(), args.json),
-        Command::Replay(args) => commands::replay::command(&args.spec(), args.json),
-        Command::Firmware(args) => commands::firmware_process::command(&args.spec(), args.json),
-        Command::Bench(args) => commands::bench::command(&args.spec(), args.json),
-        Command::RigSim(args) => commands::rig_sim::command(&args.spec()),
+        Command::Sim(args) => runs::sim::command(&args.spec(), args.json),
+        Command::Calibrate(args) => runs::calibrate::command(&args.spec(), args.json),
+        Command::Replay(args) => runs::replay::command(&args.spec(), args.json),
+        Command::Firmware(args) => runs::firmware_process::command(&args.spec(), args.json),
+        Command::Bench(args) => runs::bench::command(&args.spec(), args.json),
+        Command::RigSim(args) => runs::rig_sim::command(&args.spec()),
         Command::Sweep(args) => match &args.action {
-            Some(SweepAction::Merge(m)) => commands::sweep::merge_command(&m.spec(), m.json),
-            None => commands::sweep::command(&args.spec(), args.json),
+            Some(SweepAction::Merge(m)) => recd_campaigns::sweep::merge_command(&m.spec(), m.json),
+            None => recd_campaigns::sweep::command(&args.spec(), args.json),
         },
-        Command::Test(args) => commands::test_plan::command(&args),
-        Command::Report(args) => commands::report::command(&args),
+        Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.json),
+        Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.json),
         Command::Params => Ok(params::RunParams::default_document()),
+    }
+}
+
+/// The exit status of an error (docs/contract.md): 2 for input refused, 1 for a run that
+/// failed; 0 is a run that succeeded.
+pub fn exit_code(e: &HostError) -> i32 {
+    if e.is_bad_input() {
+        2
+    } else {
+        1
     }
 }

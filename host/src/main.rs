@@ -1,4 +1,5 @@
-//! `recd`: see the `host` library for what it does.
+//! `recd`: the command line over the recd-engine and recd-campaigns libraries (see this
+//! package's library for the dispatch and the exit statuses).
 
 use clap::Parser;
 use std::io::Write;
@@ -24,21 +25,21 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            if let host::error::HostError::FailedWithReport { stdout, .. } = &e {
+            if let recd_engine::error::HostError::FailedWithReport { stdout, .. } = &e {
                 let mut out = std::io::stdout().lock();
                 let _ = out.write_all(stdout.as_bytes());
                 let _ = out.flush();
             }
             eprintln!("recd: {}", message(&e));
-            ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(1))
+            ExitCode::from(u8::try_from(host::exit_code(&e)).unwrap_or(1))
         }
     }
 }
 
 /// The error as the command line says it: a spec's field is its flag (`--field`).
-fn message(e: &host::error::HostError) -> String {
+fn message(e: &recd_engine::error::HostError) -> String {
     match e {
-        host::error::HostError::Spec(s) => {
+        recd_engine::error::HostError::Spec(s) => {
             format!(
                 "invalid value for --{}: {}",
                 host::cli::flag_of(s.field),

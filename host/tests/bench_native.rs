@@ -7,12 +7,12 @@
 use firmware::protocol::{decode, encode, Message, RigFeedback, WireMode};
 use firmware::Corner;
 use hil_tests::log_read;
-use host::bus::ChannelBus;
-use host::bus::FrameBus;
-use host::commands::bench::{bench_on, BenchOptions, BenchSummary};
-use host::devices::host_node::Controller;
-use host::params::RunParams;
 use models::{DamperModel, RoadClass, SimConfig, Simulation, SpeedProfile};
+use recd_engine::bus::ChannelBus;
+use recd_engine::bus::FrameBus;
+use recd_engine::devices::host_node::Controller;
+use recd_engine::params::RunParams;
+use recd_engine::runs::bench::{bench_on, BenchOptions, BenchSummary};
 use std::time::Duration;
 
 const DAMPING_NS_PER_M: f64 = 1500.0;
@@ -106,7 +106,7 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
         params: RunParams::default(),
         seed: 7,
         quiet: true,
-        hil_wait: host::commands::bench::HIL_FEEDBACK_WAIT,
+        hil_wait: recd_engine::runs::bench::HIL_FEEDBACK_WAIT,
         lockstep: None,
     }
 }
@@ -153,7 +153,7 @@ fn lockstep_bench_is_deterministic_and_holds_a_silent_rig() {
     let q = first.quarter_car.expect("quarter-car report");
     assert_eq!(q.stale_force_ticks, 0);
     // No firmware: arming waits 300 ticks for a FW_STATUS, each answered by the rig.
-    assert_eq!(first.arming_ms, host::commands::bench::NO_FIRMWARE_MS);
+    assert_eq!(first.arming_ms, recd_engine::runs::bench::NO_FIRMWARE_MS);
     let in_loop = q.hil_time_s + first.arming_ms as f64 * 1e-3;
     assert!((in_loop - 4.0).abs() < 0.0015, "{in_loop}");
     let reference = model_in_the_loop(q.hil_time_s);
@@ -270,7 +270,7 @@ fn quarter_car_hil_in_process_and_stop_on_lost_feedback() {
     // No firmware on this bus: the bench waits 300 ms for a FW_STATUS, then starts; the rig
     // answered 4000 setpoints, one a tick, from the first hold of the arming phase (then the
     // watchdog's 10 ms).
-    assert_eq!(summary.arming_ms, host::commands::bench::NO_FIRMWARE_MS);
+    assert_eq!(summary.arming_ms, recd_engine::runs::bench::NO_FIRMWARE_MS);
     assert_eq!(summary.firmware_at_start, None);
     let in_loop = q.hil_time_s + summary.arming_ms as f64 * 1e-3;
     assert!((in_loop - 4.0).abs() < 0.015, "{in_loop}");

@@ -424,7 +424,7 @@ fn lockstep_announces_each_tick_last() {
     let mut host_frames_since_clock = 0;
     let mut t0 = None;
     for line in text.lines() {
-        let (t_us, frame) = host::log::candump::parse_line(line).expect("candump");
+        let (t_us, frame) = recd_engine::log::candump::parse_line(line).expect("candump");
         let kind = Kind::from_id(frame.id, corner).expect("a frame of ours");
         if kind == Kind::SimClock {
             let Ok(Message::SimClock(c)) = decode(&frame, corner).map(|d| d.message) else {

@@ -1,11 +1,11 @@
 //! The closed loop (plant + power stage + firmware over the loopback bus) against the paper's
 //! numbers and the fail-safe rules of docs/contract.md §4.
 
-use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller, LoopStats};
-use host::devices::inject::{FaultKind, Injection};
-use host::params::RunParams;
 use models::metrics::RideSummary;
 use models::RoadClass;
+use recd_engine::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller, LoopStats};
+use recd_engine::devices::inject::{FaultKind, Injection};
+use recd_engine::params::RunParams;
 
 fn run(
     class: RoadClass,

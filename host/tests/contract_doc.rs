@@ -262,7 +262,7 @@ fn fault_flags_are_the_firmwares() {
 
 #[test]
 fn fail_safe_defaults_are_recd_params() {
-    let document: toml::Table = host::params::RunParams::default_document()
+    let document: toml::Table = recd_engine::params::RunParams::default_document()
         .parse()
         .expect("recd params is TOML");
     let mut problems = Vec::new();
@@ -376,8 +376,8 @@ fn key_paths(value: &serde_json::Value, prefix: &str, out: &mut BTreeSet<String>
 }
 
 /// A summary with every optional part present, so that every key path shows.
-fn full_summary() -> host::summary::SimSummary {
-    use host::summary::{FailsafeEvent, Lateness, SimSummary};
+fn full_summary() -> recd_engine::summary::SimSummary {
+    use recd_engine::summary::{FailsafeEvent, Lateness, SimSummary};
     let lateness = Lateness {
         p50: 1.0,
         p99: 2.0,
@@ -452,7 +452,7 @@ fn summary_keys_are_the_summarys() {
 
 #[test]
 fn replay_and_bench_keys_are_the_plans() {
-    use host::commands::test_plan::plan::{BENCH_KEYS, REPLAY_KEYS};
+    use recd_campaigns::test_plan::plan::{BENCH_KEYS, REPLAY_KEYS};
     let mut problems = Vec::new();
     for (command, keys) in [("recd replay", REPLAY_KEYS), ("recd bench", BENCH_KEYS)] {
         let rows = table("s5-4");

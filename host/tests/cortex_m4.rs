@@ -19,7 +19,7 @@
 
 use firmware::protocol::{decode, Kind};
 use firmware::{CanId, Config, Corner, Firmware, Frame};
-use host::devices::cortex_m4::{self, M4Report};
+use recd_engine::devices::cortex_m4::{self, M4Report};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -61,7 +61,7 @@ fn json(o: &Output) -> serde_json::Value {
 
 /// A golden vector's frame, read with the host's candump reader (the one `recd replay` uses).
 fn parse_candump(line: &str) -> Frame {
-    host::log::candump::parse_line(line)
+    recd_engine::log::candump::parse_line(line)
         .unwrap_or_else(|e| panic!("{line}: {e}"))
         .1
 }
@@ -248,7 +248,7 @@ fn logged_ticks(dir: &Path) -> Vec<(u64, Vec<Frame>)> {
         "{}",
         String::from_utf8_lossy(&sim.stderr)
     );
-    let contents = host::commands::replay::read_mcap(&log, true).expect("log reads");
+    let contents = recd_engine::runs::replay::read_mcap(&log, true).expect("log reads");
     contents
         .ticks
         .iter()
@@ -432,7 +432,7 @@ fn refused(image: &[u8], n_ticks: u64) -> String {
     ) {
         Ok((_, m)) => panic!("a hostile tape header was accepted: {m:?}"),
         Err(e) => {
-            assert_eq!(e.exit_code(), 1, "{e}");
+            assert_eq!(host::exit_code(&e), 1, "{e}");
             e.to_string()
         }
     }
@@ -503,7 +503,7 @@ fn hostile_tape_headers_are_refused_by_the_harness() {
     let huge = vec![0u8; cortex_m4::TAPE_MAX_BYTES + 1];
     let err = cortex_m4::rerun_image(&elf("replay"), &huge, 1, cortex_m4::time_limit(1))
         .expect_err("too large");
-    assert_eq!(err.exit_code(), 2, "{err}");
+    assert_eq!(host::exit_code(&err), 2, "{err}");
     assert!(err.to_string().contains("16777216"), "{err}");
 }
 
@@ -524,7 +524,7 @@ fn escape(image: &[u8], limit_s: u64) -> String {
     ) {
         Ok((_, m)) => panic!("the escape ELF ran to a report: {m:?}"),
         Err(e) => {
-            assert_eq!(e.exit_code(), 1, "{e}");
+            assert_eq!(host::exit_code(&e), 1, "{e}");
             e.to_string()
         }
     }

@@ -43,9 +43,9 @@ fn head() -> Vec<u8> {
     put_str(&mut h, "hostile");
     record(&mut b, 0x01, &h);
     for (id, topic) in [
-        (TO_FW, host::log::topics::HOST_TO_FIRMWARE.name),
-        (FROM_FW, host::log::topics::FIRMWARE_TO_HOST.name),
-        (PLANT, host::log::topics::PLANT.name),
+        (TO_FW, recd_engine::log::topics::HOST_TO_FIRMWARE.name),
+        (FROM_FW, recd_engine::log::topics::FIRMWARE_TO_HOST.name),
+        (PLANT, recd_engine::log::topics::PLANT.name),
     ] {
         let mut c = Vec::new();
         c.extend_from_slice(&id.to_le_bytes());

@@ -118,7 +118,7 @@ fn ten_minute_nedc_log_replays_and_is_readable_by_others() {
     let text = std::fs::read_to_string(&candump).expect("read");
     let mut n = 0;
     for (line, py_line) in text.lines().zip(py.lines()) {
-        let (t, f) = host::log::candump::parse_line(line).expect("recd parses");
+        let (t, f) = recd_engine::log::candump::parse_line(line).expect("recd parses");
         let ours = format!(
             "{t} {:03X} {}",
             f.id.raw(),
@@ -303,13 +303,13 @@ fn verifying_nothing_fails() {
     let corner = firmware::Corner::default();
     let mut lines = String::new();
     for k in 0..5u8 {
-        let hc = host::devices::host_node::host_control(
-            host::devices::host_node::Controller::Comfort,
+        let hc = recd_engine::devices::host_node::host_control(
+            recd_engine::devices::host_node::Controller::Comfort,
             0.0,
             false,
         );
         let f = firmware::protocol::encode(&hc, corner, k);
-        host::log::candump::write_line(&mut lines, u64::from(k) * 10_000_000, "vcan0", &f);
+        recd_engine::log::candump::write_line(&mut lines, u64::from(k) * 10_000_000, "vcan0", &f);
     }
     let host_only = d.join("host-only.log");
     std::fs::write(&host_only, lines).expect("write");
@@ -345,7 +345,7 @@ fn streamed_and_whole_log_verification_agree() {
     let limit = d.join("agree-limit.toml");
     std::fs::write(&limit, "[firmware]\nvoltage_limit_v = 5.0\n").expect("write");
     for (log, params) in [(&mcap, None), (&mcap, Some(&limit)), (&cut, None)] {
-        let spec = host::spec::ReplaySpec {
+        let spec = recd_engine::spec::ReplaySpec {
             log: log.clone(),
             verify: true,
             params: params.cloned(),
@@ -353,11 +353,11 @@ fn streamed_and_whole_log_verification_agree() {
         };
         let plan = spec.plan().expect("plan");
         let timeless = |streaming: bool| {
-            let options = host::commands::replay::ReplayOptions {
+            let options = recd_engine::runs::replay::ReplayOptions {
                 whole_log: !streaming,
                 ..Default::default()
             };
-            let mut r = host::commands::replay::run(&plan, &options).expect("replays");
+            let mut r = recd_engine::runs::replay::run(&plan, &options).expect("replays");
             (r.wall_time_s, r.read_time_s, r.throughput) = (0.0, 0.0, 0.0);
             r
         };

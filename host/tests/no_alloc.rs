@@ -8,10 +8,10 @@
 //! the counter counts every thread), so every allocation counted is the loop's (no log writer
 //! here: its ring push is a copy into preallocated slots).
 
-use host::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
-use host::devices::inject::Injection;
-use host::summary::LatencyHistogram;
 use models::RoadClass;
+use recd_engine::closed_loop::{ClosedLoop, ClosedLoopConfig, Controller};
+use recd_engine::devices::inject::Injection;
+use recd_engine::summary::LatencyHistogram;
 use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
 use std::alloc::System;
 use std::time::Duration;

@@ -194,7 +194,7 @@ fn malformed_plans_exit_2_naming_line_and_key() {
 /// summary key cannot leave them stale.
 #[test]
 fn the_plan_keys_are_the_summaries_keys() {
-    use host::commands::test_plan::plan::{all_keys, sim_keys, REPLAY_KEYS};
+    use recd_campaigns::test_plan::plan::{all_keys, sim_keys, REPLAY_KEYS};
     let dir = temp_dir("plan-test", "keys");
     let log = dir.join("a.mcap");
     let keys = |o: &Output| -> Vec<String> {
@@ -640,8 +640,8 @@ fn sigterm_stops_the_step_and_writes_the_verdicts() {
 fn every_option_of_a_step_or_service_is_classified() {
     use clap::{CommandFactory, Parser};
     use host::cli::Cli;
-    use host::commands::test_plan::{options::options_of, options::OPTIONS, plan::KINDS};
-    use host::spec::{BenchSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
+    use recd_campaigns::test_plan::{options::options_of, options::OPTIONS, plan::KINDS};
+    use recd_engine::spec::{BenchSpec, FirmwareSpec, ReplaySpec, RigSimSpec, SimSpec};
     let cli = Cli::command();
     let fields = |command: &str| -> Vec<String> {
         let spec = match command {

@@ -1,5 +1,5 @@
-//! Tidy (as rust-analyzer's): `host/src` and the log crate's `host/log/src` stay a house one can
-//! find one's way in. A non-test
+//! Tidy (as rust-analyzer's): the host crates (`host/src`, `host/engine/src`,
+//! `host/campaigns/src`, `host/log/src`) stay a house one can find one's way in. A non-test
 //! function longer than 80 lines or a file longer than 800 fails, unless the allow-list below
 //! names it; an allowed one may shrink but never grow past its recorded size, and an entry that
 //! no longer needs its exception must be removed (so the list only gets shorter).
@@ -122,7 +122,7 @@ fn functions(text: &str) -> Vec<(String, usize)> {
 fn host_functions_and_files_stay_small() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    for dir in ["src", "log/src"] {
+    for dir in ["src", "engine/src", "campaigns/src", "log/src"] {
         rust_files(&root.join(dir), &mut files);
     }
     assert!(
@@ -324,9 +324,11 @@ fn citations_are_read_with_their_numbers() {
     assert_eq!(contract_sections(contract), ["3", "3.4"]);
 }
 
-/// The layers of `host/src`, lowest first: a module may use modules of its own layer and of the
-/// layers below it, never one above (ARCHITECTURE.md, "Layers"). A module is a top-level file or
-/// folder of `host/src`, and under `commands/` a command's file or folder.
+/// The layers of the engine (`host/engine/src`), lowest first: a module may use modules of its
+/// own layer and of the layers below it, never one above (ARCHITECTURE.md, "Layers"). A module
+/// is a top-level file or folder of `host/engine/src`, and under `runs/` a run's file or folder.
+/// Above the engine, the crates are the layers (recd-engine, then recd-campaigns, then the
+/// `recd` binary), and Cargo refuses a circle between them.
 const LAYERS: &[(&str, &[&str])] = &[
     (
         "base",
@@ -341,44 +343,29 @@ const LAYERS: &[(&str, &[&str])] = &[
     (
         "runs",
         &[
-            "commands/sim",
-            "commands/replay",
-            "commands/bench",
-            "commands/rig_sim",
-            "commands/firmware_process",
-            "commands/calibrate",
+            "runs/sim",
+            "runs/replay",
+            "runs/bench",
+            "runs/rig_sim",
+            "runs/firmware_process",
+            "runs/calibrate",
+            "runs",
         ],
     ),
-    (
-        "campaigns",
-        &[
-            "commands/sweep",
-            "commands/test_plan",
-            "commands/report",
-            "commands",
-        ],
-    ),
-    ("front", &["cli", "lib", "main"]),
+    ("root", &["lib"]),
 ];
 
 /// Imports that still point up, each with what removes it. The list may only shrink: an entry
 /// that no longer occurs fails the test until it is removed.
-const UPWARD_STILL: &[(&str, &str, &str)] = &[
-    ("commands/report", "cli", "report takes its clap struct"),
-    (
-        "commands/test_plan",
-        "cli",
-        "a plan's steps are parsed as recd command lines",
-    ),
-];
+const UPWARD_STILL: &[(&str, &str, &str)] = &[];
 
-/// The module (see [`LAYERS`]) of the path `parts` under `host/src` (its last part a file's stem
-/// or a folder's `mod`); the re-exports of `render` through `commands` count as `render`.
+/// The module (see [`LAYERS`]) of the path `parts` under `host/engine/src` (its last part a
+/// file's stem or a folder's `mod`); the re-exports of `render` through `runs` count as `render`.
 fn module_of(parts: &[&str]) -> String {
     match parts {
-        ["commands", "output" | "render" | "Report", ..] => "render".into(),
-        ["commands", "mod"] | ["commands"] => "commands".into(),
-        ["commands", m, ..] => format!("commands/{m}"),
+        ["runs", "output" | "render" | "Report", ..] => "render".into(),
+        ["runs", "mod"] | ["runs"] => "runs".into(),
+        ["runs", m, ..] => format!("runs/{m}"),
         [m, ..] => m.to_string(),
         [] => String::new(),
     }
@@ -445,7 +432,7 @@ fn layers_point_down() {
         let own = module_of(&parts);
         let Some(own_layer) = layer_of(&own) else {
             problems.push(format!(
-                "host/src/{rel_text}: module `{own}` is in no layer"
+                "host/engine/src/{rel_text}: module `{own}` is in no layer"
             ));
             continue;
         };
@@ -457,7 +444,7 @@ fn layers_point_down() {
             }
             let Some(layer) = layer_of(&target) else {
                 problems.push(format!(
-                    "host/src/{rel_text}.rs:{line}: `{target}` is in no layer"
+                    "host/engine/src/{rel_text}.rs:{line}: `{target}` is in no layer"
                 ));
                 continue;
             };
@@ -469,7 +456,7 @@ fn layers_point_down() {
                     upward.insert((own.clone(), target.clone()));
                 } else {
                     problems.push(format!(
-                        "host/src/{rel_text}.rs:{line}: `{own}` ({}) uses `{target}` ({}), a layer above",
+                        "host/engine/src/{rel_text}.rs:{line}: `{own}` ({}) uses `{target}` ({}), a layer above",
                         LAYERS[own_layer].0, LAYERS[layer].0
                     ));
                 }
@@ -490,19 +477,56 @@ fn layers_point_down() {
 #[test]
 fn the_layer_scanner_reads_paths() {
     let got = imports(
-        &["commands", "sweep", "file"],
-        "use crate::cli::Cli;\nuse super::axes;\nlet x = super::super::output(r);\n// crate::summary\n",
+        &["runs", "replay", "stream"],
+        "use crate::spec::ReplaySpec;\nuse super::report;\nlet x = super::super::output(r);\n// crate::summary\n",
     );
     assert_eq!(
         got,
         [
-            (1, "cli".to_string()),
-            (2, "commands/sweep".to_string()),
+            (1, "spec".to_string()),
+            (2, "runs/replay".to_string()),
             (3, "render".to_string())
         ]
     );
     assert_eq!(
-        imports(&["summary"], "impl crate::commands::Report for S {}"),
+        imports(&["summary"], "impl crate::runs::Report for S {}"),
         [(1, "render".to_string())]
+    );
+}
+
+/// The command line is the binary's: no library crate depends on clap, and none parses a
+/// command line or names a clap type (`try_parse_from` is only in `host/src`).
+#[test]
+fn only_the_binary_parses_a_command_line() {
+    let host = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut problems = Vec::new();
+    for lib in ["engine", "campaigns", "log", "../models", "../firmware"] {
+        let dir = host.join(lib);
+        let manifest: toml::Table = std::fs::read_to_string(dir.join("Cargo.toml"))
+            .expect("a manifest")
+            .parse()
+            .expect("toml");
+        let deps = manifest.get("dependencies").and_then(toml::Value::as_table);
+        assert!(deps.is_some(), "{lib}: no [dependencies]");
+        if deps.is_some_and(|d| d.contains_key("clap")) {
+            problems.push(format!("host/{lib}/Cargo.toml depends on clap"));
+        }
+        let mut files = Vec::new();
+        rust_files(&dir.join("src"), &mut files);
+        assert!(!files.is_empty(), "{lib}: no sources");
+        for f in files {
+            let text = std::fs::read_to_string(&f).expect("read");
+            for (i, line) in text.lines().enumerate() {
+                let code = code_of(line);
+                if code.contains("try_parse_from") || code.contains("clap::") {
+                    problems.push(format!("{}:{}: {}", f.display(), i + 1, line.trim()));
+                }
+            }
+        }
+    }
+    assert!(
+        problems.is_empty(),
+        "the command line outside the binary:\n{}",
+        problems.join("\n")
     );
 }

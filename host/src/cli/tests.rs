@@ -18,7 +18,7 @@ fn flags_left_out_give_the_spec_s_defaults() {
     else {
         panic!("not calibrate")
     };
-    assert_eq!(args.spec(), crate::spec::CalibrateSpec::new("fe.csv"));
+    assert_eq!(args.spec(), recd_engine::spec::CalibrateSpec::new("fe.csv"));
     let parse = |argv: &[&str]| Cli::try_parse_from(argv).expect("parses").command;
     let Command::RigSim(args) = parse(&["recd", "rig-sim", "--bus", "vcan0"]) else {
         panic!("not rig-sim")
@@ -54,6 +54,14 @@ fn flags_left_out_give_the_spec_s_defaults() {
         panic!("not merge")
     };
     assert_eq!(merge.spec(), SweepMergeSpec::new("o"));
+    let Command::Test(args) = parse(&["recd", "test", "p.toml"]) else {
+        panic!("not test")
+    };
+    assert_eq!(args.spec(), TestSpec::new("p.toml"));
+    let Command::Report(args) = parse(&["recd", "report", "--out", "r.html"]) else {
+        panic!("not report")
+    };
+    assert_eq!(args.spec(), ReportSpec::new("r.html"));
 }
 
 /// `recd replay X` is the replay spec of X with the spec's defaults.
@@ -121,7 +129,7 @@ fn replay_flags_fill_their_fields() {
     assert_eq!(flag_of("wait-ms"), "wait-ms");
 }
 
-/// Each flag of the sweep and its merge lands in its own field.
+/// Each flag of the campaigns lands in its own field.
 #[test]
 fn campaign_flags_fill_their_fields() {
     let parse = |argv: &[&str]| Cli::try_parse_from(argv).expect("parses").command;
@@ -172,6 +180,26 @@ fn campaign_flags_fill_their_fields() {
             dir: "o".into(),
             sweep: Some("s.toml".into()),
             max_cases: 9,
+        }
+    );
+    let Command::Test(args) = parse(&["recd", "test", "p.toml", "--out", "o"]) else {
+        panic!("not test")
+    };
+    assert_eq!(
+        args.spec(),
+        TestSpec {
+            plan: "p.toml".into(),
+            out: Some("o".into()),
+        }
+    );
+    let Command::Report(args) = parse(&["recd", "report", "a", "b.mcap", "--out", "r.html"]) else {
+        panic!("not report")
+    };
+    assert_eq!(
+        args.spec(),
+        ReportSpec {
+            inputs: vec!["a".into(), "b.mcap".into()],
+            out: "r.html".into(),
         }
     );
 }

@@ -1,0 +1,210 @@
+//! The report page: inline CSS, inline SVG charts drawn with `plotters`, nothing fetched.
+
+use super::figures::{Chart, Figure, Style};
+use super::runs::PlanVerdicts;
+use plotters::prelude::*;
+use recd_engine::error::HostError;
+
+/// What the page shows.
+pub struct Page<'a> {
+    /// Plan verdicts.
+    pub plans: &'a [PlanVerdicts],
+    /// Logged runs.
+    pub runs: &'a [Figure],
+    /// The paper's figures.
+    pub paper: &'a [Figure],
+    /// The CSV folder's name, relative to the page.
+    pub data_dir_name: &'a str,
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(23, 190, 207),
+];
+
+fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite() && (!log || *v > 0.0)) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if log {
+        return (lo, hi.max(lo * 1.01));
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.5 * lo.abs().max(1.0)
+    };
+    (lo - pad, hi + pad)
+}
+
+fn draw_err<E: std::fmt::Debug>(e: E) -> HostError {
+    HostError::RunFailed(format!("cannot draw a chart: {e:?}"))
+}
+
+/// One chart as an SVG document.
+pub fn svg(chart: &Chart) -> Result<String, HostError> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (560, 360)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_err)?;
+        let xs = chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0));
+        let ys = chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1));
+        let (x0, x1) = range(xs, chart.log_x);
+        let (y0, y1) = range(ys, false);
+        let mut b = ChartBuilder::on(&root);
+        b.caption(&chart.title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(64);
+        macro_rules! body {
+            ($c:expr) => {{
+                let mut c = $c;
+                c.configure_mesh()
+                    .x_desc(chart.x_label.as_str())
+                    .y_desc(chart.y_label.as_str())
+                    .label_style(("sans-serif", 12))
+                    .draw()
+                    .map_err(draw_err)?;
+                for (i, s) in chart.series.iter().enumerate() {
+                    let color = PALETTE[i % PALETTE.len()];
+                    let pts = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|p| p.0.is_finite() && p.1.is_finite());
+                    match s.style {
+                        Style::Line => c
+                            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                            .map_err(draw_err)?
+                            .label(s.name.as_str())
+                            .legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                            }),
+                        Style::Points => c
+                            .draw_series(pts.map(|p| Circle::new(p, 4, color.filled())))
+                            .map_err(draw_err)?
+                            .label(s.name.as_str())
+                            .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled())),
+                    };
+                }
+                c.configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 11))
+                    .draw()
+                    .map_err(draw_err)?;
+            }};
+        }
+        if chart.log_x {
+            body!(b
+                .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                .map_err(draw_err)?);
+        } else {
+            body!(b.build_cartesian_2d(x0..x1, y0..y1).map_err(draw_err)?);
+        }
+        root.present().map_err(draw_err)?;
+    }
+    Ok(out)
+}
+
+fn figure(f: &Figure, data_dir: &str) -> Result<String, HostError> {
+    let mut s = format!(
+        "<section class=\"figure\" id=\"{}\">\n<h3>{}</h3>\n<div class=\"charts\">\n",
+        esc(&f.id),
+        esc(&f.title)
+    );
+    for c in &f.charts {
+        s.push_str(&svg(c)?);
+        s.push('\n');
+    }
+    s.push_str(&format!(
+        "</div>\n<p class=\"paper\">{}</p>\n<p class=\"data\">Data: <a href=\"{}/{}.csv\">{}.csv</a></p>\n</section>\n",
+        esc(&f.paper),
+        esc(data_dir),
+        esc(&f.id),
+        esc(&f.id)
+    ));
+    Ok(s)
+}
+
+fn verdicts(p: &PlanVerdicts) -> String {
+    let failed = p.rows.iter().filter(|r| !r.4).count();
+    let mut s = format!(
+        "<section class=\"plan\"><h3>Plan {} ({}) — {} of {} checks passed</h3>\n<table>\n<tr><th>step</th><th>check</th><th>measured</th><th>limit</th><th>verdict</th></tr>\n",
+        esc(&p.name),
+        esc(&p.dir.display().to_string()),
+        p.rows.len() - failed,
+        p.rows.len()
+    );
+    for (step, check, measured, limit, passed) in &p.rows {
+        s.push_str(&format!(
+            "<tr class=\"{}\"><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            if *passed { "pass" } else { "fail" },
+            esc(step),
+            esc(check),
+            esc(measured),
+            esc(limit),
+            if *passed { "pass" } else { "FAIL" }
+        ));
+    }
+    s.push_str("</table></section>\n");
+    s
+}
+
+const STYLE: &str = "body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}\
+h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em}\
+.charts{display:flex;flex-wrap:wrap;gap:1em}.charts svg{border:1px solid #ddd}\
+.paper{background:#f6f6f0;padding:.6em;border-left:4px solid #bba}\
+table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:.2em .5em;text-align:left}\
+tr.pass td:last-child{color:#186a18}tr.fail td{background:#fde8e8}tr.fail td:last-child{color:#b00;font-weight:bold}";
+
+/// The whole page.
+pub fn page(p: &Page<'_>) -> Result<String, HostError> {
+    let mut s = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>recd report</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>REC damper HIL: report</h1>\n<p>recd {}. Every chart is drawn from this build's models and logs; each figure's data is a CSV in <code>{}/</code>.</p>\n",
+        env!("CARGO_PKG_VERSION"),
+        esc(p.data_dir_name)
+    );
+    if !p.plans.is_empty() {
+        s.push_str("<h2>Test plans</h2>\n");
+        for plan in p.plans {
+            s.push_str(&verdicts(plan));
+        }
+    }
+    if !p.runs.is_empty() {
+        s.push_str("<h2>Logged runs</h2>\n");
+        for f in p.runs {
+            s.push_str(&figure(f, p.data_dir_name)?);
+        }
+    }
+    s.push_str("<h2>The paper's figures, from this code</h2>\n");
+    for f in p.paper {
+        s.push_str(&figure(f, p.data_dir_name)?);
+    }
+    s.push_str("</body>\n</html>\n");
+    Ok(s)
+}
