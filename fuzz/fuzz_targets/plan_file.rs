@@ -3,8 +3,8 @@
 //! timeout, positive and at most `MAX_TIMEOUT_S`.
 #![no_main]
 
-use recd_campaigns::test_plan::plan::{parse, MAX_TIMEOUT_S};
 use libfuzzer_sys::fuzz_target;
+use recd_campaigns::test_plan::plan::{parse, MAX_TIMEOUT_S};
 
 fuzz_target!(|text: &str| {
     let path = recd_fuzz::path_in_empty_folder("fuzz-plan.toml");

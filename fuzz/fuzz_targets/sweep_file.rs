@@ -3,8 +3,8 @@
 //! with a 16-hex-digit id, the ids distinct).
 #![no_main]
 
-use recd_campaigns::sweep::file::parse;
 use libfuzzer_sys::fuzz_target;
+use recd_campaigns::sweep::file::parse;
 
 const MAX_CASES: usize = 1000;
 

@@ -419,7 +419,7 @@ fn imports(file_parts: &[&str], text: &str) -> Vec<(usize, String)> {
 #[test]
 fn layers_point_down() {
     let layer_of = |m: &str| LAYERS.iter().position(|(_, ms)| ms.contains(&m));
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("engine/src");
     let mut files = Vec::new();
     rust_files(&src, &mut files);
     files.sort();
