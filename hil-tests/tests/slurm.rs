@@ -397,7 +397,7 @@ fn a_sweep_sharded_on_slurm_merges_to_the_one_process_table() {
     let slow_one = cluster.dir.join("slow-one");
     recd_ok(&["sweep", &s(&slow), "--out", &s(&slow_one), "--json"]);
     let out = cluster.dir.join("slow-slurm");
-    let job = cluster.submit("0-3", &slow, &out, &[("RUST_LOG", "host=debug")]);
+    let job = cluster.submit("0-3", &slow, &out, &[("RUST_LOG", "recd_campaigns=debug")]);
     let log = cluster.dir.join(format!("work/recd-sweep-{job}-2.out"));
     wait_for(
         Duration::from_secs(240),

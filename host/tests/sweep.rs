@@ -218,7 +218,7 @@ fn a_shard_killed_mid_run_and_run_again_merges_the_same() {
             "--jobs",
             "1",
         ])
-        .env("RUST_LOG", "host=debug")
+        .env("RUST_LOG", "recd_campaigns=debug")
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
