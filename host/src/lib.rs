@@ -11,22 +11,27 @@ pub mod cli;
 
 use cli::{Cli, Command, SweepAction};
 use recd_engine::error::HostError;
+use recd_engine::render::Output;
 use recd_engine::{params, runs};
 
-/// Runs a parsed command line; returns what to print on stdout.
-pub fn run(cli: Cli) -> Result<String, HostError> {
+/// Runs a parsed command line; returns what to print: the report for stdout, and why the run
+/// failed when it failed with a report (exit 1, as [`exit_code`] says of a failed run).
+pub fn run(cli: Cli) -> Result<Output, HostError> {
     let name = cli.command.name();
     let _span = tracing::info_span!("recd", command = name).entered();
     tracing::debug!(args = ?cli.command, "start");
     let result = run_command(cli);
     match &result {
+        Ok(Output {
+            failure: Some(why), ..
+        }) => tracing::info!(failure = %why, exit = 1, "failed"),
         Ok(_) => tracing::info!("done"),
         Err(e) => tracing::info!(error = %e, exit = exit_code(e), "failed"),
     }
     result
 }
 
-fn run_command(cli: Cli) -> Result<String, HostError> {
+fn run_command(cli: Cli) -> Result<Output, HostError> {
     match cli.command {
         Command::Sim(args) => runs::sim::command(&args.spec(), args.json),
         Command::Calibrate(args) => runs::calibrate::command(&args.spec(), args.json),
@@ -40,12 +45,12 @@ fn run_command(cli: Cli) -> Result<String, HostError> {
         },
         Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.json),
         Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.json),
-        Command::Params => Ok(params::RunParams::default_document()),
+        Command::Params => Ok(Output::text(params::RunParams::default_document())),
     }
 }
 
 /// The exit status of an error (docs/contract.md): 2 for input refused, 1 for a run that
-/// failed; 0 is a run that succeeded.
+/// failed (as for an [`Output`] with a failure); 0 is a run that succeeded.
 pub fn exit_code(e: &HostError) -> i32 {
     if e.is_bad_input() {
         2

@@ -20,16 +20,18 @@ fn main() -> ExitCode {
         Ok(out) => {
             let mut stdout = std::io::stdout().lock();
             // A closed pipe (`recd ... | head`) is not an error worth a panic.
-            let _ = stdout.write_all(out.as_bytes());
+            let _ = stdout.write_all(out.stdout.as_bytes());
             let _ = stdout.flush();
-            ExitCode::SUCCESS
+            match out.failure {
+                None => ExitCode::SUCCESS,
+                // The run failed but has its report (on stdout): the reason goes to stderr.
+                Some(why) => {
+                    eprintln!("recd: {why}");
+                    ExitCode::from(1)
+                }
+            }
         }
         Err(e) => {
-            if let recd_engine::error::HostError::FailedWithReport { stdout, .. } = &e {
-                let mut out = std::io::stdout().lock();
-                let _ = out.write_all(stdout.as_bytes());
-                let _ = out.flush();
-            }
             eprintln!("recd: {}", message(&e));
             ExitCode::from(u8::try_from(host::exit_code(&e)).unwrap_or(1))
         }

@@ -90,15 +90,6 @@ pub enum HostError {
     /// The run itself failed (diverged, bus error).
     #[error("run failed: {0}")]
     RunFailed(String),
-    /// The run failed but has a report (replay mismatches, a bench stopped on lost feedback):
-    /// the report goes to stdout, the message to stderr.
-    #[error("{message}")]
-    FailedWithReport {
-        /// What to print on stdout (the text or JSON report).
-        stdout: String,
-        /// One line for stderr.
-        message: String,
-    },
 }
 
 impl From<recd_log::LogError> for HostError {
@@ -122,12 +113,9 @@ impl From<recd_log::LogError> for HostError {
 impl HostError {
     /// Whether the input was refused (a bad value, file, plan or log: nothing ran, or what ran
     /// stopped on the input), as against a run that failed (the run itself, a failed check, a
-    /// held rig, a replay mismatch). The binary makes its exit status of it (docs/contract.md).
+    /// held rig, a replay mismatch are reported as [`crate::render::Output::failure`]). The binary makes its exit status of it (docs/contract.md).
     pub fn is_bad_input(&self) -> bool {
-        !matches!(
-            self,
-            HostError::RunFailed(_) | HostError::Emulator(_) | HostError::FailedWithReport { .. }
-        )
+        !matches!(self, HostError::RunFailed(_) | HostError::Emulator(_))
     }
 }
 

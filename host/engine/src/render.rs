@@ -1,8 +1,6 @@
 //! How a command's report is printed: text, or JSON with `--json` ([`Report`], [`render`]),
-//! and a run that failed although it has a report ([`output`]). Below every command, so that a
+//! and a run that failed although it has a report ([`output`], [`Output`]). Below every command, so that a
 //! report type (the summary) implements [`Report`] without importing a command.
-
-use crate::error::HostError;
 
 /// What a command reports: its JSON form is the `Serialize` of the value (docs/contract.md §5.3 for
 /// `sim`), its text form [`Report::to_text`].
@@ -23,16 +21,32 @@ pub fn render(report: &impl Report, json: bool) -> String {
     }
 }
 
-/// What to print for a finished command: the rendered report, or, when `failure` names why the
-/// run failed, an error that carries the report for stdout and the reason for stderr.
-pub fn output(
-    report: &impl Report,
-    json: bool,
-    failure: Option<String>,
-) -> Result<String, HostError> {
-    let stdout = render(report, json);
-    match failure {
-        None => Ok(stdout),
-        Some(message) => Err(HostError::FailedWithReport { stdout, message }),
+/// A finished command's output: what goes on stdout, and why the run failed, when it failed
+/// although it has a report (a replay mismatch, a held rig, a failed check or case). Both are
+/// values: the binary prints the report, then the reason on stderr, and chooses the exit status.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Output {
+    /// The rendered report.
+    pub stdout: String,
+    /// Why the run failed, if it did.
+    pub failure: Option<String>,
+}
+
+impl Output {
+    /// Output that is only text (a document, no report type), for a run that succeeded.
+    pub fn text(stdout: impl Into<String>) -> Self {
+        Self {
+            stdout: stdout.into(),
+            failure: None,
+        }
+    }
+}
+
+/// The output of a finished command: its report rendered as text or JSON, and `failure`, why
+/// the run failed (if it did).
+pub fn output(report: &impl Report, json: bool, failure: Option<String>) -> Output {
+    Output {
+        stdout: render(report, json),
+        failure,
     }
 }

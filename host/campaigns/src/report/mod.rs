@@ -58,8 +58,8 @@ impl std::fmt::Display for ReportSummary {
 }
 
 /// `recd report`: what to print on stdout.
-pub fn command(spec: &ReportSpec, json: bool) -> Result<String, HostError> {
-    recd_engine::runs::output(&run(spec)?, json, None)
+pub fn command(spec: &ReportSpec, json: bool) -> Result<recd_engine::render::Output, HostError> {
+    Ok(recd_engine::runs::output(&run(spec)?, json, None))
 }
 
 /// Writes the page a report spec asks for (and its figures' data beside it): its inputs read

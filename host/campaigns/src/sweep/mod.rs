@@ -66,6 +66,9 @@ pub struct SweepReport {
     pub sim_time_s: f64,
     /// The table written.
     pub table: PathBuf,
+    /// The first failed case, by index, and why (the summary's `failed` counts them all).
+    #[serde(skip)]
+    pub first_failure: Option<(usize, String)>,
 }
 
 impl std::fmt::Display for SweepReport {
@@ -155,28 +158,29 @@ pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, HostError> {
         cases_per_s: mine.len() as f64 / wall_time_s.max(1e-9),
         sim_time_s: outcomes.iter().flatten().map(|s| s.sim_time_s).sum(),
         table: table_path,
+        first_failure: failed.first().map(|(i, why)| (*i, (*why).clone())),
     };
-    if let Some((index, why)) = failed.first() {
-        return Err(HostError::FailedWithReport {
-            stdout: recd_engine::runs::render(&report, json),
-            message: format!(
-                "sweep: {} of {} cases failed (first: case {index}: {why}); their rows carry the error",
-                failed.len(),
-                mine.len()
-            ),
-        });
-    }
     Ok(report)
 }
 
 /// `recd sweep …`: what to print on stdout (exit 1 with the report when a case failed).
-pub fn command(spec: &SweepSpec, json: bool) -> Result<String, HostError> {
-    recd_engine::runs::output(&run(spec, json)?, json, None)
+pub fn command(spec: &SweepSpec, json: bool) -> Result<recd_engine::render::Output, HostError> {
+    let report = run(spec, json)?;
+    let failure = report.first_failure.as_ref().map(|(index, why)| {
+        format!(
+            "sweep: {} of {} cases failed (first: case {index}: {why}); their rows carry the error",
+            report.failed, report.cases
+        )
+    });
+    Ok(recd_engine::runs::output(&report, json, failure))
 }
 
 /// `recd sweep merge …`: what to print on stdout.
-pub fn merge_command(spec: &SweepMergeSpec, json: bool) -> Result<String, HostError> {
-    recd_engine::runs::output(&merge(spec)?, json, None)
+pub fn merge_command(
+    spec: &SweepMergeSpec,
+    json: bool,
+) -> Result<recd_engine::render::Output, HostError> {
+    Ok(recd_engine::runs::output(&merge(spec)?, json, None))
 }
 
 /// Runs a merge spec (`recd sweep merge DIR`): the shards in its folder joined, checked against

@@ -230,9 +230,9 @@ pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, HostError> {
 
 /// `recd test`: what to print on stdout; exit 1 with the report when a check failed or is an
 /// error, or the plan was interrupted.
-pub fn command(spec: &TestSpec, json: bool) -> Result<String, HostError> {
+pub fn command(spec: &TestSpec, json: bool) -> Result<recd_engine::render::Output, HostError> {
     let report = run(spec, json)?;
-    recd_engine::runs::output(&report, json, failure(&report))
+    Ok(recd_engine::runs::output(&report, json, failure(&report)))
 }
 
 /// Why the plan did not pass, in one line, or `None` when it passed.

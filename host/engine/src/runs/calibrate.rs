@@ -43,8 +43,8 @@ pub fn rec_toml(report: &CalibrationReport, args: &CalibrateSpec) -> String {
 }
 
 /// `recd calibrate`: the fit's report (and the parameter file with `--out`).
-pub fn command(spec: &CalibrateSpec, json: bool) -> Result<String, HostError> {
-    super::output(&run(spec)?, json, None)
+pub fn command(spec: &CalibrateSpec, json: bool) -> Result<crate::render::Output, HostError> {
+    Ok(super::output(&run(spec)?, json, None))
 }
 
 impl super::Report for CalibrationReport {

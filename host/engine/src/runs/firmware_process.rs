@@ -294,7 +294,7 @@ pub fn run(args: &FirmwareArgs) -> Result<FirmwareSummary, HostError> {
 
 /// `recd firmware`: serves until stopped (or one run with `--once`: exit 1 when its lockstep host
 /// was lost).
-pub fn command(args: &FirmwareArgs, json: bool) -> Result<String, HostError> {
+pub fn command(args: &FirmwareArgs, json: bool) -> Result<crate::render::Output, HostError> {
     let summary = run(args)?;
     let failure = (args.once && summary.ending.as_deref() == Some("clock_lost")).then(|| {
         format!(
@@ -303,7 +303,7 @@ pub fn command(args: &FirmwareArgs, json: bool) -> Result<String, HostError> {
             summary.last_tick_s.unwrap_or(0.0)
         )
     });
-    super::output(&summary, json, failure)
+    Ok(super::output(&summary, json, failure))
 }
 
 impl super::Report for FirmwareSummary {

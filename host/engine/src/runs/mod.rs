@@ -1,12 +1,10 @@
 //! The runs, one module each: a spec (or its resolved plan) in, one [`Report`] out.
 //!
-//! Each run module has `command(&Spec, json) -> Result<String, HostError>` for the binary and
-//! a `run` that returns the run's values: it runs, then hands its report to [`output`], which
-//! renders it as asked (text, or JSON) and turns a run that failed but has a report (a replay
-//! mismatch, a bench that held the rig) into [`HostError::FailedWithReport`]: the report and
-//! the failure together, for the binary to print and to choose the exit status of.
-//!
-//! [`HostError::FailedWithReport`]: crate::error::HostError::FailedWithReport
+//! Each run module has a `run` that returns the run's values, and `command(&Spec, json) ->
+//! Result<Output, HostError>` for the binary: it runs, then hands its report to [`output`],
+//! which renders it as asked (text, or JSON) with the reason when the run failed although it
+//! has a report (a replay mismatch, a bench that held the rig): an [`Output`], both as values,
+//! for the binary to print and to choose the exit status of.
 
 pub mod bench;
 pub mod calibrate;
@@ -15,4 +13,4 @@ pub mod replay;
 pub mod rig_sim;
 pub mod sim;
 
-pub use crate::render::{output, render, Report};
+pub use crate::render::{output, render, Output, Report};

@@ -17,7 +17,7 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// `recd rig-sim`: checks the arguments and serves rigs until stopped.
-pub fn command(args: &crate::spec::RigSimSpec) -> Result<String, HostError> {
+pub fn command(args: &crate::spec::RigSimSpec) -> Result<crate::render::Output, HostError> {
     use crate::spec::check::ms;
     args.check()?;
     rig_sim(&RigSimOptions {
@@ -28,6 +28,7 @@ pub fn command(args: &crate::spec::RigSimSpec) -> Result<String, HostError> {
         command_wait: ms(args.command_wait_ms),
         host_lost: ms(args.host_lost_ms),
     })
+    .map(crate::render::Output::text)
 }
 
 /// Own-clock tick of the simulated rig without setpoints: below the firmware's 5 ms sensor

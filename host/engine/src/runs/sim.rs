@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// `recd sim`: the run's docs/contract.md §5.3 summary, as text or JSON.
-pub fn command(spec: &SimSpec, json: bool) -> Result<String, HostError> {
+pub fn command(spec: &SimSpec, json: bool) -> Result<crate::render::Output, HostError> {
     let plan = spec.plan()?;
     // SIGINT/SIGTERM end the run early: the summary covers what ran, nothing is lost.
     let stop = crate::realtime::runner::stop_on_signals()?;
@@ -21,7 +21,7 @@ pub fn command(spec: &SimSpec, json: bool) -> Result<String, HostError> {
         progress: !json,
         stop: Some(&stop),
     };
-    super::output(&run(plan, &options)?, json, None)
+    Ok(super::output(&run(plan, &options)?, json, None))
 }
 
 /// How a caller runs a plan.

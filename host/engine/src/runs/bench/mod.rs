@@ -91,9 +91,9 @@ pub(crate) fn open_buses(
 }
 
 /// `recd bench`: checks the spec, runs, reports (exit 1 when the rig had to be held).
-pub fn command(spec: &BenchSpec, json: bool) -> Result<String, HostError> {
+pub fn command(spec: &BenchSpec, json: bool) -> Result<crate::render::Output, HostError> {
     let summary = bench(&BenchOptions::from_spec(spec, json)?)?;
-    super::output(&summary, json, summary.failure())
+    Ok(super::output(&summary, json, summary.failure()))
 }
 
 impl BenchOptions {

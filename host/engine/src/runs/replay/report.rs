@@ -7,7 +7,7 @@ use crate::spec::ReplaySpec;
 
 /// `recd replay`: the report, as text or JSON; exit 1 when a verification compared nothing or
 /// found a mismatch.
-pub fn command(spec: &ReplaySpec, json: bool) -> Result<String, HostError> {
+pub fn command(spec: &ReplaySpec, json: bool) -> Result<crate::render::Output, HostError> {
     let plan = spec.plan()?;
     let options = ReplayOptions {
         progress: !json,
@@ -36,7 +36,7 @@ pub fn command(spec: &ReplaySpec, json: bool) -> Result<String, HostError> {
     } else {
         None
     };
-    crate::runs::output(&summary, json, failure)
+    Ok(crate::runs::output(&summary, json, failure))
 }
 
 impl crate::runs::Report for ReplaySummary {
