@@ -10,13 +10,14 @@
 pub mod cli;
 
 use cli::{Cli, Command, SweepAction};
+use recd_campaigns::error::CampaignError;
 use recd_engine::error::HostError;
 use recd_engine::render::Output;
 use recd_engine::{params, runs};
 
 /// Runs a parsed command line; returns what to print: the report for stdout, and why the run
 /// failed when it failed with a report (exit 1, as [`exit_code`] says of a failed run).
-pub fn run(cli: Cli) -> Result<Output, HostError> {
+pub fn run(cli: Cli) -> Result<Output, Error> {
     let name = cli.command.name();
     let _span = tracing::info_span!("recd", command = name).entered();
     tracing::debug!(args = ?cli.command, "start");
@@ -31,27 +32,56 @@ pub fn run(cli: Cli) -> Result<Output, HostError> {
     result
 }
 
-fn run_command(cli: Cli) -> Result<Output, HostError> {
-    match cli.command {
-        Command::Sim(args) => runs::sim::command(&args.spec(), args.json),
-        Command::Calibrate(args) => runs::calibrate::command(&args.spec(), args.json),
-        Command::Replay(args) => runs::replay::command(&args.spec(), args.json),
-        Command::Firmware(args) => runs::firmware_process::command(&args.spec(), args.json),
-        Command::Bench(args) => runs::bench::command(&args.spec(), args.json),
-        Command::RigSim(args) => runs::rig_sim::command(&args.spec()),
+fn run_command(cli: Cli) -> Result<Output, Error> {
+    Ok(match cli.command {
+        Command::Sim(args) => runs::sim::command(&args.spec(), args.json)?,
+        Command::Calibrate(args) => runs::calibrate::command(&args.spec(), args.json)?,
+        Command::Replay(args) => runs::replay::command(&args.spec(), args.json)?,
+        Command::Firmware(args) => runs::firmware_process::command(&args.spec(), args.json)?,
+        Command::Bench(args) => runs::bench::command(&args.spec(), args.json)?,
+        Command::RigSim(args) => runs::rig_sim::command(&args.spec())?,
         Command::Sweep(args) => match &args.action {
-            Some(SweepAction::Merge(m)) => recd_campaigns::sweep::merge_command(&m.spec(), m.json),
-            None => recd_campaigns::sweep::command(&args.spec(), args.json),
+            Some(SweepAction::Merge(m)) => recd_campaigns::sweep::merge_command(&m.spec(), m.json)?,
+            None => recd_campaigns::sweep::command(&args.spec(), args.json)?,
         },
-        Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.json),
-        Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.json),
-        Command::Params => Ok(Output::text(params::RunParams::default_document())),
+        Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.json)?,
+        Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.json)?,
+        Command::Params => Output::text(params::RunParams::default_document()),
+    })
+}
+
+/// What can stop `recd`: an engine error (a run, or an input it reads) or a campaign's.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A run or its input (`sim`, `replay`, `bench`, `firmware`, `rig-sim`, `calibrate`).
+    #[error(transparent)]
+    Run(#[from] HostError),
+    /// A campaign or its input (`sweep`, `test`, `report`).
+    #[error(transparent)]
+    Campaign(#[from] CampaignError),
+}
+
+impl Error {
+    /// Whether the input was refused (exit 2) rather than the run failing (exit 1).
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            Error::Run(e) => e.is_bad_input(),
+            Error::Campaign(e) => e.is_bad_input(),
+        }
+    }
+
+    /// The engine error underneath, if there is one (a campaign's run or input).
+    pub fn engine(&self) -> Option<&HostError> {
+        match self {
+            Error::Run(e) | Error::Campaign(CampaignError::Engine(e)) => Some(e),
+            Error::Campaign(_) => None,
+        }
     }
 }
 
 /// The exit status of an error (docs/contract.md): 2 for input refused, 1 for a run that
 /// failed (as for an [`Output`] with a failure); 0 is a run that succeeded.
-pub fn exit_code(e: &HostError) -> i32 {
+pub fn exit_code(e: &Error) -> i32 {
     if e.is_bad_input() {
         2
     } else {

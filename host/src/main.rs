@@ -39,15 +39,15 @@ fn main() -> ExitCode {
 }
 
 /// The error as the command line says it: a spec's field is its flag (`--field`).
-fn message(e: &recd_engine::error::HostError) -> String {
-    match e {
-        recd_engine::error::HostError::Spec(s) => {
+fn message(e: &host::Error) -> String {
+    match e.engine() {
+        Some(recd_engine::error::HostError::Spec(s)) => {
             format!(
                 "invalid value for --{}: {}",
                 host::cli::flag_of(s.field),
                 s.why
             )
         }
-        e => e.to_string(),
+        _ => e.to_string(),
     }
 }

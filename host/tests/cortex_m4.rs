@@ -432,7 +432,7 @@ fn refused(image: &[u8], n_ticks: u64) -> String {
     ) {
         Ok((_, m)) => panic!("a hostile tape header was accepted: {m:?}"),
         Err(e) => {
-            assert_eq!(host::exit_code(&e), 1, "{e}");
+            assert!(!e.is_bad_input(), "exit 1, a failed run: {e}");
             e.to_string()
         }
     }
@@ -503,7 +503,7 @@ fn hostile_tape_headers_are_refused_by_the_harness() {
     let huge = vec![0u8; cortex_m4::TAPE_MAX_BYTES + 1];
     let err = cortex_m4::rerun_image(&elf("replay"), &huge, 1, cortex_m4::time_limit(1))
         .expect_err("too large");
-    assert_eq!(host::exit_code(&err), 2, "{err}");
+    assert!(err.is_bad_input(), "exit 2, refused input: {err}");
     assert!(err.to_string().contains("16777216"), "{err}");
 }
 
@@ -524,7 +524,7 @@ fn escape(image: &[u8], limit_s: u64) -> String {
     ) {
         Ok((_, m)) => panic!("the escape ELF ran to a report: {m:?}"),
         Err(e) => {
-            assert_eq!(host::exit_code(&e), 1, "{e}");
+            assert!(!e.is_bad_input(), "exit 1, a failed run: {e}");
             e.to_string()
         }
     }

@@ -330,10 +330,7 @@ fn citations_are_read_with_their_numbers() {
 /// Above the engine, the crates are the layers (recd-engine, then recd-campaigns, then the
 /// `recd` binary), and Cargo refuses a circle between them.
 const LAYERS: &[(&str, &[&str])] = &[
-    (
-        "base",
-        &["error", "files", "toml_file", "progress", "render", "log"],
-    ),
+    ("base", &["error", "files", "progress", "render", "log"]),
     (
         "parts",
         &["devices", "bus", "params", "summary", "realtime"],

@@ -9,9 +9,11 @@
 //! deserialize into the engine's specs), choose an exit status, or write outside the output
 //! folder a campaign is given. csv and plotters are used only here.
 
+pub mod error;
 pub mod report;
 pub mod sweep;
 pub mod test_plan;
+pub mod toml_file;
 
 use recd_engine::render::Report;
 

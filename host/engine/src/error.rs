@@ -39,38 +39,6 @@ pub enum HostError {
         /// Why.
         source: models::params::ParamsError,
     },
-    /// A sweep file is malformed, or one of its cases is not a valid `recd sim` run.
-    #[error("{path}: line {line}{}: {why}", if key.is_empty() { String::new() } else { format!(", `{key}`") })]
-    Sweep {
-        /// The sweep file.
-        path: PathBuf,
-        /// Its line (1-based; 0 when unknown).
-        line: usize,
-        /// The key at fault (empty when none).
-        key: String,
-        /// What is wrong.
-        why: String,
-    },
-    /// A test plan is malformed.
-    #[error("{path}: line {line}{}: {why}", if key.is_empty() { String::new() } else { format!(", `{key}`") })]
-    Plan {
-        /// The plan file.
-        path: PathBuf,
-        /// Its line (1-based).
-        line: usize,
-        /// The key at fault (empty when none).
-        key: String,
-        /// What is wrong.
-        why: String,
-    },
-    /// `recd sweep merge` refuses the shards.
-    #[error("sweep merge {dir}: {why}")]
-    Merge {
-        /// The folder of shards.
-        dir: PathBuf,
-        /// What is missing or foreign.
-        why: String,
-    },
     /// A command-line value is out of range or malformed.
     #[error("invalid value for {option}: {why}")]
     BadValue {
@@ -87,9 +55,36 @@ pub enum HostError {
     /// HardFault, a report of failure).
     #[error("Cortex-M4 emulator: {0}")]
     Emulator(String),
-    /// The run itself failed (diverged, bus error).
+    /// A CAN interface failed during the run (it went down, its queue stayed full, a read or
+    /// write failed).
+    #[error("run failed: CAN interface `{iface}`{failure}")]
+    Bus {
+        /// The interface.
+        iface: String,
+        /// What failed.
+        failure: BusFailure,
+    },
+    /// A frame has no CAN form (an identifier or length the bus cannot carry).
+    #[error("run failed: frame {id:03X} cannot be sent")]
+    Unsendable {
+        /// Its identifier.
+        id: u16,
+    },
+    /// What a run needs from the operating system could not be had (a signal handler, the async
+    /// runtime, a thread), or a thread of the run panicked.
+    #[error("run failed: {what}{}", source.as_ref().map_or_else(String::new, |e| format!(": {e}")))]
+    Runtime {
+        /// What could not be had, or which thread panicked.
+        what: &'static str,
+        /// The system's reason, when it gave one.
+        source: Option<std::io::Error>,
+    },
+    /// The simulation's state went non-finite.
+    #[error("run failed: the simulation diverged (non-finite state); check the parameters")]
+    Diverged,
+    /// The run's log could not be written.
     #[error("run failed: {0}")]
-    RunFailed(String),
+    LogWrite(recd_log::LogError),
 }
 
 impl From<recd_log::LogError> for HostError {
@@ -103,9 +98,7 @@ impl From<recd_log::LogError> for HostError {
                 option: "LOG",
                 why: e.to_string(),
             },
-            e @ (LogError::McapWrite { .. } | LogError::Writer(_)) => {
-                HostError::RunFailed(e.to_string())
-            }
+            e @ (LogError::McapWrite { .. } | LogError::Writer(_)) => HostError::LogWrite(e),
         }
     }
 }
@@ -115,8 +108,34 @@ impl HostError {
     /// stopped on the input), as against a run that failed (the run itself, a failed check, a
     /// held rig, a replay mismatch are reported as [`crate::render::Output::failure`]). The binary makes its exit status of it (docs/contract.md).
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, HostError::RunFailed(_) | HostError::Emulator(_))
+        !matches!(
+            self,
+            HostError::Bus { .. }
+                | HostError::Unsendable { .. }
+                | HostError::Runtime { .. }
+                | HostError::Diverged
+                | HostError::LogWrite(_)
+                | HostError::Emulator(_)
+        )
     }
+}
+
+/// What failed on a CAN interface ([`HostError::Bus`]); its `Display` follows the interface's
+/// name.
+#[derive(Debug, Error)]
+pub enum BusFailure {
+    /// A read, write or setting failed.
+    #[error(": {0}")]
+    Io(std::io::Error),
+    /// Waiting for a frame failed.
+    #[error(": poll: {0}")]
+    Poll(std::io::Error),
+    /// The transmit queue stayed full past the retries.
+    #[error(": transmit queue full")]
+    QueueFull,
+    /// The interface went down.
+    #[error(" went down")]
+    Down,
 }
 
 /// A spec whose field is malformed, out of range, or in conflict with another field.

@@ -45,4 +45,3 @@ pub mod render;
 pub mod runs;
 pub mod spec;
 pub mod summary;
-pub mod toml_file;

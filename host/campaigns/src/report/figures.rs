@@ -17,6 +17,7 @@
 //! - Fig. 15: the body's transfer function |z_s/z_r|(f) of the Table 1 quarter car for a range
 //!   of linear damping (analytic).
 
+use crate::error::CampaignError;
 use crate::sweep;
 use models::rig::{sine_test, KinematicRig};
 use models::PhaseLoads;
@@ -214,7 +215,7 @@ pub fn phase_voltages(p: &RunParams) -> Figure {
 }
 
 /// The shipped FE table's calibration (the default parameters are its result).
-fn fe_calibration() -> Result<models::calibrate::CalibrationReport, HostError> {
+fn fe_calibration() -> Result<models::calibrate::CalibrationReport, CampaignError> {
     let fe_path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../models/data/rec-damper-fe-10hz.csv"
@@ -225,11 +226,13 @@ fn fe_calibration() -> Result<models::calibrate::CalibrationReport, HostError> {
             path: fe_path.into(),
             source,
         })?;
-    models::calibrate::calibrate(&table, models::calibrate::TestCondition::default()).map_err(
-        |source| HostError::Calibration {
-            path: fe_path.into(),
-            source,
-        },
+    Ok(
+        models::calibrate::calibrate(&table, models::calibrate::TestCondition::default()).map_err(
+            |source| HostError::Calibration {
+                path: fe_path.into(),
+                source,
+            },
+        )?,
     )
 }
 
@@ -270,7 +273,7 @@ fn fe_points(report: &models::calibrate::CalibrationReport, short: f64) -> (Poin
 }
 
 /// Fig. 10b, with the FE table's rows.
-pub fn damping_and_power(p: &RunParams) -> Result<Figure, HostError> {
+pub fn damping_and_power(p: &RunParams) -> Result<Figure, CampaignError> {
     let rec = p.models.rec;
     let report = fe_calibration()?;
     let short =
@@ -339,7 +342,7 @@ const SPEEDS: [i64; 15] = [
 ];
 
 /// Runs the sweep of Figs. 11–12 on all cores.
-pub fn ride_sweep() -> Result<Ride, HostError> {
+pub fn ride_sweep() -> Result<Ride, CampaignError> {
     let text = format!(
         "[sweep]\nname = \"report\"\nreplicates = 2\n[fixed]\nduration = 60\n[axes]\nroad = [\"B\", \"C\"]\nspeed = {SPEEDS:?}\nsetup = [{{ label = \"hydraulic reference\", damper = \"hydraulic\" }}, {{ label = \"REC comfort\", damper = \"rec\", controller = \"comfort\" }}]\n"
     );
@@ -356,7 +359,7 @@ pub fn ride_sweep() -> Result<Ride, HostError> {
     type Sums = std::collections::BTreeMap<(String, String, i64), (f64, f64, f64, f64)>;
     let mut sums: Sums = Default::default();
     for (case, outcome) in cases.iter().zip(outcomes) {
-        let s = outcome.map_err(HostError::RunFailed)?;
+        let s = outcome.map_err(CampaignError::FigureRun)?;
         let setup = if matches!(case.plan.config.damper, models::DamperModel::Hydraulic(_)) {
             "hydraulic reference"
         } else {

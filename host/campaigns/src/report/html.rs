@@ -2,8 +2,8 @@
 
 use super::figures::{Chart, Figure, Style};
 use super::runs::PlanVerdicts;
+use crate::error::CampaignError;
 use plotters::prelude::*;
-use recd_engine::error::HostError;
 
 /// What the page shows.
 pub struct Page<'a> {
@@ -54,12 +54,12 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-fn draw_err<E: std::fmt::Debug>(e: E) -> HostError {
-    HostError::RunFailed(format!("cannot draw a chart: {e:?}"))
+fn draw_err<E: std::fmt::Debug>(e: E) -> CampaignError {
+    CampaignError::Chart(format!("{e:?}"))
 }
 
 /// One chart as an SVG document.
-pub fn svg(chart: &Chart) -> Result<String, HostError> {
+pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (560, 360)).into_drawing_area();
@@ -131,7 +131,7 @@ pub fn svg(chart: &Chart) -> Result<String, HostError> {
     Ok(out)
 }
 
-fn figure(f: &Figure, data_dir: &str) -> Result<String, HostError> {
+fn figure(f: &Figure, data_dir: &str) -> Result<String, CampaignError> {
     let mut s = format!(
         "<section class=\"figure\" id=\"{}\">\n<h3>{}</h3>\n<div class=\"charts\">\n",
         esc(&f.id),
@@ -183,7 +183,7 @@ table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:.2em .5em;tex
 tr.pass td:last-child{color:#186a18}tr.fail td{background:#fde8e8}tr.fail td:last-child{color:#b00;font-weight:bold}";
 
 /// The whole page.
-pub fn page(p: &Page<'_>) -> Result<String, HostError> {
+pub fn page(p: &Page<'_>) -> Result<String, CampaignError> {
     let mut s = format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>recd report</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>REC damper HIL: report</h1>\n<p>recd {}. Every chart is drawn from this build's models and logs; each figure's data is a CSV in <code>{}/</code>.</p>\n",
         env!("CARGO_PKG_VERSION"),

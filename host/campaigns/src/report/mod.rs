@@ -18,7 +18,7 @@ pub mod figures;
 mod html;
 mod runs;
 
-use recd_engine::error::HostError;
+use crate::error::CampaignError;
 use recd_engine::spec::ReportSpec;
 use std::path::PathBuf;
 
@@ -58,13 +58,16 @@ impl std::fmt::Display for ReportSummary {
 }
 
 /// `recd report`: what to print on stdout.
-pub fn command(spec: &ReportSpec, json: bool) -> Result<recd_engine::render::Output, HostError> {
+pub fn command(
+    spec: &ReportSpec,
+    json: bool,
+) -> Result<recd_engine::render::Output, CampaignError> {
     Ok(recd_engine::runs::output(&run(spec)?, json, None))
 }
 
 /// Writes the page a report spec asks for (and its figures' data beside it): its inputs read
 /// first, the paper's figures computed, then the files written.
-pub fn run(spec: &ReportSpec) -> Result<ReportSummary, HostError> {
+pub fn run(spec: &ReportSpec) -> Result<ReportSummary, CampaignError> {
     let started = std::time::Instant::now();
     let inputs = runs::gather(&spec.inputs)?;
     runs::refuse_to_overwrite(&inputs, &spec.out)?;
@@ -101,7 +104,7 @@ pub fn run(spec: &ReportSpec) -> Result<ReportSummary, HostError> {
         .file_stem()
         .map_or_else(|| "report".into(), |s| s.to_string_lossy().into_owned());
     let data_dir = spec.out.with_file_name(format!("{stem}-data"));
-    std::fs::create_dir_all(&data_dir).map_err(|source| HostError::Io {
+    std::fs::create_dir_all(&data_dir).map_err(|source| CampaignError::Io {
         path: data_dir.clone(),
         source,
     })?;

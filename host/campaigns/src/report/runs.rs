@@ -8,6 +8,7 @@
 //! named); a log cut short (a crash) is plotted as far as it goes.
 
 use super::figures::{Chart, Figure, Series, Style};
+use crate::error::CampaignError;
 use recd_engine::error::HostError;
 use recd_engine::log::mcap_stream::{read_messages_from, Event};
 use recd_engine::log::topics as table;
@@ -44,7 +45,7 @@ fn bad(path: &Path, why: &str) -> HostError {
 }
 
 /// Sorts the inputs into plan folders and logs; anything else is bad input.
-pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
+pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, CampaignError> {
     let mut out = Inputs::default();
     for p in inputs {
         if p.is_dir() {
@@ -53,7 +54,7 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
                 out.plans.push(verdicts(&results)?);
             }
             let mut logs: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|source| HostError::Io {
+                .map_err(|source| CampaignError::Io {
                     path: p.clone(),
                     source,
                 })?
@@ -65,21 +66,27 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
             let table = p.join("results.csv");
             if table.is_file() {
                 if out.sweep.is_some() {
-                    return Err(bad(p, "a second sweep table (give one sweep folder)"));
+                    return Err(CampaignError::from(bad(
+                        p,
+                        "a second sweep table (give one sweep folder)",
+                    )));
                 }
                 out.sweep = Some(table.clone());
             }
             if logs.is_empty() && !results.is_file() && !table.is_file() {
-                return Err(bad(
+                return Err(CampaignError::from(bad(
                     p,
                     "a folder without results.json, results.csv or .mcap logs",
-                ));
+                )));
             }
             out.logs.extend(logs);
         } else if p.extension().is_some_and(|x| x == "mcap") && p.is_file() {
             out.logs.push(p.clone());
         } else {
-            return Err(bad(p, "neither a plan or sweep folder nor an .mcap log"));
+            return Err(CampaignError::from(bad(
+                p,
+                "neither a plan or sweep folder nor an .mcap log",
+            )));
         }
     }
     Ok(out)
@@ -87,7 +94,7 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, HostError> {
 
 /// `--out` naming one of the inputs (a log, a plan's `results.json`, a sweep table), by any path
 /// or link: refused before anything is read, as the page would replace it.
-pub fn refuse_to_overwrite(inputs: &Inputs, out: &Path) -> Result<(), HostError> {
+pub fn refuse_to_overwrite(inputs: &Inputs, out: &Path) -> Result<(), CampaignError> {
     use std::os::unix::fs::MetadataExt;
     let Ok(page) = std::fs::metadata(out) else {
         return Ok(());
@@ -99,20 +106,20 @@ pub fn refuse_to_overwrite(inputs: &Inputs, out: &Path) -> Result<(), HostError>
         .collect();
     for input in inputs.logs.iter().chain(&results).chain(&inputs.sweep) {
         if std::fs::metadata(input).is_ok_and(|m| (m.dev(), m.ino()) == (page.dev(), page.ino())) {
-            return Err(HostError::BadValue {
+            return Err(CampaignError::from(HostError::BadValue {
                 option: "--out",
                 why: format!(
                     "{} is an input of the report ({}): the page would replace it",
                     out.display(),
                     input.display()
                 ),
-            });
+            }));
         }
     }
     Ok(())
 }
 
-fn verdicts(path: &Path) -> Result<PlanVerdicts, HostError> {
+fn verdicts(path: &Path) -> Result<PlanVerdicts, CampaignError> {
     let text = recd_engine::files::read_text(path)?;
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad(path, &format!("not a results.json: {e}")))?;
@@ -140,7 +147,7 @@ fn verdicts(path: &Path) -> Result<PlanVerdicts, HostError> {
 /// acceleration, road holding and piston speed per (setup, road, speed). The table needs the
 /// columns `road`, `speed` and `setup` (a zipped axis of the dampers, as in
 /// `cluster/sweeps/paper-fig11-12.toml`); rows whose case failed are left out.
-pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, HostError> {
+pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, CampaignError> {
     let mut r = csv::Reader::from_path(path).map_err(|e| bad(path, &e.to_string()))?;
     let header = r.headers().map_err(|e| bad(path, &e.to_string()))?.clone();
     let col = |name: &str| {
@@ -166,13 +173,13 @@ pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, HostError> {
         if !row[cols[6]].is_empty() {
             continue;
         }
-        let num = |k: usize| -> Result<f64, HostError> {
-            row[cols[k]].parse().map_err(|_| {
+        let num = |k: usize| -> Result<f64, CampaignError> {
+            Ok(row[cols[k]].parse().map_err(|_| {
                 bad(
                     path,
                     &format!("row {}: `{}` is not a number", i + 2, &row[cols[k]]),
                 )
-            })
+            })?)
         };
         let key = (
             row[cols[0]].to_string(),
@@ -186,7 +193,7 @@ pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, HostError> {
         e[3] += 1.0;
     }
     if sums.is_empty() {
-        return Err(bad(path, "no case of the sweep ran"));
+        return Err(CampaignError::from(bad(path, "no case of the sweep ran")));
     }
     Ok(sums
         .into_iter()
@@ -320,8 +327,8 @@ impl StateLine {
 /// was.
 type LogData = (Decimated, StateLine, String, Option<String>);
 
-fn read_log(path: &Path) -> Result<LogData, HostError> {
-    let file = std::fs::File::open(path).map_err(|source| HostError::Io {
+fn read_log(path: &Path) -> Result<LogData, CampaignError> {
+    let file = std::fs::File::open(path).map_err(|source| CampaignError::Io {
         path: path.to_path_buf(),
         source,
     })?;
@@ -380,7 +387,10 @@ fn read_log(path: &Path) -> Result<LogData, HostError> {
     )
     .map_err(|e| bad(path, &format!("not a readable MCAP log: {e}")))?;
     if let Some(why) = malformed {
-        return Err(bad(path, &format!("not a readable MCAP log: {why}")));
+        return Err(CampaignError::from(bad(
+            path,
+            &format!("not a readable MCAP log: {why}"),
+        )));
     }
     Ok((plant, states.finish(), summary, end.truncated))
 }
@@ -434,7 +444,7 @@ fn lateness_histogram(summary: &str) -> Option<Vec<(f64, f64)>> {
 type Tick = (f64, f64, [f64; 3], f64);
 
 /// A logged run's time series.
-pub fn time_series(path: &Path) -> Result<Figure, HostError> {
+pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
     let (plant, states, summary, truncated) = read_log(path)?;
     let (plant, step, ticks) = plant.finish();
     let name = path

@@ -2,7 +2,7 @@
 //! set), their values, ranges and zipped values, and the product that makes the cases. See
 //! [`super::file`] for the format.
 
-use recd_engine::error::HostError;
+use crate::error::CampaignError;
 use std::path::Path;
 use toml::Spanned;
 
@@ -54,7 +54,7 @@ pub(super) struct Level {
     pub(super) settings: Vec<Setting>,
 }
 
-pub(super) use recd_engine::toml_file::At;
+pub(super) use crate::toml_file::At;
 
 /// The setting columns: each axis key (a zipped axis: its label, then the keys it sets), in
 /// axis order, without repeats.
@@ -79,8 +79,8 @@ pub(super) fn axis_columns(levels: &[(String, Vec<Level>)]) -> Vec<String> {
 /// Calls `f` with each combination of one level per axis, the first axis outermost.
 pub(super) fn for_each_combination<'a>(
     levels: &'a [(String, Vec<Level>)],
-    f: &mut dyn FnMut(&[&'a Level]) -> Result<(), HostError>,
-) -> Result<(), HostError> {
+    f: &mut dyn FnMut(&[&'a Level]) -> Result<(), CampaignError>,
+) -> Result<(), CampaignError> {
     let mut at = vec![0usize; levels.len()];
     loop {
         let chosen: Vec<&Level> = levels.iter().zip(&at).map(|((_, l), &i)| &l[i]).collect();
@@ -120,7 +120,7 @@ pub(super) fn setting(
     value: &Spanned<toml::Value>,
     base: &toml::Table,
     dir: &Path,
-) -> Result<Setting, HostError> {
+) -> Result<Setting, CampaignError> {
     let line = at.line(key.span().start);
     let name = key.get_ref().as_str();
     let mut value = value.get_ref().clone();
@@ -172,7 +172,7 @@ fn param_setting(
     (name, section, field): (&str, &str, &str),
     mut value: toml::Value,
     base: &toml::Table,
-) -> Result<Setting, HostError> {
+) -> Result<Setting, CampaignError> {
     let Some(default) = base
         .get(section)
         .and_then(toml::Value::as_table)
@@ -214,10 +214,10 @@ pub(super) fn axis_levels(
     value: &Spanned<toml::Value>,
     base: &toml::Table,
     dir: &Path,
-) -> Result<Vec<Level>, HostError> {
+) -> Result<Vec<Level>, CampaignError> {
     let line = at.line(key.span().start);
     let name = key.get_ref();
-    let single = |v: toml::Value| -> Result<Level, HostError> {
+    let single = |v: toml::Value| -> Result<Level, CampaignError> {
         let s = setting(at, key, &Spanned::new(value.span(), v), base, dir)?;
         Ok(Level {
             label: s.cell.clone(),
@@ -260,7 +260,7 @@ pub(super) fn zipped_level(
     item: &toml::Value,
     base: &toml::Table,
     dir: &Path,
-) -> Result<Level, HostError> {
+) -> Result<Level, CampaignError> {
     let table = item.as_table().cloned().unwrap_or_default();
     if table.is_empty() {
         return Err(at.err(line, name, format!("value {} sets nothing", i + 1)));
@@ -295,9 +295,9 @@ pub(super) fn zipped_level(
 }
 
 /// Moves an error found on a value without a span to the axis's line and names the value.
-pub(super) fn relocate(e: HostError, line: usize, key: &str) -> HostError {
+pub(super) fn relocate(e: CampaignError, line: usize, key: &str) -> CampaignError {
     match e {
-        HostError::Sweep { path, why, .. } => HostError::Sweep {
+        CampaignError::Sweep { path, why, .. } => CampaignError::Sweep {
             path,
             line,
             key: key.to_string(),
@@ -316,9 +316,9 @@ pub(super) fn range(
     line: usize,
     name: &str,
     t: &toml::Table,
-) -> Result<Vec<toml::Value>, HostError> {
+) -> Result<Vec<toml::Value>, CampaignError> {
     let bad = |why: String| at.err(line, name, why);
-    let num = |k: &str| -> Result<Option<f64>, HostError> {
+    let num = |k: &str| -> Result<Option<f64>, CampaignError> {
         match t.get(k) {
             None => Ok(None),
             Some(toml::Value::Integer(i)) => Ok(Some(*i as f64)),
@@ -371,12 +371,12 @@ pub(super) fn range(
 
 /// `{ from, to, step }`: every value from `from` on in steps of `step` up to `to`.
 fn stepped(
-    bad: &dyn Fn(String) -> HostError,
+    bad: &dyn Fn(String) -> CampaignError,
     from: f64,
     to: f64,
     step: f64,
     integers: bool,
-) -> Result<Vec<toml::Value>, HostError> {
+) -> Result<Vec<toml::Value>, CampaignError> {
     if step <= 0.0 || to < from {
         return Err(bad(format!(
             "range from {from} to {to} in steps of {step}: needs from ≤ to and a positive step"

@@ -44,6 +44,7 @@
 use super::axes::{
     axis_columns, axis_levels, cell, for_each_combination, setting, At, Level, Setting,
 };
+use crate::error::CampaignError;
 use recd_engine::params::RunParams;
 use recd_engine::spec::{SimPlan, SimSpec};
 use recd_engine::{error::HostError, files};
@@ -107,14 +108,14 @@ struct Header {
 /// Reads and checks a sweep file: every case is built and checked as `recd sim` would check it,
 /// before any runs; a file that makes more than `max_cases` cases is refused before any case is
 /// built.
-pub fn load(path: &Path, max_cases: usize) -> Result<Sweep, HostError> {
+pub fn load(path: &Path, max_cases: usize) -> Result<Sweep, CampaignError> {
     let text = files::read_text(path)?;
     parse(path, &text, max_cases)
 }
 
 /// [`load`] on a file's text.
-pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostError> {
-    let at = At::new(path, text, recd_engine::toml_file::Kind::Sweep);
+pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, CampaignError> {
+    let at = At::new(path, text, crate::toml_file::Kind::Sweep);
     let raw: RawFile = at.parse()?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let base = match &raw.sweep.params {
@@ -124,7 +125,7 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostErr
     let base_table: toml::Table = base
         .to_toml()
         .parse()
-        .map_err(|e: toml::de::Error| HostError::RunFailed(format!("parameters: {e}")))?;
+        .map_err(|e: toml::de::Error| CampaignError::Parameters(e.to_string()))?;
     let fixed: Vec<Setting> = raw
         .fixed
         .iter()
@@ -159,26 +160,29 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostErr
     for c in &cycles {
         hasher.write(files::read_text(c).unwrap_or_default().as_bytes());
     }
-    for_each_combination(&levels, &mut |chosen: &[&Level]| -> Result<(), HostError> {
-        for replicate in 0..replicates {
-            let case = build_case(
-                &at,
-                CaseSpec {
-                    index: cases.len(),
-                    replicate,
-                    base_seed: raw.sweep.seed.unwrap_or(1),
-                    fixed: &fixed,
-                    chosen,
-                    axis_columns: &axis_columns,
-                    axis_names: &axis_names,
-                    base_table: &base_table,
-                },
-            )?;
-            hasher.write(case_key(&case, chosen).as_bytes());
-            cases.push(case);
-        }
-        Ok(())
-    })?;
+    for_each_combination(
+        &levels,
+        &mut |chosen: &[&Level]| -> Result<(), CampaignError> {
+            for replicate in 0..replicates {
+                let case = build_case(
+                    &at,
+                    CaseSpec {
+                        index: cases.len(),
+                        replicate,
+                        base_seed: raw.sweep.seed.unwrap_or(1),
+                        fixed: &fixed,
+                        chosen,
+                        axis_columns: &axis_columns,
+                        axis_names: &axis_names,
+                        base_table: &base_table,
+                    },
+                )?;
+                hasher.write(case_key(&case, chosen).as_bytes());
+                cases.push(case);
+            }
+            Ok(())
+        },
+    )?;
     refuse_repeated_cases(|k, why| at.err(axes_line, k, why), &cases)?;
     let name = raw.sweep.name.clone().unwrap_or_else(|| {
         path.file_stem()
@@ -195,11 +199,11 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, HostErr
 
 /// The number of cases the axes make, refused over `max_cases` before any case is built.
 fn check_case_count(
-    err: impl Fn(&str, String) -> HostError,
+    err: impl Fn(&str, String) -> CampaignError,
     levels: &[(String, Vec<Level>)],
     replicates: u32,
     max_cases: usize,
-) -> Result<(), HostError> {
+) -> Result<(), CampaignError> {
     let count = levels
         .iter()
         .try_fold(replicates as usize, |n, (_, l)| n.checked_mul(l.len()));
@@ -223,9 +227,9 @@ fn check_case_count(
 /// Two cases with the same settings (an axis value given twice) would be one row twice: a shard
 /// could not tell them apart, and a merge would count one of them as missing.
 fn refuse_repeated_cases(
-    err: impl Fn(&str, String) -> HostError,
+    err: impl Fn(&str, String) -> CampaignError,
     cases: &[Case],
-) -> Result<(), HostError> {
+) -> Result<(), CampaignError> {
     let mut seen: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
     for c in cases {
         if let Some(first) = seen.insert(&c.id, c.index) {
@@ -250,7 +254,7 @@ fn levels_of(
     raw: &RawFile,
     base_table: &toml::Table,
     dir: &Path,
-) -> Result<Vec<(String, Vec<Level>)>, HostError> {
+) -> Result<Vec<(String, Vec<Level>)>, CampaignError> {
     let Some(axes) = &raw.axes else {
         return Err(at.err(1, "axes", "the sweep has no [axes] table"));
     };
@@ -275,7 +279,7 @@ fn replicates_of(
     raw: &RawFile,
     fixed: &[Setting],
     levels: &[(String, Vec<Level>)],
-) -> Result<u32, HostError> {
+) -> Result<u32, CampaignError> {
     let Some(r) = &raw.sweep.replicates else {
         return Ok(1);
     };
@@ -310,7 +314,7 @@ struct CaseSpec<'a> {
 }
 
 /// Builds a case's command line and parameters and checks them as `recd sim` does.
-fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, HostError> {
+fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, CampaignError> {
     // Axes override fixed settings of the same key.
     let mut settings: Settings<'_> = BTreeMap::new();
     for s in spec
@@ -328,8 +332,8 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, HostError> {
         None => spec.base_seed.wrapping_add(u64::from(spec.replicate)),
     };
     let (sim_spec, overrides) = case_spec(at, &settings, seed, spec.base_table, spec.index)?;
-    let params_text = toml::to_string(&overrides)
-        .map_err(|e| HostError::RunFailed(format!("parameters: {e}")))?;
+    let params_text =
+        toml::to_string(&overrides).map_err(|e| CampaignError::Parameters(e.to_string()))?;
     let params = RunParams::from_toml(at.path, &params_text).map_err(|e| {
         let keys: Vec<&str> = settings
             .keys()
@@ -382,7 +386,7 @@ fn case_spec(
     seed: u64,
     base: &toml::Table,
     index: usize,
-) -> Result<(SimSpec, toml::Table), HostError> {
+) -> Result<(SimSpec, toml::Table), CampaignError> {
     let mut table = toml::Table::new();
     let mut overrides = base.clone();
     for (key, s) in settings {
@@ -474,7 +478,7 @@ mod tests {
             text,
             super::super::DEFAULT_MAX_CASES,
         ) {
-            Err(HostError::Sweep { line, key, why, .. }) => (line, key, why),
+            Err(CampaignError::Sweep { line, key, why, .. }) => (line, key, why),
             other => panic!("expected a sweep error, got {other:?}"),
         }
     }
@@ -752,7 +756,7 @@ mod tests {
         assert!(parse(Path::new("t.toml"), two, 2).is_ok());
         assert!(matches!(
             parse(Path::new("t.toml"), two, 1),
-            Err(HostError::Sweep { .. })
+            Err(CampaignError::Sweep { .. })
         ));
         // Syntax errors and unknown sections carry the line too.
         let (l, _, w) = error("[axes]\nroad = [\"B\"]\nspeed == 3\n");

@@ -33,6 +33,7 @@ pub use recd_engine::spec::sweep::DEFAULT_MAX_CASES;
 /// MiB).
 pub const MAX_SHARD_BYTES: u64 = 512 << 20;
 
+use crate::error::CampaignError;
 use recd_engine::error::HostError;
 use recd_engine::progress::Progress;
 use recd_engine::spec::{SweepMergeSpec, SweepSpec};
@@ -95,10 +96,10 @@ impl std::fmt::Display for SweepReport {
 }
 
 /// Runs a sweep spec (`recd sweep FILE --out DIR`): its shard of the cases, into its table.
-/// `json`: the report is printed as JSON (no progress bar; a sweep with failed cases carries its
-/// report so rendered in its error).
-pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, HostError> {
-    spec.check()?;
+/// `json`: the report is printed as JSON (no progress bar). A sweep with failed cases returns its
+/// report, the first failure in [`SweepReport::first_failure`].
+pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, CampaignError> {
+    spec.check().map_err(HostError::from)?;
     let out = &spec.out;
     let sweep = file::load(&spec.file, spec.max_cases)?;
     let shard = match spec.shard {
@@ -112,7 +113,7 @@ pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, HostError> {
         .collect();
     let jobs = jobs(spec.jobs, &|k| std::env::var(k).ok())?.min(mine.len().max(1));
     let _span = tracing::info_span!("sweep", name = %sweep.name, shard = ?shard.map(|s| s.to_string()), jobs).entered();
-    std::fs::create_dir_all(out).map_err(|source| HostError::Io {
+    std::fs::create_dir_all(out).map_err(|source| CampaignError::Io {
         path: out.clone(),
         source,
     })?;
@@ -121,9 +122,7 @@ pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, HostError> {
     let outcomes = run_cases(&mine, jobs, &stop, json);
     let wall_time_s = started.elapsed().as_secs_f64();
     if stop.load(Ordering::Relaxed) {
-        return Err(HostError::RunFailed(
-            "sweep interrupted: no table written (a table holds whole cases only)".into(),
-        ));
+        return Err(CampaignError::SweepInterrupted);
     }
     let rows: Vec<Vec<String>> = mine
         .iter()
@@ -164,7 +163,7 @@ pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, HostError> {
 }
 
 /// `recd sweep …`: what to print on stdout (exit 1 with the report when a case failed).
-pub fn command(spec: &SweepSpec, json: bool) -> Result<recd_engine::render::Output, HostError> {
+pub fn command(spec: &SweepSpec, json: bool) -> Result<recd_engine::render::Output, CampaignError> {
     let report = run(spec, json)?;
     let failure = report.first_failure.as_ref().map(|(index, why)| {
         format!(
@@ -179,13 +178,13 @@ pub fn command(spec: &SweepSpec, json: bool) -> Result<recd_engine::render::Outp
 pub fn merge_command(
     spec: &SweepMergeSpec,
     json: bool,
-) -> Result<recd_engine::render::Output, HostError> {
+) -> Result<recd_engine::render::Output, CampaignError> {
     Ok(recd_engine::runs::output(&merge(spec)?, json, None))
 }
 
 /// Runs a merge spec (`recd sweep merge DIR`): the shards in its folder joined, checked against
 /// its sweep file's hash when it names one.
-pub fn merge(spec: &SweepMergeSpec) -> Result<table::MergeReport, HostError> {
+pub fn merge(spec: &SweepMergeSpec) -> Result<table::MergeReport, CampaignError> {
     let expect = match &spec.sweep {
         Some(p) => Some(file::load(p, spec.max_cases)?.hash),
         None => None,
@@ -240,12 +239,14 @@ pub fn run_cases(
 }
 
 /// The shard a cluster's environment gives this process, if any (see the module docs).
-pub fn shard_from_env(get: &dyn Fn(&str) -> Option<String>) -> Result<Option<Shard>, HostError> {
-    let num = |k: &'static str, v: String| -> Result<usize, HostError> {
-        v.trim().parse().map_err(|_| HostError::BadValue {
+pub fn shard_from_env(
+    get: &dyn Fn(&str) -> Option<String>,
+) -> Result<Option<Shard>, CampaignError> {
+    let num = |k: &'static str, v: String| -> Result<usize, CampaignError> {
+        Ok(v.trim().parse().map_err(|_| HostError::BadValue {
             option: k,
             why: format!("`{v}` is not a whole number"),
-        })
+        })?)
     };
     let shard = |index: usize, count: usize, from: &'static str| {
         Shard::new(index, count).ok_or(HostError::BadValue {
@@ -256,7 +257,7 @@ pub fn shard_from_env(get: &dyn Fn(&str) -> Option<String>) -> Result<Option<Sha
     if let Some(id) = get("SLURM_ARRAY_TASK_ID") {
         let id = num("SLURM_ARRAY_TASK_ID", id)?;
         if let Some(n) = get("RECD_SHARDS") {
-            return shard(id, num("RECD_SHARDS", n)?, "SLURM_ARRAY_TASK_ID").map(Some);
+            return Ok(shard(id, num("RECD_SHARDS", n)?, "SLURM_ARRAY_TASK_ID").map(Some)?);
         }
         let count = get("SLURM_ARRAY_TASK_COUNT").ok_or(HostError::BadValue {
             option: "SLURM_ARRAY_TASK_COUNT",
@@ -268,12 +269,12 @@ pub fn shard_from_env(get: &dyn Fn(&str) -> Option<String>) -> Result<Option<Sha
             get("SLURM_ARRAY_TASK_STEP").map_or(Ok(1), |v| num("SLURM_ARRAY_TASK_STEP", v))?;
         let offset = id.checked_sub(min).filter(|o| step > 0 && o % step == 0);
         let Some(offset) = offset else {
-            return Err(HostError::BadValue {
+            return Err(CampaignError::from(HostError::BadValue {
                 option: "SLURM_ARRAY_TASK_ID",
                 why: format!("task {id} is not on the array's grid (min {min}, step {step})"),
-            });
+            }));
         };
-        return shard(offset / step, count, "SLURM_ARRAY_TASK_ID").map(Some);
+        return Ok(shard(offset / step, count, "SLURM_ARRAY_TASK_ID").map(Some)?);
     }
     if let Some(index) = get("JOB_COMPLETION_INDEX") {
         let index = num("JOB_COMPLETION_INDEX", index)?;
@@ -282,7 +283,7 @@ pub fn shard_from_env(get: &dyn Fn(&str) -> Option<String>) -> Result<Option<Sha
             why: "JOB_COMPLETION_INDEX is set but not RECD_SHARDS, the job's completion count (or give --shard I/N)".into(),
         })?;
         let count = num("RECD_SHARDS", count)?;
-        return shard(index, count, "JOB_COMPLETION_INDEX").map(Some);
+        return Ok(shard(index, count, "JOB_COMPLETION_INDEX").map(Some)?);
     }
     Ok(None)
 }
@@ -291,7 +292,7 @@ pub fn shard_from_env(get: &dyn Fn(&str) -> Option<String>) -> Result<Option<Sha
 fn jobs(
     flag: Option<std::num::NonZeroUsize>,
     get: &dyn Fn(&str) -> Option<String>,
-) -> Result<usize, HostError> {
+) -> Result<usize, CampaignError> {
     if let Some(j) = flag {
         return Ok(j.get());
     }
@@ -301,10 +302,10 @@ fn jobs(
             .parse::<usize>()
             .ok()
             .filter(|&n| n > 0)
-            .ok_or(HostError::BadValue {
+            .ok_or(CampaignError::from(HostError::BadValue {
                 option: "SLURM_CPUS_PER_TASK",
                 why: format!("`{v}` is not a positive number"),
-            });
+            }));
     }
     Ok(std::thread::available_parallelism().map_or(1, |n| n.get()))
 }

@@ -17,7 +17,7 @@
 //! never half of one.
 
 use super::file::{Case, Sweep};
-use recd_engine::error::HostError;
+use crate::error::CampaignError;
 use recd_engine::summary::SimSummary;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -134,15 +134,15 @@ impl ShardMeta {
 }
 
 /// The CSV text of a header and rows.
-pub fn csv_text(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, HostError> {
+pub fn csv_text(header: &[String], rows: &[Vec<String>]) -> Result<Vec<u8>, CampaignError> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    let fail = |e: csv::Error| HostError::RunFailed(format!("cannot format the table: {e}"));
+    let fail = |e: csv::Error| CampaignError::Table(e.to_string());
     w.write_record(header).map_err(fail)?;
     for r in rows {
         w.write_record(r).map_err(fail)?;
     }
     w.into_inner()
-        .map_err(|e| HostError::RunFailed(format!("cannot format the table: {e}")))
+        .map_err(|e| CampaignError::Table(e.to_string()))
 }
 
 /// Writes one shard's file.
@@ -151,7 +151,7 @@ pub fn write_shard(
     sweep: &Sweep,
     shard: Shard,
     rows: &[Vec<String>],
-) -> Result<PathBuf, HostError> {
+) -> Result<PathBuf, CampaignError> {
     let meta = ShardMeta {
         shard,
         hash: sweep.hash.clone(),
@@ -198,8 +198,8 @@ impl std::fmt::Display for MergeReport {
     }
 }
 
-fn refuse(dir: &Path, why: String) -> HostError {
-    HostError::Merge {
+fn refuse(dir: &Path, why: String) -> CampaignError {
+    CampaignError::Merge {
         dir: dir.to_path_buf(),
         why,
     }
@@ -213,7 +213,7 @@ struct ShardFile {
     rows: Vec<Vec<String>>,
 }
 
-fn read_shard(dir: &Path, name: &str) -> Result<ShardFile, HostError> {
+fn read_shard(dir: &Path, name: &str) -> Result<ShardFile, CampaignError> {
     let path = dir.join(name);
     // A shard of a million cases is some hundreds of MiB: the bound is the memory bound.
     let text = recd_engine::files::read_text_bounded(&path, super::MAX_SHARD_BYTES)?;
@@ -250,8 +250,8 @@ fn read_shard(dir: &Path, name: &str) -> Result<ShardFile, HostError> {
 /// Joins the shard files in `dir` into `dir/results.csv`. Refuses (exit 2, naming them) shards
 /// that are missing, made from another sweep (`expect_hash`, when the sweep file is given, or
 /// each other's), or whose rows are not exactly their cases; never drops or doubles a case.
-pub fn merge(dir: &Path, expect_hash: Option<&str>) -> Result<MergeReport, HostError> {
-    let entries = std::fs::read_dir(dir).map_err(|source| HostError::Io {
+pub fn merge(dir: &Path, expect_hash: Option<&str>) -> Result<MergeReport, CampaignError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| CampaignError::Io {
         path: dir.to_path_buf(),
         source,
     })?;
@@ -328,7 +328,7 @@ fn check_same_sweep(
     dir: &Path,
     shards: &[ShardFile],
     expect_hash: Option<&str>,
-) -> Result<(), HostError> {
+) -> Result<(), CampaignError> {
     let reference = expect_hash.unwrap_or(&shards[0].meta.hash);
     let foreign: Vec<String> = shards
         .iter()
@@ -364,7 +364,7 @@ fn check_same_sweep(
 }
 
 /// Every shard holds exactly its cases, and together they hold each case once.
-fn check_rows(dir: &Path, shards: &[ShardFile]) -> Result<Vec<Vec<String>>, HostError> {
+fn check_rows(dir: &Path, shards: &[ShardFile]) -> Result<Vec<Vec<String>>, CampaignError> {
     let total = shards[0].meta.total;
     let mut by_index: Vec<Option<Vec<String>>> = vec![None; total];
     for s in shards {
@@ -522,7 +522,7 @@ mod tests {
 
     fn refusal(dir: &Path, hash: Option<&str>) -> String {
         match merge(dir, hash) {
-            Err(e @ HostError::Merge { .. }) => {
+            Err(e @ CampaignError::Merge { .. }) => {
                 assert!(e.is_bad_input());
                 e.to_string()
             }

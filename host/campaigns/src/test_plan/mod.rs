@@ -36,9 +36,9 @@ pub mod options;
 pub mod plan;
 mod services;
 
+use crate::error::CampaignError;
 use check::Outcome;
 use plan::{Step, StepLog};
-use recd_engine::error::HostError;
 use recd_engine::spec::TestSpec;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -171,24 +171,23 @@ impl std::fmt::Display for TestReport {
 
 /// Runs a plan spec (`recd test`): every step, then junit.xml and results.json. `json`: the
 /// report is printed as JSON at the end, so no table is printed as the steps run.
-pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, HostError> {
+pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, CampaignError> {
     let plan = plan::load(&spec.plan)?;
     let stop = recd_engine::realtime::runner::stop_on_signals()?;
     let out = spec.out.clone().unwrap_or_else(|| {
         let slug = plan::slug(&plan.name);
         PathBuf::from("test-results").join(if slug.is_empty() { "plan".into() } else { slug })
     });
-    std::fs::create_dir_all(&out).map_err(|source| HostError::Io {
+    std::fs::create_dir_all(&out).map_err(|source| CampaignError::Io {
         path: out.clone(),
         source,
     })?;
     // Absolute, so that a path handed to a step never starts with `-` (never read as an option).
-    let out = std::path::absolute(&out).map_err(|source| HostError::Io {
+    let out = std::path::absolute(&out).map_err(|source| CampaignError::Io {
         path: out.clone(),
         source,
     })?;
-    let exe = std::env::current_exe()
-        .map_err(|e| HostError::RunFailed(format!("cannot find the recd binary: {e}")))?;
+    let exe = std::env::current_exe().map_err(CampaignError::NoBinary)?;
     let _span = tracing::info_span!("test", plan = %plan.name).entered();
     let started = Instant::now();
     let mut steps: Vec<StepResult> = Vec::new();
@@ -230,7 +229,7 @@ pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, HostError> {
 
 /// `recd test`: what to print on stdout; exit 1 with the report when a check failed or is an
 /// error, or the plan was interrupted.
-pub fn command(spec: &TestSpec, json: bool) -> Result<recd_engine::render::Output, HostError> {
+pub fn command(spec: &TestSpec, json: bool) -> Result<recd_engine::render::Output, CampaignError> {
     let report = run(spec, json)?;
     Ok(recd_engine::runs::output(&report, json, failure(&report)))
 }
@@ -275,8 +274,8 @@ fn failure(r: &TestReport) -> Option<String> {
     ))
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), HostError> {
-    recd_engine::files::write_atomically(path, bytes)
+fn write(path: &Path, bytes: &[u8]) -> Result<(), CampaignError> {
+    Ok(recd_engine::files::write_atomically(path, bytes)?)
 }
 
 /// The log a step writes (in `out`) or re-runs.

@@ -9,9 +9,10 @@
 //! command line a plan builds is that child's, and is never parsed here.
 
 use super::plan::{get, Step, Table, PLAN_KEYS};
+use crate::error::CampaignError;
+use crate::toml_file::At;
 use recd_engine::error::HostError;
 use recd_engine::spec::{self, TableRefused};
-use recd_engine::toml_file::At;
 
 /// What a plan may set of each `recd` subcommand it runs, as a step kind or as a service, by
 /// flag name. A flag in neither list (one added to `recd` later) is refused until it is put in
@@ -121,7 +122,7 @@ pub(super) fn push_option(
     key: &str,
     value: &toml::Value,
     args: &mut Vec<String>,
-) -> Result<(), HostError> {
+) -> Result<(), CampaignError> {
     let flag = format!("--{}", key.replace('_', "-"));
     let values = match value {
         toml::Value::Array(items) => items.clone(),
@@ -173,7 +174,7 @@ pub(super) fn check_command_line(
     t: &Table,
     start: usize,
     step: &Step,
-) -> Result<Option<f64>, HostError> {
+) -> Result<Option<f64>, CampaignError> {
     let Some(opts) = options_of(&step.kind) else {
         return Err(at.err(start, "run", format!("unknown step kind `{}`", step.kind)));
     };
@@ -276,7 +277,7 @@ fn service_fields(args: &[String], opts: &Options) -> Result<toml::Table, String
 /// `services = ["firmware --bus vcan0 --once", "rig-sim --bus vcan0 --rig-bus vcan1"]`: each a
 /// `recd` command line of a server (`firmware` or `rig-sim`), checked as its spec checks it,
 /// with no output option (see the module doc).
-pub(super) fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, HostError> {
+pub(super) fn services_of(at: &At<'_>, t: &Table) -> Result<Vec<Vec<String>>, CampaignError> {
     let Some((value, off, _)) = get(t, "services") else {
         return Ok(Vec::new());
     };
@@ -324,7 +325,7 @@ pub(super) fn kill_of(
     at: &At<'_>,
     t: &Table,
     services: &[Vec<String>],
-) -> Result<Vec<usize>, HostError> {
+) -> Result<Vec<usize>, CampaignError> {
     let Some((value, off, _)) = get(t, "kill") else {
         return Ok(Vec::new());
     };

@@ -62,7 +62,7 @@
 
 use super::check::Check;
 use super::options::{check_command_line, kill_of, owned_longs, push_option, services_of};
-use recd_engine::error::HostError;
+use crate::error::CampaignError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -241,17 +241,17 @@ struct Header {
     name: Option<Spanned<String>>,
 }
 
-use recd_engine::toml_file::At;
+use crate::toml_file::At;
 
 /// Reads and checks a plan.
-pub fn load(path: &Path) -> Result<Plan, HostError> {
+pub fn load(path: &Path) -> Result<Plan, CampaignError> {
     let text = recd_engine::files::read_text_bounded(path, MAX_PLAN_BYTES)?;
     parse(path, &text)
 }
 
 /// [`load`] on a file's text.
-pub fn parse(path: &Path, text: &str) -> Result<Plan, HostError> {
-    let at = At::new(path, text, recd_engine::toml_file::Kind::Plan);
+pub fn parse(path: &Path, text: &str) -> Result<Plan, CampaignError> {
+    let at = At::new(path, text, crate::toml_file::Kind::Plan);
     let raw: RawPlan = at.parse()?;
     if raw.step.is_empty() {
         return Err(at.err(1, "step", "the plan has no [[step]]"));
@@ -296,7 +296,7 @@ pub(super) fn get<'a>(
 }
 
 /// A name shown on the terminal and in file names is printable text.
-fn printable(at: &At<'_>, line: usize, key: &str, name: &str) -> Result<(), HostError> {
+fn printable(at: &At<'_>, line: usize, key: &str, name: &str) -> Result<(), CampaignError> {
     if name.chars().any(char::is_control) {
         return Err(at.err(
             line,
@@ -317,7 +317,7 @@ fn parse_step(
     earlier: &[Step],
     names: &[Option<String>],
     dir: &Path,
-) -> Result<Step, HostError> {
+) -> Result<Step, CampaignError> {
     let start = at.line(table.span().start);
     let t = table.get_ref();
     let (name, kind) = name_and_kind(at, t, start, index, earlier)?;
@@ -366,9 +366,9 @@ fn name_and_kind(
     start: usize,
     index: usize,
     earlier: &[Step],
-) -> Result<(String, String), HostError> {
+) -> Result<(String, String), CampaignError> {
     let line_of = |key: &str| get(t, key).map_or(start, |(_, off, _)| at.line(off));
-    let string = |key: &str| -> Result<Option<String>, HostError> {
+    let string = |key: &str| -> Result<Option<String>, CampaignError> {
         match get(t, key) {
             None => Ok(None),
             Some((toml::Value::String(s), _, _)) => Ok(Some(s.clone())),
@@ -414,7 +414,7 @@ fn bound_in_time(
     step: &mut Step,
     earlier: &[Step],
     timeout: Option<f64>,
-) -> Result<(), HostError> {
+) -> Result<(), CampaignError> {
     step.duration_s = match (check_command_line(at, t, start, step)?, &step.log) {
         (Some(d), _) => d,
         (None, StepLog::OfStep(i)) => earlier[*i].duration_s,
@@ -441,7 +441,7 @@ struct Here<'a> {
 }
 
 /// `timeout_s`, when the step sets it.
-fn timeout_of(at: &At<'_>, t: &Table) -> Result<Option<f64>, HostError> {
+fn timeout_of(at: &At<'_>, t: &Table) -> Result<Option<f64>, CampaignError> {
     let Some((value, off, _)) = get(t, "timeout_s") else {
         return Ok(None);
     };
@@ -473,7 +473,7 @@ fn command_of(
     t: &Table,
     kind: &str,
     here: &Here<'_>,
-) -> Result<(Vec<String>, StepLog), HostError> {
+) -> Result<(Vec<String>, StepLog), CampaignError> {
     let mut args = vec![kind.to_string()];
     let mut log = StepLog::Writes(format!("{:02}-{}.mcap", here.index + 1, slug(here.name)));
     let owned = owned_longs(kind);
@@ -526,7 +526,7 @@ fn parse_checks(
     keys: &[&str],
     kind: &str,
     start: usize,
-) -> Result<Vec<(String, Check)>, HostError> {
+) -> Result<Vec<(String, Check)>, CampaignError> {
     let Some((value, off, _)) = get(t, "checks") else {
         return Err(at.err(start, "checks", "a step without checks checks nothing"));
     };
@@ -557,7 +557,7 @@ fn replay_log(
     line: usize,
     value: &toml::Value,
     here: &Here<'_>,
-) -> Result<StepLog, HostError> {
+) -> Result<StepLog, CampaignError> {
     let Some(name) = value.as_str() else {
         return Err(at.err(
             line,
@@ -624,7 +624,7 @@ pub fn slug(name: &str) -> String {
 mod tests {
     use super::*;
 
-    fn plan(text: &str) -> Result<Plan, HostError> {
+    fn plan(text: &str) -> Result<Plan, CampaignError> {
         parse(Path::new("p.toml"), text)
     }
 

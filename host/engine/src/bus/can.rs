@@ -6,7 +6,7 @@
 //! error (exit 2) naming it, not an I/O error from the first write.
 
 use super::{BusEvent, FrameBus};
-use crate::error::HostError;
+use crate::error::{BusFailure, HostError};
 use firmware::{BusError, Frame};
 use socketcan::{CanError, CanFrame, CanSocket, ErrorCause, Socket, SocketOptions};
 use std::io::ErrorKind;
@@ -80,7 +80,10 @@ impl CanBus {
     /// Opens `iface` with error frames and receive timestamps enabled.
     pub fn open(iface: &str) -> Result<Self, HostError> {
         check_interface(iface)?;
-        let io = |e: std::io::Error| HostError::RunFailed(format!("CAN interface `{iface}`: {e}"));
+        let io = |e: std::io::Error| HostError::Bus {
+            iface: iface.to_string(),
+            failure: BusFailure::Io(e),
+        };
         let socket = CanSocket::open(iface).map_err(|e| match e.kind() {
             ErrorKind::Unsupported | ErrorKind::InvalidInput => HostError::BadValue {
                 option: "--bus",
@@ -104,6 +107,14 @@ impl CanBus {
         self.spin = spin;
     }
 
+    /// The run's error for a failure of this interface.
+    fn failed(&self, failure: BusFailure) -> HostError {
+        HostError::Bus {
+            iface: self.iface.clone(),
+            failure,
+        }
+    }
+
     /// The interface name.
     pub fn iface(&self) -> &str {
         &self.iface
@@ -112,10 +123,7 @@ impl CanBus {
     /// Sends one frame (retries while the transmit queue is full, up to ~10 ms).
     pub fn send(&self, frame: &Frame) -> Result<(), HostError> {
         let Some(f) = frame.to_embedded::<CanFrame>() else {
-            return Err(HostError::RunFailed(format!(
-                "frame {:03X} cannot be sent",
-                frame.id.raw()
-            )));
+            return Err(HostError::Unsendable { id: frame.id.raw() });
         };
         let mut tries = 0;
         loop {
@@ -126,25 +134,14 @@ impl CanBus {
                 {
                     tries += 1;
                     if tries > 100 {
-                        return Err(HostError::RunFailed(format!(
-                            "CAN interface `{}`: transmit queue full",
-                            self.iface
-                        )));
+                        return Err(self.failed(BusFailure::QueueFull));
                     }
                     std::thread::sleep(Duration::from_micros(100));
                 }
                 Err(e) if e.raw_os_error() == Some(ENETDOWN) => {
-                    return Err(HostError::RunFailed(format!(
-                        "CAN interface `{}` went down",
-                        self.iface
-                    )));
+                    return Err(self.failed(BusFailure::Down));
                 }
-                Err(e) => {
-                    return Err(HostError::RunFailed(format!(
-                        "CAN interface `{}`: {e}",
-                        self.iface
-                    )))
-                }
+                Err(e) => return Err(self.failed(BusFailure::Io(e))),
             }
         }
     }
@@ -183,12 +180,7 @@ impl CanBus {
             Ok(0) => return Ok(None),
             Ok(_) => {}
             Err(nix::errno::Errno::EINTR) => return Ok(None),
-            Err(e) => {
-                return Err(HostError::RunFailed(format!(
-                    "CAN interface `{}`: poll: {e}",
-                    self.iface
-                )))
-            }
+            Err(e) => return Err(self.failed(BusFailure::Poll(std::io::Error::from(e)))),
         }
         self.read_now()
     }
@@ -213,10 +205,7 @@ impl CanBus {
             {
                 Ok(None)
             }
-            Err(e) => Err(HostError::RunFailed(format!(
-                "CAN interface `{}`: {e}",
-                self.iface
-            ))),
+            Err(e) => Err(self.failed(BusFailure::Io(e))),
         }
     }
 }

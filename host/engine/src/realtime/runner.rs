@@ -61,8 +61,10 @@ pub struct RtOptions {
 pub fn stop_on_signals() -> Result<Arc<AtomicBool>, HostError> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| HostError::RunFailed(format!("cannot install the signal handler: {e}")))?;
+        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(|e| HostError::Runtime {
+            what: "cannot install the signal handler",
+            source: Some(e),
+        })?;
     }
     Ok(stop)
 }
@@ -79,7 +81,10 @@ pub fn run<T: Send>(
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
-        .map_err(|e| HostError::RunFailed(format!("cannot start the tokio runtime: {e}")))?;
+        .map_err(|e| HostError::Runtime {
+            what: "cannot start the tokio runtime",
+            source: Some(e),
+        })?;
     let (producer, mut consumer) = rtrb::RingBuffer::<Status>::new(64);
     std::thread::scope(|scope| {
         let rt = std::thread::Builder::new()
@@ -92,7 +97,10 @@ pub fn run<T: Send>(
                 };
                 (body(&mut ctx), notes)
             })
-            .map_err(|e| HostError::RunFailed(format!("cannot start the real-time thread: {e}")))?;
+            .map_err(|e| HostError::Runtime {
+                what: "cannot start the real-time thread",
+                source: Some(e),
+            })?;
         let mut progress = Progress::new(opts.total_ticks, "ticks", opts.quiet);
         runtime.block_on(async {
             let mut every = tokio::time::interval(Duration::from_millis(100));
@@ -111,9 +119,10 @@ pub fn run<T: Send>(
             }
         });
         progress.finish();
-        let (out, notes) = rt
-            .join()
-            .map_err(|_| HostError::RunFailed("the real-time thread panicked".into()))?;
+        let (out, notes) = rt.join().map_err(|_| HostError::Runtime {
+            what: "the real-time thread panicked",
+            source: None,
+        })?;
         Ok((out, notes))
     })
 }

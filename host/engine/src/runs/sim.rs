@@ -202,9 +202,7 @@ fn summarize(
     } = ran;
     let ride = sim.summary();
     if !ride.rms_piston_speed_mps.is_finite() || !ride.max_road_holding.is_finite() {
-        return Err(HostError::RunFailed(
-            "the simulation diverged (non-finite state); check the parameters".into(),
-        ));
+        return Err(HostError::Diverged);
     }
     let sim_time_s = sim.time_s();
     Ok(SimSummary {

@@ -319,9 +319,10 @@ pub(super) fn verify_streaming(
         // The re-run ends when its queues close.
         pass.start_tx = None;
         pass.batch_tx = None;
-        let rerun = rerun
-            .join()
-            .map_err(|_| HostError::RunFailed("the re-run thread panicked".into()))??;
+        let rerun = rerun.join().map_err(|_| HostError::Runtime {
+            what: "the re-run thread panicked",
+            source: None,
+        })??;
         if let Some(e) = pass.error {
             return Err(e);
         }

@@ -1,15 +1,15 @@
 //! A TOML input file read with its line numbers, so that an error names the file, the line and
 //! the key (`recd sweep` files and `recd test` plans).
 
-use crate::error::HostError;
+use crate::error::CampaignError;
 use std::path::Path;
 
 /// What kind of file it is: which error it gives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
-    /// A `recd sweep` file ([`HostError::Sweep`]).
+    /// A `recd sweep` file ([`CampaignError::Sweep`]).
     Sweep,
-    /// A `recd test` plan ([`HostError::Plan`]).
+    /// A `recd test` plan ([`CampaignError::Plan`]).
     Plan,
 }
 
@@ -40,16 +40,16 @@ impl<'a> At<'a> {
     }
 
     /// The error for `key` (empty: none) at `line`.
-    pub fn err(&self, line: usize, key: &str, why: impl Into<String>) -> HostError {
+    pub fn err(&self, line: usize, key: &str, why: impl Into<String>) -> CampaignError {
         let (path, key, why) = (self.path.to_path_buf(), key.to_string(), why.into());
         match self.kind {
-            Kind::Sweep => HostError::Sweep {
+            Kind::Sweep => CampaignError::Sweep {
                 path,
                 line,
                 key,
                 why,
             },
-            Kind::Plan => HostError::Plan {
+            Kind::Plan => CampaignError::Plan {
                 path,
                 line,
                 key,
@@ -59,7 +59,7 @@ impl<'a> At<'a> {
     }
 
     /// The text as `T`; a syntax or shape error names its line.
-    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, HostError> {
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, CampaignError> {
         toml::from_str(self.text).map_err(|e| {
             let line = e.span().map_or(0, |s| self.line(s.start));
             self.err(line, "", e.message())
@@ -80,7 +80,7 @@ mod tests {
         );
         assert_eq!((at.line(0), at.line(6), at.line(1000)), (1, 2, 5));
         let e = at.parse::<toml::Table>().expect_err("bare x is not TOML");
-        assert!(matches!(e, HostError::Plan { line: 4, .. }), "{e:?}");
+        assert!(matches!(e, CampaignError::Plan { line: 4, .. }), "{e:?}");
         let e = At {
             kind: Kind::Sweep,
             ..at
