@@ -146,20 +146,7 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, Campaig
     let mut hasher = Fnv::new();
     hasher.write(concat!("recd ", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
     hasher.write(base.to_toml().as_bytes());
-    // A drive-cycle file's content, not only its name: an edited trace is another sweep.
-    let cycles: std::collections::BTreeSet<PathBuf> = fixed
-        .iter()
-        .chain(
-            levels
-                .iter()
-                .flat_map(|(_, ls)| ls.iter().flat_map(|l| &l.settings)),
-        )
-        .filter(|s| s.key == "cycle" && !s.cell.eq_ignore_ascii_case("nedc"))
-        .map(|s| PathBuf::from(cell(&s.value)))
-        .collect();
-    for c in &cycles {
-        hasher.write(files::read_text(c).unwrap_or_default().as_bytes());
-    }
+    hash_cycle_files(&fixed, &levels, &mut hasher);
     for_each_combination(
         &levels,
         &mut |chosen: &[&Level]| -> Result<(), CampaignError> {
@@ -195,6 +182,24 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, Campaig
         axis_columns,
         hash: format!("{:016x}", hasher.finish()),
     })
+}
+
+/// Hashes each drive-cycle file's content, not only its name: an edited trace is another
+/// sweep.
+fn hash_cycle_files(fixed: &[Setting], levels: &[(String, Vec<Level>)], hasher: &mut Fnv) {
+    let cycles: std::collections::BTreeSet<PathBuf> = fixed
+        .iter()
+        .chain(
+            levels
+                .iter()
+                .flat_map(|(_, ls)| ls.iter().flat_map(|l| &l.settings)),
+        )
+        .filter(|s| s.key == "cycle" && !s.cell.eq_ignore_ascii_case("nedc"))
+        .map(|s| PathBuf::from(cell(&s.value)))
+        .collect();
+    for c in &cycles {
+        hasher.write(files::read_text(c).unwrap_or_default().as_bytes());
+    }
 }
 
 /// The number of cases the axes make, refused over `max_cases` before any case is built.
