@@ -31,9 +31,10 @@
 //!
 //! A plan comes from someone else's machine, so what it may do is bounded:
 //! - **It writes only inside the output folder.** The plan owns every option that names an
-//!   output or changes where output goes ([`OPTIONS`]: `log`, `candump`, `json`, `verify`):
-//!   the step's log is `DIR/NN-slug.mcap`, the slug made of the name's letters, digits and
-//!   dashes (at most 48), so no name (`../`, `/`, a NUL, a very long one) places it elsewhere.
+//!   output or changes where output goes ([`OPTIONS`](super::options::OPTIONS): `log`,
+//!   `candump`, `json`, `verify`): the step's log is `DIR/NN-slug.mcap`, the slug made of the
+//!   name's letters, digits and dashes (at most 48), so no name (`../`, `/`, a NUL, a very long
+//!   one) places it elsewhere.
 //!   An owned option is refused in every spelling: as its key, as a key that is not an option's
 //!   name (`"candump=/x" = true`, `"--log"`, `LOG`: a key is lower-case letters, digits, `-`
 //!   and `_`), and as whatever else would name it (every key must be a flag a plan may set, by
