@@ -32,10 +32,50 @@
 //! lines by [`candump`]. `log_time` is simulated (or firmware) time; `publish_time` is the
 //! kernel's receive timestamp for frames read from SocketCAN, else the wall clock when the record
 //! was written.
+//!
+//! A log is read back message by message, decoded by topic, with [`messages::for_each`]; the
+//! frames it hands over decode with the firmware's wire codec (`firmware::protocol::decode`).
+//! Here a log of three LOAD_COMMAND frames, written and read back:
+//!
+//! ```
+//! use firmware::protocol::{decode, encode, LoadCommand, Message as Wire, WireState};
+//! use firmware::{Corner, LoadResistance};
+//! use recd_log::messages::{self, Message};
+//! use recd_log::{Backpressure, Dir, LogSink};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let dir = tempfile::tempdir()?;
+//! let path = dir.path().join("frames.mcap");
+//! let corner = Corner::default();
+//! let now = std::time::SystemTime::now();
+//! let mut sink = LogSink::start(Some(path.clone()), None, "vcan0", now, Backpressure::Block)?
+//!     .expect("a sink: a path was given");
+//! for (k, ohm) in [0.0f32, 4.7, 12.5].into_iter().enumerate() {
+//!     let command = LoadCommand {
+//!         load: [LoadResistance::from_ohm(ohm); 3],
+//!         state: WireState::Active,
+//!     };
+//!     let frame = encode(&Wire::LoadCommand(command), corner, k as u8);
+//!     sink.frames_sent(k as u64 * 1000, Dir::FirmwareToHost, &[frame]);
+//! }
+//! sink.finish()?;
+//!
+//! let mut r_l_ohm = Vec::new();
+//! messages::for_each(std::fs::File::open(&path)?, |m| {
+//!     if let Message::Frame { dir: Dir::FirmwareToHost, frame, .. } = m {
+//!         if let Ok(Wire::LoadCommand(c)) = decode(&frame, corner).map(|d| d.message) {
+//!             r_l_ohm.push(c.load[0].ohm());
+//!         }
+//!     }
+//! })?;
+//! assert_eq!(r_l_ohm, [0.0, 4.7, 12.5]);
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod candump;
 mod durable;
 pub mod mcap_stream;
+pub mod messages;
 pub mod topics;
 mod writer;
 

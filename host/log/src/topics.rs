@@ -140,6 +140,82 @@ pub mod ros1 {
         Frame::new(id, payload.get(..usize::from(len))?)
     }
 
+    /// `recd/PlantState` as read back: every signal as logged, `float32` (see [`plant`]).
+    #[derive(Debug, Clone, Copy, Default, PartialEq)]
+    pub struct PlantState {
+        /// Road elevation under the tyre, m.
+        pub road_m: f32,
+        /// Body displacement from static equilibrium, m.
+        pub sprung_position_m: f32,
+        /// Body velocity, m/s.
+        pub sprung_velocity_mps: f32,
+        /// Wheel displacement from static equilibrium, m.
+        pub unsprung_position_m: f32,
+        /// Wheel velocity, m/s.
+        pub unsprung_velocity_mps: f32,
+        /// Piston (relative) displacement `z_s − z_us`, m.
+        pub piston_position_m: f32,
+        /// Piston velocity `ż_s − ż_us`, m/s, positive in extension.
+        pub piston_velocity_mps: f32,
+        /// Body acceleration, m/s².
+        pub body_accel_mps2: f32,
+        /// Damper force opposing the piston velocity, N.
+        pub damper_force_n: f32,
+        /// Road-holding index η (paper eq. 11).
+        pub road_holding: f32,
+        /// Load resistance `R_L` of each phase during the tick, Ω.
+        pub load_ohm: [f32; 3],
+        /// Back-EMF per phase, V.
+        pub emf_v: [f32; 3],
+        /// Terminal voltage across the load per phase, V.
+        pub terminal_voltage_v: [f32; 3],
+        /// Phase current, A.
+        pub current_a: [f32; 3],
+        /// Power into the load resistors (harvested), W.
+        pub load_power_w: f32,
+        /// Power lost in the coil resistance, W.
+        pub coil_loss_w: f32,
+        /// Power lost in the back iron, W.
+        pub iron_loss_w: f32,
+        /// Mechanical power absorbed by the damper `F·v`, W.
+        pub damper_power_w: f32,
+    }
+
+    /// Bytes of a `recd/PlantState` message: 26 `float32`.
+    pub const PLANT_STATE_BYTES: usize = 26 * 4;
+
+    /// Parses `recd/PlantState`: `None` for anything but [`PLANT_STATE_BYTES`] bytes.
+    pub fn parse_plant(data: &[u8]) -> Option<PlantState> {
+        if data.len() != PLANT_STATE_BYTES {
+            return None;
+        }
+        let mut x = [0f32; 26];
+        for (v, b) in x.iter_mut().zip(data.chunks_exact(4)) {
+            *v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        let three = |k: usize| [x[k], x[k + 1], x[k + 2]];
+        Some(PlantState {
+            road_m: x[0],
+            sprung_position_m: x[1],
+            sprung_velocity_mps: x[2],
+            unsprung_position_m: x[3],
+            unsprung_velocity_mps: x[4],
+            piston_position_m: x[5],
+            piston_velocity_mps: x[6],
+            body_accel_mps2: x[7],
+            damper_force_n: x[8],
+            road_holding: x[9],
+            load_ohm: three(10),
+            emf_v: three(13),
+            terminal_voltage_v: three(16),
+            current_a: three(19),
+            load_power_w: x[22],
+            coil_loss_w: x[23],
+            iron_loss_w: x[24],
+            damper_power_w: x[25],
+        })
+    }
+
     fn f64s(out: &mut Vec<u8>, xs: &[f64]) {
         for x in xs {
             out.extend_from_slice(&x.to_le_bytes());
@@ -206,6 +282,37 @@ pub mod ros1 {
 mod tests {
     use super::*;
     use firmware::Frame;
+
+    /// A plant record reads back as it was written, to `float32`; other sizes are refused.
+    #[test]
+    fn a_plant_state_reads_back() {
+        let mut sample = models::PlantSample {
+            road_m: 0.01,
+            piston_velocity_mps: -0.3,
+            damper_power_w: 12.5,
+            ..models::PlantSample::default()
+        };
+        sample.state.sprung_velocity_mps = 0.2;
+        sample.current_a = [1.0, -2.0, 3.0];
+        let record = crate::PlantRecord {
+            sample,
+            load_ohm: [4.7, 5.0, 6.25],
+        };
+        let mut buf = Vec::new();
+        ros1::plant(&mut buf, &record);
+        assert_eq!(buf.len(), ros1::PLANT_STATE_BYTES);
+        let state = ros1::parse_plant(&buf).expect("parses");
+        assert_eq!(state.road_m, 0.01f32);
+        assert_eq!(state.sprung_velocity_mps, 0.2f32);
+        assert_eq!(state.piston_velocity_mps, -0.3f32);
+        assert_eq!(state.load_ohm, [4.7f32, 5.0, 6.25]);
+        assert_eq!(state.current_a, [1.0f32, -2.0, 3.0]);
+        assert_eq!(state.damper_power_w, 12.5f32);
+        assert_eq!(state.iron_loss_w, 0.0);
+        assert_eq!(ros1::parse_plant(&buf[1..]), None);
+        buf.push(0);
+        assert_eq!(ros1::parse_plant(&buf), None);
+    }
 
     /// A logged frame is 11 bytes with a DLC of 0–8: a DLC above 8 (a hostile or CAN FD length
     /// code) is refused, not cut to 8; so are other sizes and identifiers above 11 bits.
