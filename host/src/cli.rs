@@ -70,6 +70,30 @@ pub mod value {
     }
 }
 
+/// `--corner`, the damper's corner, as `recd sim`, `firmware`, `bench` and `rig-sim` take it
+/// (`recd replay`'s, a candump log's corner with no default, is its own).
+#[derive(Debug, Args)]
+pub struct CornerArg {
+    /// Damper corner 0–3.
+    #[arg(long, default_value = "0", value_parser = value::corner)]
+    pub corner: Corner,
+}
+
+/// `--json`: how a command's report is printed (the binary's, in no spec).
+#[derive(Debug, Args)]
+pub struct JsonArg {
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A command's own help for a shared option (`#[command(mut_arg(ID, help(TEXT)))]`), where it
+/// says more than the option's group does; as clap makes help of a doc comment, without the
+/// final period.
+fn help(text: &'static str) -> impl FnOnce(clap::Arg) -> clap::Arg {
+    move |arg| arg.help(text)
+}
+
 /// recd: hardware-in-the-loop controller and simulator for a regenerative eddy-current damper.
 #[derive(Debug, Parser)]
 #[command(name = "recd", version, about, long_about = None)]
@@ -135,9 +159,9 @@ pub struct ReportArgs {
     /// The page to write; the figures' CSVs go to `<stem>-data/` beside it.
     #[arg(long, value_name = "report.html")]
     pub out: PathBuf,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl ReportArgs {
@@ -152,6 +176,10 @@ impl ReportArgs {
 
 /// `recd test`.
 #[derive(Debug, Args)]
+#[command(mut_arg(
+    "json",
+    help("Print one JSON object (results.json) instead of the table")
+))]
 pub struct TestArgs {
     /// The plan (TOML: `[[step]]` tables with `run`, options named as the flags, and `checks`).
     #[arg(value_name = "PLAN.toml")]
@@ -159,9 +187,9 @@ pub struct TestArgs {
     /// Folder for junit.xml, results.json and the steps' logs (default: test-results/PLAN-NAME).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Print one JSON object (results.json) instead of the table.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl TestArgs {
@@ -198,9 +226,9 @@ pub struct SweepArgs {
     /// Refuse a sweep file that makes more cases than this (counted before any is built).
     #[arg(long, default_value_t = DEFAULT_MAX_CASES)]
     pub max_cases: usize,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl SweepArgs {
@@ -235,9 +263,9 @@ pub struct SweepMergeArgs {
     /// Refuse a `--sweep` file that makes more cases than this.
     #[arg(long, default_value_t = DEFAULT_MAX_CASES)]
     pub max_cases: usize,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl SweepMergeArgs {
@@ -282,9 +310,9 @@ pub struct BenchArgs {
     /// Controller the firmware is asked for: comfort, harvest, blend:W or skyhook.
     #[arg(long, default_value_t = BenchSpec::DEFAULT_CONTROLLER)]
     pub controller: Controller,
-    /// Damper corner 0–3.
-    #[arg(long, default_value = "0", value_parser = value::corner)]
-    pub corner: Corner,
+    /// `--corner`.
+    #[command(flatten)]
+    pub corner: CornerArg,
     /// The longest the rig may move without RIG_FEEDBACK, ms: the bench commands a hold on the
     /// last 1 ms tick before this (and exits 1).
     #[arg(long, default_value_t = BenchSpec::DEFAULT_FEEDBACK_TIMEOUT_MS, value_parser = value::positive)]
@@ -306,9 +334,9 @@ pub struct BenchArgs {
     /// with their receive times) and the summary to this MCAP file.
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl BenchArgs {
@@ -323,7 +351,7 @@ impl BenchArgs {
             hil_wait_ms: self.hil_wait_ms,
             duration: self.duration,
             controller: self.controller,
-            corner: self.corner,
+            corner: self.corner.corner,
             feedback_timeout_ms: self.feedback_timeout_ms,
             no_rt_priority: self.no_rt_priority,
             lockstep: self.lockstep,
@@ -342,9 +370,9 @@ pub struct RigSimArgs {
     /// The rig's CAN interface (default: the damper's).
     #[arg(long)]
     pub rig_bus: Option<String>,
-    /// Damper corner 0–3.
-    #[arg(long, default_value = "0", value_parser = value::corner)]
-    pub corner: Corner,
+    /// `--corner`.
+    #[command(flatten)]
+    pub corner: CornerArg,
     /// Parameter file (the `[rec]` section sets the simulated damper).
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -364,7 +392,7 @@ impl RigSimArgs {
         RigSimSpec {
             bus: self.bus.clone(),
             rig_bus: self.rig_bus.clone(),
-            corner: self.corner,
+            corner: self.corner.corner,
             params: self.params.clone(),
             command_wait_ms: self.command_wait_ms,
             host_lost_ms: self.host_lost_ms,
@@ -374,13 +402,14 @@ impl RigSimArgs {
 
 /// `recd firmware`.
 #[derive(Debug, Args)]
+#[command(mut_arg("json", help("Print the exit summary as JSON")))]
 pub struct FirmwareArgs {
     /// CAN interface (e.g. vcan0, can0).
     #[arg(long)]
     pub bus: String,
-    /// Damper corner 0–3.
-    #[arg(long, default_value = "0", value_parser = value::corner)]
-    pub corner: Corner,
+    /// `--corner`.
+    #[command(flatten)]
+    pub corner: CornerArg,
     /// Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used).
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -408,9 +437,9 @@ pub struct FirmwareArgs {
     /// Log the frames in and out to this file in the `candump -l` format.
     #[arg(long)]
     pub candump: Option<PathBuf>,
-    /// Print the exit summary as JSON.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl FirmwareArgs {
@@ -418,7 +447,7 @@ impl FirmwareArgs {
     pub fn spec(&self) -> FirmwareSpec {
         FirmwareSpec {
             bus: self.bus.clone(),
-            corner: self.corner,
+            corner: self.corner.corner,
             params: self.params.clone(),
             lockstep: self.lockstep,
             sample_timeout_ms: self.sample_timeout_ms,
@@ -432,6 +461,13 @@ impl FirmwareArgs {
 
 /// `recd sim`.
 #[derive(Debug, Args)]
+#[command(
+    mut_arg("corner", help("Damper corner 0–3 (offsets the CAN identifiers)")),
+    mut_arg(
+        "json",
+        help("Print one JSON object (docs/contract.md §5.3) instead of the text summary")
+    )
+)]
 pub struct SimArgs {
     /// ISO 8608 road class, A..H.
     #[arg(long, default_value = "C", value_parser = value::road)]
@@ -452,9 +488,9 @@ pub struct SimArgs {
     /// Controller for the REC damper: `comfort`, `harvest`, `blend:W` (0 ≤ W ≤ 1) or `skyhook`.
     #[arg(long, default_value = "comfort")]
     pub controller: Controller,
-    /// Damper corner 0–3 (offsets the CAN identifiers).
-    #[arg(long, default_value = "0", value_parser = value::corner)]
-    pub corner: Corner,
+    /// `--corner`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub corner: CornerArg,
     /// Bus: `loopback` (in-process) or a SocketCAN interface such as `vcan0`.
     #[arg(long, default_value = "loopback")]
     pub bus: BusArg,
@@ -494,9 +530,9 @@ pub struct SimArgs {
     /// Log the CAN frames to this file in the `candump -l` format.
     #[arg(long)]
     pub candump: Option<PathBuf>,
-    /// Print one JSON object (docs/contract.md §5.3) instead of the text summary.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl SimArgs {
@@ -509,7 +545,7 @@ impl SimArgs {
             duration: self.duration,
             damper: self.damper,
             controller: self.controller,
-            corner: self.corner,
+            corner: self.corner.corner,
             bus: self.bus.clone(),
             firmware: self.firmware,
             command_wait_ms: self.command_wait_ms,
@@ -566,9 +602,9 @@ pub struct ReplayArgs {
     /// Mismatches to print.
     #[arg(long, default_value_t = 10)]
     pub show: usize,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: JsonArg,
 }
 
 impl ReplayArgs {
@@ -602,6 +638,7 @@ pub fn flag_of(field: &'static str) -> &'static str {
 
 /// `recd calibrate`.
 #[derive(Debug, Args)]
+#[command(mut_arg("json", help("Print one JSON object instead of the text report")))]
 pub struct CalibrateArgs {
     /// FE result table (CSV): `load_resistance_ohm,damping_ns_per_m[,load_power_w]` or
     /// `velocity_mps,force_n,load_resistance_ohm`.
@@ -609,9 +646,9 @@ pub struct CalibrateArgs {
     /// Write the calibrated `[rec]` parameters here (readable by `recd sim --params`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Print one JSON object instead of the text report.
-    #[arg(long)]
-    pub json: bool,
+    /// `--json`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub output: JsonArg,
     /// Frequency of the FE sinusoidal test, Hz.
     #[arg(long, default_value_t = CalibrateSpec::DEFAULT_FREQUENCY_HZ, value_parser = value::positive)]
     pub frequency_hz: f64,

@@ -28,18 +28,20 @@ pub fn run(cli: Cli) -> Result<String, HostError> {
 
 fn run_command(cli: Cli) -> Result<String, HostError> {
     match cli.command {
-        Command::Sim(args) => runs::sim::command(&args.spec(), args.json),
-        Command::Calibrate(args) => runs::calibrate::command(&args.spec(), args.json),
-        Command::Replay(args) => runs::replay::command(&args.spec(), args.json),
-        Command::Firmware(args) => runs::firmware_process::command(&args.spec(), args.json),
-        Command::Bench(args) => runs::bench::command(&args.spec(), args.json),
+        Command::Sim(args) => runs::sim::command(&args.spec(), args.output.json),
+        Command::Calibrate(args) => runs::calibrate::command(&args.spec(), args.output.json),
+        Command::Replay(args) => runs::replay::command(&args.spec(), args.output.json),
+        Command::Firmware(args) => runs::firmware_process::command(&args.spec(), args.output.json),
+        Command::Bench(args) => runs::bench::command(&args.spec(), args.output.json),
         Command::RigSim(args) => runs::rig_sim::command(&args.spec()),
         Command::Sweep(args) => match &args.action {
-            Some(SweepAction::Merge(m)) => recd_campaigns::sweep::merge_command(&m.spec(), m.json),
-            None => recd_campaigns::sweep::command(&args.spec(), args.json),
+            Some(SweepAction::Merge(m)) => {
+                recd_campaigns::sweep::merge_command(&m.spec(), m.output.json)
+            }
+            None => recd_campaigns::sweep::command(&args.spec(), args.output.json),
         },
-        Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.json),
-        Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.json),
+        Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.output.json),
+        Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.output.json),
         Command::Params => Ok(params::RunParams::default_document()),
     }
 }

@@ -262,3 +262,29 @@ fn bench_flags_fill_their_fields() {
         }
     );
 }
+
+/// A shared option keeps each command's own help: its group's, or the command's `mut_arg`.
+#[test]
+fn shared_options_keep_each_command_s_help() {
+    let cli = <Cli as clap::CommandFactory>::command();
+    let help = |command: &str, id: &str| {
+        let sub = cli.find_subcommand(command).expect("command");
+        let arg = sub.get_arguments().find(|a| a.get_id() == id).expect("arg");
+        arg.get_help().expect("help").to_string()
+    };
+    for command in ["firmware", "bench", "rig-sim"] {
+        assert_eq!(help(command, "corner"), "Damper corner 0–3");
+    }
+    assert_eq!(
+        help("sim", "corner"),
+        "Damper corner 0–3 (offsets the CAN identifiers)"
+    );
+    for command in ["replay", "bench", "report", "sweep"] {
+        assert_eq!(help(command, "json"), "Print one JSON object");
+    }
+    assert_eq!(help("firmware", "json"), "Print the exit summary as JSON");
+    assert_eq!(
+        help("calibrate", "json"),
+        "Print one JSON object instead of the text report"
+    );
+}
