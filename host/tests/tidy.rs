@@ -336,7 +336,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     (
         "parts",
-        &["devices", "bus", "params", "summary", "realtime"],
+        &["devices", "bus", "params", "summary", "realtime", "run_log"],
     ),
     ("loop", &["closed_loop"]),
     ("spec", &["spec"]),

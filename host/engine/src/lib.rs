@@ -42,6 +42,7 @@ pub mod params;
 pub mod progress;
 pub mod realtime;
 pub mod render;
+pub mod run_log;
 pub mod runs;
 pub mod spec;
 pub mod summary;

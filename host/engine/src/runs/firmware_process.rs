@@ -150,25 +150,23 @@ fn send_logged(bus: &CanBus, log: Option<&mut LogSink>, tick: &Tick) -> Result<(
 /// The process's log (MCAP and/or candump), with its parameters and options first. A real-time
 /// process: the log drops (and counts) rather than block the loop.
 fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>, HostError> {
-    let mut log = LogSink::start(
-        args.log.clone(),
-        args.candump.clone(),
-        &args.bus,
-        std::time::SystemTime::now(),
-        Backpressure::Drop,
-    )?;
-    if let Some(log) = &mut log {
-        let fields = serde_json::json!({
+    crate::run_log::RunLog {
+        mcap: args.log.clone(),
+        candump: args.candump.clone(),
+        iface: &args.bus,
+        command: "firmware",
+        params,
+        fields: serde_json::json!({
             "bus": args.bus,
             "corner": args.corner.raw(),
             "sample_timeout_ms": args.sample_timeout_ms,
             "host_lost_ms": args.host_lost_ms,
             "lockstep": args.lockstep,
             "once": args.once,
-        });
-        log.run_params("firmware", &params.to_toml(), fields);
+        }),
+        backpressure: Backpressure::Drop,
     }
-    Ok(log)
+    .start()
 }
 
 /// Logs the state transitions the firmware made since `logged` of them were logged (its trace

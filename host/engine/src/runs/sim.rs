@@ -58,13 +58,20 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
     } = plan;
     let bus_name = bus.name().to_string();
     let stopped = || stop.load(Ordering::Relaxed);
-    let mut log = start_log(
-        (log, candump),
-        &run_params.to_toml(),
-        log_fields,
-        &bus_name,
-        realtime.is_some(),
-    )?;
+    let mut log = crate::run_log::RunLog {
+        mcap: log,
+        candump,
+        iface: &bus_name,
+        command: "sim",
+        params: &run_params,
+        fields: log_fields,
+        backpressure: if realtime.is_some() {
+            Backpressure::Drop
+        } else {
+            Backpressure::Block
+        },
+    }
+    .start()?;
     let mut realtime_setup = Vec::new();
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
@@ -149,31 +156,6 @@ fn drive(
         progress.finish();
         Ok(Vec::new())
     }
-}
-
-/// The run's log (MCAP and/or candump), with its parameters written first, when asked for.
-fn start_log(
-    (mcap, candump): (Option<std::path::PathBuf>, Option<std::path::PathBuf>),
-    params_toml: &str,
-    fields: serde_json::Value,
-    bus_name: &str,
-    realtime: bool,
-) -> Result<Option<LogSink>, HostError> {
-    let mut log = LogSink::start(
-        mcap,
-        candump,
-        bus_name,
-        std::time::SystemTime::now(),
-        if realtime {
-            Backpressure::Drop
-        } else {
-            Backpressure::Block
-        },
-    )?;
-    if let Some(log) = &mut log {
-        log.run_params("sim", params_toml, fields);
-    }
-    Ok(log)
 }
 
 /// What the loop left for the summary.

@@ -16,7 +16,7 @@
 use crate::bus::{CanBus, FrameBus};
 use crate::devices::host_node::Controller;
 use crate::error::HostError;
-use crate::log::{Backpressure, LogSink};
+use crate::log::Backpressure;
 use crate::params::RunParams;
 use crate::spec::bench::{check_lockstep_rig_bus, check_ramps};
 use crate::spec::{check, BenchSpec};
@@ -154,24 +154,23 @@ pub fn bench_on<'a>(
     check(o)?;
     let stop = crate::realtime::runner::stop_on_signals()?;
     // A real-time loop: the log drops (and counts) rather than block.
-    let mut log = LogSink::start(
-        o.log.clone(),
-        None,
-        &o.bus,
-        std::time::SystemTime::now(),
-        Backpressure::Drop,
-    )?;
-    if let Some(log) = &mut log {
-        let fields = serde_json::json!({
+    let log = crate::run_log::RunLog {
+        mcap: o.log.clone(),
+        candump: None,
+        iface: &o.bus,
+        command: "bench",
+        params: &o.params,
+        fields: serde_json::json!({
             "bus": o.bus,
             "rig_bus": o.rig_bus,
             "profile": o.profile.to_string(),
             "duration_s": o.duration_s,
             "corner": o.corner.raw(),
             "seed": o.seed,
-        });
-        log.run_params("bench", &o.params.to_toml(), fields);
+        }),
+        backpressure: Backpressure::Drop,
     }
+    .start()?;
     let mut lp = run::BenchLoop::new(o, damper, rig, log, quarter_car(o));
     let options = crate::realtime::runner::RtOptions {
         fifo: o.rt_priority && o.lockstep.is_none(),

@@ -680,22 +680,20 @@ fn start_out_log(
     params: &RunParams,
     corner: Corner,
 ) -> Result<Option<LogSink>, HostError> {
-    let mut log = LogSink::start(
-        plan.out_log.clone(),
-        None,
-        plan.bus().unwrap_or("replay"),
-        std::time::SystemTime::now(),
-        Backpressure::Block,
-    )?;
-    if let Some(log) = &mut log {
-        let fields = serde_json::json!({
+    crate::run_log::RunLog {
+        mcap: plan.out_log.clone(),
+        candump: None,
+        iface: plan.bus().unwrap_or("replay"),
+        command: "replay",
+        params,
+        fields: serde_json::json!({
             "source": plan.log.display().to_string(),
             "corner": corner.raw(),
             "bus": plan.bus(),
-        });
-        log.run_params("replay", &params.to_toml(), fields);
+        }),
+        backpressure: Backpressure::Block,
     }
-    Ok(log)
+    .start()
 }
 
 /// One re-run tick into the replay's own log.

@@ -1,0 +1,50 @@
+//! A run's log set up: its MCAP and candump files, its `/run/params` document first, what it
+//! does when the writer falls behind, its errors as the engine's. The runs that log (sim,
+//! replay, firmware, bench) differ only in the values they give [`RunLog`].
+
+use crate::error::HostError;
+use crate::log::{Backpressure, LogSink};
+use crate::params::RunParams;
+use std::path::PathBuf;
+
+/// A run's log as asked for: its files, its `/run/params` document (the command, the parameters
+/// it runs with, its own fields) and what it does when the writer falls behind;
+/// [`RunLog::start`] sets it up.
+#[derive(Debug)]
+pub struct RunLog<'a> {
+    /// The MCAP file (`--log`).
+    pub mcap: Option<PathBuf>,
+    /// The `candump -l` file beside it (`--candump`).
+    pub candump: Option<PathBuf>,
+    /// The interface the candump lines name.
+    pub iface: &'a str,
+    /// `/run/params`' `command`.
+    pub command: &'static str,
+    /// The parameters the run runs with (`/run/params`' `params_toml`: what `replay --verify`
+    /// re-runs the firmware with).
+    pub params: &'a RunParams,
+    /// The command's own fields of `/run/params` (an object).
+    pub fields: serde_json::Value,
+    /// Wait for the writer (lockstep: a complete log) or drop and count (real time: the loop
+    /// never blocks).
+    pub backpressure: Backpressure,
+}
+
+impl RunLog<'_> {
+    /// Opens the files (a bad path is refused now, before the run), starts the writer with the
+    /// wall clock now as simulated t = 0 and writes `/run/params` first; `None` when neither
+    /// file is asked for.
+    pub fn start(self) -> Result<Option<LogSink>, HostError> {
+        let mut log = LogSink::start(
+            self.mcap,
+            self.candump,
+            self.iface,
+            std::time::SystemTime::now(),
+            self.backpressure,
+        )?;
+        if let Some(log) = &mut log {
+            log.run_params(self.command, &self.params.to_toml(), self.fields);
+        }
+        Ok(log)
+    }
+}
