@@ -333,7 +333,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("base", &["error", "files", "progress", "render", "log"]),
     (
         "parts",
-        &["devices", "bus", "params", "summary", "realtime"],
+        &["devices", "bus", "params", "summary", "realtime", "run_log"],
     ),
     ("loop", &["closed_loop"]),
     ("spec", &["spec"]),
