@@ -152,12 +152,10 @@ impl BenchSpec {
     /// ([`check_lockstep_rig_bus`]).
     pub fn check(&self) -> Result<(), SpecError> {
         check::wait_0_100_ms(self.hil_wait_ms).map_err(|why| SpecError::new("hil-wait-ms", why))?;
-        for (field, v) in [
+        check::positive_fields(&[
             ("feedback-timeout-ms", self.feedback_timeout_ms),
             ("rig-lost-ms", self.rig_lost_ms),
-        ] {
-            check::positive(v).map_err(|why| SpecError::new(field, why))?;
-        }
+        ])?;
         check_ramps(self.duration)?;
         check_lockstep_rig_bus(self.lockstep, &self.bus, self.rig_bus.as_deref())
     }

@@ -67,13 +67,11 @@ impl CalibrateSpec {
 
     /// Checks each value as the command line's parsers do.
     pub fn check(&self) -> Result<(), SpecError> {
-        for (field, v) in [
+        check::positive_fields(&[
             ("frequency-hz", self.frequency_hz),
             ("amplitude-mm", self.amplitude_mm),
             ("pole-pitch-mm", self.pole_pitch_mm),
-        ] {
-            check::positive(v).map_err(|why| SpecError::new(field, why))?;
-        }
+        ])?;
         Ok(())
     }
 }

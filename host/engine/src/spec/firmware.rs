@@ -82,12 +82,10 @@ impl FirmwareSpec {
     /// Checks each value as the command line's parsers do, and that `once` comes with
     /// `lockstep`.
     pub fn check(&self) -> Result<(), SpecError> {
-        for (field, v) in [
+        check::positive_fields(&[
             ("sample-timeout-ms", self.sample_timeout_ms),
             ("host-lost-ms", self.host_lost_ms),
-        ] {
-            check::positive(v).map_err(|why| SpecError::new(field, why))?;
-        }
+        ])?;
         if self.once && !self.lockstep {
             return Err(SpecError::new(
                 "once",

@@ -104,6 +104,15 @@ pub mod check {
         }
     }
 
+    /// Each of a spec's positive fields (timeouts, waits, frequencies) checked by
+    /// [`positive`]; the error names the first field refused.
+    pub fn positive_fields(fields: &[(&'static str, f64)]) -> Result<(), super::SpecError> {
+        for &(field, v) in fields {
+            positive(v).map_err(|why| super::SpecError::new(field, why))?;
+        }
+        Ok(())
+    }
+
     /// A vehicle speed of 0–300 km/h.
     pub fn speed_kmh(v: f64) -> Result<f64, String> {
         let v = finite(v)?;

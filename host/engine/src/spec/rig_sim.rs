@@ -65,12 +65,10 @@ impl RigSimSpec {
 
     /// Checks each value as the command line's parsers do.
     pub fn check(&self) -> Result<(), SpecError> {
-        for (field, v) in [
+        check::positive_fields(&[
             ("command-wait-ms", self.command_wait_ms),
             ("host-lost-ms", self.host_lost_ms),
-        ] {
-            check::positive(v).map_err(|why| SpecError::new(field, why))?;
-        }
+        ])?;
         Ok(())
     }
 }
