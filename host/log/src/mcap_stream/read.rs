@@ -723,9 +723,11 @@ pub(super) fn chunk_records(
             ))
         }
         "zstd" => {
-            // The output is capped by the buffer: a frame that would decode to more stops.
-            out.reserve_exact(size);
-            match zstd.decompress_to_buffer(data, out) {
+            // The output is capped at the declared size: a frame that would decode to more
+            // stops. (A Vec's spare capacity, left by an earlier and larger chunk, is no cap:
+            // the slice is.)
+            out.resize(size, 0);
+            match zstd.decompress_to_buffer(data, &mut out[..]) {
                 Ok(n) if n == size => {}
                 Ok(n) => {
                     return bad(format!(

@@ -327,6 +327,30 @@ proptest::proptest! {
     }
 }
 
+/// A chunk whose frame decodes to more than it declares is refused the same way by both
+/// readers, whatever the buffer held before (proptest's case: the byte at 792 set to 58, the
+/// file cut at 3251; the streaming reader's buffer kept the capacity of an earlier chunk and
+/// took the extra bytes, the digesting reader's did not).
+#[test]
+fn a_chunk_longer_than_declared_is_refused_alike_by_both_readers() {
+    let mut bad = ten_chunks_of_ten();
+    bad[792] = 58;
+    bad.truncate(3251);
+    let end = read_messages(&bad, |_| {});
+    let digest_end = read_digested_from(
+        &bad[..],
+        |_| false,
+        |topic| u8::from(topic == "/a"),
+        |classes, records| log_times_of_a(classes, records, None),
+        |_| {},
+    );
+    assert_eq!(digest_end.map(|e| e.truncated), end);
+    let Err(McapReadError::Malformed(why)) = end else {
+        panic!("not refused: {end:?}")
+    };
+    assert!(why.contains("does not decompress to the"), "{why}");
+}
+
 /// The workers digest every chunk of a file whose channels they know, and hand over the
 /// records of one whose channel they do not.
 #[test]
