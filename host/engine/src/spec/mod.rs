@@ -106,9 +106,9 @@ pub mod check {
 
     /// Each of a spec's positive fields (timeouts, waits, frequencies) checked by
     /// [`positive`]; the error names the first field refused.
-    pub fn positive_fields(fields: &[(&'static str, f64)]) -> Result<(), super::SpecError> {
+    pub fn positive_fields(fields: &[(&'static str, f64)]) -> Result<(), crate::error::SpecError> {
         for &(field, v) in fields {
-            positive(v).map_err(|why| super::SpecError::new(field, why))?;
+            positive(v).map_err(|why| crate::error::SpecError::new(field, why))?;
         }
         Ok(())
     }
