@@ -87,6 +87,34 @@ pub struct JsonArg {
     pub json: bool,
 }
 
+/// `--params`, a parameter file (TOML; any subset of `recd params`), as `recd sim`, `firmware`,
+/// `bench`, `rig-sim` and `replay` take it; each command that reads only some of its sections
+/// says which in its own help (`mut_arg`).
+#[derive(Debug, Args)]
+pub struct ParamsArg {
+    /// Parameter file (TOML; any subset of `recd params`).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+}
+
+/// `--log`, the run's MCAP log, as `recd sim`, `firmware` and `bench` take it; each says what it
+/// logs in its own help (`mut_arg`). `recd replay`'s `--log` is its own: its `log` is the input.
+#[derive(Debug, Args)]
+pub struct LogArg {
+    /// Log the run to this MCAP file.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+}
+
+/// `--candump`, the run's frames in the `candump -l` format, as `recd sim` and `firmware` take
+/// it (`recd bench` has none: its frames are on two buses, and a candump line names one).
+#[derive(Debug, Args)]
+pub struct CandumpArg {
+    /// Log the CAN frames to this file in the `candump -l` format.
+    #[arg(long)]
+    pub candump: Option<PathBuf>,
+}
+
 /// A command's own help for a shared option (`#[command(mut_arg(ID, help(TEXT)))]`), where it
 /// says more than the option's group does; as clap makes help of a doc comment, without the
 /// final period.
@@ -281,6 +309,16 @@ impl SweepMergeArgs {
 
 /// `recd bench`.
 #[derive(Debug, Args)]
+#[command(
+    mut_arg(
+        "params",
+        help("Parameter file for the quarter car and the road (TOML; any subset of `recd params`)")
+    ),
+    mut_arg(
+        "log",
+        help("Log the bench frames (setpoints and host control out; feedback and firmware status in, with their receive times) and the summary to this MCAP file")
+    )
+)]
 pub struct BenchArgs {
     /// The damper's CAN interface (HOST_CONTROL out, FW_STATUS in).
     #[arg(long)]
@@ -293,9 +331,9 @@ pub struct BenchArgs {
     /// 35 km/h, integrated with the measured damper force; the rig follows its piston).
     #[arg(long)]
     pub profile: ProfileSpec,
-    /// Parameter file for the quarter car and the road (TOML; any subset of `recd params`).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
+    /// `--params`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub params: ParamsArg,
     /// Road seed (quarter-car).
     #[arg(long, default_value_t = BenchSpec::DEFAULT_SEED)]
     pub seed: u64,
@@ -330,10 +368,9 @@ pub struct BenchArgs {
     /// the bench holds it and exits 1.
     #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_PEER_LOST_MS, value_parser = value::positive)]
     pub rig_lost_ms: f64,
-    /// Log the bench frames (setpoints and host control out; feedback and firmware status in,
-    /// with their receive times) and the summary to this MCAP file.
-    #[arg(long)]
-    pub log: Option<PathBuf>,
+    /// `--log`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub log: LogArg,
     /// `--json`.
     #[command(flatten)]
     pub output: JsonArg,
@@ -346,7 +383,7 @@ impl BenchArgs {
             bus: self.bus.clone(),
             rig_bus: self.rig_bus.clone(),
             profile: self.profile.clone(),
-            params: self.params.clone(),
+            params: self.params.params.clone(),
             seed: self.seed,
             hil_wait_ms: self.hil_wait_ms,
             duration: self.duration,
@@ -356,13 +393,17 @@ impl BenchArgs {
             no_rt_priority: self.no_rt_priority,
             lockstep: self.lockstep,
             rig_lost_ms: self.rig_lost_ms,
-            log: self.log.clone(),
+            log: self.log.log.clone(),
         }
     }
 }
 
 /// `recd rig-sim`.
 #[derive(Debug, Args)]
+#[command(mut_arg(
+    "params",
+    help("Parameter file (the `[rec]` section sets the simulated damper)")
+))]
 pub struct RigSimArgs {
     /// The damper's CAN interface (the simulated power stage talks to the firmware there).
     #[arg(long)]
@@ -373,9 +414,9 @@ pub struct RigSimArgs {
     /// `--corner`.
     #[command(flatten)]
     pub corner: CornerArg,
-    /// Parameter file (the `[rec]` section sets the simulated damper).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
+    /// `--params`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub params: ParamsArg,
     /// Lockstep (a bench that sends SIM_CLOCK): how long the stage waits (wall time) for each
     /// tick's LOAD_COMMAND before the tick counts as missed, ms.
     #[arg(long, default_value_t = recd_engine::closed_loop::LOCKSTEP_COMMAND_WAIT_MS, value_parser = value::positive)]
@@ -393,7 +434,7 @@ impl RigSimArgs {
             bus: self.bus.clone(),
             rig_bus: self.rig_bus.clone(),
             corner: self.corner.corner,
-            params: self.params.clone(),
+            params: self.params.params.clone(),
             command_wait_ms: self.command_wait_ms,
             host_lost_ms: self.host_lost_ms,
         }
@@ -402,7 +443,21 @@ impl RigSimArgs {
 
 /// `recd firmware`.
 #[derive(Debug, Args)]
-#[command(mut_arg("json", help("Print the exit summary as JSON")))]
+#[command(
+    mut_arg("json", help("Print the exit summary as JSON")),
+    mut_arg(
+        "params",
+        help("Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used)")
+    ),
+    mut_arg(
+        "log",
+        help("Log frames in and out (with the firmware's clock), state transitions with their reasons, the parameters and the exit summary to this MCAP file (`recd replay --verify` re-runs it)")
+    ),
+    mut_arg(
+        "candump",
+        help("Log the frames in and out to this file in the `candump -l` format")
+    )
+)]
 pub struct FirmwareArgs {
     /// CAN interface (e.g. vcan0, can0).
     #[arg(long)]
@@ -410,9 +465,9 @@ pub struct FirmwareArgs {
     /// `--corner`.
     #[command(flatten)]
     pub corner: CornerArg,
-    /// Parameter file (the `[rec]`, `[hydraulic]` and `[firmware]` sections are used).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
+    /// `--params`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub params: ParamsArg,
     /// Tick on a lockstep host's simulation clock (SIM_CLOCK), for good. Without it the firmware
     /// ticks on the stage's samples (PHASE_CURRENT) in real time, as on a bench, and counts and
     /// ignores any SIM_CLOCK: no frame switches a running firmware's clock.
@@ -430,13 +485,12 @@ pub struct FirmwareArgs {
     /// lost (see --host-lost-ms).
     #[arg(long, requires = "lockstep")]
     pub once: bool,
-    /// Log frames in and out (with the firmware's clock), state transitions with their reasons,
-    /// the parameters and the exit summary to this MCAP file (`recd replay --verify` re-runs it).
-    #[arg(long)]
-    pub log: Option<PathBuf>,
-    /// Log the frames in and out to this file in the `candump -l` format.
-    #[arg(long)]
-    pub candump: Option<PathBuf>,
+    /// `--log`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub log: LogArg,
+    /// `--candump`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub candump: CandumpArg,
     /// `--json`, with this command's help (`mut_arg` above).
     #[command(flatten)]
     pub output: JsonArg,
@@ -448,13 +502,13 @@ impl FirmwareArgs {
         FirmwareSpec {
             bus: self.bus.clone(),
             corner: self.corner.corner,
-            params: self.params.clone(),
+            params: self.params.params.clone(),
             lockstep: self.lockstep,
             sample_timeout_ms: self.sample_timeout_ms,
             host_lost_ms: self.host_lost_ms,
             once: self.once,
-            log: self.log.clone(),
-            candump: self.candump.clone(),
+            log: self.log.log.clone(),
+            candump: self.candump.candump.clone(),
         }
     }
 }
@@ -466,6 +520,10 @@ impl FirmwareArgs {
     mut_arg(
         "json",
         help("Print one JSON object (docs/contract.md §5.3) instead of the text summary")
+    ),
+    mut_arg(
+        "log",
+        help("Log the run to this MCAP file (frames both ways, plant state, firmware status, parameters, summary)")
     )
 )]
 pub struct SimArgs {
@@ -520,16 +578,15 @@ pub struct SimArgs {
     /// Road seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Parameter file (TOML; any subset of `recd params`).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
-    /// Log the run to this MCAP file (frames both ways, plant state, firmware status, parameters,
-    /// summary).
-    #[arg(long)]
-    pub log: Option<PathBuf>,
-    /// Log the CAN frames to this file in the `candump -l` format.
-    #[arg(long)]
-    pub candump: Option<PathBuf>,
+    /// `--params`.
+    #[command(flatten)]
+    pub params: ParamsArg,
+    /// `--log`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub log: LogArg,
+    /// `--candump`.
+    #[command(flatten)]
+    pub candump: CandumpArg,
     /// `--json`, with this command's help (`mut_arg` above).
     #[command(flatten)]
     pub output: JsonArg,
@@ -553,15 +610,19 @@ impl SimArgs {
             no_rt_priority: self.no_rt_priority,
             inject: self.inject.clone(),
             seed: self.seed,
-            params: self.params.clone(),
-            log: self.log.clone(),
-            candump: self.candump.clone(),
+            params: self.params.params.clone(),
+            log: self.log.log.clone(),
+            candump: self.candump.candump.clone(),
         }
     }
 }
 
 /// `recd replay`.
 #[derive(Debug, Args)]
+#[command(mut_arg(
+    "params",
+    help("Firmware parameters for the re-run (default: those the log carries; a candump log carries none, so the defaults)")
+))]
 pub struct ReplayArgs {
     /// The log: an MCAP file from `--log` (complete or cut short) or a `candump -l` file.
     pub log: PathBuf,
@@ -569,10 +630,9 @@ pub struct ReplayArgs {
     /// its outbound frames bit for bit with the log (exit 1 on any mismatch).
     #[arg(long)]
     pub verify: bool,
-    /// Firmware parameters for the re-run (default: those the log carries; a candump log
-    /// carries none, so the defaults).
-    #[arg(long)]
-    pub params: Option<PathBuf>,
+    /// `--params`, with this command's help (`mut_arg` above).
+    #[command(flatten)]
+    pub params: ParamsArg,
     /// Play the logged inbound frames onto this CAN interface (to a `recd firmware` there),
     /// record what comes back and compare it like --verify.
     #[arg(long)]
@@ -614,7 +674,7 @@ impl ReplayArgs {
         ReplaySpec {
             log: self.log.clone(),
             verify: self.verify,
-            params: self.params.clone(),
+            params: self.params.params.clone(),
             bus: self.bus.clone(),
             m4: self.m4.clone(),
             realtime: self.realtime,

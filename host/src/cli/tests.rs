@@ -287,4 +287,20 @@ fn shared_options_keep_each_command_s_help() {
         help("calibrate", "json"),
         "Print one JSON object instead of the text report"
     );
+    assert_eq!(
+        help("sim", "params"),
+        "Parameter file (TOML; any subset of `recd params`)"
+    );
+    assert_eq!(
+        help("rig-sim", "params"),
+        "Parameter file (the `[rec]` section sets the simulated damper)"
+    );
+    assert_eq!(
+        help("sim", "candump"),
+        "Log the CAN frames to this file in the `candump -l` format"
+    );
+    assert!(help("firmware", "log").contains("`recd replay --verify` re-runs it"));
+    assert!(help("bench", "log").starts_with("Log the bench frames"));
+    // The replay's `--log` is its output, an argument of its own, not the group.
+    assert!(help("replay", "out_log").starts_with("Log the re-run"));
 }
