@@ -82,7 +82,7 @@ pub struct RideMetrics {
 }
 
 /// The metrics of a run, as reported in the summary.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct RideSummary {
     /// rms piston speed, m/s.
     pub rms_piston_speed_mps: f64,

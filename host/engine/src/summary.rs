@@ -3,45 +3,69 @@
 use models::metrics::RideSummary;
 use serde::Serialize;
 
-/// The keys of a [`SimSummary`] that are results (every key but the wall-clock ones, the
-/// nested `ride` keys flattened as the JSON has them), in docs/contract.md §5.3 order: the
-/// columns of a sweep's table and the keys a plan's checks may name. A test in
-/// `recd_campaigns::sweep::table` holds them to the serialized type.
-pub const SUMMARY_COLUMNS: &[&str] = &[
-    "sim_time_s",
-    "road_class",
-    "speed_kmh",
-    "cycle",
-    "damper",
-    "controller",
-    "bus",
-    "distance_m",
-    "rms_piston_speed_mps",
-    "rms_weighted_body_accel_mps2",
-    "rms_road_holding",
-    "max_road_holding",
-    "mean_load_power_w",
-    "mean_coil_loss_w",
-    "mean_iron_loss_w",
-    "mean_damper_power_w",
-    "harvested_energy_j",
-    "frames_sent",
-    "frames_received",
-    "e2e_errors",
-    "failsafe_events",
-    "deadline_misses",
-    "loop_lateness_us",
-    "bus_load_pct",
-    "sim_clock_frames",
-    "sim_clock_load_pct",
-    "velocity_estimate_rms_error_mps",
-    "dropped_frames",
-    "missed_commands",
-    "round_trip_us",
-    "log_dropped_records",
-];
+/// The keys of a [`SimSummary`] that are results, in docs/contract.md §5.3 order: every key but
+/// the wall-clock ones ([`WALL_CLOCK_KEYS`]) and `seed` (the run's input, which a sweep's table
+/// has among its case columns), the nested `ride` keys flattened as the JSON has them. They are
+/// the columns of a sweep's table and the keys a plan's checks may name.
+///
+/// Derived from the type, not listed by hand: a default summary is serialized once and its keys
+/// are read back in order, so a field added to [`SimSummary`] or to `RideSummary` is a column
+/// with no other change. The names live for the process (about 30 short strings, made once).
+///
+/// ```
+/// let columns = recd_engine::summary::summary_columns();
+/// assert_eq!(columns.first(), Some(&"sim_time_s"));
+/// assert!(columns.contains(&"rms_weighted_body_accel_mps2"));
+/// assert!(!columns.contains(&"wall_time_s") && !columns.contains(&"seed"));
+/// ```
+pub fn summary_columns() -> &'static [&'static str] {
+    static COLUMNS: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+    COLUMNS.get_or_init(|| {
+        serialized_keys(&SimSummary::default())
+            .into_iter()
+            .filter(|k| k != "seed" && !WALL_CLOCK_KEYS.contains(&k.as_str()))
+            .map(|k| &*Box::leak(k.into_boxed_str()))
+            .collect()
+    })
+}
 
-/// Summary keys that are wall-clock measurements, not results: not in the table.
+/// The top-level keys of `value` as JSON, in the order it serializes them (flattened fields
+/// included): read back by a visitor that keeps each key and skips its value, so the order is
+/// the type's, whatever map serde_json builds.
+fn serialized_keys<T: Serialize>(value: &T) -> Vec<String> {
+    struct Keys(Vec<String>);
+    impl<'de> serde::Deserialize<'de> for Keys {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            struct Visit;
+            impl<'de> serde::de::Visitor<'de> for Visit {
+                type Value = Keys;
+                fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                    f.write_str("a JSON object")
+                }
+                fn visit_map<A: serde::de::MapAccess<'de>>(
+                    self,
+                    mut map: A,
+                ) -> Result<Keys, A::Error> {
+                    let mut keys = Vec::new();
+                    while let Some(key) = map.next_key::<String>()? {
+                        map.next_value::<serde::de::IgnoredAny>()?;
+                        keys.push(key);
+                    }
+                    Ok(Keys(keys))
+                }
+            }
+            d.deserialize_map(Visit)
+        }
+    }
+    serde_json::to_string(value)
+        .ok()
+        .and_then(|json| serde_json::from_str::<Keys>(&json).ok())
+        .map(|k| k.0)
+        .unwrap_or_default()
+}
+
+/// Summary keys that are wall-clock measurements, not results: not in a sweep's table (a plan's
+/// checks may still name them).
 pub const WALL_CLOCK_KEYS: &[&str] = &[
     "wall_time_s",
     "realtime_factor",
@@ -195,8 +219,9 @@ impl LatencyHistogram {
 }
 
 /// Summary of a `recd sim` run. Keys not meaningful for a run are present with their neutral
-/// value (0, an empty list, or null) so that scripts can rely on the schema.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+/// value (0, an empty list, or null) so that scripts can rely on the schema; the default is that
+/// neutral summary throughout.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
 pub struct SimSummary {
     /// Simulated time, s.
     pub sim_time_s: f64,
@@ -327,6 +352,7 @@ impl crate::render::Report for SimSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+
 
     #[test]
     fn histogram_quantiles() {

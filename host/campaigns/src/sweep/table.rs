@@ -23,7 +23,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub use recd_engine::spec::sweep::Shard;
-pub use recd_engine::summary::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
+pub use recd_engine::summary::{summary_columns, WALL_CLOCK_KEYS};
 
 /// The leading columns of every row.
 const CASE_COLUMNS: &[&str] = &["case", "case_id", "replicate", "seed"];
@@ -36,12 +36,14 @@ pub fn header(sweep: &Sweep) -> Vec<String> {
     let mut h: Vec<String> = CASE_COLUMNS.iter().map(|c| c.to_string()).collect();
     h.extend(sweep.axis_columns.iter().cloned());
     h.push("error".into());
-    h.extend(summary_columns(sweep).into_iter().map(|c| c.to_string()));
+    h.extend(result_columns(sweep).into_iter().map(|c| c.to_string()));
     h
 }
 
-fn summary_columns(sweep: &Sweep) -> Vec<&'static str> {
-    SUMMARY_COLUMNS
+/// The summary's columns ([`summary_columns`]) that the case columns and the axes do not
+/// already hold.
+fn result_columns(sweep: &Sweep) -> Vec<&'static str> {
+    summary_columns()
         .iter()
         .copied()
         .filter(|c| !sweep.axis_columns.iter().any(|a| a == c) && !CASE_COLUMNS.contains(c))
@@ -66,7 +68,7 @@ pub fn row(sweep: &Sweep, case: &Case, outcome: &Outcome) -> Vec<String> {
         case.seed.to_string(),
     ];
     r.extend(case.axis_cells.iter().cloned());
-    let columns = summary_columns(sweep);
+    let columns = result_columns(sweep);
     match outcome {
         Ok(summary) => {
             let value = serde_json::to_value(summary).unwrap_or_default();
@@ -443,11 +445,11 @@ mod tests {
             .collect();
         for k in &keys {
             assert!(
-                SUMMARY_COLUMNS.contains(k) || WALL_CLOCK_KEYS.contains(k) || *k == "seed",
+                summary_columns().contains(k) || WALL_CLOCK_KEYS.contains(k) || *k == "seed",
                 "summary key `{k}` is not a column"
             );
         }
-        for c in SUMMARY_COLUMNS {
+        for c in summary_columns() {
             assert!(keys.contains(c), "column `{c}` is not a summary key");
         }
         let h = header(&s);

@@ -74,8 +74,8 @@ pub const KINDS: &[&str] = &["sim", "replay", "bench"];
 /// The keys of a `sim` step's summary (docs/contract.md §5.3): the sweep table's columns, the
 /// wall-clock keys it leaves out, the seed, and the step's exit status.
 pub fn sim_keys() -> Vec<&'static str> {
-    use recd_engine::summary::{SUMMARY_COLUMNS, WALL_CLOCK_KEYS};
-    let mut keys: Vec<&'static str> = SUMMARY_COLUMNS
+    use recd_engine::summary::{summary_columns, WALL_CLOCK_KEYS};
+    let mut keys: Vec<&'static str> = summary_columns()
         .iter()
         .chain(WALL_CLOCK_KEYS)
         .copied()
