@@ -46,7 +46,11 @@ fn run_command(cli: Cli) -> Result<Output, Error> {
             }
             None => recd_campaigns::sweep::command(&args.spec(), args.output.json)?,
         },
-        Command::Test(args) => recd_campaigns::test_plan::command(&args.spec(), args.output.json)?,
+        Command::Test(args) => {
+            // A plan's steps are processes of this binary.
+            let recd = std::env::current_exe().map_err(Error::NoBinary)?;
+            recd_campaigns::test_plan::command(&args.spec(), &recd, args.output.json)?
+        }
         Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.output.json)?,
         Command::Params => Output::text(params::RunParams::default_document()),
     })
@@ -61,6 +65,9 @@ pub enum Error {
     /// A campaign or its input (`sweep`, `test`, `report`).
     #[error(transparent)]
     Campaign(#[from] CampaignError),
+    /// `recd test`: this binary, which a plan's steps run, could not be found.
+    #[error("run failed: cannot find the recd binary: {0}")]
+    NoBinary(std::io::Error),
 }
 
 impl Error {
@@ -69,6 +76,7 @@ impl Error {
         match self {
             Error::Run(e) => e.is_bad_input(),
             Error::Campaign(e) => e.is_bad_input(),
+            Error::NoBinary(_) => false,
         }
     }
 
@@ -76,7 +84,7 @@ impl Error {
     pub fn engine(&self) -> Option<&HostError> {
         match self {
             Error::Run(e) | Error::Campaign(CampaignError::Engine(e)) => Some(e),
-            Error::Campaign(_) => None,
+            Error::Campaign(_) | Error::NoBinary(_) => None,
         }
     }
 }

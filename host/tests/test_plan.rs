@@ -132,6 +132,36 @@ fn a_failing_limit_exits_1_and_names_the_check() {
     );
 }
 
+/// A program runs a plan through the library, naming the `recd` its steps run: each step's
+/// result comes to it as the step ends, and the report, junit.xml and results.json are the
+/// same as `recd test`'s. One step on class C at 35 km/h for 2 s: its road holding is far below
+/// 1 (the tyre never leaves the road on a C road at that speed), and 2 s simulated is not 100.
+#[test]
+fn a_plan_runs_through_the_library_with_a_named_binary() {
+    let dir = temp_dir("plan-test", "library");
+    let plan = dir.join("p.toml");
+    std::fs::write(
+        &plan,
+        "[[step]]\nname = \"short\"\nrun = \"sim\"\nduration = 2\nchecks = [\"rms_road_holding < 1\", \"sim_time_s > 100\"]\n",
+    )
+    .expect("plan");
+    let spec = recd_engine::spec::TestSpec {
+        plan,
+        out: Some(dir.join("out")),
+    };
+    let mut seen = Vec::new();
+    let report = recd_campaigns::test_plan::run(
+        &spec,
+        Path::new(env!("CARGO_BIN_EXE_recd")),
+        &mut |i, n, step| seen.push((i, n, step.name.clone(), step.checks.len())),
+    )
+    .expect("the plan runs");
+    assert_eq!(seen, [(0, 1, "short".to_string(), 2)]);
+    assert_eq!((report.checks, report.failed, report.errors), (2, 1, 0));
+    let (suites, tests, failures, _) = junit(&dir.join("out/junit.xml"));
+    assert_eq!((suites, tests, failures), (1, 2, 1));
+}
+
 #[test]
 fn malformed_plans_exit_2_naming_line_and_key() {
     let dir = temp_dir("plan-test", "malformed");

@@ -67,9 +67,6 @@ pub enum CampaignError {
     /// A sweep's table could not be formatted as CSV.
     #[error("run failed: cannot format the table: {0}")]
     Table(String),
-    /// The `recd` binary that a plan's steps run could not be found.
-    #[error("run failed: cannot find the recd binary: {0}")]
-    NoBinary(std::io::Error),
 }
 
 impl CampaignError {
@@ -86,8 +83,7 @@ impl CampaignError {
             | CampaignError::Chart(_)
             | CampaignError::Parameters(_)
             | CampaignError::SweepInterrupted
-            | CampaignError::Table(_)
-            | CampaignError::NoBinary(_) => false,
+            | CampaignError::Table(_) => false,
         }
     }
 }

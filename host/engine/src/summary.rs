@@ -353,7 +353,6 @@ impl crate::render::Report for SimSummary {
 mod tests {
     use super::*;
 
-
     #[test]
     fn histogram_quantiles() {
         let mut h = LatencyHistogram::new();

@@ -169,9 +169,18 @@ impl std::fmt::Display for TestReport {
     }
 }
 
-/// Runs a plan spec (`recd test`): every step, then junit.xml and results.json. `json`: the
-/// report is printed as JSON at the end, so no table is printed as the steps run.
-pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, CampaignError> {
+/// Runs a plan spec (`recd test`): every step, then junit.xml and results.json.
+///
+/// Each step is a process of the `recd` binary at `recd`, in a process group of its own (so
+/// that a step past its timeout is stopped with whatever it started): `recd test` passes
+/// itself, a program that embeds this crate its installed `recd`, a test of the workspace
+/// `env!("CARGO_BIN_EXE_recd")`. `on_step` sees each step's result as it ends, with its index
+/// and the number of steps (`recd test` prints its table row there).
+pub fn run(
+    spec: &TestSpec,
+    recd: &Path,
+    on_step: &mut dyn FnMut(usize, usize, &StepResult),
+) -> Result<TestReport, CampaignError> {
     let plan = plan::load(&spec.plan)?;
     let stop = recd_engine::realtime::runner::stop_on_signals()?;
     let out = spec.out.clone().unwrap_or_else(|| {
@@ -187,7 +196,6 @@ pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, CampaignError> {
         path: out.clone(),
         source,
     })?;
-    let exe = std::env::current_exe().map_err(CampaignError::NoBinary)?;
     let _span = tracing::info_span!("test", plan = %plan.name).entered();
     let started = Instant::now();
     let mut steps: Vec<StepResult> = Vec::new();
@@ -195,11 +203,9 @@ pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, CampaignError> {
         let result = if stop.load(Ordering::Relaxed) {
             skipped(&out, step, &steps)
         } else {
-            run_step(&exe, &out, step, &steps, &stop)
+            run_step(recd, &out, step, &steps, &stop)
         };
-        if !json {
-            print_step(i, plan.steps.len(), &result);
-        }
+        on_step(i, plan.steps.len(), &result);
         steps.push(result);
     }
     let count = |v: Verdict| {
@@ -227,10 +233,20 @@ pub fn run(spec: &TestSpec, json: bool) -> Result<TestReport, CampaignError> {
     Ok(report)
 }
 
-/// `recd test`: what to print on stdout; exit 1 with the report when a check failed or is an
-/// error, or the plan was interrupted.
-pub fn command(spec: &TestSpec, json: bool) -> Result<recd_engine::render::Output, CampaignError> {
-    let report = run(spec, json)?;
+/// `recd test` with its steps run by the binary at `recd`: the table printed as the steps end
+/// (not with `json`: then the report is printed as JSON at the end), and what to print on
+/// stdout; exit 1 with the report when a check failed or is an error, or the plan was
+/// interrupted.
+pub fn command(
+    spec: &TestSpec,
+    recd: &Path,
+    json: bool,
+) -> Result<recd_engine::render::Output, CampaignError> {
+    let report = run(spec, recd, &mut |i, n, step| {
+        if !json {
+            print_step(i, n, step);
+        }
+    })?;
     Ok(recd_engine::runs::output(&report, json, failure(&report)))
 }
 
