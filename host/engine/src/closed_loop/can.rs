@@ -11,7 +11,7 @@ use firmware::{Corner, Frame};
 use models::PlantSample;
 use std::time::{Duration, Instant};
 
-impl ClosedLoop {
+impl<P: super::LoopPlant> ClosedLoop<P> {
     pub(super) fn exchange_can(
         &mut self,
         now_us: u64,

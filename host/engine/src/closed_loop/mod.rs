@@ -32,7 +32,10 @@
 //! onset: the injection time for injected faults, else the first tick that showed the fault.
 
 mod can;
+mod damper_alone;
 mod failsafe;
+
+pub use damper_alone::{DamperAlone, StrokeInput};
 
 use failsafe::FailsafeDetector;
 
@@ -273,9 +276,50 @@ pub fn sim_clock_frame(
 /// ([`firmware::driver`]).
 const FIRST_TICK_RESEND: Duration = Duration::from_millis(100);
 
-/// A closed-loop run in progress.
-pub struct ClosedLoop {
-    sim: Simulation,
+/// What the closed loop steps: the damper's plant, sampled at the start of each tick and
+/// integrated over it with the stage's loads. [`Simulation`] (the quarter car on its road, what
+/// `recd sim` runs) and [`DamperAlone`] (the damper on its own, its piston moved by an
+/// importer's inputs, what the FMU runs) are the two.
+pub trait LoopPlant {
+    /// Whether the run is complete (no tick is left).
+    fn finished(&self) -> bool;
+    /// The sample at the end of the last tick (the state at rest before the first).
+    fn last_sample(&self) -> &PlantSample;
+    /// Integrates one tick with `loads` and returns the sample at its end.
+    fn tick(&mut self, loads: &models::PhaseLoads) -> &PlantSample;
+    /// The tick length, s.
+    fn tick_s(&self) -> f64;
+    /// Simulated time at the end of the last tick, s.
+    fn time_s(&self) -> f64;
+}
+
+impl LoopPlant for Simulation {
+    #[inline]
+    fn finished(&self) -> bool {
+        Simulation::finished(self)
+    }
+    #[inline]
+    fn last_sample(&self) -> &PlantSample {
+        Simulation::last_sample(self)
+    }
+    #[inline]
+    fn tick(&mut self, loads: &models::PhaseLoads) -> &PlantSample {
+        Simulation::tick(self, loads)
+    }
+    #[inline]
+    fn tick_s(&self) -> f64 {
+        Simulation::tick_s(self)
+    }
+    #[inline]
+    fn time_s(&self) -> f64 {
+        Simulation::time_s(self)
+    }
+}
+
+/// A closed-loop run in progress, on the quarter car ([`Simulation`], by default) or another
+/// [`LoopPlant`].
+pub struct ClosedLoop<P: LoopPlant = Simulation> {
+    plant: P,
     stage: PowerStage,
     transport: Transport,
     corner: Corner,
@@ -310,16 +354,31 @@ const HOST_PERIOD_US: u64 = 10_000;
 /// until one arrives again.
 const MISSES_BEFORE_POLLING: u32 = 3;
 
-impl ClosedLoop {
-    /// Sets up the run (opens the CAN sockets for a SocketCAN transport).
-    pub fn new(mut cfg: ClosedLoopConfig) -> Result<Self, HostError> {
+impl ClosedLoop<Simulation> {
+    /// Sets up the run on the quarter car of `cfg.sim` (opens the CAN sockets for a SocketCAN
+    /// transport).
+    pub fn new(cfg: ClosedLoopConfig) -> Result<Self, HostError> {
+        let sim = Simulation::new(cfg.sim.clone());
+        Self::with_plant(cfg, sim)
+    }
+
+    /// The physics run.
+    pub fn sim(&self) -> &Simulation {
+        &self.plant
+    }
+}
+
+impl<P: LoopPlant> ClosedLoop<P> {
+    /// Sets up the run on `plant`: everything of `cfg` but its `sim`, which only
+    /// [`ClosedLoop::new`] reads (the tick is the plant's).
+    pub fn with_plant(mut cfg: ClosedLoopConfig, plant: P) -> Result<Self, HostError> {
         let mut injections = std::mem::take(&mut cfg.injections);
         injections.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
         let fw_cfg = cfg.params.firmware_config(cfg.corner);
-        let tick_us = (cfg.sim.params.sim.tick_s * 1e6).round() as u64;
+        let tick_us = (plant.tick_s() * 1e6).round() as u64;
         let transport = Transport::open(&cfg, &injections, fw_cfg, tick_us)?;
         Ok(Self {
-            sim: Simulation::new(cfg.sim),
+            plant,
             stage: PowerStage::new(cfg.params.stage_params(), cfg.corner),
             transport,
             corner: cfg.corner,
@@ -358,9 +417,14 @@ impl ClosedLoop {
         self.log.take()
     }
 
-    /// The physics run.
-    pub fn sim(&self) -> &Simulation {
-        &self.sim
+    /// The plant.
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+
+    /// The plant, to set its inputs between ticks ([`DamperAlone::set_input`]).
+    pub fn plant_mut(&mut self) -> &mut P {
+        &mut self.plant
     }
 
     /// The in-process firmware core, if the firmware runs in this process.
@@ -381,7 +445,7 @@ impl ClosedLoop {
     }
 
     fn tick_us(&self) -> u64 {
-        (self.sim.tick_s() * 1e6).round() as u64
+        (self.plant.tick_s() * 1e6).round() as u64
     }
 
     fn apply_injections(&mut self, now_us: u64) {
@@ -391,9 +455,27 @@ impl ClosedLoop {
                 break;
             }
             self.next_injection += 1;
-            self.pending_onsets.push((at_us, inj.kind));
+            self.inject_at(at_us, now_us, inj.kind);
+        }
+    }
+
+    /// Injects `kind` now (it acts from the next tick on), beside the run's planned injections:
+    /// what an FMU does when its importer's inputs are not numbers (a saturated sensor). The
+    /// fail-safe event's latency counts from the next tick. A kind whose onset is still pending
+    /// is not injected again, so that calling this every tick does not grow the onset list.
+    pub fn inject(&mut self, kind: FaultKind) {
+        if self.pending_onsets.iter().any(|(_, k)| *k == kind) {
+            return;
+        }
+        let now_us = self.tick * self.tick_us();
+        self.inject_at(now_us, now_us, kind);
+    }
+
+    fn inject_at(&mut self, at_us: u64, now_us: u64, kind: FaultKind) {
+        self.pending_onsets.push((at_us, kind));
+        {
             let s = &mut self.stage.inject;
-            match inj.kind {
+            match kind {
                 FaultKind::FirmwareSilent => self.firmware_dead = true,
                 FaultKind::SensorSilent => s.sensor_silent = true,
                 FaultKind::HostSilent => self.host_silent = true,
@@ -488,7 +570,7 @@ impl ClosedLoop {
 
     /// One tick; returns `Ok(false)` when the run is complete.
     pub fn tick(&mut self) -> Result<bool, HostError> {
-        if self.sim.finished() {
+        if self.plant.finished() {
             return Ok(false);
         }
         let dt_us = self.tick_us();
@@ -497,7 +579,7 @@ impl ClosedLoop {
             p.wait(self.tick, dt_us);
         }
         self.apply_injections(now_us);
-        let sample = *self.sim.last_sample();
+        let sample = *self.plant.last_sample();
 
         let mut out: heapless::Vec<Frame, 5> = heapless::Vec::new();
         if let Some(f) = self.host_node_frame(now_us, &sample) {
@@ -533,8 +615,8 @@ impl ClosedLoop {
             self.last_fw_status.as_ref(),
             &mut self.pending_onsets,
         );
-        let new_sample = *self.sim.tick(&loads);
-        self.stage.end_tick(self.sim.tick_s(), &new_sample);
+        let new_sample = *self.plant.tick(&loads);
+        self.stage.end_tick(self.plant.tick_s(), &new_sample);
         if let Some(log) = &mut self.log {
             let state = self.stage.pending_state();
             if state != self.logged_state {
@@ -627,13 +709,13 @@ impl ClosedLoop {
         if let Transport::Loopback { bus, .. } = &self.transport {
             s.dropped_frames += bus.dropped();
         }
-        s.failsafe_events = self.failsafe.events(self.sim.time_s());
+        s.failsafe_events = self.failsafe.events(self.plant.time_s());
         s.velocity_estimate_rms_error_mps = if self.vel_n > 0 {
             (self.vel_err_sq / self.vel_n as f64).sqrt()
         } else {
             0.0
         };
-        let t = self.sim.time_s();
+        let t = self.plant.time_s();
         let load_pct = |frames: u64| {
             if t > 0.0 {
                 frames as f64 * f64::from(WORST_CASE_FRAME_BITS) / (t * 1e6) * 100.0
