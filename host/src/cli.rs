@@ -158,6 +158,9 @@ pub enum Command {
     Report(ReportArgs),
     /// Print the default parameters as TOML.
     Params,
+    /// Build an FMI 2.0 co-simulation FMU of the REC damper with its power stage and firmware
+    /// (docs/fmu.md), for Simulink, Modelica or Python vehicle models.
+    Fmu(FmuArgs),
 }
 
 impl Command {
@@ -174,8 +177,21 @@ impl Command {
             Self::Test(_) => "test",
             Self::Report(_) => "report",
             Self::Params => "params",
+            Self::Fmu(_) => "fmu",
         }
     }
+}
+
+/// `recd fmu`.
+#[derive(Debug, Args)]
+pub struct FmuArgs {
+    /// The FMU to write (e.g. rec-damper.fmu).
+    #[arg(long, value_name = "FILE.fmu")]
+    pub out: PathBuf,
+    /// The FMU's shared library (default: `librecd_fmu.so` beside this recd binary or in its
+    /// `deps/`, where `cargo build --release` puts it).
+    #[arg(long, value_name = "librecd_fmu.so")]
+    pub library: Option<PathBuf>,
 }
 
 /// `recd report`.

@@ -53,7 +53,33 @@ fn run_command(cli: Cli) -> Result<Output, Error> {
         }
         Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.output.json)?,
         Command::Params => Output::text(params::RunParams::default_document()),
+        Command::Fmu(args) => fmu(&args)?,
     })
+}
+
+/// `recd fmu`: the FMU around the shared library named, or the one beside this binary.
+fn fmu(args: &cli::FmuArgs) -> Result<Output, Error> {
+    let library = match &args.library {
+        Some(path) => path.clone(),
+        None => {
+            // Cargo leaves the library beside the binary when it is built on its own
+            // (`-p recd-fmu`), and in `deps/` when it is built as the binary's dependency.
+            let exe = std::env::current_exe().map_err(Error::NoBinary)?;
+            let beside = exe.with_file_name("librecd_fmu.so");
+            let in_deps = exe.with_file_name("deps").join("librecd_fmu.so");
+            if !beside.exists() && in_deps.exists() {
+                in_deps
+            } else {
+                beside
+            }
+        }
+    };
+    let bytes = recd_fmu::package::write_fmu(&args.out, &library)?;
+    Ok(Output::text(format!(
+        "wrote {} ({bytes} bytes): FMI 2.0 co-simulation, {} for x86_64 Linux\n",
+        args.out.display(),
+        recd_fmu::package::library_entry()
+    )))
 }
 
 /// What can stop `recd`: an engine error (a run, or an input it reads) or a campaign's.
@@ -65,6 +91,9 @@ pub enum Error {
     /// A campaign or its input (`sweep`, `test`, `report`).
     #[error(transparent)]
     Campaign(#[from] CampaignError),
+    /// `recd fmu`: the FMU could not be written (its library missing, or the output).
+    #[error(transparent)]
+    Fmu(#[from] recd_fmu::package::PackageError),
     /// `recd test`: this binary, which a plan's steps run, could not be found.
     #[error("run failed: cannot find the recd binary: {0}")]
     NoBinary(std::io::Error),
@@ -77,6 +106,8 @@ impl Error {
             Error::Run(e) => e.is_bad_input(),
             Error::Campaign(e) => e.is_bad_input(),
             Error::NoBinary(_) => false,
+            // A library that is missing or not one, or an output that cannot be written.
+            Error::Fmu(_) => true,
         }
     }
 
@@ -84,7 +115,7 @@ impl Error {
     pub fn engine(&self) -> Option<&HostError> {
         match self {
             Error::Run(e) | Error::Campaign(CampaignError::Engine(e)) => Some(e),
-            Error::Campaign(_) | Error::NoBinary(_) => None,
+            Error::Campaign(_) | Error::NoBinary(_) | Error::Fmu(_) => None,
         }
     }
 }

@@ -122,7 +122,7 @@ fn functions(text: &str) -> Vec<(String, usize)> {
 fn host_functions_and_files_stay_small() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    for dir in ["src", "engine/src", "campaigns/src", "log/src"] {
+    for dir in ["src", "engine/src", "campaigns/src", "log/src", "fmu/src"] {
         rust_files(&root.join(dir), &mut files);
     }
     assert!(
@@ -497,7 +497,14 @@ fn the_layer_scanner_reads_paths() {
 fn only_the_binary_parses_a_command_line() {
     let host = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut problems = Vec::new();
-    for lib in ["engine", "campaigns", "log", "../models", "../firmware"] {
+    for lib in [
+        "engine",
+        "campaigns",
+        "log",
+        "fmu",
+        "../models",
+        "../firmware",
+    ] {
         let dir = host.join(lib);
         let manifest: toml::Table = std::fs::read_to_string(dir.join("Cargo.toml"))
             .expect("a manifest")
@@ -524,6 +531,54 @@ fn only_the_binary_parses_a_command_line() {
     assert!(
         problems.is_empty(),
         "the command line outside the binary:\n{}",
+        problems.join("\n")
+    );
+}
+
+/// `unsafe` code is in one file of the workspace: the FMU's C ABI (`host/fmu/src/ffi.rs`,
+/// which reads the importer's pointers). Every other crate forbids it by the workspace's lints;
+/// recd-fmu, whose lints are its own, denies it at its root and allows it in that module only.
+#[test]
+fn unsafe_code_is_only_in_the_fmu_s_c_abi() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut problems = Vec::new();
+    for dir in [
+        "host/src",
+        "host/engine/src",
+        "host/campaigns/src",
+        "host/log/src",
+        "host/fmu/src",
+        "models/src",
+        "firmware/src",
+        "hil-tests/src",
+        "xtask/src",
+    ] {
+        let mut files = Vec::new();
+        rust_files(&root.join(dir), &mut files);
+        for f in files {
+            if f.ends_with("host/fmu/src/ffi.rs") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&f).expect("read");
+            for (i, line) in text.lines().enumerate() {
+                let code = code_of(line);
+                if code
+                    .split(|c: char| !c.is_alphanumeric() && c != '_')
+                    .any(|w| w == "unsafe")
+                {
+                    problems.push(format!("{}:{}: {}", f.display(), i + 1, line.trim()));
+                }
+            }
+        }
+    }
+    let fmu_root = std::fs::read_to_string(root.join("host/fmu/src/lib.rs")).expect("lib.rs");
+    assert!(
+        fmu_root.contains("#![deny(unsafe_code)]"),
+        "recd-fmu's root denies unsafe code"
+    );
+    assert!(
+        problems.is_empty(),
+        "unsafe outside host/fmu/src/ffi.rs:\n{}",
         problems.join("\n")
     );
 }

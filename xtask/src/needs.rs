@@ -137,6 +137,13 @@ pub const PYTHON_ENVS: &[PythonEnv] = &[
         packages: &["junitparser"],
         imports: "junitparser",
     },
+    // The FMU importer a Python user has: FMPy validates the FMU and simulates it
+    // (host/tests/fmu.rs); numpy integrates the test's own quarter car.
+    PythonEnv {
+        dir: "py-fmpy",
+        packages: &["fmpy", "numpy"],
+        imports: "fmpy, numpy",
+    },
 ];
 
 /// Foxglove's MCAP readers (npm, at the major versions checked), in [`JS_READERS_DIR`]:

@@ -346,6 +346,8 @@ pub struct ClosedLoop<P: LoopPlant = Simulation> {
     /// Lockstep: announce the simulation time (SIM_CLOCK) every tick.
     sim_clock: bool,
     clock_counter: AliveCounter,
+    /// The loads the last tick integrated with.
+    applied: models::PhaseLoads,
 }
 
 /// HOST_CONTROL period, µs.
@@ -404,6 +406,7 @@ impl<P: LoopPlant> ClosedLoop<P> {
             pacing: cfg.realtime.then(crate::realtime::pacing::Pacing::new),
             sim_clock: !cfg.realtime,
             clock_counter: AliveCounter::default(),
+            applied: models::PhaseLoads::SHORT,
         })
     }
 
@@ -442,6 +445,11 @@ impl<P: LoopPlant> ClosedLoop<P> {
     /// The power stage.
     pub fn stage(&self) -> &PowerStage {
         &self.stage
+    }
+
+    /// The per-phase loads the last tick was integrated with (short circuit before the first).
+    pub fn applied_loads(&self) -> &models::PhaseLoads {
+        &self.applied
     }
 
     fn tick_us(&self) -> u64 {
@@ -615,6 +623,7 @@ impl<P: LoopPlant> ClosedLoop<P> {
             self.last_fw_status.as_ref(),
             &mut self.pending_onsets,
         );
+        self.applied = loads;
         let new_sample = *self.plant.tick(&loads);
         self.stage.end_tick(self.plant.tick_s(), &new_sample);
         if let Some(log) = &mut self.log {

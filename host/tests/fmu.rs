@@ -1,0 +1,304 @@
+//! `recd fmu` as a Python vehicle-model user meets it: FMPy (PyPI, in `target/tmp/py-fmpy`
+//! from `cargo xtask setup`) validates the FMU and drives it through its C functions. The force
+//! trace of a sine stroke is the same, bit for bit, as the engine's closed loop on the damper
+//! alone with the same inputs; two instances in one process do not share state; a fault set
+//! through the parameters ends in short circuit with the latency `recd sim` reports for it.
+
+mod common;
+
+use common::{recd, s, stderr, temp_dir};
+use recd_engine::closed_loop::{
+    ClosedLoop, ClosedLoopConfig, Controller, DamperAlone, StrokeInput,
+};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+fn python() -> &'static Path {
+    static PYTHON: OnceLock<PathBuf> = OnceLock::new();
+    PYTHON.get_or_init(|| common::python("py-fmpy"))
+}
+
+/// The FMU, built once by `recd fmu` into the tests' folder.
+fn fmu() -> &'static Path {
+    static FMU: OnceLock<PathBuf> = OnceLock::new();
+    FMU.get_or_init(|| {
+        let out = temp_dir("fmu", "build").join("rec-damper.fmu");
+        let o = recd(&["fmu", "--out", s(&out)]);
+        assert!(o.status.success(), "recd fmu: {}", stderr(&o));
+        out
+    })
+}
+
+/// Runs `code` with FMPy; returns its stdout.
+fn fmpy(code: &str, args: &[&str]) -> String {
+    let o = Command::new(python())
+        .args(["-c", code])
+        .args(args)
+        .output()
+        .expect("python runs");
+    assert!(
+        o.status.success(),
+        "FMPy: {}\n{}",
+        stderr(&o),
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn fmpy_validates_the_fmu() {
+    let out = fmpy(
+        "import sys\nfrom fmpy.validation import validate_fmu\nfrom fmpy import read_model_description\n\
+         problems = validate_fmu(sys.argv[1])\nfor p in problems: print('PROBLEM', p)\n\
+         md = read_model_description(sys.argv[1])\n\
+         print(md.fmiVersion, md.coSimulation.modelIdentifier, len(md.modelVariables))\n\
+         units = {v.name: v.unit for v in md.modelVariables}\n\
+         print(units['damper_force'], units['piston_velocity'], units['rec.r_i_ohm'])\n",
+        &[s(fmu())],
+    );
+    assert!(!out.contains("PROBLEM"), "{out}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert!(lines[0].starts_with("2.0 recd_damper "), "{out}");
+    assert_eq!(lines[1], "N m/s Ohm", "{out}");
+}
+
+/// The paper's thermal test stroke (4.5 mm at 15 Hz) sampled at each communication point.
+fn stroke(t_s: f64) -> StrokeInput {
+    let (a_m, w) = (4.5e-3, 2.0 * std::f64::consts::PI * 15.0);
+    StrokeInput {
+        piston_position_m: a_m * (w * t_s).sin(),
+        piston_velocity_mps: a_m * w * (w * t_s).cos(),
+        body_velocity_mps: 0.0,
+    }
+}
+
+/// The engine's closed loop on the damper alone: `steps` communication steps of `ticks` ms,
+/// the inputs set at each; the force at the end of each step.
+fn native_forces(steps: u32, ticks: u32) -> Vec<f64> {
+    let cfg = ClosedLoopConfig::loopback(models::RoadClass::C, 0.0, 0.0, 1, Controller::Comfort);
+    let plant = DamperAlone::new(cfg.params.models.rec, 1e-3, u64::MAX);
+    let mut lp = ClosedLoop::with_plant(cfg, plant).expect("loop");
+    let mut forces = Vec::new();
+    for k in 0..steps {
+        let t = f64::from(k * ticks) * 1e-3;
+        lp.plant_mut().set_input(stroke(t));
+        for _ in 0..ticks {
+            lp.tick().expect("tick");
+        }
+        forces.push(recd_engine::closed_loop::LoopPlant::last_sample(lp.plant()).damper_force_n);
+    }
+    forces
+}
+
+/// FMPy drives instances of the FMU with the inputs of `inputs` (one line of f64 bit patterns
+/// `v z` per step) at a step of `h` ms; prints each step's force bits, one line per instance.
+const DRIVE: &str = r#"
+import struct, sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+path, inputs_file, h_ms, n_instances, quiet = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+unzipped = extract(path)
+f = lambda bits: struct.unpack('<d', struct.pack('<Q', int(bits)))[0]
+bits = lambda x: struct.unpack('<Q', struct.pack('<d', x))[0]
+inputs = [tuple(f(b) for b in line.split()) for line in open(inputs_file)]
+fmus = []
+for i in range(n_instances):
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier, instanceName='damper%d' % i)
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    fmus.append(s)
+h = h_ms * 1e-3
+traces = [[] for _ in fmus]
+for k, (v, z) in enumerate(inputs):
+    t = k * h_ms / 1000.0
+    for i, s in enumerate(fmus):
+        # Instance 0 gets the stroke; the others are held still unless told to mirror it.
+        if i == 0 or quiet == 'no':
+            s.setReal([vr['piston_velocity'], vr['piston_position']], [v, z])
+        s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        traces[i].append(bits(s.getReal([vr['damper_force']])[0]))
+for s in fmus:
+    s.terminate()
+    s.freeInstance()
+for tr in traces:
+    print(' '.join(str(b) for b in tr))
+"#;
+
+/// Writes the stroke's inputs for `steps` steps of `ticks` ms as bit patterns.
+fn inputs_file(name: &str, steps: u32, ticks: u32) -> PathBuf {
+    let path = temp_dir("fmu", name).join("inputs.txt");
+    let mut text = String::new();
+    for k in 0..steps {
+        let i = stroke(f64::from(k * ticks) * 1e-3);
+        text.push_str(&format!(
+            "{} {}\n",
+            i.piston_velocity_mps.to_bits(),
+            i.piston_position_m.to_bits()
+        ));
+    }
+    std::fs::write(&path, text).expect("inputs");
+    path
+}
+
+fn parse_traces(out: &str) -> Vec<Vec<f64>> {
+    out.lines()
+        .map(|l| {
+            l.split_whitespace()
+                .map(|b| f64::from_bits(b.parse().expect("bits")))
+                .collect()
+        })
+        .collect()
+}
+
+/// 0.4 s of the stroke at a 1 ms step and at a 5 ms step (inputs held over 5 ticks): FMPy's
+/// force trace is the native one bit for bit, and the damper does damp (the energy-equivalent
+/// damping is between open and short circuit).
+#[test]
+fn a_sine_stroke_gives_the_native_force_trace_bit_for_bit() {
+    for (steps, ticks) in [(400u32, 1u32), (80, 5)] {
+        let inputs = inputs_file(&format!("sine-{ticks}"), steps, ticks);
+        let out = fmpy(
+            DRIVE,
+            &[s(fmu()), s(&inputs), &ticks.to_string(), "1", "yes"],
+        );
+        let fmu_forces = &parse_traces(&out)[0];
+        let native = native_forces(steps, ticks);
+        assert_eq!(fmu_forces.len(), native.len());
+        let first_difference = fmu_forces
+            .iter()
+            .zip(&native)
+            .position(|(a, b)| a.to_bits() != b.to_bits());
+        assert_eq!(first_difference, None, "step of {ticks} ms");
+        let (fv, vv) = (0..steps).fold((0.0, 0.0), |(fv, vv), k| {
+            let v = stroke(f64::from(k * ticks) * 1e-3).piston_velocity_mps;
+            (fv + native[k as usize] * v, vv + v * v)
+        });
+        let c = fv / vv;
+        assert!(c > 100.0 && c < 3497.0 * 1.05, "{c} N·s/m");
+    }
+}
+
+/// Two instances in one process: the one driven gives the trace a lone instance gives, and the
+/// one held still gives no force.
+#[test]
+fn two_instances_do_not_share_state() {
+    let inputs = inputs_file("two", 200, 1);
+    let alone = native_forces(200, 1);
+    let same = |a: &[f64]| {
+        a.iter()
+            .zip(&alone)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    };
+    // Both driven, their steps interleaved: each is the lone trace.
+    let both = parse_traces(&fmpy(DRIVE, &[s(fmu()), s(&inputs), "1", "2", "no"]));
+    assert!(same(&both[0]) && same(&both[1]));
+    // One driven, one held still: the still one gives no force, the driven one its trace.
+    let one = parse_traces(&fmpy(DRIVE, &[s(fmu()), s(&inputs), "1", "2", "yes"]));
+    assert!(same(&one[0]));
+    assert!(one[1].iter().all(|f| f.abs() < 1e-9), "{:?}", one[1]);
+}
+
+/// A fault set through the parameters (`fault.firmware-silent_at`) ends in short circuit on
+/// all three phases with the latency `recd sim --inject firmware-silent@0.3` reports.
+#[test]
+fn a_fault_parameter_shorts_the_phases_with_recd_sim_s_latency() {
+    let code = r#"
+import sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[1])
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier='recd_damper', instanceName='d')
+s.instantiate(); s.setupExperiment(startTime=0.0)
+s.setInteger([vr['controller']], [2])
+s.setReal([vr['fault.firmware-silent_at']], [0.3])
+s.enterInitializationMode(); s.exitInitializationMode()
+s.setReal([vr['piston_velocity']], [0.2])
+rl = [vr['load_resistance_a'], vr['load_resistance_b'], vr['load_resistance_c']]
+for k in range(400):
+    t = k * 1e-3
+    s.doStep(currentCommunicationPoint=t, communicationStepSize=1e-3)
+    if t + 1e-3 > 0.3 and all(r == 0.0 for r in s.getReal(rl)):
+        # The last tick integrated with short circuit began at t.
+        print('%.6f %d' % (t, s.getInteger([vr['firmware_state']])[0])); break
+s.terminate(); s.freeInstance()
+"#;
+    let out = fmpy(code, &[s(fmu())]);
+    let t_short: f64 = out
+        .split_whitespace()
+        .next()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("never shorted: {out}"));
+    let fmu_latency_ms = (t_short - 0.3) * 1e3;
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "1",
+        "--inject",
+        "firmware-silent@0.3",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let sim_latency_ms = summary["failsafe_events"][0]["latency_ms"]
+        .as_f64()
+        .expect("a fail-safe event");
+    eprintln!("latency: FMU {fmu_latency_ms:.1} ms, recd sim {sim_latency_ms:.1} ms");
+    assert!(
+        (fmu_latency_ms - sim_latency_ms).abs() <= 1.0 + 1e-6,
+        "FMU {fmu_latency_ms} ms, recd sim {sim_latency_ms} ms"
+    );
+}
+
+/// Bad calls return an error status with the reason through the logger (FMPy's prints
+/// `[ERROR] message`), and the importer's process goes on: an unknown controller, a step of
+/// 1.5 ms, a NaN input (after which the firmware has failed safe and stepping goes on).
+#[test]
+fn bad_input_is_an_error_status_with_a_logged_reason() {
+    let code = r#"
+import sys, math
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi1 import FMICallException
+md = read_model_description(sys.argv[1])
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier='recd_damper', instanceName='d')
+s.instantiate()
+def status(call):
+    try:
+        call(); print('status ok')
+    except FMICallException:
+        print('status error')
+    sys.stdout.flush()
+status(lambda: s.setInteger([vr['controller']], [7]))
+s.setupExperiment(startTime=0.0); s.enterInitializationMode(); s.exitInitializationMode()
+status(lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1.5e-3))
+s.reset(); s.setupExperiment(startTime=0.0); s.enterInitializationMode(); s.exitInitializationMode()
+status(lambda: s.setReal([vr['piston_velocity']], [math.nan]))
+status(lambda: s.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3))
+print('alive')
+"#;
+    let out = fmpy(code, &[s(fmu())]);
+    let statuses: Vec<&str> = out.lines().filter(|l| l.starts_with("status")).collect();
+    assert_eq!(
+        statuses,
+        ["status error", "status error", "status error", "status ok"],
+        "{out}"
+    );
+    assert!(out.ends_with("alive\n"), "{out}");
+    for reason in [
+        "`controller` = 7: not a controller (1 comfort, 2 harvest, 3 blend, 4 skyhook)",
+        "step of 0.0015 s from t = 0 s: not a whole number of 1 ms ticks",
+        "`piston_velocity` = NaN: not a finite number",
+    ] {
+        assert!(
+            out.contains(&format!("[ERROR] {reason}")),
+            "{reason}: {out}"
+        );
+    }
+}
