@@ -281,6 +281,7 @@ pub const DOCUMENTS: &[&str] = &[
     "docs/usage.md",
     "docs/testing.md",
     "docs/cortex-m4.md",
+    "docs/fmu.md",
     "docs/campaigns.md",
     "docs/bench.md",
     "docs/benchmarks.md",

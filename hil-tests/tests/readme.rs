@@ -39,6 +39,8 @@ const PLANS: &[Plan] = &[
         "recd replay c35.mcap --m4 firmware/cortex-m4/target/thumbv7em-none-eabihf/release/replay",
         0,
     ),
+    plan("recd fmu --out rec-damper.fmu", 0),
+    plan("recd fmu --fmi 2 --out rec-damper-fmi2.fmu", 0),
     plan("recd test plans/paper.toml --out paper-results", 0),
     plan("recd test plans/faults.toml --out fault-results", 0),
     plan("recd report fault-results --out report.html", 0),
@@ -125,6 +127,20 @@ fn readme_examples_run_as_documented() {
         "rec-harvest, ISO C",
     ] {
         assert!(fig12.contains(series), "no `{series}` in Fig. 12");
+    }
+    // The FMUs are archives with their model description and library (FMPy validates and
+    // drives them: host/tests/fmu.rs).
+    for (fmu, binary) in [
+        ("rec-damper.fmu", "binaries/x86_64-linux/recd_damper.so"),
+        ("rec-damper-fmi2.fmu", "binaries/linux64/recd_damper.so"),
+    ] {
+        let bytes = std::fs::read(dir.join(fmu)).expect("the FMU");
+        assert!(bytes.starts_with(b"PK\x03\x04"), "{fmu} is a ZIP archive");
+        let names = String::from_utf8_lossy(&bytes);
+        assert!(
+            names.contains("modelDescription.xml") && names.contains(binary),
+            "{fmu}"
+        );
     }
     for out in ["paper-results", "fault-results"] {
         assert!(dir.join(out).join("junit.xml").is_file(), "{out}/junit.xml");

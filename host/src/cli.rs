@@ -64,6 +64,14 @@ pub mod value {
         check::ms(ms)
     }
 
+    /// An FMI major version, 2 or 3.
+    pub fn fmi_version(text: &str) -> Result<recd_fmu::description::FmiVersion, String> {
+        text.parse::<u8>()
+            .ok()
+            .and_then(recd_fmu::description::FmiVersion::new)
+            .ok_or_else(|| format!("`{text}` is not an FMI version this FMU is built for (2 or 3)"))
+    }
+
     /// A wait of 0–100 ms.
     pub fn wait_0_100_ms(text: &str) -> Result<f64, String> {
         check::wait_0_100_ms(number(text)?)
@@ -158,8 +166,8 @@ pub enum Command {
     Report(ReportArgs),
     /// Print the default parameters as TOML.
     Params,
-    /// Build an FMI 2.0 co-simulation FMU of the REC damper with its power stage and firmware
-    /// (docs/fmu.md), for Simulink, Modelica or Python vehicle models.
+    /// Build an FMI 3.0 (or, with --fmi 2, 2.0) co-simulation FMU of the REC damper with its
+    /// power stage and firmware (docs/fmu.md), for Simulink, Modelica or Python vehicle models.
     Fmu(FmuArgs),
 }
 
@@ -188,6 +196,9 @@ pub struct FmuArgs {
     /// The FMU to write (e.g. rec-damper.fmu).
     #[arg(long, value_name = "FILE.fmu")]
     pub out: PathBuf,
+    /// The FMI version: 3 (3.0) or 2 (2.0, what most importers still use).
+    #[arg(long, default_value = "3", value_parser = value::fmi_version)]
+    pub fmi: recd_fmu::description::FmiVersion,
     /// The FMU's shared library (default: `librecd_fmu.so` beside this recd binary or in its
     /// `deps/`, where `cargo build --release` puts it).
     #[arg(long, value_name = "librecd_fmu.so")]

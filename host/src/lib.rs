@@ -74,11 +74,12 @@ fn fmu(args: &cli::FmuArgs) -> Result<Output, Error> {
             }
         }
     };
-    let bytes = recd_fmu::package::write_fmu(&args.out, &library)?;
+    let bytes = recd_fmu::package::write_fmu(&args.out, &library, args.fmi)?;
     Ok(Output::text(format!(
-        "wrote {} ({bytes} bytes): FMI 2.0 co-simulation, {} for x86_64 Linux\n",
+        "wrote {} ({bytes} bytes): FMI {} co-simulation, {} for x86_64 Linux\n",
         args.out.display(),
-        recd_fmu::package::library_entry()
+        args.fmi.text(),
+        recd_fmu::package::library_entry(args.fmi)
     )))
 }
 

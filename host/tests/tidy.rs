@@ -535,7 +535,7 @@ fn only_the_binary_parses_a_command_line() {
     );
 }
 
-/// `unsafe` code is in one file of the workspace: the FMU's C ABI (`host/fmu/src/ffi.rs`,
+/// `unsafe` code is in one folder of the workspace: the FMU's C ABIs (`host/fmu/src/ffi/`,
 /// which reads the importer's pointers). Every other crate forbids it by the workspace's lints;
 /// recd-fmu, whose lints are its own, denies it at its root and allows it in that module only.
 #[test]
@@ -556,7 +556,7 @@ fn unsafe_code_is_only_in_the_fmu_s_c_abi() {
         let mut files = Vec::new();
         rust_files(&root.join(dir), &mut files);
         for f in files {
-            if f.ends_with("host/fmu/src/ffi.rs") {
+            if f.parent().is_some_and(|d| d.ends_with("host/fmu/src/ffi")) {
                 continue;
             }
             let text = std::fs::read_to_string(&f).expect("read");
@@ -578,7 +578,7 @@ fn unsafe_code_is_only_in_the_fmu_s_c_abi() {
     );
     assert!(
         problems.is_empty(),
-        "unsafe outside host/fmu/src/ffi.rs:\n{}",
+        "unsafe outside host/fmu/src/ffi/:\n{}",
         problems.join("\n")
     );
 }

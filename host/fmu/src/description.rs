@@ -4,8 +4,44 @@
 use crate::variables::{self, Causality, Type};
 use std::fmt::Write;
 
-/// The model identifier: the shared library's name in the FMU (`binaries/linux64/<id>.so`).
+/// The model identifier: the shared library's name in the FMU (`binaries/…/<id>.so`).
 pub const MODEL_IDENTIFIER: &str = "recd_damper";
+
+/// The FMI version an `.fmu` declares (the shared library serves both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FmiVersion {
+    /// FMI 2.0 (what most importers still use).
+    V2,
+    /// FMI 3.0.
+    V3,
+}
+
+impl FmiVersion {
+    /// From the command line's `--fmi 2|3`.
+    pub const fn new(major: u8) -> Option<Self> {
+        match major {
+            2 => Some(Self::V2),
+            3 => Some(Self::V3),
+            _ => None,
+        }
+    }
+
+    /// The folder of the x86-64 Linux binary in the archive (FMI 2.0 §2.3, FMI 3.0 §2.5.1).
+    pub const fn binaries_dir(self) -> &'static str {
+        match self {
+            Self::V2 => "binaries/linux64",
+            Self::V3 => "binaries/x86_64-linux",
+        }
+    }
+
+    /// `fmiVersion`.
+    pub const fn text(self) -> &'static str {
+        match self {
+            Self::V2 => "2.0",
+            Self::V3 => "3.0",
+        }
+    }
+}
 
 /// The units the variables use, with their SI base-unit exponents (kg, m, s, A, K) and, where
 /// it is not 1, the factor and offset to the base unit.
@@ -43,21 +79,31 @@ fn number(v: f64) -> String {
     }
 }
 
-/// The whole `modelDescription.xml`.
-pub fn model_description() -> String {
+/// The whole `modelDescription.xml` of `version`.
+pub fn model_description(version: FmiVersion) -> String {
     let mut x = String::new();
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let (token, extra) = match version {
+        FmiVersion::V2 => ("guid", r#" numberOfEventIndicators="0""#),
+        FmiVersion::V3 => ("instantiationToken", ""),
+    };
     let _ = writeln!(
         x,
-        r#"<fmiModelDescription fmiVersion="2.0" modelName="REC damper with firmware" guid="{}" description="Regenerative eddy-current damper (3 phases, calibrated reduced-order model), its power stage and the recd firmware core scheduling R_L per phase, exchanging CAN frames every 1 ms on the simulation clock as recd sim does" generationTool="recd {}" version="{}" variableNamingConvention="flat" numberOfEventIndicators="0">"#,
+        r#"<fmiModelDescription fmiVersion="{}" modelName="REC damper with firmware" {token}="{}" description="Regenerative eddy-current damper (3 phases, calibrated reduced-order model), its power stage and the recd firmware core scheduling R_L per phase, exchanging CAN frames every 1 ms on the simulation clock as recd sim does" generationTool="recd {}" version="{}" variableNamingConvention="flat"{extra}>"#,
+        version.text(),
         crate::GUID,
         env!("CARGO_PKG_VERSION"),
         env!("CARGO_PKG_VERSION"),
     );
-    let _ = writeln!(
-        x,
-        r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
-    );
+    let cosim = match version {
+        FmiVersion::V2 => format!(
+            r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>"#
+        ),
+        FmiVersion::V3 => format!(
+            r#"  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" fixedInternalStepSize="0.001" maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" providesIntermediateUpdate="false"/>"#
+        ),
+    };
+    let _ = writeln!(x, "{cosim}");
     unit_definitions(&mut x);
     let _ = writeln!(
         x,
@@ -67,18 +113,30 @@ pub fn model_description() -> String {
         x,
         r#"  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.001"/>"#
     );
-    let outputs = model_variables(&mut x);
+    let outputs = model_variables(&mut x, version);
     let _ = writeln!(x, "  <ModelStructure>");
-    let _ = writeln!(x, "    <Outputs>");
-    for i in &outputs {
-        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
+    match version {
+        FmiVersion::V2 => {
+            let _ = writeln!(x, "    <Outputs>");
+            for (index, _) in &outputs {
+                let _ = writeln!(x, r#"      <Unknown index="{index}"/>"#);
+            }
+            let _ = writeln!(x, "    </Outputs>");
+            let _ = writeln!(x, "    <InitialUnknowns>");
+            for (index, _) in &outputs {
+                let _ = writeln!(x, r#"      <Unknown index="{index}"/>"#);
+            }
+            let _ = writeln!(x, "    </InitialUnknowns>");
+        }
+        FmiVersion::V3 => {
+            for (_, vr) in &outputs {
+                let _ = writeln!(x, r#"    <Output valueReference="{vr}"/>"#);
+            }
+            for (_, vr) in &outputs {
+                let _ = writeln!(x, r#"    <InitialUnknown valueReference="{vr}"/>"#);
+            }
+        }
     }
-    let _ = writeln!(x, "    </Outputs>");
-    let _ = writeln!(x, "    <InitialUnknowns>");
-    for i in &outputs {
-        let _ = writeln!(x, r#"      <Unknown index="{i}"/>"#);
-    }
-    let _ = writeln!(x, "    </InitialUnknowns>");
     let _ = writeln!(x, "  </ModelStructure>");
     let _ = writeln!(x, "</fmiModelDescription>");
     x
@@ -108,35 +166,34 @@ fn unit_definitions(x: &mut String) {
     let _ = writeln!(x, "  </UnitDefinitions>");
 }
 
-/// The `<ModelVariables>`; returns the outputs' indices (from 1) for `<ModelStructure>`.
-fn model_variables(x: &mut String) -> Vec<usize> {
+/// The `<ModelVariables>`; returns each output's index (from 1, for FMI 2.0's
+/// `<ModelStructure>`) and value reference (FMI 3.0's).
+fn model_variables(x: &mut String, version: FmiVersion) -> Vec<(usize, u32)> {
     let _ = writeln!(x, "  <ModelVariables>");
     let mut outputs = Vec::new();
     for (index, v) in variables::all().iter().enumerate() {
         let (causality, variability, initial) = match (v.causality, v.ty) {
+            (Causality::Independent, _) => ("independent", "continuous", None),
             (Causality::Input, _) => ("input", "continuous", None),
             (Causality::Output, Type::Real) => ("output", "continuous", Some("calculated")),
             (Causality::Output, Type::Integer) => ("output", "discrete", Some("calculated")),
             (Causality::Parameter, _) => ("parameter", "fixed", Some("exact")),
         };
         if v.causality == Causality::Output {
-            // ModelStructure indices count from 1.
-            outputs.push(index + 1);
+            outputs.push((index + 1, v.vr));
         }
-        let _ = write!(
-            x,
-            r#"    <ScalarVariable name="{}" valueReference="{}" description="{}" causality="{causality}" variability="{variability}""#,
+        let mut attrs = format!(
+            r#"name="{}" valueReference="{}" description="{}" causality="{causality}" variability="{variability}""#,
             escape(&v.name),
             v.vr,
             escape(&v.description),
         );
         if let Some(initial) = initial {
-            let _ = write!(x, r#" initial="{initial}""#);
+            let _ = write!(attrs, r#" initial="{initial}""#);
         }
-        x.push('>');
-        let mut attrs = String::new();
+        let mut values = String::new();
         if let Some(unit) = v.unit {
-            let _ = write!(attrs, r#" unit="{}""#, escape(unit));
+            let _ = write!(values, r#" unit="{}""#, escape(unit));
         }
         for (name, value) in [("min", v.min), ("max", v.max), ("start", v.start)] {
             if let Some(value) = value {
@@ -144,14 +201,25 @@ fn model_variables(x: &mut String) -> Vec<usize> {
                     Type::Real => number(value),
                     Type::Integer => format!("{}", value as i64),
                 };
-                let _ = write!(attrs, r#" {name}="{text}""#);
+                let _ = write!(values, r#" {name}="{text}""#);
             }
         }
-        let element = match v.ty {
-            Type::Real => "Real",
-            Type::Integer => "Integer",
+        let _ = match (version, v.ty) {
+            (FmiVersion::V2, Type::Real) => {
+                writeln!(
+                    x,
+                    "    <ScalarVariable {attrs}><Real{values}/></ScalarVariable>"
+                )
+            }
+            (FmiVersion::V2, Type::Integer) => {
+                writeln!(
+                    x,
+                    "    <ScalarVariable {attrs}><Integer{values}/></ScalarVariable>"
+                )
+            }
+            (FmiVersion::V3, Type::Real) => writeln!(x, "    <Float64 {attrs}{values}/>"),
+            (FmiVersion::V3, Type::Integer) => writeln!(x, "    <Int32 {attrs}{values}/>"),
         };
-        let _ = writeln!(x, "<{element}{attrs}/></ScalarVariable>");
     }
     let _ = writeln!(x, "  </ModelVariables>");
     outputs

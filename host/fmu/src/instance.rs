@@ -1,4 +1,5 @@
-//! One FMU instance without any pointer: its FMI 2.0 co-simulation state machine, its
+//! One FMU instance without any pointer: its co-simulation state machine (FMI 2.0's; FMI 3.0's
+//! without event mode is the same), its
 //! parameters, inputs and the closed loop inside (the REC damper alone, the power stage and the
 //! firmware core over the loopback bus, on the simulation clock, as `recd sim` runs them).
 //! [`crate::ffi`] turns the importer's calls into these methods and their errors into the
@@ -25,6 +26,14 @@ pub enum FmuError {
         vr: u32,
         /// The type asked for.
         ty: Type,
+    },
+    /// The FMU has no variable of this type at all (Boolean, String, …).
+    #[error("value reference {vr}: this FMU has no {ty} variable")]
+    NoSuchType {
+        /// The value reference.
+        vr: u32,
+        /// The type asked for.
+        ty: &'static str,
     },
     /// The variable cannot be set now (an output, or a parameter after initialization).
     #[error("`{name}` cannot be set {when}")]
@@ -71,7 +80,7 @@ pub enum FmuError {
     Loop(String),
 }
 
-/// The FMI 2.0 co-simulation states (FMI 2.0 §4.2.4).
+/// The co-simulation states (FMI 2.0 §4.2.4; FMI 3.0's Step Mode is `StepComplete`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
     /// After fmi2Instantiate or fmi2Reset: parameters and inputs may be set.
@@ -259,6 +268,7 @@ impl Instance {
             .ok_or(FmuError::UnknownVariable { vr, ty })?;
         let when = match (v.causality, self.phase) {
             (Causality::Output, _) => Some("at all: it is an output"),
+            (Causality::Independent, _) => Some("at all: it is the simulation time"),
             (_, Phase::Error | Phase::Terminated) => Some("after an error or fmi2Terminate"),
             (Causality::Parameter, Phase::StepComplete) => {
                 Some("after initialization: it is a fixed parameter")
@@ -338,6 +348,9 @@ impl Instance {
         let v = variables::by_vr(vr)
             .filter(|v| v.ty == Type::Real)
             .ok_or(FmuError::UnknownVariable { vr, ty: Type::Real })?;
+        if v.role == Role::Time {
+            return Ok(self.start_time_s + self.ticks as f64 * TICK_S);
+        }
         let Some(lp) = &self.lp else {
             // Before the loop exists the damper is at rest: outputs 0, the loads shorted.
             return Ok(match v.role {

@@ -1,4 +1,4 @@
-//! The REC damper, its power stage and its firmware as an FMI 2.0 co-simulation FMU, so that a
+//! The REC damper, its power stage and its firmware as an FMI 3.0 or 2.0 co-simulation FMU, so that a
 //! vehicle model in Simulink, Modelica or Python drives the damper with its real controller
 //! inside.
 //!
@@ -10,7 +10,7 @@
 //! 1 ms ticks; the outputs are the damper force, the per-phase voltages, currents and loads,
 //! the powers, and the firmware's state and fault flags ([`variables`]).
 //!
-//! The crate builds as a C shared library (`librecd_fmu.so`, the FMU's binary, [`ffi`]) and as
+//! The crate builds as a C shared library (`librecd_fmu.so`, the FMU's binary for both versions, [`ffi`]) and as
 //! a Rust library that writes the `.fmu` around it ([`package`], `recd fmu`).
 //!
 //! What it must never do: abort or unwind into the importer's process (every refused call is

@@ -1,8 +1,9 @@
 //! The `.fmu` file: a ZIP archive of `modelDescription.xml` and the shared library at
-//! `binaries/linux64/recd_damper.so` (FMI 2.0 §2.3), written to a temporary file beside the
+//! `binaries/linux64/recd_damper.so` (FMI 2.0 §2.3) or `binaries/x86_64-linux/recd_damper.so`
+//! (FMI 3.0 §2.5.1), written to a temporary file beside the
 //! output and renamed over it, so a failed build never leaves half an FMU.
 
-use crate::description::{model_description, MODEL_IDENTIFIER};
+use crate::description::{model_description, FmiVersion, MODEL_IDENTIFIER};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -31,12 +32,13 @@ pub enum PackageError {
 }
 
 /// The archive's path of the shared library.
-pub fn library_entry() -> String {
-    format!("binaries/linux64/{MODEL_IDENTIFIER}.so")
+pub fn library_entry(version: FmiVersion) -> String {
+    format!("{}/{MODEL_IDENTIFIER}.so", version.binaries_dir())
 }
 
-/// Writes the FMU to `out` with the shared library at `library`; returns the archive's size.
-pub fn write_fmu(out: &Path, library: &Path) -> Result<u64, PackageError> {
+/// Writes the FMU of `version` to `out` with the shared library at `library`; returns the
+/// archive's size.
+pub fn write_fmu(out: &Path, library: &Path, version: FmiVersion) -> Result<u64, PackageError> {
     let so = std::fs::read(library).map_err(|source| PackageError::Library {
         path: library.to_path_buf(),
         source,
@@ -60,9 +62,9 @@ pub fn write_fmu(out: &Path, library: &Path) -> Result<u64, PackageError> {
         let zip_err = |e: zip::result::ZipError| write_err(std::io::Error::other(e));
         zip.start_file("modelDescription.xml", options)
             .map_err(zip_err)?;
-        zip.write_all(model_description().as_bytes())
+        zip.write_all(model_description(version).as_bytes())
             .map_err(write_err)?;
-        zip.start_file(library_entry(), options.unix_permissions(0o755))
+        zip.start_file(library_entry(version), options.unix_permissions(0o755))
             .map_err(zip_err)?;
         zip.write_all(&so).map_err(write_err)?;
         zip.finish().map_err(zip_err)?;

@@ -32,11 +32,15 @@ pub enum Causality {
     Output,
     /// Fixed before the simulation starts.
     Parameter,
+    /// The independent variable: simulation time.
+    Independent,
 }
 
 /// What a value reference stands for.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Role {
+    /// Simulation time.
+    Time,
     /// The piston (relative) velocity input.
     PistonVelocity,
     /// The piston (relative) position input.
@@ -166,7 +170,6 @@ pub fn by_vr(vr: u32) -> Option<&'static Variable> {
 fn build() -> Vec<Variable> {
     use Causality::{Input, Output};
     use Type::Real;
-    let phase = ["a", "b", "c"];
     let mut v = vec![
         var(
             0,
@@ -205,6 +208,30 @@ fn build() -> Vec<Variable> {
             Role::Force,
         ),
     ];
+    v.extend(phase_variables());
+    v.extend(status_variables());
+    v.extend(control_variables());
+    v.extend(param_variables());
+    v.push(var(
+        9,
+        "time",
+        Real,
+        Causality::Independent,
+        Some("s"),
+        "Simulation time",
+        Role::Time,
+    ));
+    // In value-reference order, for `by_vr`.
+    v.sort_by_key(|v| v.vr);
+    v
+}
+
+/// The per-phase outputs: voltage, current, load resistance.
+fn phase_variables() -> Vec<Variable> {
+    use Causality::Output;
+    use Type::Real;
+    let phase = ["a", "b", "c"];
+    let mut v = Vec::new();
     for (p, name) in phase.iter().enumerate() {
         let p32 = p as u32;
         v.push(var(
@@ -235,9 +262,6 @@ fn build() -> Vec<Variable> {
             &format!("Load resistance R_L the power stage applied to phase {name} over the last 1 ms tick (0: short circuit; inf: open)"),
             Role::LoadResistance(p)));
     }
-    v.extend(status_variables());
-    v.extend(control_variables());
-    v.extend(param_variables());
     v
 }
 

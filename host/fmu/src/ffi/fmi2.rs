@@ -1,33 +1,20 @@
-//! The FMI 2.0 C ABI (co-simulation): every function of `fmi2Functions.h` an FMU exports for
-//! co-simulation, and the common ones. This module is the only `unsafe` code of the workspace:
-//! it reads the importer's pointers and hands safe values to [`crate::instance::Instance`].
-//!
-//! Rules kept by every function here:
-//! - A null instance, or a null array with a non-zero length, is `fmi2Error`; nothing is read
-//!   through it.
-//! - No panic crosses into the importer: each body runs under `catch_unwind`, and a panic is
-//!   `fmi2Fatal` with a message to the logger.
-//! - A refused call is `fmi2Error` with the reason through the logger callback (category
-//!   `logStatusError`); the importer's process is never aborted.
-//! - What FMI 2.0 makes optional and this FMU does not do (FMU state, directional derivatives,
-//!   input derivatives, asynchronous steps) answers `fmi2Error` ("not supported"), as the
-//!   model description's capability flags say.
+//! FMI 2.0: every function of `fmi2Functions.h`, the co-simulation ones working, the
+//! model-exchange ones and the optional ones answering `fmi2Error` (see [`super`]).
 
 #![allow(unsafe_code)]
 
+use super::{
+    free_handle, get_values, into_handle, set_values, text, unsupported, with, Component, Log,
+    Status, ERROR, OK,
+};
 use crate::instance::{FmuError, Instance};
-use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
-use std::panic::{catch_unwind, AssertUnwindSafe};
-
-type Status = c_int;
-const OK: Status = 0;
-const ERROR: Status = 3;
-const FATAL: Status = 4;
+use std::ffi::{c_char, c_int, c_uint, c_void, CString};
+use std::panic::catch_unwind;
 
 const CO_SIMULATION: c_int = 1;
 
 /// `fmi2CallbackLogger`.
-type Logger =
+pub type Logger =
     unsafe extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, ...);
 
 /// `fmi2CallbackFunctions`.
@@ -38,108 +25,6 @@ pub struct CallbackFunctions {
     free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
     step_finished: Option<unsafe extern "C" fn(*mut c_void, Status)>,
     component_environment: *mut c_void,
-}
-
-/// What `fmi2Component` points to.
-struct Component {
-    instance: Instance,
-    name: CString,
-    logger: Option<Logger>,
-    environment: *mut c_void,
-}
-
-impl Component {
-    fn log(&self, status: Status, category: &CStr, message: &str) {
-        let Some(logger) = self.logger else {
-            return;
-        };
-        // A message with a NUL in it is cut there.
-        let text = CString::new(message.split('\0').next().unwrap_or_default()).unwrap_or_default();
-        // SAFETY: the importer gave this logger for this instance's lifetime; every string
-        // passed is NUL-terminated and lives across the call; the message goes through "%s", so
-        // no `%` in it is read as a format.
-        unsafe {
-            logger(
-                self.environment,
-                self.name.as_ptr(),
-                status,
-                category.as_ptr(),
-                c"%s".as_ptr(),
-                text.as_ptr(),
-            );
-        }
-    }
-
-    /// The status of a result: OK, or the error logged, the instance failed, and `fmi2Error`.
-    fn status(&mut self, result: Result<(), FmuError>) -> Status {
-        match result {
-            Ok(()) => OK,
-            Err(e) => {
-                self.log(ERROR, c"logStatusError", &e.to_string());
-                ERROR
-            }
-        }
-    }
-}
-
-/// Runs `body` on the instance behind `c`: `fmi2Error` for a null pointer, `fmi2Fatal` for a
-/// panic.
-fn with(c: *mut c_void, body: impl FnOnce(&mut Component) -> Status) -> Status {
-    if c.is_null() {
-        return ERROR;
-    }
-    // SAFETY: a non-null fmi2Component is one this library returned from fmi2Instantiate and
-    // the importer has not freed (FMI 2.0 §2.1.5); one thread calls an instance at a time.
-    let comp = unsafe { &mut *c.cast::<Component>() };
-    match catch_unwind(AssertUnwindSafe(|| body(comp))) {
-        Ok(status) => status,
-        Err(_) => {
-            comp.log(
-                FATAL,
-                c"logStatusFatal",
-                "internal error (a panic in the FMU)",
-            );
-            comp.instance.fail();
-            FATAL
-        }
-    }
-}
-
-/// The array behind `ptr` of `n` values, or None when it is null with `n > 0`.
-///
-/// SAFETY: the caller passes the importer's array with its length (FMI 2.0 §2.1.7).
-unsafe fn slice<'a, T>(ptr: *const T, n: usize) -> Option<&'a [T]> {
-    if n == 0 {
-        Some(&[])
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: non-null, `n` elements, as the caller guarantees.
-        Some(unsafe { std::slice::from_raw_parts(ptr, n) })
-    }
-}
-
-/// As [`slice`], mutable.
-///
-/// SAFETY: as [`slice`].
-unsafe fn slice_mut<'a, T>(ptr: *mut T, n: usize) -> Option<&'a mut [T]> {
-    if n == 0 {
-        Some(&mut [])
-    } else if ptr.is_null() {
-        None
-    } else {
-        // SAFETY: non-null, `n` elements, as the caller guarantees.
-        Some(unsafe { std::slice::from_raw_parts_mut(ptr, n) })
-    }
-}
-
-fn null_array(comp: &Component) -> Status {
-    comp.log(
-        ERROR,
-        c"logStatusError",
-        "a null array with a non-zero length",
-    );
-    ERROR
 }
 
 /// `fmi2GetTypesPlatform`.
@@ -173,21 +58,20 @@ pub unsafe extern "C" fn fmi2Instantiate(
     let result = catch_unwind(|| {
         // SAFETY: null or the importer's callback structure.
         let callbacks = unsafe { functions.as_ref() };
-        let text = |p: *const c_char| {
-            // SAFETY: null or a NUL-terminated string of the importer's.
-            (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
-        };
-        let name = text(instance_name).unwrap_or_default();
+        // SAFETY: null or NUL-terminated strings of the importer's.
+        let (name, guid) = unsafe { (text(instance_name), text(guid)) };
         let comp = Box::new(Component {
             instance: Instance::new(),
-            name: CString::new(name).unwrap_or_default(),
-            logger: callbacks.and_then(|f| f.logger),
-            environment: callbacks.map_or(std::ptr::null_mut(), |f| f.component_environment),
+            log: Log::Fmi2 {
+                logger: callbacks.and_then(|f| f.logger),
+                environment: callbacks.map_or(std::ptr::null_mut(), |f| f.component_environment),
+                name: CString::new(name.unwrap_or_default()).unwrap_or_default(),
+            },
         });
         let refused = if fmu_type != CO_SIMULATION {
             Some("this FMU is for co-simulation only".to_string())
         } else {
-            match text(guid) {
+            match guid {
                 Some(g) if g == crate::GUID => None,
                 other => Some(format!(
                     "GUID {other:?} is not this FMU's ({})",
@@ -200,7 +84,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 comp.log(ERROR, c"logStatusError", &why);
                 std::ptr::null_mut()
             }
-            None => Box::into_raw(comp).cast::<c_void>(),
+            None => into_handle(comp),
         }
     });
     result.unwrap_or(std::ptr::null_mut())
@@ -212,10 +96,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
 /// `c` is null or an instance of this library not freed yet.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: *mut c_void) {
-    if !c.is_null() {
-        // SAFETY: made by Box::into_raw in fmi2Instantiate, freed once (the importer's rule).
-        drop(unsafe { Box::from_raw(c.cast::<Component>()) });
-    }
+    // SAFETY: as this function's contract says.
+    unsafe { free_handle(c) }
 }
 
 /// `fmi2SetDebugLogging`: the FMU logs only errors, always; the categories are accepted.
@@ -284,57 +166,10 @@ pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
     })
 }
 
-/// Gets `n` values by reference with `get`.
-fn get_values<T: Copy>(
-    c: *mut c_void,
-    vr: *const c_uint,
-    n: usize,
-    values: *mut T,
-    get: impl Fn(&Instance, u32) -> Result<T, FmuError>,
-) -> Status {
-    with(c, |comp| {
-        // SAFETY: the importer's arrays of `n` elements (FMI 2.0 §2.1.7).
-        let (Some(vr), Some(values)) = (unsafe { slice(vr, n) }, unsafe { slice_mut(values, n) })
-        else {
-            return null_array(comp);
-        };
-        for (r, out) in vr.iter().zip(values.iter_mut()) {
-            match get(&comp.instance, *r) {
-                Ok(v) => *out = v,
-                Err(e) => return comp.status(Err(e)),
-            }
-        }
-        OK
-    })
-}
-
-/// Sets `n` values by reference with `set`; the first refused value makes it `fmi2Error`.
-fn set_values<T: Copy>(
-    c: *mut c_void,
-    vr: *const c_uint,
-    n: usize,
-    values: *const T,
-    set: impl Fn(&mut Instance, u32, T) -> Result<(), FmuError>,
-) -> Status {
-    with(c, |comp| {
-        // SAFETY: the importer's arrays of `n` elements (FMI 2.0 §2.1.7).
-        let (Some(vr), Some(values)) = (unsafe { slice(vr, n) }, unsafe { slice(values, n) })
-        else {
-            return null_array(comp);
-        };
-        for (r, v) in vr.iter().zip(values) {
-            if let Err(e) = set(&mut comp.instance, *r, *v) {
-                return comp.status(Err(e));
-            }
-        }
-        OK
-    })
-}
-
 /// `fmi2GetReal`.
 #[no_mangle]
 pub extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, n: usize, v: *mut f64) -> Status {
-    get_values(c, vr, n, v, Instance::get_real)
+    get_values(c, vr, n, v, n, Instance::get_real)
 }
 
 /// `fmi2GetInteger`.
@@ -345,7 +180,7 @@ pub extern "C" fn fmi2GetInteger(
     n: usize,
     v: *mut c_int,
 ) -> Status {
-    get_values(c, vr, n, v, Instance::get_integer)
+    get_values(c, vr, n, v, n, Instance::get_integer)
 }
 
 /// `fmi2GetBoolean`: the FMU has no Boolean variable.
@@ -356,7 +191,9 @@ pub extern "C" fn fmi2GetBoolean(
     n: usize,
     v: *mut c_int,
 ) -> Status {
-    get_values(c, vr, n, v, |_, vr| Err(no_variable(vr, "Boolean")))
+    get_values(c, vr, n, v, n, |_, vr| {
+        Err(FmuError::NoSuchType { vr, ty: "Boolean" })
+    })
 }
 
 /// `fmi2GetString`: the FMU has no String variable.
@@ -367,13 +204,9 @@ pub extern "C" fn fmi2GetString(
     n: usize,
     v: *mut *const c_char,
 ) -> Status {
-    get_values(c, vr, n, v, |_, vr| Err(no_variable(vr, "String")))
-}
-
-fn no_variable(vr: u32, ty: &str) -> FmuError {
-    FmuError::Loop(format!(
-        "value reference {vr}: this FMU has no {ty} variable"
-    ))
+    get_values(c, vr, n, v, n, |_, vr| {
+        Err(FmuError::NoSuchType { vr, ty: "String" })
+    })
 }
 
 /// `fmi2SetReal`.
@@ -384,7 +217,7 @@ pub extern "C" fn fmi2SetReal(
     n: usize,
     v: *const f64,
 ) -> Status {
-    set_values(c, vr, n, v, Instance::set_real)
+    set_values(c, vr, n, v, n, Instance::set_real)
 }
 
 /// `fmi2SetInteger`.
@@ -395,7 +228,7 @@ pub extern "C" fn fmi2SetInteger(
     n: usize,
     v: *const c_int,
 ) -> Status {
-    set_values(c, vr, n, v, Instance::set_integer)
+    set_values(c, vr, n, v, n, Instance::set_integer)
 }
 
 /// `fmi2SetBoolean`: the FMU has no Boolean variable.
@@ -406,7 +239,9 @@ pub extern "C" fn fmi2SetBoolean(
     n: usize,
     v: *const c_int,
 ) -> Status {
-    set_values(c, vr, n, v, |_, vr, _| Err(no_variable(vr, "Boolean")))
+    set_values(c, vr, n, v, n, |_, vr, _| {
+        Err(FmuError::NoSuchType { vr, ty: "Boolean" })
+    })
 }
 
 /// `fmi2SetString`: the FMU has no String variable.
@@ -417,18 +252,8 @@ pub extern "C" fn fmi2SetString(
     n: usize,
     v: *const *const c_char,
 ) -> Status {
-    set_values(c, vr, n, v, |_, vr, _| Err(no_variable(vr, "String")))
-}
-
-/// An optional function this FMU does not support: `fmi2Error`, logged.
-fn unsupported(c: *mut c_void, name: &str) -> Status {
-    with(c, |comp| {
-        comp.log(
-            ERROR,
-            c"logStatusError",
-            &format!("{name} is not supported by this FMU (see its capability flags)"),
-        );
-        ERROR
+    set_values(c, vr, n, v, n, |_, vr, _| {
+        Err(FmuError::NoSuchType { vr, ty: "String" })
     })
 }
 
@@ -575,4 +400,29 @@ pub extern "C" fn fmi2GetStringStatus(
     _value: *mut *const c_char,
 ) -> Status {
     unsupported(c, "fmi2GetStringStatus")
+}
+
+/// Model exchange is not provided (the FMU is co-simulation only): these answer `fmi2Error`.
+macro_rules! not_model_exchange {
+    ($($name:ident($($arg:ident: $ty:ty),*);)*) => {$(
+        #[doc = concat!("`", stringify!($name), "`: model exchange, not provided (`fmi2Error`).")]
+        #[no_mangle]
+        pub extern "C" fn $name(c: *mut c_void, $($arg: $ty),*) -> Status {
+            $(let _ = $arg;)*
+            unsupported(c, stringify!($name))
+        }
+    )*};
+}
+
+not_model_exchange! {
+    fmi2EnterEventMode();
+    fmi2NewDiscreteStates(info: *mut c_void);
+    fmi2EnterContinuousTimeMode();
+    fmi2CompletedIntegratorStep(no_prior: c_int, enter_event_mode: *mut c_int, terminate: *mut c_int);
+    fmi2SetTime(time: f64);
+    fmi2SetContinuousStates(x: *const f64, nx: usize);
+    fmi2GetDerivatives(derivatives: *mut f64, nx: usize);
+    fmi2GetEventIndicators(indicators: *mut f64, ni: usize);
+    fmi2GetContinuousStates(x: *mut f64, nx: usize);
+    fmi2GetNominalsOfContinuousStates(nominals: *mut f64, nx: usize);
 }
