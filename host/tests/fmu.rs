@@ -348,3 +348,83 @@ print('alive')
         }
     }
 }
+
+/// A quarter car written here in numpy (paper Eqs. 6–7, Table 1's masses and stiffnesses as
+/// `recd params` prints them), integrated by RK4 around the FMU at a 1 ms step with the force
+/// the FMU returns for each step, over the road `recd sim` drives (ISO C at 35 km/h, seed 1,
+/// the same generator): the rms piston speed is within 1% of `recd sim`'s.
+#[test]
+fn a_numpy_quarter_car_around_the_fmu_matches_recd_sim() {
+    let (duration_s, speed_kmh) = (30.0, 35.0);
+    let ticks = (duration_s / 1e-3) as usize;
+    let params = recd_engine::params::RunParams::default().models;
+    let mut road = models::road::RoadGenerator::new(params.road, 1);
+    let mut elevation = vec![road.elevation_m()];
+    for _ in 0..ticks {
+        elevation.push(road.advance(speed_kmh / 3.6 * 1e-3, models::RoadClass::C));
+    }
+    let road_file = temp_dir("fmu", "road").join("road.txt");
+    let text: String = elevation
+        .iter()
+        .map(|e| format!("{}\n", e.to_bits()))
+        .collect();
+    std::fs::write(&road_file, text).expect("road");
+    let qc = params.quarter_car;
+    let code = r#"
+import numpy as np
+road = np.array([struct.unpack('<d', struct.pack('<Q', int(l)))[0] for l in open(sys.argv[2])])
+ms, mu, ks, kt = (float(x) for x in sys.argv[3:7])
+h = 1e-3
+def deriv(x, zr, f):
+    zs, vs, zu, vu = x
+    # Eqs. 6-7: the damper force f resists extension (zs - zu growing).
+    return np.array([vs, (-ks * (zs - zu) - f) / ms, vu, (ks * (zs - zu) + f - kt * (zu - zr)) / mu])
+s = open_fmu('qc', lambda s: s.set_int([vr['controller']], [1]))
+x = np.zeros(4)
+v_sq = 0.0
+for k in range(len(road) - 1):
+    s.set_real([vr['piston_velocity'], vr['piston_position'], vr['body_velocity']], [x[1] - x[3], x[0] - x[2], x[1]])
+    s.step(k * h, h)
+    f = s.get_real([vr['damper_force']])[0]
+    r0, r1 = road[k], road[k + 1]
+    k1 = deriv(x, r0, f); k2 = deriv(x + h / 2 * k1, (r0 + r1) / 2, f)
+    k3 = deriv(x + h / 2 * k2, (r0 + r1) / 2, f); k4 = deriv(x + h * k3, r1, f)
+    x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    v_sq += (x[1] - x[3]) ** 2
+print(np.sqrt(v_sq / (len(road) - 1)))
+s.end()
+"#;
+    let o = recd(&[
+        "sim",
+        "--duration",
+        "30",
+        "--speed",
+        "35",
+        "--road",
+        "C",
+        "--seed",
+        "1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let sim = summary["rms_piston_speed_mps"].as_f64().expect("rms");
+    for version in VERSIONS {
+        let out = fmpy(
+            code,
+            &[
+                s(fmu(version)),
+                s(&road_file),
+                &qc.sprung_mass_kg.to_string(),
+                &qc.unsprung_mass_kg.to_string(),
+                &qc.spring_stiffness_n_per_m.to_string(),
+                &qc.tyre_stiffness_n_per_m.to_string(),
+            ],
+        );
+        let numpy: f64 = out.trim().parse().expect("rms piston speed");
+        eprintln!(
+            "FMI {version}: rms piston speed numpy + FMU {numpy:.5} m/s, recd sim {sim:.5} m/s"
+        );
+        assert!((numpy / sim - 1.0).abs() < 0.01, "{numpy} vs {sim}");
+    }
+}

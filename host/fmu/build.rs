@@ -1,0 +1,8 @@
+//! Links the FMU's shared library without debug information (`--strip-debug`): the release
+//! profile keeps line tables for the workspace's backtraces and profiles, which would make the
+//! library most of the `.fmu` an importer downloads. Only the cdylib is affected; the rlib and
+//! the tests keep theirs.
+fn main() {
+    println!("cargo:rustc-cdylib-link-arg=-Wl,--strip-debug");
+    println!("cargo:rerun-if-changed=build.rs");
+}
