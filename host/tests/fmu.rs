@@ -428,3 +428,30 @@ s.end()
         assert!((numpy / sim - 1.0).abs() < 0.01, "{numpy} vs {sim}");
     }
 }
+
+/// The FMU's library needs nothing beyond what every glibc Linux has: the C library, libm, the
+/// loader and libgcc_s (`ldd`, from Debian's essential libc-bin, lists what it loads).
+#[test]
+fn the_library_needs_only_the_system_s_own_libraries() {
+    let library = Path::new(env!("CARGO_BIN_EXE_recd")).with_file_name("deps/librecd_fmu.so");
+    let o = Command::new("ldd")
+        .arg(&library)
+        .output()
+        .expect("ldd runs");
+    assert!(o.status.success(), "ldd: {}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let system = [
+        "linux-vdso.so.1",
+        "libc.so.6",
+        "libm.so.6",
+        "libgcc_s.so.1",
+        "/lib64/ld-linux-x86-64.so.2",
+    ];
+    for line in text.lines() {
+        let name = line.split_whitespace().next().unwrap_or_default();
+        assert!(
+            system.contains(&name),
+            "{name} is not a system library:\n{text}"
+        );
+    }
+}
