@@ -500,8 +500,8 @@ fn realtime_loop_holds_its_deadlines() {
         let v = run(&["--realtime", "--no-rt-priority"]);
         let worst_ms = v["loop_lateness_us"]["max"].as_f64().expect("max") / 1e3;
         eprintln!(
-            "real time, attempt {attempt}: lateness {} µs, {} deadline misses, {} missed commands",
-            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"]
+            "real time, attempt {attempt}: lateness {} µs, {} deadline misses, {} missed commands, CPU steal {}%",
+            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["cpu_steal_pct"]
         );
         if worst_ms < 20.0 {
             Ok(v)
@@ -519,6 +519,13 @@ fn realtime_loop_holds_its_deadlines() {
         "{misses} of 2000 ticks missed their deadline"
     );
     assert_eq!(v["missed_commands"], 0);
+    // The steal over the run is reported beside the misses (Linux has /proc/stat); lockstep
+    // has none.
+    let steal = v["cpu_steal_pct"]
+        .as_f64()
+        .expect("a real-time run reports its steal");
+    assert!((0.0..=100.0).contains(&steal), "steal {steal}%");
+    assert!(lockstep["cpu_steal_pct"].is_null());
     assert!(v["failsafe_events"].as_array().expect("list").is_empty());
     for key in [
         "rms_piston_speed_mps",

@@ -415,6 +415,7 @@ fn full_summary() -> recd_engine::summary::SimSummary {
             latency_ms: 0.0,
         }],
         deadline_misses: 0,
+        cpu_steal_pct: Some(0.5),
         loop_lateness_us: Some(lateness),
         loop_lateness_histogram_us: vec![(1.0, 1)],
         bus_load_pct: 0.0,

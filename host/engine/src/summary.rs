@@ -71,6 +71,7 @@ pub const WALL_CLOCK_KEYS: &[&str] = &[
     "realtime_factor",
     "realtime_setup",
     "loop_lateness_histogram_us",
+    "cpu_steal_pct",
 ];
 
 /// One fail-safe event (a fault that put the damper into short circuit).
@@ -259,6 +260,10 @@ pub struct SimSummary {
     pub failsafe_events: Vec<FailsafeEvent>,
     /// Ticks later than half a period (real-time runs).
     pub deadline_misses: u64,
+    /// Real-time runs: the CPU time the hypervisor took from this machine over the run, % of
+    /// all CPU time (`/proc/stat`'s steal), to tell a virtual machine's deadline misses from
+    /// the loop's; null in lockstep or where it cannot be read.
+    pub cpu_steal_pct: Option<f64>,
     /// Tick lateness (real-time runs), or null.
     pub loop_lateness_us: Option<Lateness>,
     /// Real-time runs: the tick lateness histogram as `[bin start µs, ticks]` for its non-empty

@@ -121,6 +121,7 @@ pub const BENCH_KEYS: &[&str] = &[
     "loop_lateness_us",
     "loop_lateness_histogram_us",
     "deadline_misses",
+    "cpu_steal_pct",
     "stopped_after_feedback_loss_ms",
     "hold_lateness_ms",
     "stopped_on_rig_limit",

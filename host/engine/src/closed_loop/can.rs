@@ -68,7 +68,9 @@ impl<P: super::LoopPlant> ClosedLoop<P> {
         self.stats.dropped_frames += dropped;
         if got_command {
             *misses_in_row = 0;
-            self.rtt.record(t0.elapsed());
+            if let Some(rtt) = &mut self.rtt {
+                rtt.record(t0.elapsed());
+            }
         } else {
             *misses_in_row = misses_in_row.saturating_add(1);
             self.stats.missed_commands += 1;

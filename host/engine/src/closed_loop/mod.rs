@@ -337,7 +337,9 @@ pub struct ClosedLoop<P: LoopPlant = Simulation> {
     stats: LoopStats,
     vel_err_sq: f64,
     vel_n: u64,
-    rtt: crate::summary::LatencyHistogram,
+    /// Over SocketCAN only: the round trips (a histogram holds 1.4 MB, zeroed when made: a
+    /// loopback run, a sweep case say, makes none).
+    rtt: Option<Box<crate::summary::LatencyHistogram>>,
     started: Instant,
     tick: u64,
     log: Option<crate::log::LogSink>,
@@ -379,6 +381,8 @@ impl<P: LoopPlant> ClosedLoop<P> {
         let fw_cfg = cfg.params.firmware_config(cfg.corner);
         let tick_us = (plant.tick_s() * 1e6).round() as u64;
         let transport = Transport::open(&cfg, &injections, fw_cfg, tick_us)?;
+        let rtt = matches!(transport, Transport::Can { .. })
+            .then(|| Box::new(crate::summary::LatencyHistogram::new()));
         Ok(Self {
             plant,
             stage: PowerStage::new(cfg.params.stage_params(), cfg.corner),
@@ -398,7 +402,7 @@ impl<P: LoopPlant> ClosedLoop<P> {
             stats: LoopStats::default(),
             vel_err_sq: 0.0,
             vel_n: 0,
-            rtt: crate::summary::LatencyHistogram::new(),
+            rtt,
             started: Instant::now(),
             tick: 0,
             log: None,
@@ -734,7 +738,11 @@ impl<P: LoopPlant> ClosedLoop<P> {
         };
         s.bus_load_pct = load_pct(s.frames_sent + s.frames_received);
         s.sim_clock_load_pct = load_pct(s.sim_clock_frames);
-        s.round_trip_us = self.rtt.summary().map(|l| (l.p50, l.p99, l.max));
+        s.round_trip_us = self
+            .rtt
+            .as_ref()
+            .and_then(|h| h.summary())
+            .map(|l| (l.p50, l.p99, l.max));
         if let Some(p) = &self.pacing {
             s.loop_lateness_us = p.lateness().map(|l| (l.p50, l.p99, l.max));
             s.loop_lateness_histogram_us = p.histogram().nonzero_bins_us();

@@ -1,5 +1,7 @@
 //! Real time at the edges: the wall-clock pacing of a 1 kHz loop and the OS setup it asks for
-//! ([`pacing`]), and the runner that puts a loop on its own thread beside tokio ([`runner`]).
+//! ([`pacing`]), the runner that puts a loop on its own thread beside tokio ([`runner`]), and
+//! the CPU steal time over a run ([`steal`]).
 
 pub mod pacing;
 pub mod runner;
+pub mod steal;

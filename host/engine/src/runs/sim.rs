@@ -72,7 +72,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         },
     }
     .start()?;
-    let mut realtime_setup = Vec::new();
+    let (mut realtime_setup, mut cpu_steal_pct) = (Vec::new(), None);
     let started = Instant::now();
     let (sim, stats, controller_name) = if is_rec {
         let mut run = ClosedLoop::new(ClosedLoopConfig {
@@ -88,7 +88,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         if let Some(sink) = log.take() {
             run.attach_log(sink);
         }
-        realtime_setup = drive(&mut run, realtime, quiet, stop)?;
+        (realtime_setup, cpu_steal_pct) = drive(&mut run, realtime, quiet, stop)?;
         run.finish()?;
         let stats = run.stats();
         log = run.take_log();
@@ -103,6 +103,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
             controller: controller_name,
             wall_time_s: started.elapsed().as_secs_f64(),
             realtime_setup,
+            cpu_steal_pct,
         },
         cycle_name,
         damper_name,
@@ -117,14 +118,16 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
 }
 
 /// Runs the closed loop to its end (or the stop flag): paced on the real-time thread with
-/// `--realtime`, else as fast as it goes. Returns the real-time set-up notes.
+/// `--realtime`, else as fast as it goes. Returns the real-time set-up notes and the CPU steal
+/// over the run (real time only: what its deadline misses are read against).
 fn drive(
     run: &mut ClosedLoop,
     realtime: Option<crate::spec::sim::Realtime>,
     quiet: bool,
     stop: &AtomicBool,
-) -> Result<Vec<String>, HostError> {
+) -> Result<(Vec<String>, Option<f64>), HostError> {
     if let Some(realtime) = realtime {
+        let steal = crate::realtime::steal::StealMeter::start();
         // The loop on the real-time thread; signals and the progress bar on tokio's side.
         let options = crate::realtime::runner::RtOptions {
             fifo: realtime.fifo,
@@ -145,7 +148,7 @@ fn drive(
                 Ok(())
             })?;
         result?;
-        Ok(notes)
+        Ok((notes, steal.steal_pct()))
     } else {
         let mut progress = Progress::new(run.sim().total_ticks(), "ticks", quiet);
         while !stop.load(Ordering::Relaxed) && run.tick()? {
@@ -154,7 +157,7 @@ fn drive(
             }
         }
         progress.finish();
-        Ok(Vec::new())
+        Ok((Vec::new(), None))
     }
 }
 
@@ -165,6 +168,7 @@ struct Ran {
     controller: Option<String>,
     wall_time_s: f64,
     realtime_setup: Vec<String>,
+    cpu_steal_pct: Option<f64>,
 }
 
 /// The run's summary (its log's counts are added by the caller); a diverged run is an error.
@@ -181,6 +185,7 @@ fn summarize(
         controller: controller_name,
         wall_time_s,
         realtime_setup,
+        cpu_steal_pct,
     } = ran;
     let ride = sim.summary();
     if !ride.rms_piston_speed_mps.is_finite() || !ride.max_road_holding.is_finite() {
@@ -212,6 +217,7 @@ fn summarize(
         e2e_errors: stats.e2e_errors,
         failsafe_events: stats.failsafe_events,
         deadline_misses: stats.deadline_misses,
+        cpu_steal_pct,
         loop_lateness_us: stats
             .loop_lateness_us
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),

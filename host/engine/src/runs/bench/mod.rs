@@ -177,9 +177,14 @@ pub fn bench_on<'a>(
         total_ticks: lp.ticks(),
         quiet: o.quiet,
     };
+    let steal = o
+        .lockstep
+        .is_none()
+        .then(crate::realtime::steal::StealMeter::start);
     let (result, _notes) = crate::realtime::runner::run(options, &stop, |ctx| lp.run(ctx))?;
     result?;
-    let (summary, log) = lp.finish();
+    let (mut summary, log) = lp.finish();
+    summary.cpu_steal_pct = steal.and_then(|m| m.steal_pct());
     if let Some(log) = log {
         log.finish_with_summary(&summary)?;
     }

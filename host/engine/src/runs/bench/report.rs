@@ -29,6 +29,9 @@ pub struct BenchSummary {
     pub loop_lateness_histogram_us: Vec<(f64, u64)>,
     /// Ticks more than half a period late.
     pub deadline_misses: u64,
+    /// Real time: the CPU time the hypervisor took from this machine over the run, % of all CPU
+    /// time (`/proc/stat`'s steal), beside the deadline misses; null in lockstep.
+    pub cpu_steal_pct: Option<f64>,
     /// Set when the run stopped on lost feedback: ms from the last feedback to the hold command.
     /// At most the feedback timeout plus [`BenchSummary::hold_lateness_ms`].
     pub stopped_after_feedback_loss_ms: Option<f64>,

@@ -645,6 +645,8 @@ impl<'o, 'b> BenchLoop<'o, 'b> {
             loop_lateness_us: self.pacing.lateness(),
             loop_lateness_histogram_us: self.pacing.histogram().nonzero_bins_us(),
             deadline_misses: self.pacing.misses(),
+            // Set by the caller, who measured the run.
+            cpu_steal_pct: None,
             stopped_after_feedback_loss_ms: acc.stopped_feedback,
             hold_lateness_ms: acc.hold_lateness_ms,
             stopped_on_rig_limit: acc.stopped_limit.clone(),
