@@ -48,6 +48,11 @@ impl LoopbackBus {
         self.to_host.pop_front()
     }
 
+    /// Whether both queues are empty (between the ticks of a lockstep run).
+    pub fn is_idle(&self) -> bool {
+        self.to_firmware.is_empty() && self.to_host.is_empty()
+    }
+
     /// Frames dropped on full queues.
     pub fn dropped(&self) -> u64 {
         self.dropped

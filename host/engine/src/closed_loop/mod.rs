@@ -678,24 +678,32 @@ impl<P: LoopPlant> ClosedLoop<P> {
     ) -> Result<(), HostError> {
         match &mut self.transport {
             Transport::Loopback { bus, fw } => {
-                for f in out {
-                    bus.send_to_firmware(*f);
-                }
-                let mut rx: heapless::Vec<Frame, { crate::bus::LOOPBACK_DEPTH }> =
-                    heapless::Vec::new();
-                while let Some(f) = bus.recv_at_firmware() {
-                    let _ = rx.push(f);
-                }
-                if !self.firmware_dead {
-                    for f in fw.step(now_us, &rx) {
-                        bus.send_to_host(f);
+                // A tick's frames reach the other side within the tick and in order, so the
+                // queues are empty between ticks and the firmware takes this tick's frames as
+                // they are: they go to it straight, and its frames straight back, when the
+                // queue holds nothing else (it holds the end-of-run clock frame only after the
+                // last tick). The same frames, in the same order, as through the queues.
+                let received: firmware::core::Outbox = if bus.is_idle() {
+                    if self.firmware_dead {
+                        heapless::Vec::new()
+                    } else {
+                        fw.step(now_us, out)
                     }
-                }
-                let mut received: heapless::Vec<Frame, { crate::bus::LOOPBACK_DEPTH }> =
-                    heapless::Vec::new();
-                while let Some(f) = bus.recv_at_host() {
-                    let _ = received.push(f);
-                }
+                } else {
+                    for f in out {
+                        bus.send_to_firmware(*f);
+                    }
+                    let mut rx: heapless::Vec<Frame, { crate::bus::LOOPBACK_DEPTH }> =
+                        heapless::Vec::new();
+                    while let Some(f) = bus.recv_at_firmware() {
+                        let _ = rx.push(f);
+                    }
+                    if self.firmware_dead {
+                        heapless::Vec::new()
+                    } else {
+                        fw.step(now_us, &rx)
+                    }
+                };
                 for f in &received {
                     self.host_receive(now_us, f, sample, 0);
                 }
