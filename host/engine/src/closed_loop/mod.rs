@@ -597,9 +597,7 @@ impl<P: LoopPlant> ClosedLoop<P> {
         if let Some(f) = self.host_node_frame(now_us, &sample) {
             let _ = out.push(f);
         }
-        for f in self.stage.sense(now_us, &sample) {
-            let _ = out.push(f);
-        }
+        self.stage.sense_into(now_us, &sample, &mut out);
         self.stats.frames_sent += out.len() as u64;
         if self.sim_clock {
             let _ = out.push(self.clock_frame(now_us, false));

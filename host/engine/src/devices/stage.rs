@@ -165,6 +165,18 @@ impl PowerStage {
     /// due), PHASE_VOLTAGE, PHASE_CURRENT. PHASE_CURRENT closes the sample (the firmware ticks on it).
     pub fn sense(&mut self, now_us: u64, sample: &PlantSample) -> StageFrames {
         let mut out = StageFrames::new();
+        self.sense_into(now_us, sample, &mut out);
+        out
+    }
+
+    /// [`PowerStage::sense`] into the caller's frames (the closed loop's tick: no copy of the
+    /// frames from one buffer to the next). Frames beyond `out`'s capacity are not sent.
+    pub fn sense_into<const N: usize>(
+        &mut self,
+        now_us: u64,
+        sample: &PlantSample,
+        out: &mut heapless::Vec<Frame, N>,
+    ) {
         let mut volts = sample.terminal_voltage_v;
         if self.inject.overvoltage {
             volts[0] += 450.0;
@@ -220,7 +232,6 @@ impl PowerStage {
                 let _ = out.push(frame);
             }
         }
-        out
     }
 
     /// A frame from the bus; LOAD_COMMAND frames that pass E2E become pending.
