@@ -3,7 +3,7 @@
 //! simulated bench rig). Same electrical model and sub-stepping rules as [`crate::plant`].
 
 use crate::damper::RecParams;
-use crate::plant::{PhaseLoads, PHASES};
+use crate::plant::{PhaseLoads, PlantSample, PHASES};
 
 /// One instant of a rig run.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -26,6 +26,27 @@ pub struct RigSample {
     pub coil_loss_w: f64,
     /// Back-iron loss, W.
     pub iron_loss_w: f64,
+}
+
+impl RigSample {
+    /// The sample as the quarter car's plant reports one (what a power stage senses): the
+    /// damper's quantities, the mechanical power `F·v`, and the quarter car's own (body, wheel,
+    /// road) at zero, as there is none.
+    pub fn plant_sample(&self) -> PlantSample {
+        PlantSample {
+            piston_position_m: self.piston_position_m,
+            piston_velocity_mps: self.piston_velocity_mps,
+            damper_force_n: self.force_n,
+            emf_v: self.emf_v,
+            terminal_voltage_v: self.terminal_voltage_v,
+            current_a: self.current_a,
+            load_power_w: self.load_power_w,
+            coil_loss_w: self.coil_loss_w,
+            iron_loss_w: self.iron_loss_w,
+            damper_power_w: self.force_n * self.piston_velocity_mps,
+            ..PlantSample::default()
+        }
+    }
 }
 
 /// A REC damper driven by a prescribed piston motion.

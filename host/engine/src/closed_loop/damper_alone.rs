@@ -105,19 +105,8 @@ impl LoopPlant for DamperAlone {
         let s = self
             .rig
             .step(t0, self.tick_s, |t| (z0 + v * (t - t0), v), loads);
-        self.last = PlantSample {
-            piston_position_m: s.piston_position_m,
-            piston_velocity_mps: v,
-            damper_force_n: s.force_n,
-            emf_v: s.emf_v,
-            terminal_voltage_v: s.terminal_voltage_v,
-            current_a: s.current_a,
-            load_power_w: s.load_power_w,
-            coil_loss_w: s.coil_loss_w,
-            iron_loss_w: s.iron_loss_w,
-            damper_power_w: s.force_n * s.piston_velocity_mps,
-            ..PlantSample::default()
-        };
+        // The rig reports the velocity it integrated with, `v`.
+        self.last = s.plant_sample();
         self.last.state.sprung_velocity_mps = input.body_velocity_mps;
         self.last.state.current_a = s.current_a;
         self.tick += 1;

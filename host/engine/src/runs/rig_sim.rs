@@ -313,19 +313,7 @@ impl RigSim {
             &loads,
         );
         self.z_m = z1;
-        self.sample = PlantSample {
-            piston_position_m: s.piston_position_m,
-            piston_velocity_mps: s.piston_velocity_mps,
-            damper_force_n: s.force_n,
-            emf_v: s.emf_v,
-            terminal_voltage_v: s.terminal_voltage_v,
-            current_a: s.current_a,
-            load_power_w: s.load_power_w,
-            coil_loss_w: s.coil_loss_w,
-            iron_loss_w: s.iron_loss_w,
-            damper_power_w: s.force_n * s.piston_velocity_mps,
-            ..PlantSample::default()
-        };
+        self.sample = s.plant_sample();
         let fb = Message::RigFeedback(RigFeedback::from_si(
             s.force_n as f32,
             s.piston_position_m as f32,
