@@ -121,49 +121,31 @@ pub extern "C" fn fmi2SetupExperiment(
     _stop_time_defined: c_int,
     _stop_time: f64,
 ) -> Status {
-    with(c, |comp| {
-        let r = comp.instance.setup_experiment(start_time);
-        comp.status(r)
-    })
+    super::call(c, |i| i.setup_experiment(start_time))
 }
 
 /// `fmi2EnterInitializationMode`.
 #[no_mangle]
 pub extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        let r = comp.instance.enter_initialization();
-        comp.status(r)
-    })
+    super::call(c, Instance::enter_initialization)
 }
 
 /// `fmi2ExitInitializationMode`.
 #[no_mangle]
 pub extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        let r = comp.instance.exit_initialization();
-        if r.is_err() {
-            comp.instance.fail();
-        }
-        comp.status(r)
-    })
+    super::exit_initialization(c)
 }
 
 /// `fmi2Terminate`.
 #[no_mangle]
 pub extern "C" fn fmi2Terminate(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        let r = comp.instance.terminate();
-        comp.status(r)
-    })
+    super::terminate(c)
 }
 
 /// `fmi2Reset`.
 #[no_mangle]
 pub extern "C" fn fmi2Reset(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        comp.instance.reset();
-        OK
-    })
+    super::reset(c)
 }
 
 /// `fmi2GetReal`.
@@ -354,11 +336,8 @@ pub extern "C" fn fmi2DoStep(
     communication_step_size: f64,
     _no_set_fmu_state_prior: c_int,
 ) -> Status {
-    with(c, |comp| {
-        let r = comp
-            .instance
-            .do_step(current_communication_point, communication_step_size);
-        comp.status(r)
+    super::call(c, |i| {
+        i.do_step(current_communication_point, communication_step_size)
     })
 }
 

@@ -109,43 +109,28 @@ pub extern "C" fn fmi3EnterInitializationMode(
     _stop_time_defined: bool,
     _stop_time: f64,
 ) -> Status {
-    with(c, |comp| {
-        let r = comp
-            .instance
-            .setup_experiment(start_time)
-            .and_then(|()| comp.instance.enter_initialization());
-        comp.status(r)
+    super::call(c, |i| {
+        i.setup_experiment(start_time)
+            .and_then(|()| i.enter_initialization())
     })
 }
 
 /// `fmi3ExitInitializationMode`: into step mode (no event mode).
 #[no_mangle]
 pub extern "C" fn fmi3ExitInitializationMode(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        let r = comp.instance.exit_initialization();
-        if r.is_err() {
-            comp.instance.fail();
-        }
-        comp.status(r)
-    })
+    super::exit_initialization(c)
 }
 
 /// `fmi3Terminate`.
 #[no_mangle]
 pub extern "C" fn fmi3Terminate(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        let r = comp.instance.terminate();
-        comp.status(r)
-    })
+    super::terminate(c)
 }
 
 /// `fmi3Reset`.
 #[no_mangle]
 pub extern "C" fn fmi3Reset(c: *mut c_void) -> Status {
-    with(c, |comp| {
-        comp.instance.reset();
-        OK
-    })
+    super::reset(c)
 }
 
 /// `fmi3GetFloat64`.
@@ -259,11 +244,8 @@ pub unsafe extern "C" fn fmi3DoStep(
     early_return: *mut bool,
     last_successful_time: *mut f64,
 ) -> Status {
-    let status = with(c, |comp| {
-        let r = comp
-            .instance
-            .do_step(current_communication_point, communication_step_size);
-        comp.status(r)
+    let status = super::call(c, |i| {
+        i.do_step(current_communication_point, communication_step_size)
     });
     let reached = if status == OK {
         current_communication_point + communication_step_size

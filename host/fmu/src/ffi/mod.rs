@@ -237,6 +237,39 @@ fn set_values<T: Copy>(
     })
 }
 
+/// One call on the instance behind `c` whose result is its status (OK, or the error logged).
+fn call(c: *mut c_void, f: impl FnOnce(&mut Instance) -> Result<(), FmuError>) -> Status {
+    with(c, |comp| {
+        let r = f(&mut comp.instance);
+        comp.status(r)
+    })
+}
+
+/// Leaving initialization, both versions: the parameters are read and the loop built; an
+/// instance whose parameters are refused is failed (only reset or free may follow).
+fn exit_initialization(c: *mut c_void) -> Status {
+    call(c, |i| {
+        let r = i.exit_initialization();
+        if r.is_err() {
+            i.fail();
+        }
+        r
+    })
+}
+
+/// `fmi2Terminate` / `fmi3Terminate`.
+fn terminate(c: *mut c_void) -> Status {
+    call(c, Instance::terminate)
+}
+
+/// `fmi2Reset` / `fmi3Reset`: back to the start values.
+fn reset(c: *mut c_void) -> Status {
+    call(c, |i| {
+        i.reset();
+        Ok(())
+    })
+}
+
 /// A function this FMU does not support: the error status, logged.
 fn unsupported(c: *mut c_void, name: &str) -> Status {
     with(c, |comp| {
