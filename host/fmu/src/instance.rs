@@ -396,6 +396,8 @@ impl Instance {
         if !(h_s.is_finite() && h_s > 0.0) || ticks < 1.0 {
             return Err(bad("the step must be at least 1 ms".into()));
         }
+        // As long as `recd sim --duration` may be: a step is run tick by tick within the call.
+        recd_engine::spec::check::duration_s(h_s).map_err(&bad)?;
         if (ticks * TICK_S - h_s).abs() > 1e-9 * h_s.max(1.0) {
             return Err(bad(
                 "not a whole number of 1 ms ticks (the firmware ticks every 1 ms)".into(),
@@ -459,6 +461,52 @@ mod tests {
         assert!(e.to_string().contains("inductance"), "{e}");
         let e = i.set_integer(100, 7).expect_err("no controller 7");
         assert!(e.to_string().contains("not a controller"), "{e}");
+    }
+
+    /// Parameters from another machine's model: every parameter at extreme values (zero,
+    /// negative, the smallest and largest doubles, the largest Int32) is refused with a reason
+    /// or runs; nothing panics, and a step too long to run is refused before it starts.
+    #[test]
+    fn hostile_parameters_are_refused_or_run_and_never_panic() {
+        let reals = [0.0, -1.0, 1e-300, 1e300, f64::MAX];
+        let integers = [0, 1, i32::MAX];
+        let (mut refused, mut ran) = (0, 0);
+        for v in variables::all()
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter)
+        {
+            let values: Vec<f64> = match v.ty {
+                Type::Real => reals.to_vec(),
+                Type::Integer => integers.iter().map(|i| f64::from(*i)).collect(),
+            };
+            for value in values {
+                let mut i = Instance::new();
+                let set = match v.ty {
+                    Type::Real => i.set_real(v.vr, value),
+                    Type::Integer => i.set_integer(v.vr, value as i32),
+                };
+                if set.is_err() {
+                    refused += 1;
+                    continue;
+                }
+                i.enter_initialization().expect("enter");
+                if let Err(e) = i.exit_initialization() {
+                    assert!(!e.to_string().is_empty());
+                    refused += 1;
+                    continue;
+                }
+                i.set_real(0, 0.5).expect("v");
+                for k in 0..20 {
+                    let _ = i.do_step(f64::from(k) * 1e-3, 1e-3);
+                }
+                let _ = i.get_real(10);
+                ran += 1;
+            }
+        }
+        assert!(refused > 0 && ran > 0, "refused {refused}, ran {ran}");
+        let mut i = running();
+        let e = i.do_step(0.0, 1e9).expect_err("a step of 1e9 s");
+        assert!(e.to_string().contains("at most 1e7 s"), "{e}");
     }
 
     /// A NaN input is refused, and the firmware fails safe: short circuit on every phase

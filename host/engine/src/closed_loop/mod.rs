@@ -388,8 +388,10 @@ impl<P: LoopPlant> ClosedLoop<P> {
             stage: PowerStage::new(cfg.params.stage_params(), cfg.corner),
             transport,
             corner: cfg.corner,
-            // One onset per injection at most: never grows in the loop.
-            pending_onsets: Vec::with_capacity(injections.len()),
+            // One onset per planned injection at most, and one per kind injected while
+            // running ([`ClosedLoop::inject`], which skips a kind already pending): never
+            // grows in the loop.
+            pending_onsets: Vec::with_capacity(injections.len() + FaultKind::ALL.len()),
             injections,
             next_injection: 0,
             firmware_dead: false,
