@@ -122,7 +122,7 @@ fn functions(text: &str) -> Vec<(String, usize)> {
 fn host_functions_and_files_stay_small() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    for dir in ["src", "engine/src", "campaigns/src", "log/src", "fmu/src"] {
+    for dir in ["src", "engine/src", "campaigns/src", "log/src", "fmu/src", "fe/src"] {
         rust_files(&root.join(dir), &mut files);
     }
     assert!(
@@ -502,6 +502,7 @@ fn only_the_binary_parses_a_command_line() {
         "campaigns",
         "log",
         "fmu",
+        "fe",
         "../models",
         "../firmware",
     ] {
@@ -548,6 +549,7 @@ fn unsafe_code_is_only_in_the_fmu_s_c_abi() {
         "host/campaigns/src",
         "host/log/src",
         "host/fmu/src",
+        "host/fe/src",
         "models/src",
         "firmware/src",
         "hil-tests/src",

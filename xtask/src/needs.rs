@@ -101,6 +101,9 @@ pub const SYSTEM: &[SystemNeed] = &[
     cmd("squeue", "slurm-client", "slurm"),
     cmd("scontrol", "slurm-client", "slurm"),
     cmd("scancel", "slurm-client", "slurm"),
+    // The FE model's mesher and solver (`recd fe`, host/fe/tests/).
+    cmd("gmsh", "gmsh", "fe"),
+    cmd("getdp", "getdp", "fe"),
     // `recd report`'s page in a real browser (host/tests/report.rs).
     cmd("chromium", "chromium", "report"),
 ];
