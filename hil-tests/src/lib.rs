@@ -282,6 +282,7 @@ pub const DOCUMENTS: &[&str] = &[
     "docs/testing.md",
     "docs/cortex-m4.md",
     "docs/fmu.md",
+    "docs/fe.md",
     "docs/campaigns.md",
     "docs/bench.md",
     "docs/benchmarks.md",

@@ -41,6 +41,15 @@ const PLANS: &[Plan] = &[
     ),
     plan("recd fmu --out rec-damper.fmu", 0),
     plan("recd fmu --fmi 2 --out rec-damper-fmi2.fmu", 0),
+    plan("recd fe --out fe-results", 0),
+    plan(
+        "recd calibrate fe-results/rec-damper-fe-10hz.csv --out fe-rec.toml",
+        0,
+    ),
+    plan(
+        "recd sim --params fe-rec.toml --road C --speed 100 --duration 60 --json",
+        0,
+    ),
     plan("recd test plans/paper.toml --out paper-results", 0),
     plan("recd test plans/faults.toml --out fault-results", 0),
     plan("recd report fault-results --out report.html", 0),

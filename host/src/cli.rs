@@ -169,6 +169,10 @@ pub enum Command {
     /// Build an FMI 3.0 (or, with --fmi 2, 2.0) co-simulation FMU of the REC damper with its
     /// power stage and firmware (docs/fmu.md), for Simulink, Modelica or Python vehicle models.
     Fmu(FmuArgs),
+    /// Compute the damper's FE results with gmsh and GetDP (docs/fe.md): flux linkage over
+    /// the piston position, inductance, iron eddy damping over speed, and from them the table
+    /// `recd calibrate` reads, fitted and its residuals reported.
+    Fe(FeArgs),
 }
 
 impl Command {
@@ -186,6 +190,7 @@ impl Command {
             Self::Report(_) => "report",
             Self::Params => "params",
             Self::Fmu(_) => "fmu",
+            Self::Fe(_) => "fe",
         }
     }
 }
@@ -759,6 +764,9 @@ impl CalibrateArgs {
         }
     }
 }
+
+mod fe;
+pub use fe::FeArgs;
 
 #[cfg(test)]
 mod tests;

@@ -54,6 +54,10 @@ fn run_command(cli: Cli) -> Result<Output, Error> {
         Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.output.json)?,
         Command::Params => Output::text(params::RunParams::default_document()),
         Command::Fmu(args) => fmu(&args)?,
+        Command::Fe(args) => {
+            let report = recd_fe::run::run(&args.spec())?;
+            recd_engine::render::output(&report, args.output.json, None)
+        }
     })
 }
 
@@ -95,6 +99,9 @@ pub enum Error {
     /// `recd fmu`: the FMU could not be written (its library missing, or the output).
     #[error(transparent)]
     Fmu(#[from] recd_fmu::package::PackageError),
+    /// `recd fe`: the FE run or its input.
+    #[error(transparent)]
+    Fe(#[from] recd_fe::FeError),
     /// `recd test`: this binary, which a plan's steps run, could not be found.
     #[error("run failed: cannot find the recd binary: {0}")]
     NoBinary(std::io::Error),
@@ -109,6 +116,7 @@ impl Error {
             Error::NoBinary(_) => false,
             // A library that is missing or not one, or an output that cannot be written.
             Error::Fmu(_) => true,
+            Error::Fe(e) => e.is_bad_input(),
         }
     }
 
@@ -116,7 +124,8 @@ impl Error {
     pub fn engine(&self) -> Option<&HostError> {
         match self {
             Error::Run(e) | Error::Campaign(CampaignError::Engine(e)) => Some(e),
-            Error::Campaign(_) | Error::NoBinary(_) | Error::Fmu(_) => None,
+            Error::Fe(recd_fe::FeError::Engine(e)) => Some(e),
+            Error::Campaign(_) | Error::NoBinary(_) | Error::Fmu(_) | Error::Fe(_) => None,
         }
     }
 }

@@ -68,6 +68,9 @@ pub enum FeError {
         /// What is wrong, with its key.
         message: String,
     },
+    /// The computed table could not be read back or fitted (a defect, or a degenerate geometry).
+    #[error("the FE table: {0}")]
+    Table(String),
     /// Writing a result through the engine's files.
     #[error(transparent)]
     Engine(#[from] recd_engine::error::HostError),

@@ -38,111 +38,138 @@ pub const FLUX_FILE: &str = "flux_linkage.txt";
 pub const FORCE_FILE: &str = "force.txt";
 /// The eddy-current power.
 pub const POWER_FILE: &str = "eddy_power.txt";
-/// The nonlinear iterations (one line each).
-pub const ITER_FILE: &str = "iterations.txt";
+/// What starts the line GetDP prints for each Newton iteration (its number, the relative
+/// residual).
+pub const ITER_MARK: &str = "recd-newton";
 
 fn group(names: &[String]) -> String {
     format!("Region[{{{}}}]", names.join(", "))
 }
 
-/// The `.pro` text of `model` driven by `drive`. `nl_tol` is the Newton loop's relative residual.
-pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> String {
-    let mut s = String::new();
-    let mut linear = vec![AIR_TAG.to_string()];
-    if model.force_band_m.is_some() {
-        linear.push(FORCE_BAND_TAG.to_string());
+/// The regions of a model by their role in the problem, and the per-region functions.
+#[derive(Default)]
+struct Regions<'a> {
+    all: Vec<String>,
+    linear: Vec<String>,
+    iron: Vec<String>,
+    magnets: Vec<String>,
+    coils: Vec<String>,
+    moving: Vec<String>,
+    curves: Vec<&'a crate::materials::BhCurve>,
+    functions: String,
+}
+
+impl<'a> Regions<'a> {
+    fn of(model: &'a Model, drive: &Drive) -> Self {
+        let mut g = Regions::default();
+        g.linear.push(AIR_TAG.to_string());
+        if model.force_band_m.is_some() {
+            g.linear.push(FORCE_BAND_TAG.to_string());
+        }
+        g.all = g.linear.clone();
+        for (i, r) in model.rects.iter().enumerate() {
+            let tag = region_tag(i);
+            g.all.push(tag.to_string());
+            let sigma = g.add(tag, r, drive);
+            if r.moving && sigma > 0.0 {
+                g.moving.push(tag.to_string());
+                let _ = writeln!(g.functions, "  sigma[Region[{tag}]] = {sigma:e};");
+            }
+        }
+        g
     }
-    let (mut magnets, mut iron, mut coils, mut moving, mut all) =
-        (vec![], vec![], vec![], vec![], linear.clone());
-    let mut functions = String::new();
-    let mut curves: Vec<&crate::materials::BhCurve> = Vec::new();
-    for (i, r) in model.rects.iter().enumerate() {
-        let tag = region_tag(i);
-        all.push(tag.to_string());
-        let sigma = match &r.material {
+
+    /// Files region `tag` by its material; returns its conductivity.
+    fn add(&mut self, tag: usize, r: &'a crate::model::Rect, drive: &Drive) -> f64 {
+        let f = &mut self.functions;
+        match &r.material {
             Material::Air => {
-                linear.push(tag.to_string());
+                self.linear.push(tag.to_string());
+                let _ = writeln!(f, "  nu[Region[{tag}]] = 1/mu0;");
                 0.0
             }
             Material::Magnet {
                 remanence_t,
                 recoil_mu_r,
             } => {
-                linear.push(tag.to_string());
-                magnets.push(tag.to_string());
+                self.linear.push(tag.to_string());
+                self.magnets.push(tag.to_string());
                 let br = if drive.magnets { *remanence_t } else { 0.0 };
-                let _ = writeln!(functions, "  nu[Region[{tag}]] = 1/(mu0*{recoil_mu_r:e});");
-                let _ = writeln!(functions, "  br[Region[{tag}]] = Vector[0, {br:e}, 0];");
+                let _ = writeln!(f, "  nu[Region[{tag}]] = 1/(mu0*{recoil_mu_r:e});");
+                let _ = writeln!(f, "  br[Region[{tag}]] = Vector[0, {br:e}, 0];");
                 0.0
             }
             Material::Iron {
                 curve,
                 conductivity_s_per_m,
             } => {
-                iron.push(tag.to_string());
-                if !curves.iter().any(|c| c.name == curve.name) {
-                    curves.push(curve);
+                self.iron.push(tag.to_string());
+                if !self.curves.iter().any(|c| c.name == curve.name) {
+                    self.curves.push(curve);
                 }
                 let n = curve.name;
-                let _ = writeln!(functions, "  nu[Region[{tag}]] = {n}_nu[$1];");
-                let _ = writeln!(functions, "  dhdb[Region[{tag}]] = {n}_dhdb[$1];");
+                let _ = writeln!(f, "  nu[Region[{tag}]] = {n}_nu[$1];");
+                let _ = writeln!(f, "  dhdb[Region[{tag}]] = {n}_dhdb[$1];");
                 *conductivity_s_per_m
             }
             Material::Conductor {
                 conductivity_s_per_m,
             } => {
-                linear.push(tag.to_string());
+                self.linear.push(tag.to_string());
+                let _ = writeln!(f, "  nu[Region[{tag}]] = 1/mu0;");
                 *conductivity_s_per_m
             }
             Material::Coil { index, turns } => {
-                linear.push(tag.to_string());
-                coils.push(tag.to_string());
+                self.linear.push(tag.to_string());
+                self.coils.push(tag.to_string());
                 let i_a = drive.coil_currents_a.get(*index).copied().unwrap_or(0.0);
+                let _ = writeln!(f, "  nu[Region[{tag}]] = 1/mu0;");
+                let _ = writeln!(f, "  tpa[Region[{tag}]] = {:e};", turns / r.area_m2());
+                // The plane's third axis is e_r × e_z = −e_φ: a current right-handed about +z
+                // is −z.
                 let _ = writeln!(
-                    functions,
-                    "  tpa[Region[{tag}]] = {:e};",
-                    turns / r.area_m2()
-                );
-                // The plane's third axis is e_r × e_z = −e_φ: a current right-handed about +z is −z.
-                let _ = writeln!(
-                    functions,
+                    f,
                     "  js0[Region[{tag}]] = Vector[0, 0, {:e}];",
                     -turns * i_a / r.area_m2()
                 );
                 0.0
             }
-        };
-        if r.moving && sigma > 0.0 {
-            moving.push(tag.to_string());
-            let _ = writeln!(functions, "  sigma[Region[{tag}]] = {sigma:e};");
         }
     }
+}
+
+/// The `.pro` text of `model` driven by `drive`. `nl_tol` is the Newton loop's relative residual.
+pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> String {
+    let g = Regions::of(model, drive);
+    let mut s = String::new();
     let _ = writeln!(s, "// written by recd fe");
     let _ = writeln!(s, "Group {{");
-    let _ = writeln!(s, "  Vol = {};", group(&all));
-    let _ = writeln!(s, "  Lin = {};", group(&linear));
-    let _ = writeln!(s, "  NL = {};", group(&iron));
-    let _ = writeln!(s, "  Mag = {};", group(&magnets));
-    let _ = writeln!(s, "  Coils = {};", group(&coils));
-    let _ = writeln!(s, "  Moving = {};", group(&moving));
+    for (name, list) in [
+        ("Vol", &g.all),
+        ("Lin", &g.linear),
+        ("NL", &g.iron),
+        ("Mag", &g.magnets),
+        ("Coils", &g.coils),
+        ("Moving", &g.moving),
+    ] {
+        let _ = writeln!(s, "  {name} = {};", group(list));
+    }
     let _ = writeln!(s, "  Band = Region[{{{FORCE_BAND_TAG}}}];");
     let _ = writeln!(s, "  Dirichlet = Region[{{{AXIS_TAG}, {OUTER_TAG}}}];");
     let _ = writeln!(s, "}}");
+    functions(&mut s, &g, drive);
+    s.push_str(BODY_HEAD);
+    formulation(&mut s, &g, drive);
+    resolution(&mut s, !g.iron.is_empty(), nl_tol, nl_iter_max);
+    post(&mut s, &g, model);
+    s
+}
+
+fn functions(s: &mut String, g: &Regions<'_>, drive: &Drive) {
     let _ = writeln!(s, "Function {{");
     let _ = writeln!(s, "  mu0 = 4e-7*Pi;");
-    let _ = writeln!(s, "  nu[Region[{{{}}}]] = 1/mu0;", {
-        let mut air = vec![AIR_TAG.to_string(), FORCE_BAND_TAG.to_string()];
-        for (i, r) in model.rects.iter().enumerate() {
-            if matches!(
-                r.material,
-                Material::Air | Material::Conductor { .. } | Material::Coil { .. }
-            ) {
-                air.push(region_tag(i).to_string());
-            }
-        }
-        air.join(", ")
-    });
-    for c in &curves {
+    let _ = writeln!(s, "  nu[Region[{{{AIR_TAG}, {FORCE_BAND_TAG}}}]] = 1/mu0;");
+    for c in &g.curves {
         let n = c.name;
         let list: Vec<String> = c
             .nu_of_b2()
@@ -152,50 +179,55 @@ pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> Str
         let _ = writeln!(s, "  {n}_nu_b2() = {{{}}};", list.join(", "));
         let _ = writeln!(
             s,
-            "  {n}_nu[] = InterpolationLinear[SquNorm[$1]]{{{n}_nu_b2()}};"
+            "  {n}_nu[] = InterpolationAkima[SquNorm[$1]]{{{n}_nu_b2()}};"
         );
         let _ = writeln!(
             s,
-            "  {n}_dnudb2[] = dInterpolationLinear[SquNorm[$1]]{{{n}_nu_b2()}};"
+            "  {n}_dnudb2[] = dInterpolationAkima[SquNorm[$1]]{{{n}_nu_b2()}};"
         );
         let _ = writeln!(
             s,
             "  {n}_dhdb[] = TensorDiag[1,1,1] * {n}_nu[$1#1] + 2 * {n}_dnudb2[#1] * SquDyadicProduct[#1];"
         );
     }
-    s.push_str(&functions);
+    s.push_str(&g.functions);
     let _ = writeln!(s, "  vel[] = Vector[0, {:e}, 0];", drive.velocity_mps);
     let _ = writeln!(s, "}}");
-    s.push_str(BODY_HEAD);
+}
+
+fn formulation(s: &mut String, g: &Regions<'_>, drive: &Drive) {
     let _ = writeln!(s, "Formulation {{ {{ Name MS; Type FemEquation;");
     let _ = writeln!(
         s,
         "  Quantity {{ {{ Name a; Type Local; NameOfSpace Ha; }} }}"
     );
     let _ = writeln!(s, "  Equation {{");
-    let term = |s: &mut String, t: &str, region: &str| {
+    let mut term = |t: &str, region: &str| {
         let _ = writeln!(
             s,
             "    Galerkin {{ [ {t} ]; In {region}; Jacobian Jac; Integration Gi; }}"
         );
     };
-    term(&mut s, "nu[] * Dof{d a}, {d a}", "Lin");
-    if !iron.is_empty() {
-        term(&mut s, "nu[{d a}] * {d a}, {d a}", "NL");
-        term(&mut s, "dhdb[{d a}] * Dof{d a}, {d a}", "NL");
-        term(&mut s, "-dhdb[{d a}] * {d a}, {d a}", "NL");
+    term("nu[] * Dof{d a}, {d a}", "Lin");
+    if !g.iron.is_empty() {
+        // Newton–Raphson: the residual with ν(B) and the Jacobian dH/dB.
+        term("nu[{d a}] * {d a}, {d a}", "NL");
+        term("dhdb[{d a}] * Dof{d a}, {d a}", "NL");
+        term("-dhdb[{d a}] * {d a}, {d a}", "NL");
     }
-    if !magnets.is_empty() {
-        term(&mut s, "-nu[] * br[], {d a}", "Mag");
+    if !g.magnets.is_empty() {
+        term("-nu[] * br[], {d a}", "Mag");
     }
-    if !coils.is_empty() {
-        term(&mut s, "-js0[], {a}", "Coils");
+    if !g.coils.is_empty() {
+        term("-js0[], {a}", "Coils");
     }
-    if !moving.is_empty() && drive.velocity_mps != 0.0 {
-        term(&mut s, "-sigma[] * (vel[] /\\ Dof{d a}), {a}", "Moving");
+    if !g.moving.is_empty() && drive.velocity_mps != 0.0 {
+        term("-sigma[] * (vel[] /\\ Dof{d a}), {a}", "Moving");
     }
     let _ = writeln!(s, "  }} }} }}");
-    let nonlinear = !iron.is_empty();
+}
+
+fn resolution(s: &mut String, nonlinear: bool, nl_tol: f64, nl_iter_max: usize) {
     let _ = writeln!(
         s,
         "Resolution {{ {{ Name R; System {{ {{ Name S; NameOfFormulation MS; }} }}"
@@ -203,14 +235,12 @@ pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> Str
     let _ = writeln!(s, "  Operation {{");
     let _ = writeln!(s, "    InitSolution[S]; Generate[S]; Solve[S];");
     if nonlinear {
+        let report = format!("Print[{{$iter, $res / $res0}}, Format \"{ITER_MARK} %g %e\"];");
         let _ = writeln!(
             s,
             "    Generate[S]; GetResidual[S, $res0]; Evaluate[$res = $res0, $iter = 0];"
         );
-        let _ = writeln!(
-            s,
-            "    Print[{{$iter, $res / $res0}}, Format \"%g %e\", File > \"{ITER_FILE}\"];"
-        );
+        let _ = writeln!(s, "    {report}");
         let _ = writeln!(
             s,
             "    While[$res0 > 0 && $res / $res0 > {nl_tol:e} && $iter < {nl_iter_max}] {{"
@@ -219,14 +249,14 @@ pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> Str
             s,
             "      Solve[S]; Generate[S]; GetResidual[S, $res]; Evaluate[$iter = $iter + 1];"
         );
-        let _ = writeln!(
-            s,
-            "      Print[{{$iter, $res / $res0}}, Format \"%g %e\", File > \"{ITER_FILE}\"];"
-        );
+        let _ = writeln!(s, "      {report}");
         let _ = writeln!(s, "    }}");
     }
     let _ = writeln!(s, "    SaveSolution[S];");
     let _ = writeln!(s, "  }} }} }}");
+}
+
+fn post(s: &mut String, g: &Regions<'_>, model: &Model) {
     let _ = writeln!(
         s,
         "PostProcessing {{ {{ Name P; NameOfFormulation MS; Quantity {{"
@@ -235,13 +265,13 @@ pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> Str
         s,
         "  {{ Name az; Value {{ Local {{ [ CompZ[{{a}}] ]; In Vol; Jacobian Jac; }} }} }}"
     );
-    if !coils.is_empty() {
+    if !g.coils.is_empty() {
         s.push_str(POST_PSI);
     }
     if model.force_band_m.is_some() {
         s.push_str(POST_FORCE);
     }
-    if !moving.is_empty() {
+    if !g.moving.is_empty() {
         s.push_str(POST_POWER);
     }
     let _ = writeln!(s, "}} }} }}");
@@ -249,28 +279,25 @@ pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> Str
         s,
         "PostOperation {{ {{ Name O; NameOfPostProcessing P; Operation {{"
     );
-    for c in &coils {
+    for c in &g.coils {
         let _ = writeln!(
             s,
             "  Print[ psi[Region[{c}]], OnGlobal, Format Table, File > \"{FLUX_FILE}\" ];"
         );
     }
     if model.force_band_m.is_some() {
-        let (ra, rb) = model.force_band_m.unwrap_or_default();
         let _ = writeln!(
             s,
-            "  Print[ band_stress[Band], OnGlobal, Format Table, File \"{FORCE_FILE}\" ]; // ÷ {:e} m",
-            rb - ra
+            "  Print[ band_stress[Band], OnGlobal, Format Table, File \"{FORCE_FILE}\" ];"
         );
     }
-    if !moving.is_empty() {
+    if !g.moving.is_empty() {
         let _ = writeln!(
             s,
             "  Print[ eddy_power[Moving], OnGlobal, Format Table, File \"{POWER_FILE}\" ];"
         );
     }
     let _ = writeln!(s, "}} }} }}");
-    s
 }
 
 const BODY_HEAD: &str = r#"Constraint { { Name A0; Case { { Region Dirichlet; Value 0; } } } }

@@ -76,6 +76,14 @@ pub fn geo(model: &Model) -> String {
         let _ = writeln!(s, "Physical Surface({}) = s{i}();", region_tag(i));
         let _ = writeln!(s, "air() -= s{i}();");
     }
+    boundaries(&mut s, model, eps);
+    mesh_sizes(&mut s, &model.mesh);
+    s
+}
+
+/// The axis, the box's outer sides, and the force band (taken out of the air).
+fn boundaries(s: &mut String, model: &Model, eps: f64) {
+    let bz = model.box_z_m;
     let _ = writeln!(
         s,
         "axis() = Curve In BoundingBox{{{:e}, {:e}, -1, {eps:e}, {:e}, 1}};",
@@ -100,7 +108,10 @@ pub fn geo(model: &Model) -> String {
         let _ = writeln!(s, "air() -= band();");
     }
     let _ = writeln!(s, "Physical Surface({AIR_TAG}) = air();");
-    let m = &model.mesh;
+}
+
+/// The size field: `near` inside the refined box, growing to `far` over the grading distance.
+fn mesh_sizes(s: &mut String, m: &crate::model::MeshSizes) {
     let _ = writeln!(s, "Field[1] = Box;");
     let _ = writeln!(s, "Field[1].VIn = {:e};", m.near_m);
     let _ = writeln!(s, "Field[1].VOut = {:e};", m.far_m);
@@ -116,5 +127,4 @@ pub fn geo(model: &Model) -> String {
     let _ = writeln!(s, "Mesh.MeshSizeFromPoints = 0;");
     let _ = writeln!(s, "Mesh.MeshSizeFromCurvature = 0;");
     let _ = writeln!(s, "Mesh.Algorithm = 6;");
-    s
 }

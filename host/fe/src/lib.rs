@@ -15,11 +15,16 @@
 //! Newton loop did not converge (each is an error naming the folder, kept for inspection).
 
 pub mod analytic;
+pub mod damper;
 pub mod error;
 pub mod getdp;
 pub mod gmsh;
 pub mod materials;
 pub mod model;
+pub mod problems;
+mod report;
+pub mod run;
 pub mod solver;
+pub mod table;
 
 pub use error::FeError;

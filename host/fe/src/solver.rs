@@ -75,11 +75,11 @@ pub struct Solution {
 }
 
 /// The Newton loop's relative residual and iteration limit.
-pub const NL_TOL: f64 = 1e-7;
+pub const NL_TOL: f64 = 1e-5;
 /// At most this many Newton iterations.
-pub const NL_ITER_MAX: usize = 40;
+pub const NL_ITER_MAX: usize = 60;
 
-fn run(mut cmd: Command, program: &'static str, dir: &Path) -> Result<(), FeError> {
+fn run(mut cmd: Command, program: &'static str, dir: &Path) -> Result<String, FeError> {
     let out = cmd
         .current_dir(dir)
         .output()
@@ -103,7 +103,7 @@ fn run(mut cmd: Command, program: &'static str, dir: &Path) -> Result<(), FeErro
     }
     std::fs::write(dir.join(format!("{program}.log")), log.as_slice())
         .map_err(|e| FeError::io(dir, e))?;
-    Ok(())
+    Ok(text.into_owned())
 }
 
 /// Meshes `model` in `dir` (which must exist) and returns the mesh file.
@@ -141,23 +141,20 @@ pub fn solve_on(
     dir: &Path,
     msh: &Path,
 ) -> Result<Solution, FeError> {
-    for f in [
-        getdp::FLUX_FILE,
-        getdp::FORCE_FILE,
-        getdp::POWER_FILE,
-        getdp::ITER_FILE,
-    ] {
+    for f in [getdp::FLUX_FILE, getdp::FORCE_FILE, getdp::POWER_FILE] {
         let _ = std::fs::remove_file(dir.join(f));
     }
     let pro = dir.join("model.pro");
     std::fs::write(&pro, getdp::pro(model, drive, NL_TOL, NL_ITER_MAX))
         .map_err(|e| FeError::io(&pro, e))?;
+    // getdp runs in `dir`: the mesh is named by its absolute path.
+    let msh = std::path::absolute(msh).map_err(|e| FeError::io(msh, e))?;
     let mut cmd = Command::new(&tools.getdp);
     cmd.arg("model.pro")
         .arg("-msh")
-        .arg(msh)
+        .arg(&msh)
         .args(["-solve", "R", "-pos", "O", "-v", "3"]);
-    run(cmd, "getdp", dir)?;
+    let log = run(cmd, "getdp", dir)?;
     let read = |name: &str| -> Result<Option<Vec<f64>>, FeError> {
         let path = dir.join(name);
         match std::fs::read_to_string(&path) {
@@ -188,18 +185,22 @@ pub fn solve_on(
         }
     };
     let eddy_power_w = read(getdp::POWER_FILE)?.and_then(|v| v.first().copied());
-    let iterations = read(getdp::ITER_FILE)?
-        .map(|v| v.len().saturating_sub(1))
-        .unwrap_or(0);
-    if let Some(Some(last)) = read(getdp::ITER_FILE)?.map(|v| v.last().copied()) {
-        if iterations >= NL_ITER_MAX && last > NL_TOL {
+    let residuals: Vec<f64> = log
+        .lines()
+        .filter_map(|l| l.trim_start().strip_prefix(getdp::ITER_MARK))
+        .filter_map(|l| l.split_whitespace().nth(1)?.parse().ok())
+        .collect();
+    let iterations = residuals.len().saturating_sub(1);
+    if let Some(&last) = residuals.last() {
+        // A NaN residual is no convergence either.
+        if last.is_nan() || last > NL_TOL {
             return Err(FeError::NoConvergence {
                 folder: dir.to_path_buf(),
                 residual: last,
             });
         }
     }
-    let nodes = count_nodes(msh)?;
+    let nodes = count_nodes(&msh)?;
     Ok(Solution {
         flux_linkage_wb: flux,
         force_n,

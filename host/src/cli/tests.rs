@@ -62,6 +62,34 @@ fn flags_left_out_give_the_spec_s_defaults() {
         panic!("not report")
     };
     assert_eq!(args.spec(), ReportSpec::new("r.html"));
+    let Command::Fe(args) = parse(&["recd", "fe", "--out", "o"]) else {
+        panic!("not fe")
+    };
+    assert_eq!(args.spec(), recd_fe::run::FeSpec::new("o".into()));
+    let Command::Fe(args) = parse(&[
+        "recd",
+        "fe",
+        "--out",
+        "o",
+        "--mesh",
+        "fine",
+        "--geometry",
+        "g.toml",
+        "--positions",
+        "24",
+        "--jobs",
+        "3",
+        "--json",
+    ]) else {
+        panic!("not fe")
+    };
+    let spec = args.spec();
+    assert_eq!(spec.mesh, recd_fe::damper::MeshLevel::Fine);
+    assert_eq!(
+        spec.geometry.as_deref(),
+        Some(std::path::Path::new("g.toml"))
+    );
+    assert_eq!((spec.positions, spec.jobs, spec.quiet), (24, Some(3), true));
 }
 
 /// `recd replay X` is the replay spec of X with the spec's defaults.
