@@ -18,6 +18,7 @@ const PLANS: &[Plan] = &[
     plan("recd sim --controller blend:0.5 --cycle nedc", 0),
     plan("recd sim --inject crc@10 --inject host-silent@20", 0),
     plan("recd sim --damper hydraulic --cycle nedc --json", 0),
+    plan("recd sim --cycle wltc --json", 0),
     plan("recd sim --cycle nedc --log run.mcap --candump run.log", 0),
     plan("recd replay run.mcap --verify", 0),
     // Another firmware configuration (new.toml below): the re-run differs, exit 1.
@@ -47,7 +48,7 @@ const PLANS: &[Plan] = &[
         0,
     ),
     plan(
-        "recd sim --params fe-rec.toml --road C --speed 100 --duration 60 --json",
+        "recd sim --params fe-results/rec-params.toml --road C --speed 100 --duration 60 --json",
         0,
     ),
     plan("recd test plans/paper.toml --out paper-results", 0),

@@ -565,7 +565,8 @@ pub struct SimArgs {
     /// Constant vehicle speed, km/h (conflicts with --cycle).
     #[arg(long, conflicts_with = "cycle", value_parser = value::speed_kmh)]
     pub speed: Option<f64>,
-    /// Drive cycle: `nedc` or a CSV file with `time_s,speed_kmh[,road_class]`.
+    /// Drive cycle: `nedc`, `wltc` (class 3b; also `wltc3a`, `wltc2`, `wltc1`) or a CSV file
+    /// with `time_s,speed_kmh[,road_class]`.
     #[arg(long)]
     pub cycle: Option<String>,
     /// Simulated duration, s (default: 60 s, or one pass of the cycle).

@@ -1,4 +1,6 @@
-//! Drive cycles: the NEDC (UN ECE R83/R101) and user speed traces from CSV.
+//! Drive cycles: the NEDC (UN ECE R83/R101), the WLTC classes 1, 2, 3a and 3b (UN GTR No. 15,
+//! the tables of `models/data/wltc-class*.csv`, from the `wltp` package), and user speed traces
+//! from CSV.
 //!
 //! A cycle is a piecewise-linear speed trace `v(t)` with an optional road class per segment.
 //! Lookup is by a forward cursor, so the 1 kHz path is O(1) and allocation-free.
@@ -156,6 +158,22 @@ const EUDC: [(f64, f64); 22] = [
     (400.0, 0.0),
 ];
 
+/// The WLTC tables (1 Hz), by name.
+const WLTC: [(&str, &str); 4] = [
+    ("wltc3b", include_str!("../data/wltc-class3b.csv")),
+    ("wltc3a", include_str!("../data/wltc-class3a.csv")),
+    ("wltc2", include_str!("../data/wltc-class2.csv")),
+    ("wltc1", include_str!("../data/wltc-class1.csv")),
+];
+
+/// The names [`DriveCycle::built_in`] knows.
+pub const BUILT_IN: [&str; 6] = ["nedc", "wltc", "wltc3b", "wltc3a", "wltc2", "wltc1"];
+
+/// Whether `name` is a built-in cycle rather than a file (case-insensitive).
+pub fn is_built_in(name: &str) -> bool {
+    BUILT_IN.iter().any(|b| b.eq_ignore_ascii_case(name))
+}
+
 impl DriveCycle {
     /// The New European Driving Cycle: 4 × ECE-15 (195 s each) + EUDC (400 s) = 1180 s
     /// (docs/contract.md §2.7).
@@ -186,6 +204,23 @@ impl DriveCycle {
             name: "nedc".to_string(),
             points,
         }
+    }
+
+    /// A built-in cycle by name (case-insensitive): `nedc`; `wltc` (class 3b, the cycle of
+    /// cars with more than 34 W/kg and a top speed of 120 km/h or more: most cars), `wltc3b`,
+    /// `wltc3a`, `wltc2`, `wltc1`.
+    pub fn built_in(name: &str) -> Option<Self> {
+        let lower = name.to_ascii_lowercase();
+        if lower == "nedc" {
+            return Some(Self::nedc());
+        }
+        let (canonical, table) = WLTC
+            .iter()
+            .find(|(n, _)| *n == lower || (lower == "wltc" && *n == "wltc3b"))?;
+        // The shipped tables are part of the build and checked by the tests below.
+        let mut c = Self::from_csv(canonical, table).ok()?;
+        c.name = (*canonical).to_string();
+        Some(c)
     }
 
     /// Parses a `time_s, speed_kmh[, road_class]` CSV (header required, `#` comments and blank
@@ -278,7 +313,7 @@ impl DriveCycle {
         })
     }
 
-    /// The cycle's name (`nedc` or the file's name).
+    /// The cycle's name (`nedc`, `wltc3b`, … or the file's name).
     pub fn name(&self) -> &str {
         &self.name
     }
@@ -362,6 +397,43 @@ mod tests {
         // Mean speed 33.6 km/h (standard).
         let mean = km / (1180.0 / 3600.0);
         assert!((mean - 33.6).abs() < 0.15, "{mean}");
+    }
+
+    #[test]
+    fn wltc_classes_match_the_regulation() {
+        // UN GTR No. 15 Annex 1: duration, distance and top speed of each class's cycle.
+        for (name, seconds, km, max) in [
+            ("wltc", 1800.0, 23.266, 131.3),
+            ("wltc3b", 1800.0, 23.266, 131.3),
+            ("wltc2", 1800.0, 22.649, 123.1),
+            ("wltc1", 1611.0, 11.428, 64.4),
+        ] {
+            let c = DriveCycle::built_in(name).expect(name);
+            assert_eq!(c.duration_s(), seconds, "{name}");
+            let d = c.distance_m() / 1000.0;
+            assert!((d - km).abs() < 0.002, "{name}: {d} km");
+            assert_eq!(c.max_speed_kmh(), max, "{name}");
+        }
+        // The `wltp` package's checksums (the sum of the speeds of each table's distinct
+        // phases; class 1 repeats its first phase after them).
+        for (name, points, checksum) in [
+            ("wltc3b", 1801, 83758.6),
+            ("wltc3a", 1801, 83496.9),
+            ("wltc2", 1801, 81536.9),
+            ("wltc1", 1023, 29151.2),
+        ] {
+            let c = DriveCycle::built_in(name).expect(name);
+            let sum: f64 = c.points()[..points].iter().map(|p| p.speed_kmh).sum();
+            assert!((sum - checksum).abs() < 0.05, "{name}: {sum}");
+        }
+        assert_eq!(
+            DriveCycle::built_in("WLTC").map(|c| c.name().to_string()),
+            Some("wltc3b".into())
+        );
+        assert!(DriveCycle::built_in("wltc4").is_none() && !is_built_in("trace.csv"));
+        assert!(BUILT_IN
+            .iter()
+            .all(|n| DriveCycle::built_in(n).is_some() && is_built_in(n)));
     }
 
     #[test]

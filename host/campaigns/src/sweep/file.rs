@@ -194,7 +194,7 @@ fn hash_cycle_files(fixed: &[Setting], levels: &[(String, Vec<Level>)], hasher: 
                 .iter()
                 .flat_map(|(_, ls)| ls.iter().flat_map(|l| &l.settings)),
         )
-        .filter(|s| s.key == "cycle" && !s.cell.eq_ignore_ascii_case("nedc"))
+        .filter(|s| s.key == "cycle" && !models::cycle::is_built_in(&s.cell))
         .map(|s| PathBuf::from(cell(&s.value)))
         .collect();
     for c in &cycles {

@@ -251,10 +251,11 @@ impl core::fmt::Display for FirmwareSide {
     }
 }
 
-/// Reads a drive cycle: `nedc`, or a CSV file (read through [`crate::files::read_text`]).
+/// Reads a drive cycle: a built-in one (`nedc`, `wltc`, … : [`models::cycle::BUILT_IN`]), or a
+/// CSV file (read through [`crate::files::read_text`]).
 pub fn load_cycle(text: &str) -> Result<DriveCycle, HostError> {
-    if text.eq_ignore_ascii_case("nedc") {
-        return Ok(DriveCycle::nedc());
+    if let Some(c) = DriveCycle::built_in(text) {
+        return Ok(c);
     }
     let path = PathBuf::from(text);
     let body = crate::files::read_text(&path)?;
@@ -438,7 +439,7 @@ impl SimSpec {
     /// A relative `cycle` or `params` path read from `dir` (a sweep or plan file's folder).
     pub fn relative_to(mut self, dir: &Path) -> Self {
         if let Some(c) = &self.cycle {
-            if !c.eq_ignore_ascii_case("nedc") && Path::new(c).is_relative() {
+            if !models::cycle::is_built_in(c) && Path::new(c).is_relative() {
                 self.cycle = Some(dir.join(c).display().to_string());
             }
         }
