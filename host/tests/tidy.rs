@@ -122,7 +122,14 @@ fn functions(text: &str) -> Vec<(String, usize)> {
 fn host_functions_and_files_stay_small() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
-    for dir in ["src", "engine/src", "campaigns/src", "log/src", "fmu/src", "fe/src"] {
+    for dir in [
+        "src",
+        "engine/src",
+        "campaigns/src",
+        "log/src",
+        "fmu/src",
+        "fe/src",
+    ] {
         rust_files(&root.join(dir), &mut files);
     }
     assert!(

@@ -362,6 +362,7 @@ fn write_tables(
         emf.push_str(&format!("{t:.6},{:.4},{:.4},{:.4}\n", e[0], e[1], e[2]));
     }
     put("open_circuit_emf.csv", emf)?;
+    put("rec-params.toml", rec_params_toml(r))?;
     files.push("fe-summary.json".into());
     let json = serde_json::to_string_pretty(&FeReportFiles {
         report: r,
@@ -370,6 +371,32 @@ fn write_tables(
     .unwrap_or_default();
     recd_engine::files::write_atomically(&out.join("fe-summary.json"), json.as_bytes())?;
     Ok(files)
+}
+
+#[derive(Serialize)]
+struct RecSection {
+    rec: models::RecParams,
+}
+
+/// The `[rec]` parameters for `recd sim --params`: K_e, R_i and c_iron as the reduced model fits
+/// the table (what `recd calibrate` would write), the inductance from the FE (a 10 Hz table
+/// does not resolve it: ωL is under 1% of R_i).
+fn rec_params_toml(r: &FeReport) -> String {
+    let c = &r.calibration;
+    let rec = models::RecParams {
+        k_e_vs_per_m: c.k_e_vs_per_m,
+        r_i_ohm: c.r_i_ohm,
+        c_iron_ns_per_m: c.c_iron_ns_per_m,
+        inductance_h: r.inductance.phase_h,
+        pole_pitch_m: r.layout.pitch_m,
+    };
+    format!(
+        "# REC damper parameters from `recd fe --mesh {}` (commit {}): K_e, R_i, c_iron fitted to\n# its table (rms relative error {:.2e}), L = L_s - M from its inductance matrix.\n{}",
+        r.mesh.name(),
+        r.commit,
+        c.rms_rel_error,
+        toml::to_string(&RecSection { rec }).unwrap_or_default()
+    )
 }
 
 #[derive(Serialize)]

@@ -62,6 +62,12 @@ fn flags_left_out_give_the_spec_s_defaults() {
         panic!("not report")
     };
     assert_eq!(args.spec(), ReportSpec::new("r.html"));
+}
+
+/// `recd fe`'s flags left out give `FeSpec::new`, and each lands in its field.
+#[test]
+fn fe_flags_fill_their_fields() {
+    let parse = |argv: &[&str]| Cli::try_parse_from(argv).expect("parses").command;
     let Command::Fe(args) = parse(&["recd", "fe", "--out", "o"]) else {
         panic!("not fe")
     };
