@@ -288,6 +288,21 @@ impl Geometry {
         ] {
             positive(k, v)?;
         }
+        // A damper, not a building: lengths bound the mesh (and the solver's memory).
+        for (k, v, max) in [
+            ("piston.length_mm", p.length_mm, 1000.0),
+            ("stator.outer_radius_mm", s.outer_radius_mm, 250.0),
+            ("stator.wire_diameter_mm", s.wire_diameter_mm, 5.0),
+            ("piston.air_gap_mm", p.air_gap_mm, 20.0),
+            ("piston.recoil_mu_r", p.recoil_mu_r, 10.0),
+        ] {
+            if v > max {
+                return Err(format!("`{k}` = {v} is above {max}"));
+            }
+        }
+        if s.wire_diameter_mm < 0.05 {
+            return Err("`stator.wire_diameter_mm` must be at least 0.05 mm".into());
+        }
         if !(p.remanence_t.is_finite() && p.remanence_t.abs() <= 2.0) {
             return Err(format!(
                 "`piston.remanence_t` must be within ±2 T, got {}",
@@ -315,6 +330,19 @@ impl Geometry {
             return Err(format!(
                 "{magnets} magnets: `piston.zeta` too small for an FE model"
             ));
+        }
+        // Features the mesh must resolve: at least 0.5 mm (the fine level's element is 0.2 mm).
+        for (what, v) in [
+            ("iron pole", pole),
+            ("magnet", pitch - pole),
+            ("coil", pitch / 3.0),
+        ] {
+            if v < 0.5e-3 {
+                return Err(format!(
+                    "the {what} would be {:.3} mm high: `piston.zeta` or `piston.pole_ratio` too small (at least 0.5 mm)",
+                    v / mm
+                ));
+            }
         }
         let outer = s.outer_radius_mm * mm;
         let back_iron_outer = outer - s.tube_thickness_mm * mm;

@@ -3,7 +3,7 @@
 //!
 //! The paper (section 3, Fig. 10a) uses Armco pure iron for the iron poles and the back iron and
 //! SAE 4340 steel for the outer tube, and names only Armco's datasheet figures (2.1 T saturation,
-//! 120 A/m coercivity, ref. [30]); it tabulates neither curve. The curves here are representative
+//! 120 A/m coercivity, ref. \[30\]); it tabulates neither curve. The curves here are representative
 //! initial magnetisation curves of the two material classes, documented choices (not measured
 //! data): annealed pure iron (maximum relative permeability about 7000, knee near 1.4 T,
 //! saturation polarisation 2.1 T as the paper states); quenched-and-tempered low-alloy steel
