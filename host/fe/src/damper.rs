@@ -336,10 +336,12 @@ impl Geometry {
             ("iron pole", pole),
             ("magnet", pitch - pole),
             ("coil", pitch / 3.0),
+            ("back iron", s.back_iron_thickness_mm * mm),
+            ("outer tube", s.tube_thickness_mm * mm),
         ] {
             if v < 0.5e-3 {
                 return Err(format!(
-                    "the {what} would be {:.3} mm high: `piston.zeta` or `piston.pole_ratio` too small (at least 0.5 mm)",
+                    "the {what} would be {:.3} mm: at least 0.5 mm, for the mesh (`piston.zeta`, `piston.pole_ratio` or the thicknesses)",
                     v / mm
                 ));
             }
