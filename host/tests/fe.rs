@@ -136,18 +136,30 @@ fn bad_input_exits_2_naming_it() {
         std::fs::write(dir.path().join(name), text).expect("write");
     };
     geometry("typo.toml", "air_gap_mm", "air_gap");
-    geometry("no-room.toml", "air_gap_mm = 1.0", "air_gap_mm = 30.0");
+    geometry(
+        "no-room.toml",
+        "inner_radius_mm = 8.0",
+        "inner_radius_mm = 34.0",
+    );
     geometry("negative.toml", "zeta = 0.18", "zeta = -0.18");
     geometry(
         "material.toml",
         "tube_material = \"sae4340\"",
         "tube_material = \"unobtainium\"",
     );
+    geometry(
+        "huge.toml",
+        "outer_radius_mm = 40.6",
+        "outer_radius_mm = 40600.0",
+    );
+    geometry("sliver.toml", "pole_ratio = 0.27", "pole_ratio = 0.01");
     for (file, says) in [
         ("typo.toml", "air_gap"),
         ("no-room.toml", "no room for the piston"),
         ("negative.toml", "piston.zeta"),
         ("material.toml", "unobtainium"),
+        ("huge.toml", "stator.outer_radius_mm"),
+        ("sliver.toml", "iron pole"),
     ] {
         let out = recd(&["fe", "--out", "o", "--geometry", file], dir.path());
         let err = String::from_utf8_lossy(&out.stderr);
