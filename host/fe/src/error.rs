@@ -68,6 +68,14 @@ pub enum FeError {
         /// What is wrong, with its key.
         message: String,
     },
+    /// A value of the spec out of its range.
+    #[error("`{option}` = {why}")]
+    BadValue {
+        /// The spec's field.
+        option: &'static str,
+        /// What is wrong.
+        why: String,
+    },
     /// The computed table could not be read back or fitted (a defect, or a degenerate geometry).
     #[error("the FE table: {0}")]
     Table(String),
@@ -88,7 +96,10 @@ impl FeError {
     /// Whether the input was refused (exit 2) rather than the run failing (exit 1).
     pub fn is_bad_input(&self) -> bool {
         match self {
-            FeError::MissingTool { .. } | FeError::Geometry { .. } | FeError::Model(_) => true,
+            FeError::MissingTool { .. }
+            | FeError::Geometry { .. }
+            | FeError::Model(_)
+            | FeError::BadValue { .. } => true,
             FeError::Engine(e) => e.is_bad_input(),
             _ => false,
         }

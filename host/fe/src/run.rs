@@ -143,12 +143,24 @@ fn timed<T>(
 /// Runs the four problems and writes their tables; returns the summary.
 pub fn run(spec: &FeSpec) -> Result<FeReport, FeError> {
     if spec.positions < 8 || spec.positions > 360 {
-        return Err(FeError::Geometry {
-            path: "--positions".into(),
-            message: format!(
-                "{} positions: at least 8 (the 3rd harmonic) and at most 360",
+        return Err(FeError::BadValue {
+            option: "positions",
+            why: format!(
+                "{}: at least 8 (the 3rd harmonic) and at most 360",
                 spec.positions
             ),
+        });
+    }
+    if !(spec.frequency_hz > 0.0 && spec.frequency_hz <= 1000.0) {
+        return Err(FeError::BadValue {
+            option: "frequency_hz",
+            why: format!("{}: above 0 and at most 1000 Hz", spec.frequency_hz),
+        });
+    }
+    if let Some(a) = spec.amplitude_mm.filter(|a| !(*a > 0.0 && *a <= 100.0)) {
+        return Err(FeError::BadValue {
+            option: "amplitude_mm",
+            why: format!("{a}: above 0 and at most 100 mm"),
         });
     }
     let (geometry, layout) = load_geometry(spec)?;
