@@ -10,7 +10,7 @@ pub struct FeArgs {
     /// The output folder: the tables, `fe-summary.json`, and the solvers' files in `work/`.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Mesh level: coarse (0.8 mm elements in the machine, about a minute on 2 cores), medium
+    /// Mesh level: coarse (0.8 mm elements in the machine, about 80 s on 2 cores), medium
     /// (0.4 mm) or fine (0.2 mm, for results).
     #[arg(long, default_value = "coarse")]
     pub mesh: recd_fe::damper::MeshLevel,
