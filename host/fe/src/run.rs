@@ -52,6 +52,35 @@ impl FeSpec {
     }
 }
 
+impl FeSpec {
+    /// The values in their ranges (what clap checks for the command line, for a library's
+    /// caller).
+    pub fn check(&self) -> Result<(), FeError> {
+        if self.positions < 8 || self.positions > 360 {
+            return Err(FeError::BadValue {
+                option: "positions",
+                why: format!(
+                    "{}: at least 8 (the 3rd harmonic) and at most 360",
+                    self.positions
+                ),
+            });
+        }
+        if !(self.frequency_hz > 0.0 && self.frequency_hz <= 1000.0) {
+            return Err(FeError::BadValue {
+                option: "frequency_hz",
+                why: format!("{}: above 0 and at most 1000 Hz", self.frequency_hz),
+            });
+        }
+        if let Some(a) = self.amplitude_mm.filter(|a| !(*a > 0.0 && *a <= 100.0)) {
+            return Err(FeError::BadValue {
+                option: "amplitude_mm",
+                why: format!("{a}: above 0 and at most 100 mm"),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The speeds of the iron's eddy-current problem (m/s): the damper's range, and beyond it to
 /// show where the skin effect turns the damping down.
 pub const IRON_SPEEDS_MPS: [f64; 7] = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 6.4];
@@ -142,27 +171,7 @@ fn timed<T>(
 
 /// Runs the four problems and writes their tables; returns the summary.
 pub fn run(spec: &FeSpec) -> Result<FeReport, FeError> {
-    if spec.positions < 8 || spec.positions > 360 {
-        return Err(FeError::BadValue {
-            option: "positions",
-            why: format!(
-                "{}: at least 8 (the 3rd harmonic) and at most 360",
-                spec.positions
-            ),
-        });
-    }
-    if !(spec.frequency_hz > 0.0 && spec.frequency_hz <= 1000.0) {
-        return Err(FeError::BadValue {
-            option: "frequency_hz",
-            why: format!("{}: above 0 and at most 1000 Hz", spec.frequency_hz),
-        });
-    }
-    if let Some(a) = spec.amplitude_mm.filter(|a| !(*a > 0.0 && *a <= 100.0)) {
-        return Err(FeError::BadValue {
-            option: "amplitude_mm",
-            why: format!("{a}: above 0 and at most 100 mm"),
-        });
-    }
+    spec.check()?;
     let (geometry, layout) = load_geometry(spec)?;
     let tools = Tools::find()?;
     let work = spec.out.join("work");
