@@ -471,27 +471,47 @@ fn realtime_over_vcan_holds_the_loop() {
     // default holds: host/tests/cli.rs checks that the setting takes effect).
     let params = std::env::temp_dir().join(format!("recd-rt-stage-{}.toml", std::process::id()));
     std::fs::write(&params, "[stage]\ncommand_timeout_ms = 50\n").expect("params");
-    let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
-    let v = sim(&[
-        "--duration",
-        "3",
-        "--bus",
-        BUS,
-        "--firmware",
-        "external",
-        "--realtime",
-        // The firmware shares the guest's two emulated CPUs: a SCHED_FIFO host would starve it.
-        "--no-rt-priority",
-        "--params",
-        params.to_str().expect("utf8"),
-    ]);
-    let fw: serde_json::Value = serde_json::from_slice(&fw.terminate().stdout).unwrap_or_default();
+    // A stall of the guest longer than that timeout (the loop's largest lateness shows it)
+    // shorts the phases as it must: an attempt with a fail-safe event and such a stall is
+    // disturbed and runs once more; any other attempt is judged whole.
+    let (v, fw) = retry::real_time_attempts("real time over vcan", |attempt| {
+        let fw = start_firmware_with(BUS, 0, &["--sample-timeout-ms", "1000"]);
+        let v = sim(&[
+            "--duration",
+            "3",
+            "--bus",
+            BUS,
+            "--firmware",
+            "external",
+            "--realtime",
+            // The firmware shares the guest's two emulated CPUs: a SCHED_FIFO host would starve
+            // it.
+            "--no-rt-priority",
+            "--params",
+            params.to_str().expect("utf8"),
+        ]);
+        let fw: serde_json::Value =
+            serde_json::from_slice(&fw.terminate().stdout).unwrap_or_default();
+        let figures = format!(
+            "lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {}; firmware clock {}, state {}, faults {}; fail-safe events {}",
+            v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"],
+            v["rms_piston_speed_mps"], fw["clock"], fw["state"], fw["faults"], v["failsafe_events"]
+        );
+        eprintln!("  real time over vcan, attempt {attempt}: {figures}");
+        let stalled = v["loop_lateness_us"]["max"]
+            .as_f64()
+            .unwrap_or(f64::INFINITY)
+            > 50_000.0;
+        let shorted = v["failsafe_events"]
+            .as_array()
+            .is_some_and(|e| !e.is_empty());
+        if stalled && shorted {
+            Err(figures)
+        } else {
+            Ok((v, fw))
+        }
+    });
     let _ = std::fs::remove_file(&params);
-    eprintln!(
-        "  real time over vcan: lateness {} us, {} deadline misses, {} missed commands, round trip {}, rms piston speed {}; firmware clock {}, state {}, faults {}",
-        v["loop_lateness_us"], v["deadline_misses"], v["missed_commands"], v["round_trip_us"],
-        v["rms_piston_speed_mps"], fw["clock"], fw["state"], fw["faults"]
-    );
     assert_eq!(fw["clock"], "samples", "no clock frame in real time: {fw}");
     assert_eq!(fw["state"], "Active", "{fw}");
     assert_eq!(fw["faults"], "none", "{fw}");
