@@ -283,6 +283,7 @@ pub const DOCUMENTS: &[&str] = &[
     "docs/cortex-m4.md",
     "docs/fmu.md",
     "docs/fe.md",
+    "docs/vehicle-logs.md",
     "docs/campaigns.md",
     "docs/bench.md",
     "docs/benchmarks.md",

@@ -51,6 +51,14 @@ const PLANS: &[Plan] = &[
         "recd sim --params fe-results/rec-params.toml --road C --speed 100 --duration 60 --json",
         0,
     ),
+    plan(
+        "recd sim --cycle host/vehicle/data/example-drive.log --dbc host/vehicle/data/example-vehicle.dbc --speed-signal ESP_Speed.VehicleSpeed --json",
+        0,
+    ),
+    plan(
+        "recd convert host/vehicle/data/example-drive.blf example-drive.asc",
+        0,
+    ),
     plan("recd test plans/paper.toml --out paper-results", 0),
     plan("recd test plans/faults.toml --out fault-results", 0),
     plan("recd report fault-results --out report.html", 0),
@@ -111,6 +119,19 @@ fn readme_examples_run_as_documented() {
             dir.join("cluster/sweeps").join(name),
         )
         .expect("sweep file");
+    }
+    // The shipped example drive log and its DBC (docs/vehicle-logs.md).
+    std::fs::create_dir_all(dir.join("host/vehicle/data")).expect("dir");
+    for name in [
+        "example-drive.log",
+        "example-drive.blf",
+        "example-vehicle.dbc",
+    ] {
+        std::fs::copy(
+            format!("{}/../host/vehicle/data/{name}", env!("CARGO_MANIFEST_DIR")),
+            dir.join("host/vehicle/data").join(name),
+        )
+        .expect("example log");
     }
     std::fs::write(dir.join("new.toml"), "[firmware]\nvoltage_limit_v = 20.0\n").expect("toml");
     // The Cortex-M4 harness where docs/cortex-m4.md's `cargo build` puts it.

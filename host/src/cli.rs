@@ -173,6 +173,9 @@ pub enum Command {
     /// the piston position, inductance, iron eddy damping over speed, and from them the table
     /// `recd calibrate` reads, fitted and its residuals reported.
     Fe(FeArgs),
+    /// Convert a CAN log between formats (docs/vehicle-logs.md): candump, Vector ASC or BLF, or
+    /// a recd MCAP log in; candump (`.log`) or ASC (`.asc`) out, by the output's name.
+    Convert(ConvertArgs),
 }
 
 impl Command {
@@ -191,6 +194,7 @@ impl Command {
             Self::Params => "params",
             Self::Fmu(_) => "fmu",
             Self::Fe(_) => "fe",
+            Self::Convert(_) => "convert",
         }
     }
 }
@@ -565,10 +569,21 @@ pub struct SimArgs {
     /// Constant vehicle speed, km/h (conflicts with --cycle).
     #[arg(long, conflicts_with = "cycle", value_parser = value::speed_kmh)]
     pub speed: Option<f64>,
-    /// Drive cycle: `nedc`, `wltc` (class 3b; also `wltc3a`, `wltc2`, `wltc1`) or a CSV file
-    /// with `time_s,speed_kmh[,road_class]`.
+    /// Drive cycle: `nedc`, `wltc` (class 3b; also `wltc3a`, `wltc2`, `wltc1`), a CSV file
+    /// with `time_s,speed_kmh[,road_class]`, or a vehicle log (candump `.log`, Vector `.asc` or
+    /// `.blf`) with --dbc and --speed-signal.
     #[arg(long)]
     pub cycle: Option<String>,
+    /// The vehicle's DBC, to decode a vehicle log given as --cycle.
+    #[arg(long, requires = "cycle", requires = "speed_signal")]
+    pub dbc: Option<PathBuf>,
+    /// The vehicle-speed signal of the log, `MESSAGE.SIGNAL` of the DBC (unit km/h, m/s or mph).
+    #[arg(long, value_name = "MESSAGE.SIGNAL", requires = "dbc")]
+    pub speed_signal: Option<String>,
+    /// The longest gap between speed samples of a vehicle log, s (default 1): a longer one is an
+    /// error naming its time.
+    #[arg(long, value_name = "SECONDS", requires = "dbc", value_parser = value::positive)]
+    pub max_gap: Option<f64>,
     /// Simulated duration, s (default: 60 s, or one pass of the cycle).
     #[arg(long, value_parser = value::duration_s)]
     pub duration: Option<f64>,
@@ -632,6 +647,9 @@ impl SimArgs {
             road: self.road,
             speed: self.speed,
             cycle: self.cycle.clone(),
+            dbc: self.dbc.clone(),
+            speed_signal: self.speed_signal.clone(),
+            max_gap: self.max_gap,
             duration: self.duration,
             damper: self.damper,
             controller: self.controller,
@@ -766,7 +784,9 @@ impl CalibrateArgs {
     }
 }
 
+mod convert;
 mod fe;
+pub use convert::ConvertArgs;
 pub use fe::FeArgs;
 
 #[cfg(test)]

@@ -54,6 +54,7 @@ fn run_command(cli: Cli) -> Result<Output, Error> {
         Command::Report(args) => recd_campaigns::report::command(&args.spec(), args.output.json)?,
         Command::Params => Output::text(params::RunParams::default_document()),
         Command::Fmu(args) => fmu(&args)?,
+        Command::Convert(args) => runs::convert::command(&args.spec(), args.output_format.json)?,
         Command::Fe(args) => {
             let report = recd_fe::run::run(&args.spec())?;
             recd_engine::render::output(&report, args.output.json, None)

@@ -129,6 +129,7 @@ fn host_functions_and_files_stay_small() {
         "log/src",
         "fmu/src",
         "fe/src",
+        "vehicle/src",
     ] {
         rust_files(&root.join(dir), &mut files);
     }
@@ -353,6 +354,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "runs/rig_sim",
             "runs/firmware_process",
             "runs/calibrate",
+            "runs/convert",
             "runs",
         ],
     ),
@@ -510,6 +512,7 @@ fn only_the_binary_parses_a_command_line() {
         "log",
         "fmu",
         "fe",
+        "vehicle",
         "../models",
         "../firmware",
     ] {
@@ -557,6 +560,7 @@ fn unsafe_code_is_only_in_the_fmu_s_c_abi() {
         "host/log/src",
         "host/fmu/src",
         "host/fe/src",
+        "host/vehicle/src",
         "models/src",
         "firmware/src",
         "hil-tests/src",

@@ -102,6 +102,16 @@ pub enum CycleError {
         /// Rows found.
         found: usize,
     },
+    /// A breakpoint handed to [`DriveCycle::from_points`] is not one.
+    #[error("breakpoint {index}: {time_s} s, {speed_kmh} km/h (times must increase, speeds be finite and ≥ 0)")]
+    BadPoint {
+        /// 0-based index.
+        index: usize,
+        /// Its time.
+        time_s: f64,
+        /// Its speed.
+        speed_kmh: f64,
+    },
 }
 
 const ECE15: [(f64, f64); 26] = [
@@ -304,6 +314,35 @@ impl DriveCycle {
             });
         }
         let t0 = points[0].time_s;
+        for p in &mut points {
+            p.time_s -= t0;
+        }
+        Ok(Self {
+            name: name.to_string(),
+            points,
+        })
+    }
+
+    /// A cycle from breakpoints made elsewhere (a vehicle log's speed signal): at least two,
+    /// times finite and increasing, speeds finite and ≥ 0; shifted to start at t = 0.
+    pub fn from_points(name: &str, mut points: Vec<CyclePoint>) -> Result<Self, CycleError> {
+        if points.len() < 2 {
+            return Err(CycleError::TooShort {
+                found: points.len(),
+            });
+        }
+        let t0 = points[0].time_s;
+        for (index, p) in points.iter().enumerate() {
+            let rising = index == 0 || p.time_s > points[index - 1].time_s;
+            let good_speed = p.speed_kmh.is_finite() && p.speed_kmh >= 0.0;
+            if !p.time_s.is_finite() || !rising || !good_speed {
+                return Err(CycleError::BadPoint {
+                    index,
+                    time_s: p.time_s,
+                    speed_kmh: p.speed_kmh,
+                });
+            }
+        }
         for p in &mut points {
             p.time_s -= t0;
         }

@@ -134,6 +134,14 @@ pub const PYTHON_ENVS: &[PythonEnv] = &[
         packages: &["mcap", "python-can"],
         imports: "mcap, can",
     },
+    // A test car's drive log written by the engineer's own tools: cantools builds the vehicle
+    // DBC and encodes the frames, python-can writes candump, ASC and BLF, and converts a run's
+    // candump (host/tests/vehicle_logs.rs, hil-tests/readers/vehicle_log.py).
+    PythonEnv {
+        dir: "py-vehicle",
+        packages: &["python-can", "cantools"],
+        imports: "can, cantools",
+    },
     // The JUnit XML schema check of `recd test` (host/tests/test_plan.rs).
     PythonEnv {
         dir: "py-junit",

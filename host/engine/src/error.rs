@@ -23,6 +23,9 @@ pub enum HostError {
         /// Why.
         source: models::cycle::CycleError,
     },
+    /// A vehicle log, its DBC or the signal asked of them cannot be used.
+    #[error(transparent)]
+    VehicleLog(#[from] recd_vehicle::LogError),
     /// An FE table is malformed or cannot be fitted.
     #[error("{path}: {source}")]
     Calibration {

@@ -338,3 +338,50 @@ fn shared_options_keep_each_command_s_help() {
     // The replay's `--log` is its output, an argument of its own, not the group.
     assert!(help("replay", "out_log").starts_with("Log the re-run"));
 }
+
+/// `recd sim`'s vehicle-log flags land in their fields and need each other; `recd convert`'s
+/// arguments land in its spec.
+#[test]
+fn vehicle_log_and_convert_flags_fill_their_fields() {
+    let parse = |argv: &[&str]| Cli::try_parse_from(argv).map(|c| c.command);
+    let Ok(Command::Sim(args)) = parse(&[
+        "recd",
+        "sim",
+        "--cycle",
+        "drive.blf",
+        "--dbc",
+        "car.dbc",
+        "--speed-signal",
+        "ESP.Speed",
+        "--max-gap",
+        "2.5",
+    ]) else {
+        panic!("not sim")
+    };
+    let spec = args.spec();
+    assert_eq!(spec.cycle.as_deref(), Some("drive.blf"));
+    assert_eq!(spec.dbc, Some(PathBuf::from("car.dbc")));
+    assert_eq!(spec.speed_signal.as_deref(), Some("ESP.Speed"));
+    assert_eq!(spec.max_gap, Some(2.5));
+    for lacking in [
+        &["recd", "sim", "--cycle", "d.log", "--dbc", "c.dbc"][..],
+        &["recd", "sim", "--cycle", "d.log", "--speed-signal", "M.S"],
+        &["recd", "sim", "--dbc", "c.dbc", "--speed-signal", "M.S"],
+        &["recd", "sim", "--cycle", "d.log", "--max-gap", "2"],
+    ] {
+        assert!(parse(lacking).is_err(), "{lacking:?}");
+    }
+    let Ok(Command::Convert(args)) =
+        parse(&["recd", "convert", "a.blf", "b.asc", "--iface", "vcan1"])
+    else {
+        panic!("not convert")
+    };
+    assert_eq!(
+        args.spec(),
+        recd_engine::spec::ConvertSpec {
+            input: "a.blf".into(),
+            output: "b.asc".into(),
+            iface: "vcan1".into(),
+        }
+    );
+}

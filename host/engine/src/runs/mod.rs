@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod convert;
 pub mod firmware_process;
 pub mod replay;
 pub mod rig_sim;

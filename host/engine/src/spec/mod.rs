@@ -21,6 +21,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod convert;
 pub mod firmware;
 pub mod replay;
 pub mod report;
@@ -31,6 +32,7 @@ pub mod test_plan;
 
 pub use bench::BenchSpec;
 pub use calibrate::CalibrateSpec;
+pub use convert::ConvertSpec;
 pub use firmware::FirmwareSpec;
 pub use replay::{ReplayPlan, ReplaySpec};
 pub use report::ReportSpec;

@@ -46,8 +46,17 @@ pub struct SimSpec {
     /// Constant vehicle speed, km/h, 0–300 (default 35; not with `cycle`).
     #[serde(deserialize_with = "text::opt_number")]
     pub speed: Option<f64>,
-    /// Drive cycle: `nedc` or a CSV file with `time_s,speed_kmh[,road_class]`.
+    /// Drive cycle: a built-in one (`nedc`, `wltc`, …), a CSV file with
+    /// `time_s,speed_kmh[,road_class]`, or a vehicle log (candump `.log`, `.asc`, `.blf`) with
+    /// `dbc` and `speed-signal`.
     pub cycle: Option<String>,
+    /// The vehicle's DBC, for a vehicle log as the cycle.
+    pub dbc: Option<PathBuf>,
+    /// The vehicle-speed signal of a vehicle log, `MESSAGE.SIGNAL` of the DBC.
+    pub speed_signal: Option<String>,
+    /// The longest gap between speed samples of a vehicle log, s (default 1).
+    #[serde(deserialize_with = "text::opt_number")]
+    pub max_gap: Option<f64>,
     /// Simulated duration, s (default: 60 s, or one pass of the cycle).
     #[serde(deserialize_with = "text::opt_number")]
     pub duration: Option<f64>,
@@ -95,6 +104,9 @@ impl Default for SimSpec {
             road: RoadClass::C,
             speed: None,
             cycle: None,
+            dbc: None,
+            speed_signal: None,
+            max_gap: None,
             duration: None,
             damper: DamperChoice::Rec,
             controller: Controller::Comfort,
@@ -251,18 +263,63 @@ impl core::fmt::Display for FirmwareSide {
     }
 }
 
-/// Reads a drive cycle: a built-in one (`nedc`, `wltc`, … : [`models::cycle::BUILT_IN`]), or a
-/// CSV file (read through [`crate::files::read_text`]).
-pub fn load_cycle(text: &str) -> Result<DriveCycle, HostError> {
+/// A vehicle log as the drive cycle: the DBC and the speed signal to decode it with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleSignal<'a> {
+    /// The vehicle's DBC.
+    pub dbc: &'a Path,
+    /// `MESSAGE.SIGNAL`.
+    pub speed_signal: &'a str,
+    /// The longest gap between samples, s.
+    pub max_gap_s: f64,
+}
+
+/// Reads a drive cycle: a built-in one (`nedc`, `wltc`, … : [`models::cycle::BUILT_IN`]), a
+/// vehicle log decoded with `vehicle` (`recd_vehicle::cycle`), or a CSV file (read through
+/// [`crate::files::read_text`]).
+pub fn load_cycle(text: &str, vehicle: Option<VehicleSignal<'_>>) -> Result<DriveCycle, HostError> {
     if let Some(c) = DriveCycle::built_in(text) {
+        if vehicle.is_some() {
+            return Err(SpecError::new(
+                "dbc",
+                format!("`{text}` is a built-in cycle, not a vehicle log"),
+            )
+            .into());
+        }
         return Ok(c);
     }
     let path = PathBuf::from(text);
+    if let Some(v) = vehicle {
+        let logged = recd_vehicle::cycle::read_cycle(&recd_vehicle::cycle::CycleSource {
+            log: &path,
+            dbc: v.dbc,
+            speed_signal: v.speed_signal,
+            max_gap_s: v.max_gap_s,
+        })?;
+        return Ok(logged.cycle);
+    }
+    if is_vehicle_log(&path) {
+        return Err(SpecError::new(
+            "cycle",
+            format!(
+                "`{text}` is a vehicle log: name its DBC and speed signal (--dbc FILE --speed-signal MESSAGE.SIGNAL)"
+            ),
+        )
+        .into());
+    }
     let body = crate::files::read_text(&path)?;
     let name = path
         .file_name()
         .map_or_else(|| text.to_string(), |n| n.to_string_lossy().into_owned());
     DriveCycle::from_csv(&name, &body).map_err(|source| HostError::Cycle { path, source })
+}
+
+/// Whether `path` is a vehicle log by its name (`.log`, `.asc`, `.blf`) rather than a CSV.
+fn is_vehicle_log(path: &Path) -> bool {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    matches!(ext.as_deref(), Some("log" | "asc" | "blf" | "mf4"))
 }
 
 /// A [`SimSpec`] checked and resolved: everything the run needs before its first tick. Nothing
@@ -319,6 +376,32 @@ impl SimSpec {
             field("duration", check::duration_s(v))?;
         }
         field("command-wait-ms", check::positive(self.command_wait_ms))?;
+        if let Some(v) = self.max_gap {
+            field("max-gap", check::positive(v))?;
+        }
+        let vehicle_fields = [
+            ("dbc", self.dbc.is_some()),
+            ("speed-signal", self.speed_signal.is_some()),
+            ("max-gap", self.max_gap.is_some()),
+        ];
+        if let Some((name, _)) = vehicle_fields.iter().find(|(_, set)| *set) {
+            if self.cycle.is_none() {
+                return Err(SpecError::new(
+                    name,
+                    "a vehicle log's option: give the log as `cycle`",
+                ));
+            }
+            if self.dbc.is_none() || self.speed_signal.is_none() {
+                return Err(SpecError::new(
+                    if self.dbc.is_none() {
+                        "dbc"
+                    } else {
+                        "speed-signal"
+                    },
+                    "a vehicle log as the cycle needs both the DBC and the speed signal",
+                ));
+            }
+        }
         if self.speed.is_some() && self.cycle.is_some() {
             return Err(SpecError::new(
                 "speed",
@@ -384,7 +467,17 @@ impl SimSpec {
     fn config(&self, params: &Params) -> Result<SimConfig, HostError> {
         let (speed, default_duration) = match &self.cycle {
             Some(c) => {
-                let cycle = load_cycle(c)?;
+                let vehicle = match (&self.dbc, &self.speed_signal) {
+                    (Some(dbc), Some(signal)) => Some(VehicleSignal {
+                        dbc,
+                        speed_signal: signal,
+                        max_gap_s: self
+                            .max_gap
+                            .unwrap_or(recd_vehicle::cycle::DEFAULT_MAX_GAP_S),
+                    }),
+                    _ => None,
+                };
+                let cycle = load_cycle(c, vehicle)?;
                 let d = cycle.duration_s();
                 (SpeedProfile::Cycle(cycle), d)
             }
@@ -424,6 +517,8 @@ impl SimSpec {
             "road": self.road.letter().to_string(),
             "speed_kmh": self.speed,
             "cycle": self.cycle,
+            "dbc": self.dbc,
+            "speed_signal": self.speed_signal,
             "duration_s": self.duration,
             "damper": self.damper.to_string(),
             "controller": self.controller.name(),
@@ -446,6 +541,11 @@ impl SimSpec {
         if let Some(p) = &self.params {
             if p.is_relative() {
                 self.params = Some(dir.join(p));
+            }
+        }
+        if let Some(p) = &self.dbc {
+            if p.is_relative() {
+                self.dbc = Some(dir.join(p));
             }
         }
         self

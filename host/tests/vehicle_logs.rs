@@ -1,0 +1,292 @@
+//! Logged drive cycles from a test car (issue 25): a drive log written by the engineer's own
+//! tools (cantools encodes the frames with a small vehicle DBC, python-can writes candump, ASC
+//! and BLF: `hil-tests/readers/vehicle_log.py`), used as `--cycle` with `--dbc` and
+//! `--speed-signal`, against the WLTC built in and the regulation's totals; `recd convert`
+//! against python-can's converter and readers; bad logs refused by name.
+
+mod common;
+
+use common::{assert_bad_input, json_ok, recd, s, temp_dir};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+fn python() -> &'static Path {
+    static PYTHON: OnceLock<PathBuf> = OnceLock::new();
+    PYTHON.get_or_init(|| common::python("py-vehicle"))
+}
+
+fn run_python(args: &[&str]) -> String {
+    let out = Command::new(python())
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "python {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The folder of the synthetic drive logs (written once for the tests of this file).
+fn drive_logs() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = temp_dir("vehicle", "drive");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let script = root.join("hil-tests/readers/vehicle_log.py");
+        let table = root.join("models/data/wltc-class3b.csv");
+        assert_eq!(run_python(&[s(&script), s(&dir), s(&table)]).trim(), "ok");
+        dir
+    })
+}
+
+fn sim_on(log: &str, signal: &str) -> serde_json::Value {
+    let d = drive_logs();
+    json_ok(&recd(&[
+        "sim",
+        "--cycle",
+        s(&d.join(log)),
+        "--dbc",
+        s(&d.join("vehicle.dbc")),
+        "--speed-signal",
+        signal,
+        "--json",
+    ]))
+}
+
+fn num(v: &serde_json::Value, key: &str) -> f64 {
+    v[key].as_f64().unwrap_or_else(|| panic!("{key} in {v}"))
+}
+
+/// The drive log follows WLTC class 3b: as the cycle, each format gives the WLTC's own run
+/// within the signal's resolution. Bounds: a speed off by at most half a step of the signal
+/// (0.005 km/h; 0.005 mph = 0.008 km/h) moves the 1800 s distance by at most 2.5 m (4 m), and
+/// the ride statistics, which the speed enters through the road's spatial rate, by far less than
+/// 0.5%; UN GTR No. 15 gives 23.266 km for the cycle.
+#[test]
+fn a_logged_drive_is_the_cycle_it_follows() {
+    let wltc = json_ok(&recd(&["sim", "--cycle", "wltc", "--json"]));
+    assert!((num(&wltc, "distance_m") - 23_266.0).abs() < 10.0, "{wltc}");
+    for (log, signal, distance_tol_m) in [
+        ("drive.log", "ESP_Speed.VehicleSpeed", 2.5),
+        ("drive.asc", "ESP_Speed.VehicleSpeed", 2.5),
+        ("drive.blf", "ESP_Speed.VehicleSpeed", 2.5),
+        ("drive.log", "Engine_Data.VehicleSpeedMph", 4.0),
+    ] {
+        let run = sim_on(log, signal);
+        println!(
+            "{log} {signal}: distance {} m (WLTC {}), rms piston speed {} (WLTC {}) m/s",
+            run["distance_m"],
+            wltc["distance_m"],
+            run["rms_piston_speed_mps"],
+            wltc["rms_piston_speed_mps"]
+        );
+        assert_eq!(run["cycle"], log, "{run}");
+        assert_eq!(
+            run["sim_time_s"], wltc["sim_time_s"],
+            "{log}: one pass of the log"
+        );
+        let d = num(&run, "distance_m") - num(&wltc, "distance_m");
+        assert!(
+            d.abs() < distance_tol_m,
+            "{log} {signal}: distance off by {d} m"
+        );
+        for key in [
+            "rms_piston_speed_mps",
+            "rms_weighted_body_accel_mps2",
+            "rms_road_holding",
+            "mean_load_power_w",
+        ] {
+            let rel = num(&run, key) / num(&wltc, key) - 1.0;
+            assert!(
+                rel.abs() < 5e-3,
+                "{log} {signal}: {key} off by {:.3}%",
+                rel * 100.0
+            );
+        }
+    }
+}
+
+/// `candump` lines as (µs after the first frame, identifier, data).
+fn candump_frames(path: &Path) -> Vec<(i64, String, String)> {
+    let text = std::fs::read_to_string(path).expect("candump");
+    let mut out = Vec::new();
+    let mut first = None;
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let mut f = line.split_whitespace();
+        let t = f.next().expect("time").trim_matches(['(', ')']);
+        let (secs, frac) = t.split_once('.').expect("fraction");
+        let us =
+            secs.parse::<i64>().expect("s") * 1_000_000 + frac[..6].parse::<i64>().expect("us");
+        let t0 = *first.get_or_insert(us);
+        let (id, data) = f.nth(1).expect("frame").split_once('#').expect("#");
+        out.push((us - t0, id.to_string(), data.to_string()));
+    }
+    out
+}
+
+/// Frames equal one for one, times within 1 µs (python-can holds times as float seconds: at
+/// 1.8e9 s a float resolves 0.24 µs, and its BLF writer truncates to whole nanoseconds).
+fn assert_same_frames(got: &[(i64, String, String)], want: &[(i64, String, String)], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: frame count");
+    for (i, (a, b)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (a.0 - b.0).abs() <= 1 && a.1 == b.1 && a.2 == b.2,
+            "{what}: frame {i}: {a:?}, expected {b:?}"
+        );
+    }
+}
+
+/// A run's candump through python-can's converter to BLF and ASC, and back through `recd
+/// convert`, is the run's frames again (times to the microsecond); `recd convert`'s ASC and
+/// candump read in python-can's readers give the same frames; the run's MCAP log converts to
+/// the same frames as its candump.
+#[test]
+fn conversions_read_back_as_the_runs_frames() {
+    let d = temp_dir("vehicle", "convert");
+    let (run_log, mcap) = (d.join("run.log"), d.join("run.mcap"));
+    json_ok(&recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--candump",
+        s(&run_log),
+        "--log",
+        s(&mcap),
+        "--json",
+    ]));
+    let original = candump_frames(&run_log);
+    assert!(original.len() > 6000, "{} frames", original.len());
+    for ext in ["blf", "asc"] {
+        let theirs = d.join(format!("run.{ext}"));
+        run_python(&["-m", "can.logconvert", s(&run_log), s(&theirs)]);
+        let back = d.join(format!("back-{ext}.log"));
+        let report = json_ok(&recd(&["convert", s(&theirs), s(&back), "--json"]));
+        assert_eq!(report["input_format"], ext);
+        assert_eq!(report["frames"], original.len());
+        assert_same_frames(&candump_frames(&back), &original, ext);
+    }
+    let from_mcap = d.join("back-mcap.log");
+    json_ok(&recd(&["convert", s(&mcap), s(&from_mcap), "--json"]));
+    assert_same_frames(&candump_frames(&from_mcap), &original, "mcap");
+    // recd's own ASC and candump in python-can's readers.
+    let ours_asc = d.join("ours.asc");
+    json_ok(&recd(&["convert", s(&run_log), s(&ours_asc), "--json"]));
+    let read = "import sys, can\nfor m in can.LogReader(sys.argv[1]):\n    \
+                print(round(m.timestamp * 1e6), f'{m.arbitration_id:03X}', m.data.hex().upper())";
+    for file in [&ours_asc, &from_mcap] {
+        let lines = run_python(&["-c", read, s(file)]);
+        let mut t0 = None;
+        let theirs: Vec<(i64, String, String)> = lines
+            .lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(' ').collect();
+                let t: i64 = f[0].parse().expect("t");
+                let t0 = *t0.get_or_insert(t);
+                (
+                    t - t0,
+                    f[1].to_string(),
+                    f.get(2).unwrap_or(&"").to_string(),
+                )
+            })
+            .collect();
+        assert_eq!(theirs.len(), original.len(), "{}", file.display());
+        for (a, b) in theirs.iter().zip(&original) {
+            assert!(
+                (a.0 - b.0).abs() <= 1 && a.1 == b.1 && a.2 == b.2,
+                "{a:?} vs {b:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_vehicle_logs_exit_2_naming_the_problem() {
+    let d = drive_logs();
+    let scratch = temp_dir("vehicle", "bad");
+    let dbc = d.join("vehicle.dbc");
+    let sim = |log: &Path, dbc: &Path, signal: &str, extra: &[&str]| {
+        let mut args = vec![
+            "sim",
+            "--cycle",
+            s(log),
+            "--dbc",
+            s(dbc),
+            "--speed-signal",
+            signal,
+        ];
+        args.extend_from_slice(extra);
+        recd(&args)
+    };
+    let drive = d.join("drive.log");
+    assert_bad_input(
+        &sim(&drive, &dbc, "ESP_Speed.Speed", &[]),
+        &["vehicle.dbc", "no signal `Speed`", "VehicleSpeed"],
+    );
+    assert_bad_input(
+        &sim(&drive, &dbc, "ESP.VehicleSpeed", &[]),
+        &["no message `ESP`"],
+    );
+    assert_bad_input(
+        &sim(&drive, &dbc, "Engine_Data.EngineSpeed", &[]),
+        &["unit `rpm`, not a speed"],
+    );
+    let broken = scratch.join("broken.dbc");
+    let text = std::fs::read_to_string(&dbc).expect("dbc");
+    std::fs::write(&broken, text.replacen("BO_ 416", "BO_ x416", 1)).expect("write");
+    assert_bad_input(
+        &sim(&drive, &broken, "ESP_Speed.VehicleSpeed", &[]),
+        &["broken.dbc", "does not parse as a DBC at line"],
+    );
+    assert_bad_input(
+        &sim(&d.join("gap.log"), &dbc, "ESP_Speed.VehicleSpeed", &[]),
+        &[
+            "gap.log",
+            "for 3.050 s from 99.950 s of the cycle",
+            "--max-gap",
+        ],
+    );
+    // The same gap within a larger limit is a straight line across it.
+    json_ok(&sim(
+        &d.join("gap.log"),
+        &dbc,
+        "ESP_Speed.VehicleSpeed",
+        &["--max-gap", "4", "--duration", "1", "--json"],
+    ));
+    let blf = std::fs::read(d.join("drive.blf")).expect("blf");
+    let cut = scratch.join("cut.blf");
+    std::fs::write(&cut, &blf[..blf.len() / 2]).expect("write");
+    assert_bad_input(
+        &sim(&cut, &dbc, "ESP_Speed.VehicleSpeed", &[]),
+        &["cut.blf, byte", "the file ends inside"],
+    );
+    let mf4 = scratch.join("drive.mf4");
+    std::fs::write(&mf4, b"MDF     4.10    amdf5.0 ").expect("write");
+    assert_bad_input(
+        &sim(&mf4, &dbc, "ESP_Speed.VehicleSpeed", &[]),
+        &["drive.mf4", "ASAM MDF"],
+    );
+    let garbage = scratch.join("noise.log");
+    std::fs::write(&garbage, "(1.000000) can0 123#00\nnot a frame\n").expect("write");
+    assert_bad_input(
+        &sim(&garbage, &dbc, "ESP_Speed.VehicleSpeed", &[]),
+        &["noise.log, line 2"],
+    );
+    let other = scratch.join("other.log");
+    std::fs::write(&other, "(1.000000) can0 123#00\n(1.100000) can0 123#00\n").expect("write");
+    assert_bad_input(
+        &sim(&other, &dbc, "ESP_Speed.VehicleSpeed", &[]),
+        &["other.log", "0 samples", "0x1A0", "among 2 frames"],
+    );
+    assert_bad_input(
+        &recd(&["sim", "--cycle", s(&drive)]),
+        &["is a vehicle log", "--dbc"],
+    );
+    assert_bad_input(
+        &recd(&["convert", s(&drive), s(&scratch.join("out.mf4"))]),
+        &["out.mf4", "candump (`.log`) or ASC (`.asc`)"],
+    );
+    assert!(!scratch.join("out.mf4").exists());
+}
