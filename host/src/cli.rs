@@ -174,7 +174,8 @@ pub enum Command {
     /// `recd calibrate` reads, fitted and its residuals reported.
     Fe(FeArgs),
     /// Convert a CAN log between formats (docs/vehicle-logs.md): candump, Vector ASC or BLF, or
-    /// a recd MCAP log in; candump (`.log`) or ASC (`.asc`) out, by the output's name.
+    /// a recd MCAP log in; candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`: CAN bus logging, and an
+    /// MCAP log's plant signals with units) out, by the output's name.
     Convert(ConvertArgs),
 }
 

@@ -202,6 +202,68 @@ fn conversions_read_back_as_the_runs_frames() {
     }
 }
 
+/// The MF4 asammdf reads: `hil-tests/readers/mf4_check.py`'s findings for `mf4` against the
+/// candump `reference` of the same frames, decoded with `dbc`.
+fn asammdf_reads(mf4: &Path, reference: &Path, dbc: &Path) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../hil-tests/readers/mf4_check.py");
+    let out = run_python(&[s(&script), s(mf4), s(reference), s(dbc)]);
+    serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out}"))
+}
+
+/// A run's MCAP log and a vehicle log converted to MF4 open in asammdf: the bus-logging
+/// group's frames are the candump's (identifiers, payloads, times to the µs), the plant channels
+/// carry their units, and asammdf's `extract_bus_logging` with the DBC (read by canmatrix)
+/// decodes every signal to what cantools decodes from the candump.
+#[test]
+fn mf4_files_open_in_asammdf_as_the_runs_frames() {
+    let d = temp_dir("vehicle", "mf4");
+    let (run_log, mcap, mf4) = (d.join("run.log"), d.join("run.mcap"), d.join("run.mf4"));
+    json_ok(&recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--candump",
+        s(&run_log),
+        "--log",
+        s(&mcap),
+        "--json",
+    ]));
+    let report = json_ok(&recd(&["convert", s(&mcap), s(&mf4), "--json"]));
+    assert_eq!(report["output_format"], "mf4");
+    let project_dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/rec_damper.dbc");
+    let seen = asammdf_reads(&mf4, &run_log, &project_dbc);
+    println!("run.mf4 in asammdf: {seen}");
+    assert_eq!(seen["version"], "4.10");
+    assert_eq!(seen["frames"], report["frames"]);
+    assert_eq!(seen["first_difference"], serde_json::Value::Null);
+    for (channel, unit) in [
+        ("piston_velocity_mps", "m/s"),
+        ("damper_force_n", "N"),
+        ("load_a_ohm", "Ohm"),
+        ("current_c_a", "A"),
+        ("Timestamp", "s"),
+    ] {
+        assert_eq!(seen["units"][channel], unit, "{channel}");
+    }
+    assert!(seen["signals_compared"].as_u64() >= Some(20), "{seen}");
+    assert_eq!(seen["count_mismatch"], serde_json::Value::Null);
+    assert_eq!(seen["max_difference"], 0.0);
+    // A vehicle log (BLF, 29-bit identifiers, multiplexed signals) as MF4.
+    let logs = drive_logs();
+    let drive = d.join("drive.mf4");
+    json_ok(&recd(&[
+        "convert",
+        s(&logs.join("drive.blf")),
+        s(&drive),
+        "--json",
+    ]));
+    let seen = asammdf_reads(&drive, &logs.join("drive.log"), &logs.join("vehicle.dbc"));
+    println!("drive.mf4 in asammdf: {seen}");
+    assert_eq!(seen["first_difference"], serde_json::Value::Null);
+    assert!(seen["signals_compared"].as_u64() >= Some(6), "{seen}");
+    assert_eq!(seen["max_difference"], 0.0);
+}
+
 #[test]
 fn bad_vehicle_logs_exit_2_naming_the_problem() {
     let d = drive_logs();
@@ -285,8 +347,19 @@ fn bad_vehicle_logs_exit_2_naming_the_problem() {
         &["is a vehicle log", "--dbc"],
     );
     assert_bad_input(
-        &recd(&["convert", s(&drive), s(&scratch.join("out.mf4"))]),
-        &["out.mf4", "candump (`.log`) or ASC (`.asc`)"],
+        &recd(&["convert", s(&drive), s(&scratch.join("out.blf"))]),
+        &["out.blf", "candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`)"],
     );
-    assert!(!scratch.join("out.mf4").exists());
+    assert!(!scratch.join("out.blf").exists());
+    // A failed conversion leaves no output and no scratch file.
+    assert_bad_input(
+        &recd(&["convert", s(&garbage), s(&scratch.join("noise.mf4"))]),
+        &["noise.log, line 2"],
+    );
+    let left: Vec<_> = std::fs::read_dir(&scratch)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".mf4") || n.starts_with(".recd"))
+        .collect();
+    assert!(left.iter().all(|n| n == "drive.mf4"), "{left:?}");
 }

@@ -136,11 +136,12 @@ pub const PYTHON_ENVS: &[PythonEnv] = &[
     },
     // A test car's drive log written by the engineer's own tools: cantools builds the vehicle
     // DBC and encodes the frames, python-can writes candump, ASC and BLF, and converts a run's
-    // candump (host/tests/vehicle_logs.rs, hil-tests/readers/vehicle_log.py).
+    // candump; asammdf (with canmatrix, its DBC reader) opens the MF4 files recd writes and
+    // decodes their bus logging (host/tests/vehicle_logs.rs, hil-tests/readers/vehicle_log.py).
     PythonEnv {
         dir: "py-vehicle",
-        packages: &["python-can", "cantools"],
-        imports: "can, cantools",
+        packages: &["python-can", "cantools", "asammdf", "canmatrix"],
+        imports: "can, cantools, asammdf, canmatrix",
     },
     // The JUnit XML schema check of `recd test` (host/tests/test_plan.rs).
     PythonEnv {

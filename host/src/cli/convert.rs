@@ -10,7 +10,8 @@ pub struct ConvertArgs {
     /// The log read: candump `-l` text, Vector ASC (`.asc`) or BLF, or a recd MCAP log (`.mcap`).
     #[arg(value_name = "IN")]
     pub input: PathBuf,
-    /// The file written: `.log` (candump `-l`) or `.asc` (Vector ASC); replaced atomically.
+    /// The file written: `.log` (candump `-l`), `.asc` (Vector ASC) or `.mf4` (ASAM MDF 4.10);
+    /// replaced atomically.
     #[arg(value_name = "OUT")]
     pub output: PathBuf,
     /// The interface name on candump lines written.

@@ -3,14 +3,15 @@
 //! a signal of them decoded with the vehicle's DBC ([`dbc::SignalDecoder`]), so that a logged
 //! drive becomes the simulation's drive cycle ([`cycle::read_cycle`], `recd sim --cycle drive.blf
 //! --dbc vehicle.dbc --speed-signal MESSAGE.SIGNAL`) and the frames can be written as candump or
-//! ASC for a colleague's tool ([`mod@write`], `recd convert`).
+//! ASC ([`mod@write`]) or ASAM MDF 4 ([`mf4`]) for a colleague's tool (`recd convert`).
 //!
 //! What it must never do: trust a file. Every log and DBC comes from another machine: the
 //! readers stream (one line of at most [`MAX_LINE_BYTES`], or one BLF object of at most
 //! [`blf::MAX_OBJECT_BYTES`], inflated to at most [`blf::MAX_CONTAINER_BYTES`], in memory at a
 //! time), check every field before use and end in a [`LogError`] naming the file, the line or
 //! byte, and what is wrong, never in a panic; what a cycle keeps is bounded
-//! ([`cycle::MAX_SAMPLES`]). It writes nothing but the one file it is asked to write. It knows
+//! ([`cycle::MAX_SAMPLES`]). It writes nothing but the one file it is asked to write (the MF4 writer's scratch
+//! files beside it are removed whatever happens). It knows
 //! nothing of the command line or of `recd`'s own MCAP log (`recd-log`).
 //!
 //! Formats (what each reader takes, and what it skips, is in its module's docs):
@@ -36,6 +37,7 @@ pub mod blf;
 pub mod candump;
 pub mod cycle;
 pub mod dbc;
+pub mod mf4;
 pub mod write;
 
 use std::path::{Path, PathBuf};

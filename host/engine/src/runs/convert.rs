@@ -1,12 +1,14 @@
 //! `recd convert IN OUT`: the frames of a CAN log written in another format, for a colleague's
 //! tool (docs/vehicle-logs.md). In: candump, Vector ASC or BLF (`recd_vehicle`), or a `recd`
-//! MCAP log (both directions' frames, at their log times). Out, by the name: `.log` (candump)
-//! or `.asc`. The output is streamed to a temporary file in its folder and renamed over the
+//! MCAP log (both directions' frames, at their log times). Out, by the name: `.log` (candump),
+//! `.asc`, or `.mf4` (ASAM MDF 4.10: the frames as CAN bus logging, and from an MCAP log the
+//! plant's signals as a channel group with units, `recd_vehicle::mf4`). The output is streamed to a temporary file in its folder and renamed over the
 //! target when every frame is written, so a failed conversion leaves no half file; memory stays
 //! at one line whatever the input's size.
 
 use crate::error::HostError;
 use crate::spec::ConvertSpec;
+use recd_vehicle::mf4::{FloatChannel, Mf4Writer};
 use recd_vehicle::write::{asc_line, candump_line, TextFormat, ASC_FOOTER};
 use recd_vehicle::BusFrame;
 use serde::Serialize;
@@ -42,18 +44,26 @@ pub fn command(spec: &ConvertSpec, json: bool) -> Result<crate::render::Output, 
     Ok(super::output(&run(spec)?, json, None))
 }
 
+/// The output formats, by the output's name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OutFormat {
+    Text(TextFormat),
+    Mf4,
+}
+
 /// The output format by the output's name.
-fn output_format(path: &Path) -> Result<TextFormat, HostError> {
+fn output_format(path: &Path) -> Result<OutFormat, HostError> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase());
     match ext.as_deref() {
-        Some("log") => Ok(TextFormat::Candump),
-        Some("asc") => Ok(TextFormat::Asc),
+        Some("log") => Ok(OutFormat::Text(TextFormat::Candump)),
+        Some("asc") => Ok(OutFormat::Text(TextFormat::Asc)),
+        Some("mf4") => Ok(OutFormat::Mf4),
         _ => Err(crate::spec::SpecError::new(
             "OUT",
             format!(
-                "`{}`: recd writes candump (`.log`) or ASC (`.asc`)",
+                "`{}`: recd writes candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`)",
                 path.display()
             ),
         )
@@ -61,18 +71,87 @@ fn output_format(path: &Path) -> Result<TextFormat, HostError> {
     }
 }
 
-/// Streams the frames of `input` to `each` (MCAP through `recd_log`, the rest through
-/// `recd_vehicle`); its format's name.
-fn read_frames(
-    input: &Path,
-    each: &mut dyn FnMut(&BusFrame) -> Result<(), recd_vehicle::LogError>,
-) -> Result<&'static str, HostError> {
-    let is_mcap = input
+/// The plant channels of an MF4 written from an MCAP log: `recd/PlantState` in order, units.
+const PLANT_CHANNELS: [(&str, &str); 26] = [
+    ("road_m", "m"),
+    ("sprung_position_m", "m"),
+    ("sprung_velocity_mps", "m/s"),
+    ("unsprung_position_m", "m"),
+    ("unsprung_velocity_mps", "m/s"),
+    ("piston_position_m", "m"),
+    ("piston_velocity_mps", "m/s"),
+    ("body_accel_mps2", "m/s^2"),
+    ("damper_force_n", "N"),
+    ("road_holding", ""),
+    ("load_a_ohm", "Ohm"),
+    ("load_b_ohm", "Ohm"),
+    ("load_c_ohm", "Ohm"),
+    ("emf_a_v", "V"),
+    ("emf_b_v", "V"),
+    ("emf_c_v", "V"),
+    ("terminal_voltage_a_v", "V"),
+    ("terminal_voltage_b_v", "V"),
+    ("terminal_voltage_c_v", "V"),
+    ("current_a_a", "A"),
+    ("current_b_a", "A"),
+    ("current_c_a", "A"),
+    ("load_power_w", "W"),
+    ("coil_loss_w", "W"),
+    ("iron_loss_w", "W"),
+    ("damper_power_w", "W"),
+];
+
+/// A plant state as the values of [`PLANT_CHANNELS`].
+fn plant_values(p: &recd_log::topics::ros1::PlantState) -> [f32; 26] {
+    let mut v = [0f32; 26];
+    v[..10].copy_from_slice(&[
+        p.road_m,
+        p.sprung_position_m,
+        p.sprung_velocity_mps,
+        p.unsprung_position_m,
+        p.unsprung_velocity_mps,
+        p.piston_position_m,
+        p.piston_velocity_mps,
+        p.body_accel_mps2,
+        p.damper_force_n,
+        p.road_holding,
+    ]);
+    for (k, three) in [p.load_ohm, p.emf_v, p.terminal_voltage_v, p.current_a]
+        .iter()
+        .enumerate()
+    {
+        v[10 + 3 * k..13 + 3 * k].copy_from_slice(three);
+    }
+    v[22..].copy_from_slice(&[
+        p.load_power_w,
+        p.coil_loss_w,
+        p.iron_loss_w,
+        p.damper_power_w,
+    ]);
+    v
+}
+
+/// One item of a log handed to the output.
+enum Item<'a> {
+    /// A frame, and whether the logging node sent it.
+    Frame(&'a BusFrame, bool),
+    /// A plant state at a time, ns (MCAP logs only).
+    Plant(u64, [f32; 26]),
+}
+
+type Each<'a> = dyn FnMut(Item<'_>) -> Result<(), recd_vehicle::LogError> + 'a;
+
+fn is_mcap(input: &Path) -> bool {
+    input
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
-    if !is_mcap {
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+}
+
+/// Streams the frames (and an MCAP log's plant states) of `input` to `each`; its format.
+fn read_items(input: &Path, each: &mut Each<'_>) -> Result<&'static str, HostError> {
+    if !is_mcap(input) {
         let format = recd_vehicle::Format::detect(input)?;
-        recd_vehicle::for_each_frame(input, each)?;
+        recd_vehicle::for_each_frame(input, &mut |f| each(Item::Frame(f, false)))?;
         return Ok(match format {
             recd_vehicle::Format::Candump => "candump",
             recd_vehicle::Format::Asc => "asc",
@@ -85,17 +164,21 @@ fn read_frames(
     })?;
     let mut failed = None;
     recd_log::messages::for_each(std::io::BufReader::new(file), |m| {
-        if let recd_log::messages::Message::Frame { t_us, frame, .. } = m {
-            if failed.is_none() {
-                let f = BusFrame::new(
-                    t_us * 1000,
-                    u32::from(frame.id.raw()),
-                    false,
-                    &frame.data[..usize::from(frame.len)],
-                );
-                failed = each(&f).err();
-            }
+        if failed.is_some() {
+            return;
         }
+        use recd_log::messages::Message;
+        failed = match m {
+            Message::Frame { t_us, dir, frame } => {
+                let data = &frame.data[..usize::from(frame.len)];
+                let f = BusFrame::new(t_us * 1000, u32::from(frame.id.raw()), false, data);
+                each(Item::Frame(&f, dir == recd_log::Dir::HostToFirmware)).err()
+            }
+            Message::Plant { t_us, state } => {
+                each(Item::Plant(t_us * 1000, plant_values(&state))).err()
+            }
+            _ => None,
+        };
     })
     .map_err(|e| HostError::BadValue {
         option: "IN",
@@ -105,6 +188,74 @@ fn read_frames(
         Some(e) => Err(e.into()),
         None => Ok("mcap"),
     }
+}
+
+/// Where the items go.
+enum Sink {
+    Text {
+        format: TextFormat,
+        w: std::io::BufWriter<tempfile::NamedTempFile>,
+        line: String,
+        start_ns: Option<u64>,
+    },
+    /// Made at the first item (its time is the file's start, from an MCAP log zero).
+    Mf4(Option<Mf4Writer>),
+}
+
+impl Sink {
+    fn put(&mut self, item: Item<'_>, spec: &ConvertSpec, mcap: bool) -> std::io::Result<()> {
+        match self {
+            Sink::Text {
+                format,
+                w,
+                line,
+                start_ns,
+            } => {
+                let Item::Frame(f, _) = item else {
+                    return Ok(());
+                };
+                line.clear();
+                match format {
+                    TextFormat::Candump => candump_line(line, f, &spec.iface),
+                    TextFormat::Asc => {
+                        let start = *start_ns.get_or_insert_with(|| {
+                            line.push_str(&recd_vehicle::write::asc_header(f.time_ns));
+                            f.time_ns
+                        });
+                        asc_line(line, f, start);
+                    }
+                }
+                w.write_all(line.as_bytes())
+            }
+            Sink::Mf4(writer) => {
+                let w = match writer {
+                    Some(w) => w,
+                    None => {
+                        let (start, plant) = match (&item, mcap) {
+                            (_, true) => (0, Some(plant_channels())),
+                            (Item::Frame(f, _), false) => (f.time_ns, None),
+                            (Item::Plant(t, _), false) => (*t, None),
+                        };
+                        writer.insert(Mf4Writer::create(&spec.output, start, !mcap, plant)?)
+                    }
+                };
+                match item {
+                    Item::Frame(f, tx) => w.frame(f, tx),
+                    Item::Plant(t, v) => w.plant(t, &v),
+                }
+            }
+        }
+    }
+}
+
+fn plant_channels() -> Vec<FloatChannel> {
+    PLANT_CHANNELS
+        .iter()
+        .map(|(name, unit)| FloatChannel {
+            name: (*name).to_string(),
+            unit: (*unit).to_string(),
+        })
+        .collect()
 }
 
 /// Converts `spec.input` into `spec.output`.
@@ -130,54 +281,74 @@ pub fn run(spec: &ConvertSpec) -> Result<ConvertReport, HostError> {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let tmp = tempfile::Builder::new()
-        .prefix(".recd-")
-        .suffix(".tmp")
-        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
-        .tempfile_in(dir)
-        .map_err(io)?;
-    let mut w = std::io::BufWriter::with_capacity(1 << 16, tmp);
-    let mut line = String::with_capacity(512);
-    let mut start_ns = None;
+    let mut sink = match format {
+        OutFormat::Text(format) => Sink::Text {
+            format,
+            w: std::io::BufWriter::with_capacity(
+                1 << 16,
+                tempfile::Builder::new()
+                    .prefix(".recd-")
+                    .suffix(".tmp")
+                    .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+                    .tempfile_in(dir)
+                    .map_err(io)?,
+            ),
+            line: String::with_capacity(512),
+            start_ns: None,
+        },
+        OutFormat::Mf4 => Sink::Mf4(None),
+    };
+    let mcap = is_mcap(&spec.input);
     let mut frames = 0u64;
-    let input_format = read_frames(&spec.input, &mut |f| {
-        line.clear();
-        match format {
-            TextFormat::Candump => candump_line(&mut line, f, &spec.iface),
-            TextFormat::Asc => {
-                let start = *start_ns.get_or_insert_with(|| {
-                    line.push_str(&recd_vehicle::write::asc_header(f.time_ns));
-                    f.time_ns
-                });
-                asc_line(&mut line, f, start);
-            }
-        }
-        frames += 1;
-        w.write_all(line.as_bytes())
+    let input_format = read_items(&spec.input, &mut |item| {
+        frames += u64::from(matches!(item, Item::Frame(..)));
+        sink.put(item, spec, mcap)
             .map_err(|source| recd_vehicle::LogError::Io {
                 path: out.clone(),
                 source,
             })
     })?;
-    if format == TextFormat::Asc {
-        if start_ns.is_none() {
-            w.write_all(recd_vehicle::write::asc_header(0).as_bytes())
-                .map_err(io)?;
-        }
-        w.write_all(ASC_FOOTER.as_bytes()).map_err(io)?;
-    }
-    let tmp = w.into_inner().map_err(|e| io(e.into_error()))?;
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(out).map_err(|e| io(e.error))?;
+    finish(sink, spec).map_err(io)?;
     crate::files::sync_dir(dir)?;
     Ok(ConvertReport {
         input: spec.input.display().to_string(),
         input_format,
         output: out.display().to_string(),
         output_format: match format {
-            TextFormat::Candump => "candump",
-            TextFormat::Asc => "asc",
+            OutFormat::Text(TextFormat::Candump) => "candump",
+            OutFormat::Text(TextFormat::Asc) => "asc",
+            OutFormat::Mf4 => "mf4",
         },
         frames,
     })
+}
+
+/// Completes the output and renames it over `spec.output`.
+fn finish(sink: Sink, spec: &ConvertSpec) -> std::io::Result<()> {
+    match sink {
+        Sink::Text {
+            format,
+            mut w,
+            start_ns,
+            ..
+        } => {
+            if format == TextFormat::Asc {
+                if start_ns.is_none() {
+                    w.write_all(recd_vehicle::write::asc_header(0).as_bytes())?;
+                }
+                w.write_all(ASC_FOOTER.as_bytes())?;
+            }
+            let tmp = w.into_inner().map_err(|e| e.into_error())?;
+            tmp.as_file().sync_all()?;
+            tmp.persist(&spec.output).map_err(|e| e.error)?;
+            Ok(())
+        }
+        Sink::Mf4(writer) => {
+            let w = match writer {
+                Some(w) => w,
+                None => Mf4Writer::create(&spec.output, 0, false, None)?,
+            };
+            w.finish().map(drop)
+        }
+    }
 }
