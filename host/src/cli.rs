@@ -636,6 +636,10 @@ pub struct SimArgs {
     /// `--candump`.
     #[command(flatten)]
     pub candump: CandumpArg,
+    /// Log the run as ASAM MDF 4 (asammdf, CANape): the frames as CAN bus logging and the
+    /// plant's signals with units (docs/vehicle-logs.md); written when the run ends.
+    #[arg(long, value_name = "FILE.mf4")]
+    pub mf4: Option<PathBuf>,
     /// `--json`, with this command's help (`mut_arg` above).
     #[command(flatten)]
     pub output: JsonArg,
@@ -665,6 +669,7 @@ impl SimArgs {
             params: self.params.params.clone(),
             log: self.log.log.clone(),
             candump: self.candump.candump.clone(),
+            mf4: self.mf4.clone(),
         }
     }
 }

@@ -210,7 +210,8 @@ fn asammdf_reads(mf4: &Path, reference: &Path, dbc: &Path) -> serde_json::Value 
     serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out}"))
 }
 
-/// A run's MCAP log and a vehicle log converted to MF4 open in asammdf: the bus-logging
+/// A run's MCAP log and a vehicle log converted to MF4, and the MF4 `recd sim --mf4` writes,
+/// open in asammdf: the bus-logging
 /// group's frames are the candump's (identifiers, payloads, times to the µs), the plant channels
 /// carry their units, and asammdf's `extract_bus_logging` with the DBC (read by canmatrix)
 /// decodes every signal to what cantools decodes from the candump.
@@ -247,6 +248,24 @@ fn mf4_files_open_in_asammdf_as_the_runs_frames() {
     }
     assert!(seen["signals_compared"].as_u64() >= Some(20), "{seen}");
     assert_eq!(seen["count_mismatch"], serde_json::Value::Null);
+    assert_eq!(seen["max_difference"], 0.0);
+    // `recd sim --mf4` writes the same during the run.
+    let (live, live_log) = (d.join("live.mf4"), d.join("live.log"));
+    json_ok(&recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--mf4",
+        s(&live),
+        "--candump",
+        s(&live_log),
+        "--json",
+    ]));
+    let seen = asammdf_reads(&live, &live_log, &project_dbc);
+    println!("--mf4 in asammdf: {seen}");
+    assert_eq!(seen["first_difference"], serde_json::Value::Null);
+    assert_eq!(seen["units"]["terminal_voltage_b_v"], "V");
+    assert!(seen["signals_compared"].as_u64() >= Some(20), "{seen}");
     assert_eq!(seen["max_difference"], 0.0);
     // A vehicle log (BLF, 29-bit identifiers, multiplexed signals) as MF4.
     let logs = drive_logs();

@@ -16,6 +16,8 @@ pub struct RunLog<'a> {
     pub mcap: Option<PathBuf>,
     /// The `candump -l` file beside it (`--candump`).
     pub candump: Option<PathBuf>,
+    /// The ASAM MDF 4 file (`--mf4`).
+    pub mf4: Option<PathBuf>,
     /// The interface the candump lines name.
     pub iface: &'a str,
     /// `/run/params`' `command`.
@@ -35,9 +37,13 @@ impl RunLog<'_> {
     /// wall clock now as simulated t = 0 and writes `/run/params` first; `None` when neither
     /// file is asked for.
     pub fn start(self) -> Result<Option<LogSink>, HostError> {
-        let mut log = LogSink::start(
-            self.mcap,
-            self.candump,
+        let files = crate::log::LogFiles {
+            mcap: self.mcap,
+            candump: self.candump,
+            mf4: self.mf4,
+        };
+        let mut log = LogSink::start_files(
+            files,
             self.iface,
             std::time::SystemTime::now(),
             self.backpressure,

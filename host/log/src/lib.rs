@@ -241,6 +241,19 @@ fn io_err(path: &Path, source: std::io::Error) -> LogError {
     }
 }
 
+/// The files of a log: any of the MCAP log, the candump and the MF4.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LogFiles {
+    /// The MCAP file (`--log`).
+    pub mcap: Option<PathBuf>,
+    /// The `candump -l` file (`--candump`).
+    pub candump: Option<PathBuf>,
+    /// The ASAM MDF 4 file (`--mf4`): the frames as CAN bus logging and the plant's signals
+    /// with units (`recd_vehicle::mf4`). It is assembled when the log finishes: a run killed
+    /// before leaves none (the MCAP and candump files are the ones a crash keeps).
+    pub mf4: Option<PathBuf>,
+}
+
 impl LogSink {
     /// Opens the files (a bad path is reported now, before the run) and starts the writer.
     /// `iface` labels candump lines; `epoch` is the wall time of simulated t = 0.
@@ -251,7 +264,27 @@ impl LogSink {
         epoch: SystemTime,
         mode: Backpressure,
     ) -> Result<Option<Self>, LogError> {
-        if mcap_path.is_none() && candump_path.is_none() {
+        let files = LogFiles {
+            mcap: mcap_path,
+            candump: candump_path,
+            mf4: None,
+        };
+        Self::start_files(files, iface, epoch, mode)
+    }
+
+    /// [`LogSink::start`] with any of the three files.
+    pub fn start_files(
+        files: LogFiles,
+        iface: &str,
+        epoch: SystemTime,
+        mode: Backpressure,
+    ) -> Result<Option<Self>, LogError> {
+        let LogFiles {
+            mcap: mcap_path,
+            candump: candump_path,
+            mf4: mf4_path,
+        } = files;
+        if mcap_path.is_none() && candump_path.is_none() && mf4_path.is_none() {
             return Ok(None);
         }
         let mcap_file = match &mcap_path {
@@ -262,14 +295,29 @@ impl LogSink {
             Some(p) => Some((p.clone(), File::create(p).map_err(|e| io_err(p, e))?)),
             None => None,
         };
-        let (ring, records) = rtrb::RingBuffer::<Record>::new(RING);
-        let (json_tx, json_rx) = mpsc::channel::<JsonDoc>();
-        let done = Arc::new(AtomicBool::new(false));
-        let iface = iface.to_string();
         let epoch_ns = epoch
             .duration_since(UNIX_EPOCH)
             .unwrap_or_default()
             .as_nanos() as u64;
+        let mf4 = match &mf4_path {
+            Some(p) => {
+                let channels = topics::ros1::PLANT_CHANNELS
+                    .iter()
+                    .map(|(name, unit)| recd_vehicle::mf4::FloatChannel {
+                        name: (*name).to_string(),
+                        unit: (*unit).to_string(),
+                    })
+                    .collect();
+                let w = recd_vehicle::mf4::Mf4Writer::create(p, epoch_ns, false, Some(channels))
+                    .map_err(|e| io_err(p, e))?;
+                Some((p.clone(), w))
+            }
+            None => None,
+        };
+        let (ring, records) = rtrb::RingBuffer::<Record>::new(RING);
+        let (json_tx, json_rx) = mpsc::channel::<JsonDoc>();
+        let done = Arc::new(AtomicBool::new(false));
+        let iface = iface.to_string();
         let writer_done = Arc::clone(&done);
         let handle = std::thread::Builder::new()
             .name("recd-log".into())
@@ -278,8 +326,11 @@ impl LogSink {
                     records,
                     json_rx,
                     &writer_done,
-                    mcap_file,
-                    candump_file,
+                    writer::Files {
+                        mcap: mcap_file,
+                        candump: candump_file,
+                        mf4,
+                    },
                     iface,
                     epoch_ns,
                 )

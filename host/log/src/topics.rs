@@ -231,6 +231,37 @@ pub mod ros1 {
         }
     }
 
+    /// The `recd/PlantState` fields in the order [`plant`] writes them, as channels: name and
+    /// unit (the names of the MF4 plant group; the three-phase fields one channel per phase).
+    pub const PLANT_CHANNELS: [(&str, &str); 26] = [
+        ("road_m", "m"),
+        ("sprung_position_m", "m"),
+        ("sprung_velocity_mps", "m/s"),
+        ("unsprung_position_m", "m"),
+        ("unsprung_velocity_mps", "m/s"),
+        ("piston_position_m", "m"),
+        ("piston_velocity_mps", "m/s"),
+        ("body_accel_mps2", "m/s^2"),
+        ("damper_force_n", "N"),
+        ("road_holding", ""),
+        ("load_a_ohm", "Ohm"),
+        ("load_b_ohm", "Ohm"),
+        ("load_c_ohm", "Ohm"),
+        ("emf_a_v", "V"),
+        ("emf_b_v", "V"),
+        ("emf_c_v", "V"),
+        ("terminal_voltage_a_v", "V"),
+        ("terminal_voltage_b_v", "V"),
+        ("terminal_voltage_c_v", "V"),
+        ("current_a_a", "A"),
+        ("current_b_a", "A"),
+        ("current_c_a", "A"),
+        ("load_power_w", "W"),
+        ("coil_loss_w", "W"),
+        ("iron_loss_w", "W"),
+        ("damper_power_w", "W"),
+    ];
+
     /// `recd/PlantState`.
     pub fn plant(out: &mut Vec<u8>, p: &PlantRecord) {
         let s = &p.sample;

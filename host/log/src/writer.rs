@@ -3,6 +3,8 @@
 //! [`crate::SYNC_INTERVAL`], and closes them when the run ends.
 
 use super::*;
+use recd_vehicle::mf4::Mf4Writer;
+use recd_vehicle::BusFrame;
 
 struct Mcap {
     path: PathBuf,
@@ -94,9 +96,19 @@ impl Mcap {
     }
 }
 
+/// The files the writer thread is handed, opened.
+pub(crate) struct Files {
+    pub mcap: Option<(PathBuf, File)>,
+    pub candump: Option<(PathBuf, File)>,
+    pub mf4: Option<(PathBuf, Mf4Writer)>,
+}
+
 struct Sinks {
     mcap: Option<Mcap>,
     candump: Option<(PathBuf, BufWriter<File>)>,
+    mf4: Option<(PathBuf, Mf4Writer)>,
+    /// A plant message's bytes, reused.
+    plant_bytes: Vec<u8>,
     stats: LogStats,
     line: String,
     last_state: Option<u8>,
@@ -105,6 +117,28 @@ struct Sinks {
 }
 
 impl Sinks {
+    /// A frame into the MF4, if there is one.
+    fn mf4_frame(&mut self, t_ns: u64, dir: Dir, frame: &firmware::Frame) -> Result<(), LogError> {
+        if let Some((p, w)) = self.mf4.as_mut() {
+            let data = &frame.data[..usize::from(frame.len)];
+            let f = BusFrame::new(t_ns, u32::from(frame.id.raw()), false, data);
+            w.frame(&f, dir == Dir::HostToFirmware)
+                .map_err(|e| io_err(p, e))?;
+        }
+        Ok(())
+    }
+
+    /// A plant state into the MF4, if there is one (its bytes are the MCAP message's).
+    fn mf4_plant(&mut self, t_ns: u64, plant: &PlantRecord) -> Result<(), LogError> {
+        if let Some((p, w)) = self.mf4.as_mut() {
+            self.plant_bytes.clear();
+            ros1::plant(&mut self.plant_bytes, plant);
+            w.plant_le_bytes(t_ns, &self.plant_bytes)
+                .map_err(|e| io_err(p, e))?;
+        }
+        Ok(())
+    }
+
     fn record(&mut self, r: &Record, wall_ns: u64) -> Result<(), LogError> {
         let (mcap, candump, stats, line, last_state, iface, epoch_ns) = (
             &mut self.mcap,
@@ -138,12 +172,14 @@ impl Sinks {
                     w.write_all(line.as_bytes()).map_err(|e| io_err(p, e))?;
                     stats.candump_lines += 1;
                 }
+                self.mf4_frame(epoch_ns + t_us * 1000, *dir, frame)?;
             }
             Record::Plant { t_us, plant } => {
                 if let Some(m) = mcap.as_mut() {
                     m.write(m.ch_plant, *t_us, wall_ns, |b| ros1::plant(b, plant))?;
                     stats.mcap_messages += 1;
                 }
+                self.mf4_plant(epoch_ns + t_us * 1000, plant)?;
             }
             Record::Status { t_us, status } => {
                 if let Some(m) = mcap.as_mut() {
@@ -204,17 +240,20 @@ pub(crate) fn writer_thread(
     mut records: rtrb::Consumer<Record>,
     json_rx: Receiver<JsonDoc>,
     done: &AtomicBool,
-    mcap_file: Option<(PathBuf, File)>,
-    candump_file: Option<(PathBuf, File)>,
+    files: Files,
     iface: String,
     epoch_ns: u64,
 ) -> Result<LogStats, LogError> {
     let mut sinks = Sinks {
-        mcap: match mcap_file {
+        mcap: match files.mcap {
             Some((p, f)) => Some(Mcap::open(p, f)?),
             None => None,
         },
-        candump: candump_file.map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f))),
+        candump: files
+            .candump
+            .map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f))),
+        mf4: files.mf4,
+        plant_bytes: Vec::with_capacity(128),
         stats: LogStats::default(),
         line: String::with_capacity(64),
         last_state: None,
@@ -280,6 +319,16 @@ pub(crate) fn writer_thread(
 /// The files closed, synced and in their folders on the disk; the run's counts.
 fn finish_sinks(mut sinks: Sinks) -> Result<LogStats, LogError> {
     let mut stats = sinks.stats;
+    if let Some((p, w)) = sinks.mf4.take() {
+        w.finish().map_err(|e| io_err(&p, e))?;
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => std::path::Path::new("."),
+        };
+        if let Ok(d) = File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
     flush(&mut None, &mut sinks.candump)?;
     if let Some((p, w)) = &sinks.candump {
         durable::finish_file(p, w.get_ref())?;

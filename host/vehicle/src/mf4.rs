@@ -220,6 +220,22 @@ impl Mf4Writer {
         Ok(())
     }
 
+    /// Appends one sample of every plant channel at `t_ns` as little-endian float32 bytes (4
+    /// per channel: a `recd/PlantState` message's body is one).
+    pub fn plant_le_bytes(&mut self, t_ns: u64, bytes: &[u8]) -> std::io::Result<()> {
+        let t = self.seconds(t_ns);
+        let Some((channels, w)) = &mut self.plant else {
+            return Err(std::io::Error::other("this MF4 writer has no plant group"));
+        };
+        if bytes.len() != 4 * channels.len() {
+            return Err(std::io::Error::other("a plant sample of the wrong width"));
+        }
+        w.write_all(&t.to_le_bytes())?;
+        w.write_all(bytes)?;
+        self.plant_count += 1;
+        Ok(())
+    }
+
     /// The frame group's data group, channel group and channels.
     fn frame_group(&self, b: &mut Blocks) -> u64 {
         let db = self.data_bytes as u32;

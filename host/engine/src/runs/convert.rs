@@ -71,37 +71,7 @@ fn output_format(path: &Path) -> Result<OutFormat, HostError> {
     }
 }
 
-/// The plant channels of an MF4 written from an MCAP log: `recd/PlantState` in order, units.
-const PLANT_CHANNELS: [(&str, &str); 26] = [
-    ("road_m", "m"),
-    ("sprung_position_m", "m"),
-    ("sprung_velocity_mps", "m/s"),
-    ("unsprung_position_m", "m"),
-    ("unsprung_velocity_mps", "m/s"),
-    ("piston_position_m", "m"),
-    ("piston_velocity_mps", "m/s"),
-    ("body_accel_mps2", "m/s^2"),
-    ("damper_force_n", "N"),
-    ("road_holding", ""),
-    ("load_a_ohm", "Ohm"),
-    ("load_b_ohm", "Ohm"),
-    ("load_c_ohm", "Ohm"),
-    ("emf_a_v", "V"),
-    ("emf_b_v", "V"),
-    ("emf_c_v", "V"),
-    ("terminal_voltage_a_v", "V"),
-    ("terminal_voltage_b_v", "V"),
-    ("terminal_voltage_c_v", "V"),
-    ("current_a_a", "A"),
-    ("current_b_a", "A"),
-    ("current_c_a", "A"),
-    ("load_power_w", "W"),
-    ("coil_loss_w", "W"),
-    ("iron_loss_w", "W"),
-    ("damper_power_w", "W"),
-];
-
-/// A plant state as the values of [`PLANT_CHANNELS`].
+/// A plant state as the values of `recd_log::topics::ros1::PLANT_CHANNELS`.
 fn plant_values(p: &recd_log::topics::ros1::PlantState) -> [f32; 26] {
     let mut v = [0f32; 26];
     v[..10].copy_from_slice(&[
@@ -248,8 +218,9 @@ impl Sink {
     }
 }
 
-fn plant_channels() -> Vec<FloatChannel> {
-    PLANT_CHANNELS
+/// The MF4 plant group's channels.
+pub fn plant_channels() -> Vec<FloatChannel> {
+    recd_log::topics::ros1::PLANT_CHANNELS
         .iter()
         .map(|(name, unit)| FloatChannel {
             name: (*name).to_string(),

@@ -153,6 +153,7 @@ fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>,
     crate::run_log::RunLog {
         mcap: args.log.clone(),
         candump: args.candump.clone(),
+        mf4: None,
         iface: &args.bus,
         command: "firmware",
         params,

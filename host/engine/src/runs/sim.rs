@@ -54,6 +54,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         realtime,
         log,
         candump,
+        mf4,
         log_fields,
     } = plan;
     let bus_name = bus.name().to_string();
@@ -61,15 +62,13 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
     let mut log = crate::run_log::RunLog {
         mcap: log,
         candump,
+        mf4,
         iface: &bus_name,
         command: "sim",
         params: &run_params,
         fields: log_fields,
-        backpressure: if realtime.is_some() {
-            Backpressure::Drop
-        } else {
-            Backpressure::Block
-        },
+        // Real time drops and counts; lockstep waits for the writer (a complete log).
+        backpressure: realtime.map_or(Backpressure::Block, |_| Backpressure::Drop),
     }
     .start()?;
     let (mut realtime_setup, mut cpu_steal_pct) = (Vec::new(), None);

@@ -94,6 +94,8 @@ pub struct SimSpec {
     pub log: Option<PathBuf>,
     /// Log the CAN frames to this `candump -l` file.
     pub candump: Option<PathBuf>,
+    /// Log the frames (CAN bus logging) and the plant's signals to this ASAM MDF 4 file.
+    pub mf4: Option<PathBuf>,
 }
 
 impl Default for SimSpec {
@@ -121,6 +123,7 @@ impl Default for SimSpec {
             params: None,
             log: None,
             candump: None,
+            mf4: None,
         }
     }
 }
@@ -354,6 +357,8 @@ pub struct SimPlan {
     pub log: Option<PathBuf>,
     /// The `candump -l` log to write.
     pub candump: Option<PathBuf>,
+    /// The MF4 log to write.
+    pub mf4: Option<PathBuf>,
     /// The run's own fields of its log's `/run/params` document.
     pub log_fields: serde_json::Value,
 }
@@ -456,6 +461,7 @@ impl SimSpec {
             }),
             log: self.log.clone(),
             candump: self.candump.clone(),
+            mf4: self.mf4.clone(),
             log_fields,
             bus,
             config,

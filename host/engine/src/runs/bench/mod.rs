@@ -157,6 +157,7 @@ pub fn bench_on<'a>(
     let log = crate::run_log::RunLog {
         mcap: o.log.clone(),
         candump: None,
+        mf4: None,
         iface: &o.bus,
         command: "bench",
         params: &o.params,

@@ -683,6 +683,7 @@ fn start_out_log(
     crate::run_log::RunLog {
         mcap: plan.out_log.clone(),
         candump: None,
+        mf4: None,
         iface: plan.bus().unwrap_or("replay"),
         command: "replay",
         params,
