@@ -173,8 +173,8 @@ pub enum Command {
     /// the piston position, inductance, iron eddy damping over speed, and from them the table
     /// `recd calibrate` reads, fitted and its residuals reported.
     Fe(FeArgs),
-    /// Convert a CAN log between formats (docs/vehicle-logs.md): candump, Vector ASC or BLF, or
-    /// a recd MCAP log in; candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`: CAN bus logging, and an
+    /// Convert a CAN log between formats (docs/vehicle-logs.md): candump, Vector ASC or BLF, MF4
+    /// bus logging, or a recd MCAP log in; candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`: CAN bus logging, and an
     /// MCAP log's plant signals with units) out, by the output's name.
     Convert(ConvertArgs),
 }
@@ -572,7 +572,7 @@ pub struct SimArgs {
     pub speed: Option<f64>,
     /// Drive cycle: `nedc`, `wltc` (class 3b; also `wltc3a`, `wltc2`, `wltc1`), a CSV file
     /// with `time_s,speed_kmh[,road_class]`, or a vehicle log (candump `.log`, Vector `.asc` or
-    /// `.blf`) with --dbc and --speed-signal.
+    /// `.blf`, MF4 bus logging) with --dbc and --speed-signal.
     #[arg(long)]
     pub cycle: Option<String>,
     /// The vehicle's DBC, to decode a vehicle log given as --cycle.

@@ -283,6 +283,66 @@ fn mf4_files_open_in_asammdf_as_the_runs_frames() {
     assert_eq!(seen["max_difference"], 0.0);
 }
 
+/// MF4 logs as asammdf writes them (the BLF drive log converted to MF4 by recd, then saved by
+/// asammdf stored, deflated, and transposed and deflated) are the cycle, as the BLF is, and
+/// convert back to the drive log's frames.
+#[test]
+fn mf4_logs_asammdf_saved_are_the_cycle() {
+    let logs = drive_logs();
+    let d = temp_dir("vehicle", "mf4-in");
+    let ours = d.join("drive.mf4");
+    json_ok(&recd(&[
+        "convert",
+        s(&logs.join("drive.blf")),
+        s(&ours),
+        "--json",
+    ]));
+    let save = "import sys\nfrom asammdf import MDF\nm = MDF(sys.argv[1])\n\
+                for c in (0, 1, 2):\n    m.save(f'{sys.argv[2]}/saved-{c}.mf4', compression=c, overwrite=True)";
+    run_python(&["-c", save, s(&ours), s(&d)]);
+    let blf = sim_on("drive.blf", "ESP_Speed.VehicleSpeed");
+    let want = candump_frames(&logs.join("drive.log"));
+    for c in 0..3 {
+        let saved = d.join(format!("saved-{c}.mf4"));
+        let run = json_ok(&recd(&[
+            "sim",
+            "--cycle",
+            s(&saved),
+            "--dbc",
+            s(&logs.join("vehicle.dbc")),
+            "--speed-signal",
+            "ESP_Speed.VehicleSpeed",
+            "--json",
+        ]));
+        for key in ["distance_m", "rms_piston_speed_mps", "harvested_energy_j"] {
+            let rel = num(&run, key) / num(&blf, key) - 1.0;
+            assert!(rel.abs() < 1e-9, "saved-{c}.mf4: {key} off by {rel:e}");
+        }
+        let back = d.join(format!("back-{c}.log"));
+        json_ok(&recd(&["convert", s(&saved), s(&back), "--json"]));
+        assert_same_frames(&candump_frames(&back), &want, &format!("saved-{c}.mf4"));
+    }
+    // An MF4 without bus logging (asammdf's own signal file).
+    let plain = d.join("signals.mf4");
+    let write =
+        "import sys, numpy as np\nfrom asammdf import MDF, Signal\nm = MDF(version='4.10')\n\
+                 m.append([Signal(np.arange(5.0), np.arange(5.0), name='speed', unit='km/h')])\n\
+                 m.save(sys.argv[1], overwrite=True)";
+    run_python(&["-c", write, s(&plain)]);
+    assert_bad_input(
+        &recd(&[
+            "sim",
+            "--cycle",
+            s(&plain),
+            "--dbc",
+            s(&logs.join("vehicle.dbc")),
+            "--speed-signal",
+            "ESP_Speed.VehicleSpeed",
+        ]),
+        &["signals.mf4", "no CAN bus logging"],
+    );
+}
+
 #[test]
 fn bad_vehicle_logs_exit_2_naming_the_problem() {
     let d = drive_logs();
@@ -347,7 +407,19 @@ fn bad_vehicle_logs_exit_2_naming_the_problem() {
     std::fs::write(&mf4, b"MDF     4.10    amdf5.0 ").expect("write");
     assert_bad_input(
         &sim(&mf4, &dbc, "ESP_Speed.VehicleSpeed", &[]),
-        &["drive.mf4", "ASAM MDF"],
+        &["drive.mf4, byte 0", "past the end of the file"],
+    );
+    // A header block that claims more bytes than the file has.
+    let mut cut_mf4 = b"MDF     4.10    recd    ".to_vec();
+    cut_mf4.resize(64, 0);
+    cut_mf4.extend_from_slice(b"##HD\0\0\0\0");
+    cut_mf4.extend_from_slice(&1000u64.to_le_bytes());
+    cut_mf4.extend_from_slice(&6u64.to_le_bytes());
+    let cut_path = scratch.join("cut.mf4");
+    std::fs::write(&cut_path, &cut_mf4).expect("write");
+    assert_bad_input(
+        &sim(&cut_path, &dbc, "ESP_Speed.VehicleSpeed", &[]),
+        &["cut.mf4, byte 64", "a block of 1000 bytes"],
     );
     let garbage = scratch.join("noise.log");
     std::fs::write(&garbage, "(1.000000) can0 123#00\nnot a frame\n").expect("write");
@@ -380,5 +452,8 @@ fn bad_vehicle_logs_exit_2_naming_the_problem() {
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
         .filter(|n| n.ends_with(".mf4") || n.starts_with(".recd"))
         .collect();
-    assert!(left.iter().all(|n| n == "drive.mf4"), "{left:?}");
+    assert!(
+        left.iter().all(|n| n == "drive.mf4" || n == "cut.mf4"),
+        "{left:?}"
+    );
 }

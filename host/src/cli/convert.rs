@@ -7,7 +7,8 @@ use std::path::PathBuf;
 /// `recd convert`.
 #[derive(Debug, Args)]
 pub struct ConvertArgs {
-    /// The log read: candump `-l` text, Vector ASC (`.asc`) or BLF, or a recd MCAP log (`.mcap`).
+    /// The log read: candump `-l` text, Vector ASC (`.asc`) or BLF, MF4 bus logging, or a recd
+    /// MCAP log (`.mcap`).
     #[arg(value_name = "IN")]
     pub input: PathBuf,
     /// The file written: `.log` (candump `-l`), `.asc` (Vector ASC) or `.mf4` (ASAM MDF 4.10);

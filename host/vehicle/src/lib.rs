@@ -1,5 +1,5 @@
 //! Vehicle CAN logs from other people's tools, for `recd`: the logs a test car's logger writes
-//! (SocketCAN's `candump -l`, Vector ASC and BLF), read frame by frame ([`for_each_frame`]), and
+//! (SocketCAN's `candump -l`, Vector ASC and BLF, ASAM MDF 4 bus logging), read frame by frame ([`for_each_frame`]), and
 //! a signal of them decoded with the vehicle's DBC ([`dbc::SignalDecoder`]), so that a logged
 //! drive becomes the simulation's drive cycle ([`cycle::read_cycle`], `recd sim --cycle drive.blf
 //! --dbc vehicle.dbc --speed-signal MESSAGE.SIGNAL`) and the frames can be written as candump or
@@ -22,6 +22,8 @@
 //! - Vector BLF ([`blf`]): the `LOGG` file header, `LOBJ` objects, log containers stored or
 //!   zlib-compressed, `CAN_MESSAGE`, `CAN_MESSAGE2`, `CAN_FD_MESSAGE`, `CAN_FD_MESSAGE_64`; every
 //!   other object skipped by its declared size.
+//! - ASAM MDF 4 ([`mf4_read`]): the `CAN_DataFrame` bus-logging groups of any data group, data
+//!   stored, listed or zipped; every other group skipped by its record size.
 //!
 //! Why these readers are written here: the BLF and ASC readers on crates.io (`ablf` 0.2,
 //! classical CAN only; `blf_asc` 0.2; `fb-codec` 0.2) are young single-author releases, and what
@@ -38,6 +40,7 @@ pub mod candump;
 pub mod cycle;
 pub mod dbc;
 pub mod mf4;
+pub mod mf4_read;
 pub mod write;
 
 use std::path::{Path, PathBuf};
@@ -175,11 +178,12 @@ pub enum Format {
     Asc,
     /// Vector BLF (`.blf`; `LOGG` magic).
     Blf,
+    /// ASAM MDF 4 (`.mf4`; `MDF     ` or `UnFinMF ` magic): its CAN bus logging.
+    Mf4,
 }
 
 impl Format {
-    /// The format of `path`: BLF by its magic, ASC by the `.asc` name, else candump. An MDF
-    /// file is refused by its magic with what to do instead.
+    /// The format of `path`: BLF and MF4 by their magic, ASC by the `.asc` name, else candump.
     pub fn detect(path: &Path) -> Result<Self, LogError> {
         let io = |source| LogError::Io {
             path: path.to_path_buf(),
@@ -192,12 +196,7 @@ impl Format {
             return Ok(Self::Blf);
         }
         if head[..n].starts_with(b"MDF ") || head[..n].starts_with(b"UnFinMF") {
-            return Err(LogError::Format {
-                path: path.to_path_buf(),
-                what: "an ASAM MDF file: recd reads candump, ASC and BLF logs; convert it with \
-                       asammdf (`MDF(path).export(fmt=\"asc\")`) or the logger's tool"
-                    .to_string(),
-            });
+            return Ok(Self::Mf4);
         }
         let ext = path
             .extension()
@@ -235,11 +234,15 @@ pub fn for_each_frame(
         path: path.to_path_buf(),
         source,
     })?;
+    if format == Format::Mf4 {
+        return mf4_read::for_each(path, file, each);
+    }
     let reader = std::io::BufReader::with_capacity(1 << 16, file);
     match format {
         Format::Candump => candump::for_each(path, reader, each),
         Format::Asc => asc::for_each(path, reader, each),
         Format::Blf => blf::for_each(path, reader, each),
+        Format::Mf4 => Ok(0),
     }
 }
 

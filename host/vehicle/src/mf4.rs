@@ -177,7 +177,8 @@ impl Mf4Writer {
     }
 
     fn seconds(&self, t_ns: u64) -> f64 {
-        (t_ns as f64 - self.start_ns as f64) * 1e-9
+        // The difference first: ns since the epoch as a float keep only ~256 ns.
+        (i128::from(t_ns) - i128::from(self.start_ns)) as f64 * 1e-9
     }
 
     /// Appends a frame (`tx`: sent by the logging node).

@@ -104,3 +104,32 @@ proptest! {
         let _ = collect(|each| blf::for_each(Path::new("x"), f.as_slice(), each));
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    /// An MF4 file of any bytes after a valid identification block, written by the MF4 writer
+    /// and then damaged at any byte, reads to frames or an error, never a panic.
+    #[test]
+    fn damaged_mf4_files_are_errors_not_panics(at in 0usize..4096, value in any::<u8>(), cut in 64usize..8192) {
+        use recd_vehicle::mf4::Mf4Writer;
+        let dir = tempfile::tempdir().expect("dir");
+        let path = dir.path().join("t.mf4");
+        let mut w = Mf4Writer::create(&path, 0, true, None).expect("create");
+        for k in 0..20u64 {
+            w.frame(&BusFrame::new(k * 1000, 0x100 + k as u32, k % 2 == 0, &[k as u8; 12]), false).expect("frame");
+        }
+        w.finish().expect("finish");
+        let mut bytes = std::fs::read(&path).expect("read");
+        if at < bytes.len() {
+            bytes[at] = value;
+        }
+        bytes.truncate(cut.min(bytes.len()));
+        std::fs::write(&path, &bytes).expect("write");
+        let file = std::fs::File::open(&path).expect("open");
+        let _ = recd_vehicle::mf4_read::for_each(&path, file, &mut |f| {
+            assert!(usize::from(f.len) <= 64 && (f.extended || f.id <= 0x7FF), "{f:?}");
+            Ok(())
+        });
+    }
+}

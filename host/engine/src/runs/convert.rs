@@ -126,6 +126,7 @@ fn read_items(input: &Path, each: &mut Each<'_>) -> Result<&'static str, HostErr
             recd_vehicle::Format::Candump => "candump",
             recd_vehicle::Format::Asc => "asc",
             recd_vehicle::Format::Blf => "blf",
+            recd_vehicle::Format::Mf4 => "mf4",
         });
     }
     let file = std::fs::File::open(input).map_err(|source| HostError::Io {

@@ -47,7 +47,7 @@ pub struct SimSpec {
     #[serde(deserialize_with = "text::opt_number")]
     pub speed: Option<f64>,
     /// Drive cycle: a built-in one (`nedc`, `wltc`, …), a CSV file with
-    /// `time_s,speed_kmh[,road_class]`, or a vehicle log (candump `.log`, `.asc`, `.blf`) with
+    /// `time_s,speed_kmh[,road_class]`, or a vehicle log (candump `.log`, `.asc`, `.blf`, `.mf4`) with
     /// `dbc` and `speed-signal`.
     pub cycle: Option<String>,
     /// The vehicle's DBC, for a vehicle log as the cycle.
