@@ -34,6 +34,9 @@ pub const OPTIONS: &[Options] = &[
             "road",
             "speed",
             "cycle",
+            "dbc",
+            "speed-signal",
+            "max-gap",
             "duration",
             "damper",
             "controller",
@@ -47,7 +50,7 @@ pub const OPTIONS: &[Options] = &[
             "seed",
             "params",
         ],
-        owned: &["log", "candump", "json"],
+        owned: &["log", "candump", "mf4", "json"],
     },
     Options {
         command: "replay",
