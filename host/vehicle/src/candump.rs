@@ -34,9 +34,9 @@ fn timestamp_ns(text: &str) -> Result<u64, String> {
         .split_once('.')
         .ok_or_else(|| format!("timestamp `{inner}` has no fraction"))?;
     let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    if !digits(secs) || secs.len() > 12 || !digits(frac) || frac.len() > 9 {
+    if !digits(secs) || secs.len() > 10 || !digits(frac) || frac.len() > 9 {
         return Err(format!(
-            "timestamp `{inner}` is not up to 12 digits of seconds and 1–9 of fraction"
+            "timestamp `{inner}` is not up to 10 digits of seconds and 1–9 of fraction"
         ));
     }
     let s: u64 = secs.parse().map_err(|_| "seconds overflow".to_string())?;
@@ -44,8 +44,10 @@ fn timestamp_ns(text: &str) -> Result<u64, String> {
     for _ in frac.len()..9 {
         f *= 10;
     }
-    // 12 digits of seconds × 1e9 < 2^64.
-    Ok(s * 1_000_000_000 + f)
+    // 10 digits of seconds (to the year 2286) in ns fit 64 bits; checked all the same.
+    s.checked_mul(1_000_000_000)
+        .and_then(|ns| ns.checked_add(f))
+        .ok_or_else(|| format!("timestamp `{inner}` overflows the ns clock"))
 }
 
 /// Data bytes as pairs of hexadecimal digits.
@@ -201,6 +203,9 @@ mod tests {
             "(1.0) can0 123#00 R extra",
             "(1.0) can0",
             "(1.0000000000) can0 123#00",
+            // Found by the fuzzer: 12 digits of seconds overflowed the ns clock.
+            "(179797936627.107000) can0 123#00",
+            "(99999999999.0) can0 123#00",
             "(1.0) can0 12é#00",
         ] {
             assert!(parse_line(bad).is_err(), "{bad}");
