@@ -127,6 +127,22 @@ fn candump_frames(path: &Path) -> Vec<(i64, String, String)> {
     out
 }
 
+/// A 2 s run logged as `run.log` (candump) and `run.mcap` in `d`.
+fn logged_run(d: &Path) -> (PathBuf, PathBuf) {
+    let (run_log, mcap) = (d.join("run.log"), d.join("run.mcap"));
+    json_ok(&recd(&[
+        "sim",
+        "--duration",
+        "2",
+        "--candump",
+        s(&run_log),
+        "--log",
+        s(&mcap),
+        "--json",
+    ]));
+    (run_log, mcap)
+}
+
 /// Frames equal one for one, times within 1 µs (python-can holds times as float seconds: at
 /// 1.8e9 s a float resolves 0.24 µs, and its BLF writer truncates to whole nanoseconds).
 fn assert_same_frames(got: &[(i64, String, String)], want: &[(i64, String, String)], what: &str) {
@@ -146,17 +162,7 @@ fn assert_same_frames(got: &[(i64, String, String)], want: &[(i64, String, Strin
 #[test]
 fn conversions_read_back_as_the_runs_frames() {
     let d = temp_dir("vehicle", "convert");
-    let (run_log, mcap) = (d.join("run.log"), d.join("run.mcap"));
-    json_ok(&recd(&[
-        "sim",
-        "--duration",
-        "2",
-        "--candump",
-        s(&run_log),
-        "--log",
-        s(&mcap),
-        "--json",
-    ]));
+    let (run_log, mcap) = logged_run(&d);
     let original = candump_frames(&run_log);
     assert!(original.len() > 6000, "{} frames", original.len());
     for ext in ["blf", "asc"] {
@@ -218,17 +224,8 @@ fn asammdf_reads(mf4: &Path, reference: &Path, dbc: &Path) -> serde_json::Value 
 #[test]
 fn mf4_files_open_in_asammdf_as_the_runs_frames() {
     let d = temp_dir("vehicle", "mf4");
-    let (run_log, mcap, mf4) = (d.join("run.log"), d.join("run.mcap"), d.join("run.mf4"));
-    json_ok(&recd(&[
-        "sim",
-        "--duration",
-        "2",
-        "--candump",
-        s(&run_log),
-        "--log",
-        s(&mcap),
-        "--json",
-    ]));
+    let (run_log, mcap) = logged_run(&d);
+    let mf4 = d.join("run.mf4");
     let report = json_ok(&recd(&["convert", s(&mcap), s(&mf4), "--json"]));
     assert_eq!(report["output_format"], "mf4");
     let project_dbc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware/rec_damper.dbc");

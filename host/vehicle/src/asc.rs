@@ -22,22 +22,11 @@ struct Settings {
     relative: bool,
 }
 
-/// Seconds with a fraction, as ns (at most 10 digits of seconds; negative times are errors).
+/// Seconds with an optional fraction, as ns (see [`crate::seconds_ns`]; negative times are
+/// errors).
 fn seconds_ns(text: &str) -> Option<u64> {
     let (secs, frac) = text.split_once('.').unwrap_or((text, ""));
-    let digits = |s: &str| s.bytes().all(|b| b.is_ascii_digit());
-    if secs.is_empty() || secs.len() > 10 || !digits(secs) || frac.len() > 9 || !digits(frac) {
-        return None;
-    }
-    let mut f: u64 = if frac.is_empty() {
-        0
-    } else {
-        frac.parse().ok()?
-    };
-    for _ in frac.len()..9 {
-        f *= 10;
-    }
-    Some(secs.parse::<u64>().ok()? * 1_000_000_000 + f)
+    crate::seconds_ns(secs, frac)
 }
 
 /// An identifier in the file's base, `x` marking a 29-bit one.

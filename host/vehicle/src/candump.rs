@@ -33,21 +33,12 @@ fn timestamp_ns(text: &str) -> Result<u64, String> {
     let (secs, frac) = inner
         .split_once('.')
         .ok_or_else(|| format!("timestamp `{inner}` has no fraction"))?;
-    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    if !digits(secs) || secs.len() > 10 || !digits(frac) || frac.len() > 9 {
-        return Err(format!(
-            "timestamp `{inner}` is not up to 10 digits of seconds and 1–9 of fraction"
-        ));
+    if frac.is_empty() {
+        return Err(format!("timestamp `{inner}` has no fraction digits"));
     }
-    let s: u64 = secs.parse().map_err(|_| "seconds overflow".to_string())?;
-    let mut f: u64 = frac.parse().map_err(|_| "fraction overflow".to_string())?;
-    for _ in frac.len()..9 {
-        f *= 10;
-    }
-    // 10 digits of seconds (to the year 2286) in ns fit 64 bits; checked all the same.
-    s.checked_mul(1_000_000_000)
-        .and_then(|ns| ns.checked_add(f))
-        .ok_or_else(|| format!("timestamp `{inner}` overflows the ns clock"))
+    crate::seconds_ns(secs, frac).ok_or_else(|| {
+        format!("timestamp `{inner}` is not up to 10 digits of seconds and 1–9 of fraction")
+    })
 }
 
 /// Data bytes as pairs of hexadecimal digits.

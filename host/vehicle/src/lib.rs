@@ -234,15 +234,13 @@ pub fn for_each_frame(
         path: path.to_path_buf(),
         source,
     })?;
-    if format == Format::Mf4 {
-        return mf4_read::for_each(path, file, each);
-    }
-    let reader = std::io::BufReader::with_capacity(1 << 16, file);
+    let reader = |file| std::io::BufReader::with_capacity(1 << 16, file);
     match format {
-        Format::Candump => candump::for_each(path, reader, each),
-        Format::Asc => asc::for_each(path, reader, each),
-        Format::Blf => blf::for_each(path, reader, each),
-        Format::Mf4 => Ok(0),
+        Format::Candump => candump::for_each(path, reader(file), each),
+        Format::Asc => asc::for_each(path, reader(file), each),
+        Format::Blf => blf::for_each(path, reader(file), each),
+        // Read by position, not as a stream.
+        Format::Mf4 => mf4_read::for_each(path, file, each),
     }
 }
 
@@ -281,6 +279,27 @@ pub(crate) fn for_each_line(
         let text = std::str::from_utf8(&buf).map_err(|_| bad("not UTF-8 text".to_string()))?;
         each(line, text.trim_end_matches(['\n', '\r']))?;
     }
+}
+
+/// Decimal seconds and a fraction of 0–9 digits (`""` for none) as ns: at most 10 digits of
+/// seconds (to the year 2286, within 64 bits of ns), digits only; the candump and ASC times.
+pub(crate) fn seconds_ns(secs: &str, frac: &str) -> Option<u64> {
+    let digits = |s: &str| s.bytes().all(|b| b.is_ascii_digit());
+    if secs.is_empty() || secs.len() > 10 || !digits(secs) || frac.len() > 9 || !digits(frac) {
+        return None;
+    }
+    let mut f: u64 = if frac.is_empty() {
+        0
+    } else {
+        frac.parse().ok()?
+    };
+    for _ in frac.len()..9 {
+        f *= 10;
+    }
+    secs.parse::<u64>()
+        .ok()?
+        .checked_mul(1_000_000_000)?
+        .checked_add(f)
 }
 
 /// A hexadecimal field of at most `max_digits` digits (no sign, no prefix).

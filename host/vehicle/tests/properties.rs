@@ -133,3 +133,36 @@ proptest! {
         });
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// A DBC of any text, or a real one cut anywhere or with a byte changed, parses or is an
+    /// error naming the file, never a panic; a signal looked up in what parses is found or
+    /// refused by name.
+    #[test]
+    fn hostile_dbcs_are_errors_not_panics(
+        junk in proptest::collection::vec(any::<u8>(), 0..512),
+        cut in 0usize..600,
+        at in 0usize..600,
+        value in any::<u8>(),
+    ) {
+        let dir = tempfile::tempdir().expect("dir");
+        let real = "VERSION \"\"\n\nNS_ :\n\nBS_:\n\nBU_: ESP\n\nBO_ 416 ESP_Speed: 8 ESP\n SG_ Page M : 0|4@1+ (1,0) [0|15] \"\" ESP\n SG_ VehicleSpeed m0 : 15|16@0+ (0.01,0) [0|655.35] \"km/h\" ESP\n";
+        let mut damaged = real.as_bytes().to_vec();
+        if at < damaged.len() {
+            damaged[at] = value;
+        }
+        damaged.truncate(cut);
+        for (name, bytes) in [("junk.dbc", junk), ("damaged.dbc", damaged)] {
+            let path = dir.path().join(name);
+            std::fs::write(&path, &bytes).expect("write");
+            match recd_vehicle::dbc::parse(&path) {
+                Ok(dbc) => {
+                    let _ = recd_vehicle::dbc::SignalDecoder::new(&dbc, &path, "ESP_Speed.VehicleSpeed");
+                }
+                Err(e) => prop_assert!(e.to_string().contains(name), "{e}"),
+            }
+        }
+    }
+}
