@@ -3,7 +3,9 @@
 // (ros1msg through @foxglove/rosmsg + @foxglove/rosmsg-serialization, json by JSON.parse).
 // Then reads the middle third of the run's time span again with readMessages({startTime,
 // endTime}) and counts the messages of the full pass inside it.
-// Usage: node indexed.cjs FILE.mcap → one JSON line on stdout; any failure exits 1, naming it.
+// Usage: node indexed.cjs FILE.mcap [DUMP.jsonl] → one JSON line on stdout; any failure exits 1,
+// naming it. With DUMP, every message decoded is also written there as a JSON line
+// {topic, log_time_ns, message} (integers as numbers, byte arrays as arrays).
 "use strict";
 const fs = require("node:fs/promises");
 const { McapIndexedReader } = require("@mcap/core");
@@ -12,7 +14,8 @@ const { loadDecompressHandlers } = require("@mcap/support");
 const { parse } = require("@foxglove/rosmsg");
 const { MessageReader } = require("@foxglove/rosmsg-serialization");
 
-async function main(file) {
+async function main(file, dumpPath) {
+  const dump = [];
   const handle = await fs.open(file, "r");
   try {
     const reader = await McapIndexedReader.Initialize({
@@ -38,7 +41,11 @@ async function main(file) {
     for await (const m of reader.readMessages()) {
       const channel = reader.channelsById.get(m.channelId);
       try {
-        decoders.get(m.channelId)(m.data);
+        const message = decoders.get(m.channelId)(m.data);
+        if (dumpPath) {
+          dump.push(JSON.stringify({ topic: channel.topic, log_time_ns: String(m.logTime), message },
+            (_, v) => (typeof v === "bigint" ? Number(v) : ArrayBuffer.isView(v) ? Array.from(v) : v)));
+        }
       } catch (e) {
         throw new Error(`${channel.topic} at ${m.logTime} ns does not decode: ${e.message}`);
       }
@@ -59,6 +66,7 @@ async function main(file) {
       }
       inRange += 1;
     }
+    if (dumpPath) await fs.writeFile(dumpPath, dump.join("\n") + "\n");
     const stats = reader.statistics;
     process.stdout.write(JSON.stringify({
       messages,
@@ -72,7 +80,7 @@ async function main(file) {
   }
 }
 
-main(process.argv[2]).catch((e) => {
+main(process.argv[2], process.argv[3]).catch((e) => {
   process.stderr.write(`indexed.cjs: ${process.argv[2]}: ${e.message}\n`);
   process.exit(1);
 });

@@ -114,11 +114,28 @@ pub struct IndexedRead {
 /// `McapIndexedReader`, each message decoded by `@foxglove/rosmsg-serialization` or as JSON);
 /// panics with the reader's message when it cannot.
 pub fn indexed_read(path: &Path) -> IndexedRead {
+    indexed_read_dumping(path, None)
+}
+
+/// Every message of `path` as Foxglove's reader decodes it by its schema (as
+/// [`indexed_read`], which it also checks): `{topic, log_time_ns, message}` each, in the
+/// reader's order; the dump is written beside the log.
+pub fn foxglove_decoded(path: &Path) -> Vec<serde_json::Value> {
+    let dump = path.with_extension("decoded.jsonl");
+    indexed_read_dumping(path, Some(&dump));
+    let text = std::fs::read_to_string(&dump).expect("the reader's dump");
+    text.lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect()
+}
+
+fn indexed_read_dumping(path: &Path, dump: Option<&Path>) -> IndexedRead {
     let modules = js_readers();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("readers/indexed.cjs");
     let out = std::process::Command::new(crate::tools::command("node"))
         .arg(&script)
         .arg(path)
+        .args(dump)
         .env("NODE_PATH", &modules)
         .output()
         .expect("node runs");

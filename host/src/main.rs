@@ -38,9 +38,15 @@ fn main() -> ExitCode {
     }
 }
 
-/// The error as the command line says it: a spec's field is its flag (`--field`).
+/// The error as the command line says it: a spec's field is its flag (`--field`), a positional
+/// argument its upper-case name (`OUT`).
 fn message(e: &host::Error) -> String {
     match e.engine() {
+        Some(recd_engine::error::HostError::Spec(s))
+            if s.field.bytes().all(|b| b.is_ascii_uppercase()) =>
+        {
+            format!("invalid value for {}: {}", s.field, s.why)
+        }
         Some(recd_engine::error::HostError::Spec(s)) => {
             format!(
                 "invalid value for --{}: {}",

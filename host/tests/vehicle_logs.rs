@@ -109,6 +109,29 @@ fn a_logged_drive_is_the_cycle_it_follows() {
     }
 }
 
+/// The frames python-can's `LogReader` reads from `file`, as [`candump_frames`] writes them.
+fn python_can_frames(file: &Path) -> Vec<(i64, String, String)> {
+    let read = "import sys, can\nfor m in can.LogReader(sys.argv[1]):\n    \
+                i = m.arbitration_id\n    \
+                i = f'{i:08X}' if m.is_extended_id else f'{i:03X}'\n    \
+                print(round(m.timestamp * 1e6), i, m.data.hex().upper())";
+    let lines = run_python(&["-c", read, s(file)]);
+    let mut t0 = None;
+    lines
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(' ').collect();
+            let t: i64 = f[0].parse().expect("t");
+            let t0 = *t0.get_or_insert(t);
+            (
+                t - t0,
+                f[1].to_string(),
+                f.get(2).unwrap_or(&"").to_string(),
+            )
+        })
+        .collect()
+}
+
 /// `candump` lines as (µs after the first frame, identifier, data).
 fn candump_frames(path: &Path) -> Vec<(i64, String, String)> {
     let text = std::fs::read_to_string(path).expect("candump");
@@ -180,32 +203,69 @@ fn conversions_read_back_as_the_runs_frames() {
     // recd's own ASC and candump in python-can's readers.
     let ours_asc = d.join("ours.asc");
     json_ok(&recd(&["convert", s(&run_log), s(&ours_asc), "--json"]));
-    let read = "import sys, can\nfor m in can.LogReader(sys.argv[1]):\n    \
-                print(round(m.timestamp * 1e6), f'{m.arbitration_id:03X}', m.data.hex().upper())";
     for file in [&ours_asc, &from_mcap] {
-        let lines = run_python(&["-c", read, s(file)]);
-        let mut t0 = None;
-        let theirs: Vec<(i64, String, String)> = lines
-            .lines()
-            .map(|l| {
-                let f: Vec<&str> = l.split(' ').collect();
-                let t: i64 = f[0].parse().expect("t");
-                let t0 = *t0.get_or_insert(t);
-                (
-                    t - t0,
-                    f[1].to_string(),
-                    f.get(2).unwrap_or(&"").to_string(),
-                )
-            })
-            .collect();
-        assert_eq!(theirs.len(), original.len(), "{}", file.display());
-        for (a, b) in theirs.iter().zip(&original) {
-            assert!(
-                (a.0 - b.0).abs() <= 1 && a.1 == b.1 && a.2 == b.2,
-                "{a:?} vs {b:?}"
-            );
-        }
+        assert_same_frames(
+            &python_can_frames(file),
+            &original,
+            &file.display().to_string(),
+        );
     }
+}
+
+/// A vehicle log converted to MCAP plays in Foxglove's reader (`@mcap/core`, decoded by
+/// `@foxglove/rosmsg-serialization` with the advertised `recd/BusFrame` schema): its frames are
+/// python-can's reading of the BLF it came from (identifiers, the 29-bit flag, data, times within
+/// 1 µs), and the MCAP converts back to python-can's candump of the same drive.
+#[test]
+fn a_vehicle_log_as_mcap_plays_in_foxglove() {
+    let d = temp_dir("vehicle", "mcap");
+    let blf = drive_logs().join("drive.blf");
+    let mcap = d.join("drive.mcap");
+    let report = json_ok(&recd(&["convert", s(&blf), s(&mcap), "--json"]));
+    assert_eq!(report["output_format"], "mcap");
+    let want = python_can_frames(&blf);
+    assert!(
+        want.iter().any(|f| f.1.len() == 8) && want.len() > 1000,
+        "the drive has 29-bit frames"
+    );
+    let decoded = hil_tests::log_read::foxglove_decoded(&mcap);
+    let mut t0 = None;
+    let got: Vec<(i64, String, String)> = decoded
+        .iter()
+        .map(|m| {
+            assert_eq!(m["topic"], "/can/bus", "{m}");
+            let f = &m["message"];
+            let id = f["id"].as_u64().expect("id");
+            let ext = f["extended"].as_bool().expect("extended");
+            assert_eq!(f["fd"], false, "{m}");
+            let data: String = f["data"]
+                .as_array()
+                .expect("data")
+                .iter()
+                .map(|b| format!("{:02X}", b.as_u64().expect("byte")))
+                .collect();
+            let ns: i64 = m["log_time_ns"]
+                .as_str()
+                .expect("time")
+                .parse()
+                .expect("ns");
+            let t0 = *t0.get_or_insert(ns);
+            let id = if ext {
+                format!("{id:08X}")
+            } else {
+                format!("{id:03X}")
+            };
+            ((ns - t0 + 500) / 1000, id, data)
+        })
+        .collect();
+    assert_same_frames(&got, &want, "Foxglove's reading of the MCAP");
+    let back = d.join("back.log");
+    json_ok(&recd(&["convert", s(&mcap), s(&back), "--json"]));
+    assert_same_frames(
+        &candump_frames(&back),
+        &candump_frames(&drive_logs().join("drive.log")),
+        "MCAP to candump",
+    );
 }
 
 /// The MF4 asammdf reads: `hil-tests/readers/mf4_check.py`'s findings for `mf4` against the
@@ -436,18 +496,33 @@ fn bad_vehicle_logs_exit_2_naming_the_problem() {
     );
     assert_bad_input(
         &recd(&["convert", s(&drive), s(&scratch.join("out.blf"))]),
-        &["out.blf", "candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`)"],
+        &["out.blf", "ASC (`.asc`), MF4 (`.mf4`) or MCAP (`.mcap`)"],
     );
     assert!(!scratch.join("out.blf").exists());
-    // A failed conversion leaves no output and no scratch file.
+    let run_mcap = scratch.join("run.mcap");
+    json_ok(&recd(&[
+        "sim",
+        "--duration",
+        "0.1",
+        "--log",
+        s(&run_mcap),
+        "--json",
+    ]));
     assert_bad_input(
-        &recd(&["convert", s(&garbage), s(&scratch.join("noise.mf4"))]),
-        &["noise.log, line 2"],
+        &recd(&["convert", s(&run_mcap), s(&scratch.join("copy.mcap"))]),
+        &["invalid value for OUT", "run.mcap` is an MCAP log already"],
     );
+    // A failed conversion leaves no output and no scratch file.
+    for out in ["noise.mf4", "noise.mcap"] {
+        assert_bad_input(
+            &recd(&["convert", s(&garbage), s(&scratch.join(out))]),
+            &["noise.log, line 2"],
+        );
+    }
     let left: Vec<_> = std::fs::read_dir(&scratch)
         .expect("dir")
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".mf4") || n.starts_with(".recd"))
+        .filter(|n| n.ends_with(".mf4") || n.starts_with(".recd") || n.starts_with("noise.m"))
         .collect();
     assert!(
         left.iter().all(|n| n == "drive.mf4" || n == "cut.mf4"),

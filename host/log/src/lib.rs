@@ -72,6 +72,7 @@
 //! # }
 //! ```
 
+pub mod bus;
 pub mod candump;
 mod durable;
 pub mod mcap_stream;

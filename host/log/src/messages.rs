@@ -54,6 +54,8 @@ pub enum Message<'a> {
         /// The frame.
         frame: Frame,
     },
+    /// A frame of a vehicle log converted to MCAP ([`topics::BUS`]), its time the log time.
+    Bus(recd_vehicle::BusFrame),
     /// The plant at the end of a tick ([`topics::PLANT`]).
     Plant {
         /// Log time, µs.
@@ -91,6 +93,7 @@ pub const MAX_TOPIC_BYTES: usize = 1 << 20;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Carries {
     Frames(Dir),
+    Bus,
     Plant,
     Json,
     Other,
@@ -101,6 +104,7 @@ fn carries(topic: &str) -> Carries {
         t if t == topics::HOST_TO_FIRMWARE.name => Carries::Frames(Dir::HostToFirmware),
         t if t == topics::FIRMWARE_TO_HOST.name => Carries::Frames(Dir::FirmwareToHost),
         t if t == topics::PLANT.name => Carries::Plant,
+        t if t == topics::BUS.name => Carries::Bus,
         t if t == topics::RUN_PARAMS.name || t == topics::RUN_SUMMARY.name => Carries::Json,
         _ => Carries::Other,
     }
@@ -137,8 +141,10 @@ impl Channels {
 }
 
 /// A message decoded by what its channel carries; `None` if its payload is not its schema's.
-fn decode<'a>(what: Carries, topic: &'a str, t_us: u64, data: &'a [u8]) -> Option<Message<'a>> {
+fn decode<'a>(what: Carries, topic: &'a str, t_ns: u64, data: &'a [u8]) -> Option<Message<'a>> {
+    let t_us = t_ns / 1000;
     match what {
+        Carries::Bus => ros1::parse_bus_frame(t_ns, data).map(Message::Bus),
         Carries::Frames(dir) => {
             ros1::parse_can_frame(data).map(|frame| Message::Frame { t_us, dir, frame })
         }
@@ -183,7 +189,7 @@ pub fn for_each(
             }
             Event::Message(m) => {
                 let (what, topic) = channels.get(m.channel_id);
-                match decode(what, topic, m.log_time_ns / 1000, m.data) {
+                match decode(what, topic, m.log_time_ns, m.data) {
                     Some(message) => on(message),
                     None => {
                         bad = Some(format!(
@@ -262,6 +268,7 @@ mod tests {
                 ),
                 Message::Json { t_us, topic, json } => format!("{t_us} {topic} {}", json.len()),
                 Message::Other { t_us, topic, data } => format!("{t_us} {topic} {}", data.len()),
+                Message::Bus(f) => format!("bus {f:?}"),
             });
         })
         .expect("reads");

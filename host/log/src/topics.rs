@@ -59,6 +59,13 @@ pub mod schema {
         encoding: "ros1msg",
         data: "uint8 from\nuint8 to\nuint16 faults\n",
     };
+    /// A classical or CAN FD frame with an 11- or 29-bit identifier as a vehicle logger saw it,
+    /// on its logger channel (a vehicle log converted to MCAP, [`super::BUS`]).
+    pub const BUS_FRAME: Schema = Schema {
+        name: "recd/BusFrame",
+        encoding: "ros1msg",
+        data: "uint32 id\nbool extended\nbool fd\nuint16 channel\nuint8[] data\n",
+    };
     /// A JSON document (an object).
     pub const JSON: Schema = Schema {
         name: "recd/Json",
@@ -102,6 +109,10 @@ pub const RUN_PARAMS: Topic = json_topic("/run/params");
 /// The run's summary (the command's JSON report), the last message.
 pub const RUN_SUMMARY: Topic = json_topic("/run/summary");
 
+/// The frames of a vehicle log converted to MCAP by `recd convert` (not a run log's topic: a
+/// run's frames are the two directions above, in [`schema::CAN_FRAME`]).
+pub const BUS: Topic = ros1_topic("/can/bus", schema::BUS_FRAME, false);
+
 /// Every topic of a `recd` log, in the order their channels are declared (the schemas in the
 /// order of their first topic). Other JSON topics may occur; they share [`schema::JSON`].
 pub const TOPICS: [Topic; 7] = [
@@ -138,6 +149,45 @@ pub mod ros1 {
         }
         let id = firmware::CanId::new(u16::from_le_bytes([lo, hi]))?;
         Frame::new(id, payload.get(..usize::from(len))?)
+    }
+
+    /// `recd/BusFrame` (ros1: `uint8[]` is a `uint32` length and the bytes).
+    pub fn bus_frame(out: &mut Vec<u8>, f: &recd_vehicle::BusFrame) {
+        out.extend_from_slice(&f.id.to_le_bytes());
+        out.push(u8::from(f.extended));
+        out.push(u8::from(f.fd));
+        out.extend_from_slice(&f.channel.to_le_bytes());
+        out.extend_from_slice(&u32::from(f.len).to_le_bytes());
+        out.extend_from_slice(f.payload());
+    }
+
+    /// Parses `recd/BusFrame` logged at `time_ns`: `None` unless it is one frame a bus can carry
+    /// (an identifier in its range, a classical length of 0–8 or a CAN FD length, nothing after
+    /// the data).
+    pub fn parse_bus_frame(time_ns: u64, data: &[u8]) -> Option<recd_vehicle::BusFrame> {
+        let (head, payload) = data.split_at_checked(12)?;
+        let id = u32::from_le_bytes(head[..4].try_into().ok()?);
+        let flag = |b: u8| match b {
+            0 => Some(false),
+            1 => Some(true),
+            _ => None,
+        };
+        let (extended, fd) = (flag(head[4])?, flag(head[5])?);
+        let channel = u16::from_le_bytes([head[6], head[7]]);
+        let len = u32::from_le_bytes(head[8..12].try_into().ok()?) as usize;
+        let max_id = if extended { 0x1FFF_FFFF } else { 0x7FF };
+        let fits = if fd {
+            recd_vehicle::is_fd_length(len) && len <= 64
+        } else {
+            len <= 8
+        };
+        if id > max_id || !fits || payload.len() != len {
+            return None;
+        }
+        let mut f = recd_vehicle::BusFrame::new(time_ns, id, extended, payload);
+        f.fd = fd;
+        f.channel = channel;
+        Some(f)
     }
 
     /// `recd/PlantState` as read back: every signal as logged, `float32` (see [`plant`]).

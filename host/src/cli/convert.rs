@@ -11,8 +11,8 @@ pub struct ConvertArgs {
     /// MCAP log (`.mcap`).
     #[arg(value_name = "IN")]
     pub input: PathBuf,
-    /// The file written: `.log` (candump `-l`), `.asc` (Vector ASC) or `.mf4` (ASAM MDF 4.10);
-    /// replaced atomically.
+    /// The file written: `.log` (candump `-l`), `.asc` (Vector ASC), `.mf4` (ASAM MDF 4.10) or
+    /// `.mcap` (a vehicle log's frames on `/can/bus`); replaced atomically.
     #[arg(value_name = "OUT")]
     pub output: PathBuf,
     /// The interface name on candump lines written.

@@ -126,6 +126,7 @@ fn fd(f: &[&str], s: Settings, time_ns: u64) -> Result<BusFrame, String> {
             "data length {len} is more than DLC {dlc_text} allows"
         ));
     }
+    crate::frame_length(len)?;
     let mut frame = BusFrame::new(time_ns, id, extended, &[]);
     frame.channel = chan;
     frame.fd = true;
@@ -271,6 +272,12 @@ mod tests {
             ("-1 1 123 Rx d 1 00\n", "not a time"),
             ("base oct\n", "base"),
             ("0.1 CANFD 1 Rx 123 1 0 8 9 00\n", "more than DLC"),
+            // 13 bytes under DLC F (64): no bus carries such a frame (the fuzz target found
+            // it handed over as a frame).
+            (
+                "0.1 CANFD 1 Rx 123 1 0 f 13 00 01 02 03 04 05 06 07 08 09 0a 0b 0c\n",
+                "not a CAN FD length",
+            ),
         ] {
             let e = read(text).expect_err(text).to_string();
             assert!(e.contains("line ") && e.contains(what), "{text}: {e}");

@@ -155,6 +155,7 @@ fn frame_of(obj: &[u8], start_ns: u64) -> Result<Option<BusFrame>, String> {
     if raw > if extended { 0x1FFF_FFFF } else { 0x7FF } {
         return Err(format!("identifier 0x{raw:X} is out of range"));
     }
+    crate::frame_length(data.len())?;
     let mut frame = BusFrame::new(start_ns.saturating_add(since_start), raw, extended, data);
     frame.fd = fd || data.len() > 8;
     frame.channel = channel;
@@ -382,5 +383,29 @@ mod tests {
             .expect_err("refused")
             .to_string()
             .contains("ends inside an object"));
+    }
+
+    #[test]
+    fn a_data_length_no_bus_carries_is_an_error() {
+        // One CAN_FD_MESSAGE object (32-byte header, version 1) with 13 valid data bytes.
+        let mut obj = Vec::new();
+        obj.extend_from_slice(b"LOBJ");
+        obj.extend_from_slice(&32u16.to_le_bytes());
+        obj.extend_from_slice(&1u16.to_le_bytes());
+        obj.extend_from_slice(&116u32.to_le_bytes());
+        obj.extend_from_slice(&CAN_FD_MESSAGE.to_le_bytes());
+        obj.extend_from_slice(&[0; 16]);
+        let mut body = [0u8; 84];
+        body[4..8].copy_from_slice(&0x123u32.to_le_bytes());
+        body[13] = 1;
+        body[14] = 13;
+        obj.extend_from_slice(&body);
+        let e = frame_of(&obj, 0).expect_err("refused");
+        assert!(e.contains("13 bytes is not a CAN FD length"), "{e}");
+        body[14] = 12;
+        obj.truncate(32);
+        obj.extend_from_slice(&body);
+        let f = frame_of(&obj, 0).expect("reads").expect("a frame");
+        assert_eq!((f.id, f.fd, f.len), (0x123, true, 12));
     }
 }

@@ -111,6 +111,18 @@ pub fn is_fd_length(len: usize) -> bool {
     len <= 8 || FD_LENGTHS.iter().any(|&l| usize::from(l) == len)
 }
 
+/// The readers' check of a stored data length: a frame of 13 bytes does not exist on a bus, so
+/// a log holding one is damaged (refused, not padded or cut).
+pub(crate) fn frame_length(len: usize) -> Result<(), String> {
+    if is_fd_length(len) {
+        Ok(())
+    } else {
+        Err(format!(
+            "a data length of {len} bytes is not a CAN FD length (0-8, 12, 16, 20, 24, 32, 48, 64)"
+        ))
+    }
+}
+
 /// Why a vehicle log, its DBC or the signal asked for cannot be used. Every variant names the
 /// file.
 #[derive(Debug, Error)]

@@ -440,6 +440,7 @@ fn frame_of(rec: &[u8], g: &CanGroup, start_ns: u64) -> Result<BusFrame, String>
         (None, None) => bytes.len(),
     };
     let len = len.min(bytes.len()).min(64);
+    crate::frame_length(len)?;
     let mut f = BusFrame::new(
         start_ns.saturating_add((t * 1e9).round() as u64),
         id_value,

@@ -1,13 +1,16 @@
 //! `recd convert IN OUT`: the frames of a CAN log written in another format, for a colleague's
 //! tool (docs/vehicle-logs.md). In: candump, Vector ASC or BLF (`recd_vehicle`), or a `recd`
 //! MCAP log (both directions' frames, at their log times). Out, by the name: `.log` (candump),
-//! `.asc`, or `.mf4` (ASAM MDF 4.10: the frames as CAN bus logging, and from an MCAP log the
-//! plant's signals as a channel group with units, `recd_vehicle::mf4`). The output is streamed to a temporary file in its folder and renamed over the
-//! target when every frame is written, so a failed conversion leaves no half file; memory stays
+//! `.asc`, `.mf4` (ASAM MDF 4.10: the frames as CAN bus logging, and from an MCAP log the
+//! plant's signals as a channel group with units, `recd_vehicle::mf4`), or `.mcap` (a vehicle
+//! log's frames on `/can/bus`, `recd_log::bus`; a `recd` MCAP log is one already). The output is
+//! streamed to a temporary file in its folder and renamed over the target when every frame is
+//! written, so a failed conversion leaves no half file; memory stays
 //! at one line whatever the input's size.
 
 use crate::error::HostError;
 use crate::spec::ConvertSpec;
+use recd_log::bus::BusMcap;
 use recd_vehicle::mf4::{FloatChannel, Mf4Writer};
 use recd_vehicle::write::{asc_line, candump_line, TextFormat, ASC_FOOTER};
 use recd_vehicle::BusFrame;
@@ -49,6 +52,7 @@ pub fn command(spec: &ConvertSpec, json: bool) -> Result<crate::render::Output, 
 enum OutFormat {
     Text(TextFormat),
     Mf4,
+    Mcap,
 }
 
 /// The output format by the output's name.
@@ -60,10 +64,11 @@ fn output_format(path: &Path) -> Result<OutFormat, HostError> {
         Some("log") => Ok(OutFormat::Text(TextFormat::Candump)),
         Some("asc") => Ok(OutFormat::Text(TextFormat::Asc)),
         Some("mf4") => Ok(OutFormat::Mf4),
+        Some("mcap") => Ok(OutFormat::Mcap),
         _ => Err(crate::spec::SpecError::new(
             "OUT",
             format!(
-                "`{}`: recd writes candump (`.log`), ASC (`.asc`) or MF4 (`.mf4`)",
+                "`{}`: recd writes candump (`.log`), ASC (`.asc`), MF4 (`.mf4`) or MCAP (`.mcap`)",
                 path.display()
             ),
         )
@@ -145,6 +150,7 @@ fn read_items(input: &Path, each: &mut Each<'_>) -> Result<&'static str, HostErr
                 let f = BusFrame::new(t_us * 1000, u32::from(frame.id.raw()), false, data);
                 each(Item::Frame(&f, dir == recd_log::Dir::HostToFirmware)).err()
             }
+            Message::Bus(f) => each(Item::Frame(&f, false)).err(),
             Message::Plant { t_us, state } => {
                 each(Item::Plant(t_us * 1000, plant_values(&state))).err()
             }
@@ -171,6 +177,8 @@ enum Sink {
     },
     /// Made at the first item (its time is the file's start, from an MCAP log zero).
     Mf4(Option<Mf4Writer>),
+    /// Boxed: the writer holds its chunk buffers' headers and the zstd state inline.
+    Mcap(Box<BusMcap<std::io::BufWriter<tempfile::NamedTempFile>>>),
 }
 
 impl Sink {
@@ -215,6 +223,10 @@ impl Sink {
                     Item::Plant(t, v) => w.plant(t, &v),
                 }
             }
+            Sink::Mcap(w) => match item {
+                Item::Frame(f, _) => w.frame(f).map_err(std::io::Error::other),
+                Item::Plant(..) => Ok(()),
+            },
         }
     }
 }
@@ -253,24 +265,38 @@ pub fn run(spec: &ConvertSpec) -> Result<ConvertReport, HostError> {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    let mcap = is_mcap(&spec.input);
+    if mcap && format == OutFormat::Mcap {
+        return Err(crate::spec::SpecError::new(
+            "OUT",
+            format!(
+                "`{}` is an MCAP log already: copy it, or convert it to `.log`, `.asc` or `.mf4`",
+                spec.input.display()
+            ),
+        )
+        .into());
+    }
+    let scratch = || {
+        let tmp = tempfile::Builder::new()
+            .prefix(".recd-")
+            .suffix(".tmp")
+            .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
+            .tempfile_in(dir)
+            .map_err(io)?;
+        Ok::<_, HostError>(std::io::BufWriter::with_capacity(1 << 16, tmp))
+    };
     let mut sink = match format {
         OutFormat::Text(format) => Sink::Text {
             format,
-            w: std::io::BufWriter::with_capacity(
-                1 << 16,
-                tempfile::Builder::new()
-                    .prefix(".recd-")
-                    .suffix(".tmp")
-                    .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666))
-                    .tempfile_in(dir)
-                    .map_err(io)?,
-            ),
+            w: scratch()?,
             line: String::with_capacity(512),
             start_ns: None,
         },
         OutFormat::Mf4 => Sink::Mf4(None),
+        OutFormat::Mcap => Sink::Mcap(Box::new(
+            BusMcap::new(scratch()?).map_err(|e| io(std::io::Error::other(e)))?,
+        )),
     };
-    let mcap = is_mcap(&spec.input);
     let mut frames = 0u64;
     let input_format = read_items(&spec.input, &mut |item| {
         frames += u64::from(matches!(item, Item::Frame(..)));
@@ -290,6 +316,7 @@ pub fn run(spec: &ConvertSpec) -> Result<ConvertReport, HostError> {
             OutFormat::Text(TextFormat::Candump) => "candump",
             OutFormat::Text(TextFormat::Asc) => "asc",
             OutFormat::Mf4 => "mf4",
+            OutFormat::Mcap => "mcap",
         },
         frames,
     })
@@ -310,10 +337,7 @@ fn finish(sink: Sink, spec: &ConvertSpec) -> std::io::Result<()> {
                 }
                 w.write_all(ASC_FOOTER.as_bytes())?;
             }
-            let tmp = w.into_inner().map_err(|e| e.into_error())?;
-            tmp.as_file().sync_all()?;
-            tmp.persist(&spec.output).map_err(|e| e.error)?;
-            Ok(())
+            persist(w, spec)
         }
         Sink::Mf4(writer) => {
             let w = match writer {
@@ -322,5 +346,17 @@ fn finish(sink: Sink, spec: &ConvertSpec) -> std::io::Result<()> {
             };
             w.finish().map(drop)
         }
+        Sink::Mcap(w) => persist((*w).finish().map_err(std::io::Error::other)?, spec),
     }
+}
+
+/// Syncs the scratch file and renames it over `spec.output`.
+fn persist(
+    w: std::io::BufWriter<tempfile::NamedTempFile>,
+    spec: &ConvertSpec,
+) -> std::io::Result<()> {
+    let tmp = w.into_inner().map_err(|e| e.into_error())?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(&spec.output).map_err(|e| e.error)?;
+    Ok(())
 }
