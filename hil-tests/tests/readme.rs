@@ -56,6 +56,10 @@ const PLANS: &[Plan] = &[
         0,
     ),
     plan(
+        "recd sim --cycle host/vehicle/data/example-drive.blf --dbc host/vehicle/data/example-vehicle.dbc --speed-signal ESP_Speed.VehicleSpeed --road-class-signal Track_Info.RoadClass --body-accel-signal Body_Accel.BodyAccelZ",
+        0,
+    ),
+    plan(
         "recd convert host/vehicle/data/example-drive.blf example-drive.asc",
         0,
     ),

@@ -427,6 +427,7 @@ fn full_summary() -> recd_engine::summary::SimSummary {
         round_trip_us: Some(lateness),
         realtime_setup: vec!["mlockall".into()],
         log_dropped_records: 0,
+        measured_body_accel: Some(Default::default()),
     }
 }
 

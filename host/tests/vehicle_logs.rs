@@ -132,6 +132,85 @@ fn python_can_frames(file: &Path) -> Vec<(i64, String, String)> {
         .collect()
 }
 
+/// |H(j·2πf)| of the ISO 2631 weighting as the paper prints it (eq. 10), evaluated here.
+fn eq10_gain(f_hz: f64) -> f64 {
+    let w = 2.0 * std::f64::consts::PI * f_hz;
+    let (num_re, num_im) = (0.02108 - 80.03 * w * w, 989.0 * w);
+    let (den_re, den_im) = (5614.0 - 78.92 * w * w, 2412.0 * w - w * w * w);
+    (num_re.hypot(num_im)) / (den_re.hypot(den_im))
+}
+
+/// The drive log's further signals: the road class it carries (B, then D from 900 s) gives the
+/// run of the same drive as a CSV cycle with those classes (within 0.5%, as the speed alone
+/// gives the WLTC's), not the run on the default class C; its body acceleration (a 0.5 Hz sine
+/// of 1 m/s² on 1 g, 20 samples a second) is reported with an rms of 1/√2 m/s² about its mean
+/// and an ISO 2631 weighted rms of |H(j·2π·0.5)|/√2 (eq. 10), within 0.5% and 1% (the straight
+/// lines between samples take 0.2% of the sine's amplitude).
+#[test]
+fn a_logs_road_class_and_body_acceleration_are_read() {
+    let d = drive_logs();
+    let csv = json_ok(&recd(&[
+        "sim",
+        "--cycle",
+        s(&d.join("drive-classes.csv")),
+        "--json",
+    ]));
+    let logged = json_ok(&recd(&[
+        "sim",
+        "--cycle",
+        s(&d.join("drive.blf")),
+        "--dbc",
+        s(&d.join("vehicle.dbc")),
+        "--speed-signal",
+        "ESP_Speed.VehicleSpeed",
+        "--road-class-signal",
+        "Track_Info.RoadClass",
+        "--body-accel-signal",
+        "Body_Accel.BodyAccelZ",
+        "--json",
+    ]));
+    let plain = sim_on("drive.blf", "ESP_Speed.VehicleSpeed");
+    for key in [
+        "rms_piston_speed_mps",
+        "rms_weighted_body_accel_mps2",
+        "rms_road_holding",
+        "mean_load_power_w",
+    ] {
+        let rel = |a: &serde_json::Value| num(a, key) / num(&csv, key) - 1.0;
+        assert!(
+            rel(&logged).abs() < 0.005,
+            "{key}: {:.4}%",
+            rel(&logged) * 100.0
+        );
+        assert!(
+            rel(&plain).abs() > 0.05,
+            "{key}: class C gives {:.4}%",
+            rel(&plain) * 100.0
+        );
+    }
+    assert_eq!(plain["measured_body_accel"], serde_json::Value::Null);
+    let m = &logged["measured_body_accel"];
+    assert_eq!(m["signal"], "Body_Accel.BodyAccelZ", "{m}");
+    assert!(m["samples"].as_u64() > Some(35_000), "{m}");
+    assert!((num(m, "compared_s") - 1800.0).abs() < 0.1, "{m}");
+    let half = std::f64::consts::FRAC_1_SQRT_2;
+    assert!(
+        (num(m, "rms_body_accel_mps2") / half - 1.0).abs() < 0.005,
+        "{m}"
+    );
+    let weighted = eq10_gain(0.5) * half;
+    assert!(
+        (num(m, "rms_weighted_body_accel_mps2") / weighted - 1.0).abs() < 0.01,
+        "{m} vs {weighted}"
+    );
+    let ratio =
+        num(&logged, "rms_weighted_body_accel_mps2") / num(m, "rms_weighted_body_accel_mps2");
+    assert!(
+        (num(m, "simulated_to_measured") / ratio - 1.0).abs() < 1e-12,
+        "{m}"
+    );
+}
+
 /// `candump` lines as (µs after the first frame, identifier, data).
 fn candump_frames(path: &Path) -> Vec<(i64, String, String)> {
     let text = std::fs::read_to_string(path).expect("candump");
@@ -430,6 +509,24 @@ fn bad_vehicle_logs_exit_2_naming_the_problem() {
     assert_bad_input(
         &sim(&drive, &dbc, "Engine_Data.EngineSpeed", &[]),
         &["unit `rpm`, not a speed"],
+    );
+    let speed = "ESP_Speed.VehicleSpeed";
+    assert_bad_input(
+        &sim(&drive, &dbc, speed, &["--body-accel-signal", speed]),
+        &["unit `km/h`, not an acceleration"],
+    );
+    assert_bad_input(
+        &sim(
+            &drive,
+            &dbc,
+            speed,
+            &["--road-class-signal", "Body_Accel.BodyAccelZ"],
+        ),
+        &["`Body_Accel.BodyAccelZ` is 9.81 at", "0 = A to 7 = H"],
+    );
+    assert_bad_input(
+        &recd(&["sim", "--road-class-signal", "Track_Info.RoadClass"]),
+        &["--dbc"],
     );
     let broken = scratch.join("broken.dbc");
     let text = std::fs::read_to_string(&dbc).expect("dbc");

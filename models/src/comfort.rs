@@ -29,6 +29,15 @@ impl ComfortFilter {
         [x[1], x[2], u - a0 * x[0] - a1 * x[1] - a2 * x[2]]
     }
 
+    /// The filter in its steady state for a constant input `input` (a measured signal started
+    /// on its first value, so its offset, e.g. an accelerometer's 1 g, starts no transient).
+    pub fn at_rest_with(input: f64) -> Self {
+        Self {
+            x: [input / DENOMINATOR[0], 0.0, 0.0],
+            last_input: input,
+        }
+    }
+
     /// Current output (weighted acceleration), m/s².
     #[inline]
     pub fn output(&self) -> f64 {
@@ -58,6 +67,58 @@ impl ComfortFilter {
         self.last_input = input;
         self.output()
     }
+}
+
+/// The statistics of a measured acceleration series (see [`series_rms`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesRms {
+    /// rms about the series' mean, m/s².
+    pub rms_mps2: f64,
+    /// rms of the eq. 10 weighted series, m/s².
+    pub weighted_rms_mps2: f64,
+    /// The time compared, s: from the first sample to `end_s` or the last sample.
+    pub span_s: f64,
+}
+
+/// A measured acceleration (time-ordered `(s, m/s²)` samples) as the plant sees a signal:
+/// linearly interpolated to steps of `dt_s` from its first sample to `end_s` (or its last
+/// sample), and weighted by eq. 10 from rest at its first value; `None` for fewer than two
+/// samples or a span shorter than one step.
+pub fn series_rms(samples: &[(f64, f64)], dt_s: f64, end_s: f64) -> Option<SeriesRms> {
+    let (&(t_first, v_first), &(t_last, _)) = (samples.first()?, samples.last()?);
+    let t_end = end_s.min(t_last);
+    let steps = ((t_end - t_first) / dt_s).floor();
+    if samples.len() < 2 || !steps.is_finite() || steps < 1.0 {
+        return None;
+    }
+    let mut filter = ComfortFilter::at_rest_with(v_first);
+    let (mut sum, mut sum_sq, mut sum_w) = (0.0, 0.0, 0.0);
+    let mut k = 0;
+    let n = steps as u64;
+    for i in 1..=n {
+        let t = t_first + i as f64 * dt_s;
+        while k + 2 < samples.len() && samples[k + 1].0 <= t {
+            k += 1;
+        }
+        let ((ta, va), (tb, vb)) = (samples[k], samples[k + 1]);
+        let frac = if tb > ta {
+            ((t - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let v = va + frac * (vb - va);
+        let w = filter.step(dt_s, v);
+        sum += v;
+        sum_sq += v * v;
+        sum_w += w * w;
+    }
+    let count = n as f64;
+    let mean = sum / count;
+    Some(SeriesRms {
+        rms_mps2: (sum_sq / count - mean * mean).max(0.0).sqrt(),
+        weighted_rms_mps2: (sum_w / count).sqrt(),
+        span_s: count * dt_s,
+    })
 }
 
 #[cfg(test)]
@@ -97,5 +158,30 @@ mod tests {
                 "{f} Hz: gain {gain} vs {expected}"
             );
         }
+    }
+
+    /// A 2 Hz sine of 1 m/s² on a 9.81 m/s² offset, sampled at 200 Hz: rms about the mean
+    /// 1/√2, weighted rms |H(j·2π·2)|/√2 (eq. 10 evaluated directly), within the settling of
+    /// the slowest pole over 60 s and the interpolation between samples (0.1%).
+    #[test]
+    fn a_measured_sine_has_the_rms_and_weighting_of_eq10() {
+        let w = 2.0 * core::f64::consts::PI * 2.0;
+        let samples: Vec<(f64, f64)> = (0..=12_000)
+            .map(|k| {
+                let t = k as f64 / 200.0;
+                (t, 9.81 + (w * t).sin())
+            })
+            .collect();
+        let r = series_rms(&samples, 1e-3, 1e9).expect("a series");
+        assert!((r.span_s - 60.0).abs() < 1e-6, "{r:?}");
+        let half = core::f64::consts::FRAC_1_SQRT_2;
+        assert!((r.rms_mps2 / half - 1.0).abs() < 1e-3, "{r:?}");
+        let expected = eq10_gain(2.0) * half;
+        assert!(
+            (r.weighted_rms_mps2 / expected - 1.0).abs() < 1e-3,
+            "{r:?} vs {expected}"
+        );
+        assert_eq!(series_rms(&samples[..1], 1e-3, 1e9), None);
+        assert_eq!(series_rms(&samples, 1e-3, 0.0), None);
     }
 }

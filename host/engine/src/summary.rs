@@ -291,6 +291,27 @@ pub struct SimSummary {
     /// Log records dropped because the writer fell behind (0 without a log, and in lockstep,
     /// where the loop waits for the writer instead).
     pub log_dropped_records: u64,
+    /// A vehicle log's measured body acceleration (`--body-accel-signal`) beside the
+    /// simulated one, or null.
+    pub measured_body_accel: Option<MeasuredBodyAccel>,
+}
+
+/// A measured body acceleration of a vehicle log against the run's (docs/vehicle-logs.md).
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct MeasuredBodyAccel {
+    /// `MESSAGE.SIGNAL`.
+    pub signal: String,
+    /// Samples of it from the cycle's start on.
+    pub samples: usize,
+    /// The time compared, s: from its first sample to the run's end or its last sample.
+    pub compared_s: f64,
+    /// Its rms about its mean, m/s².
+    pub rms_body_accel_mps2: f64,
+    /// Its ISO 2631 (eq. 10) weighted rms, m/s²: to compare with
+    /// `rms_weighted_body_accel_mps2`, the simulated one.
+    pub rms_weighted_body_accel_mps2: f64,
+    /// Simulated over measured weighted rms.
+    pub simulated_to_measured: f64,
 }
 
 impl crate::render::Report for SimSummary {
@@ -336,6 +357,12 @@ impl crate::render::Report for SimSummary {
                 self.e2e_errors,
                 self.bus_load_pct,
                 self.sim_clock_load_pct
+            ));
+        }
+        if let Some(m) = &self.measured_body_accel {
+            out.push_str(&format!(
+                "  measured {} over {:.1} s: rms weighted body accel {:.4} m/s² (simulated/measured {:.3})\n",
+                m.signal, m.compared_s, m.rms_weighted_body_accel_mps2, m.simulated_to_measured
             ));
         }
         if let Some(e) = self.velocity_estimate_rms_error_mps {

@@ -355,6 +355,10 @@ fn vehicle_log_and_convert_flags_fill_their_fields() {
         "ESP.Speed",
         "--max-gap",
         "2.5",
+        "--road-class-signal",
+        "Track.Class",
+        "--body-accel-signal",
+        "Imu.AccZ",
     ]) else {
         panic!("not sim")
     };
@@ -363,11 +367,21 @@ fn vehicle_log_and_convert_flags_fill_their_fields() {
     assert_eq!(spec.dbc, Some(PathBuf::from("car.dbc")));
     assert_eq!(spec.speed_signal.as_deref(), Some("ESP.Speed"));
     assert_eq!(spec.max_gap, Some(2.5));
+    assert_eq!(spec.road_class_signal.as_deref(), Some("Track.Class"));
+    assert_eq!(spec.body_accel_signal.as_deref(), Some("Imu.AccZ"));
     for lacking in [
         &["recd", "sim", "--cycle", "d.log", "--dbc", "c.dbc"][..],
         &["recd", "sim", "--cycle", "d.log", "--speed-signal", "M.S"],
         &["recd", "sim", "--dbc", "c.dbc", "--speed-signal", "M.S"],
         &["recd", "sim", "--cycle", "d.log", "--max-gap", "2"],
+        &[
+            "recd",
+            "sim",
+            "--cycle",
+            "d.log",
+            "--body-accel-signal",
+            "M.S",
+        ],
     ] {
         assert!(parse(lacking).is_err(), "{lacking:?}");
     }

@@ -124,6 +124,8 @@ fn main() {
                 dbc: Path::new(dbc),
                 speed_signal: "Speed.VehicleSpeed",
                 max_gap_s: 1.0,
+                road_class_signal: None,
+                body_accel_signal: None,
             }) {
                 Ok(c) => println!(
                     "{log}: {} frames, {} samples, {:.0} s of cycle, read in {:.2} s, peak RSS {} KiB",

@@ -37,6 +37,8 @@ pub const OPTIONS: &[Options] = &[
             "dbc",
             "speed-signal",
             "max-gap",
+            "road-class-signal",
+            "body-accel-signal",
             "duration",
             "damper",
             "controller",

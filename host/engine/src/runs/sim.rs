@@ -34,11 +34,13 @@ pub struct RunOptions<'a> {
     pub stop: Option<&'a AtomicBool>,
 }
 
+/// The stop flag of a run without one: never set.
+static NEVER: AtomicBool = AtomicBool::new(false);
+
 /// Runs a simulation plan to its end (or the stop flag) and returns its summary; its logs, if
 /// the plan has any, are complete when it returns.
 pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostError> {
-    let never = AtomicBool::new(false);
-    let stop = options.stop.unwrap_or(&never);
+    let stop = options.stop.unwrap_or(&NEVER);
     let quiet = !options.progress;
     let SimPlan {
         config,
@@ -56,6 +58,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         candump,
         mf4,
         log_fields,
+        measured_body_accel,
     } = plan;
     let bus_name = bus.name().to_string();
     let stopped = || stop.load(Ordering::Relaxed);
@@ -108,6 +111,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         damper_name,
         &bus_name,
         is_rec,
+        measured_body_accel.as_ref(),
     )?;
     if let Some(log) = log {
         let stats = log.finish_with_summary(&summary)?;
@@ -170,6 +174,24 @@ struct Ran {
     cpu_steal_pct: Option<f64>,
 }
 
+/// The measured body acceleration `m` of a vehicle log, weighted as the run weights its own
+/// (ISO 2631, eq. 10, at the plant's step `tick_s`) over the run's time, beside the summary's.
+fn compare_body_accel(
+    m: &recd_vehicle::cycle::Measured,
+    summary: &SimSummary,
+    tick_s: f64,
+) -> Option<crate::summary::MeasuredBodyAccel> {
+    let r = models::comfort::series_rms(&m.samples, tick_s, summary.sim_time_s)?;
+    Some(crate::summary::MeasuredBodyAccel {
+        signal: m.name.clone(),
+        samples: m.samples.len(),
+        compared_s: r.span_s,
+        rms_body_accel_mps2: r.rms_mps2,
+        rms_weighted_body_accel_mps2: r.weighted_rms_mps2,
+        simulated_to_measured: summary.ride.rms_weighted_body_accel_mps2 / r.weighted_rms_mps2,
+    })
+}
+
 /// The run's summary (its log's counts are added by the caller); a diverged run is an error.
 fn summarize(
     ran: Ran,
@@ -177,6 +199,7 @@ fn summarize(
     damper_name: String,
     bus_name: &str,
     is_rec: bool,
+    measured: Option<&recd_vehicle::cycle::Measured>,
 ) -> Result<SimSummary, HostError> {
     let Ran {
         sim,
@@ -191,7 +214,8 @@ fn summarize(
         return Err(HostError::Diverged);
     }
     let sim_time_s = sim.time_s();
-    Ok(SimSummary {
+    let tick_s = sim.config().params.sim.tick_s;
+    let mut summary = SimSummary {
         sim_time_s,
         wall_time_s,
         realtime_factor: if wall_time_s > 0.0 {
@@ -232,7 +256,10 @@ fn summarize(
             .map(|(p50, p99, max)| Lateness { p50, p99, max }),
         log_dropped_records: 0,
         realtime_setup,
-    })
+        measured_body_accel: None,
+    };
+    summary.measured_body_accel = measured.and_then(|m| compare_body_accel(m, &summary, tick_s));
+    Ok(summary)
 }
 
 /// A passive damper on the road: no power stage (the loads are not used), no bus.

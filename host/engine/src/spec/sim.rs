@@ -57,6 +57,11 @@ pub struct SimSpec {
     /// The longest gap between speed samples of a vehicle log, s (default 1).
     #[serde(deserialize_with = "text::opt_number")]
     pub max_gap: Option<f64>,
+    /// A road-class signal of the vehicle log (ISO 8608 index, 0 = A … 7 = H), `MESSAGE.SIGNAL`.
+    pub road_class_signal: Option<String>,
+    /// A measured body-acceleration signal of the vehicle log (m/s² or g), `MESSAGE.SIGNAL`,
+    /// compared with the simulated one in the summary (`measured_body_accel`).
+    pub body_accel_signal: Option<String>,
     /// Simulated duration, s (default: 60 s, or one pass of the cycle).
     #[serde(deserialize_with = "text::opt_number")]
     pub duration: Option<f64>,
@@ -109,6 +114,8 @@ impl Default for SimSpec {
             dbc: None,
             speed_signal: None,
             max_gap: None,
+            road_class_signal: None,
+            body_accel_signal: None,
             duration: None,
             damper: DamperChoice::Rec,
             controller: Controller::Comfort,
@@ -275,12 +282,24 @@ pub struct VehicleSignal<'a> {
     pub speed_signal: &'a str,
     /// The longest gap between samples, s.
     pub max_gap_s: f64,
+    /// A road-class signal, `MESSAGE.SIGNAL`.
+    pub road_class_signal: Option<&'a str>,
+    /// A measured body-acceleration signal, `MESSAGE.SIGNAL`.
+    pub body_accel_signal: Option<&'a str>,
 }
 
 /// Reads a drive cycle: a built-in one (`nedc`, `wltc`, … : [`models::cycle::BUILT_IN`]), a
 /// vehicle log decoded with `vehicle` (`recd_vehicle::cycle`), or a CSV file (read through
 /// [`crate::files::read_text`]).
 pub fn load_cycle(text: &str, vehicle: Option<VehicleSignal<'_>>) -> Result<DriveCycle, HostError> {
+    load_cycle_measured(text, vehicle).map(|(cycle, _)| cycle)
+}
+
+/// [`load_cycle`], and the measured body acceleration of a vehicle log if `vehicle` names it.
+pub fn load_cycle_measured(
+    text: &str,
+    vehicle: Option<VehicleSignal<'_>>,
+) -> Result<(DriveCycle, Option<recd_vehicle::cycle::Measured>), HostError> {
     if let Some(c) = DriveCycle::built_in(text) {
         if vehicle.is_some() {
             return Err(SpecError::new(
@@ -289,7 +308,7 @@ pub fn load_cycle(text: &str, vehicle: Option<VehicleSignal<'_>>) -> Result<Driv
             )
             .into());
         }
-        return Ok(c);
+        return Ok((c, None));
     }
     let path = PathBuf::from(text);
     if let Some(v) = vehicle {
@@ -298,8 +317,10 @@ pub fn load_cycle(text: &str, vehicle: Option<VehicleSignal<'_>>) -> Result<Driv
             dbc: v.dbc,
             speed_signal: v.speed_signal,
             max_gap_s: v.max_gap_s,
+            road_class_signal: v.road_class_signal,
+            body_accel_signal: v.body_accel_signal,
         })?;
-        return Ok(logged.cycle);
+        return Ok((logged.cycle, logged.body_accel));
     }
     if is_vehicle_log(&path) {
         return Err(SpecError::new(
@@ -314,7 +335,9 @@ pub fn load_cycle(text: &str, vehicle: Option<VehicleSignal<'_>>) -> Result<Driv
     let name = path
         .file_name()
         .map_or_else(|| text.to_string(), |n| n.to_string_lossy().into_owned());
-    DriveCycle::from_csv(&name, &body).map_err(|source| HostError::Cycle { path, source })
+    DriveCycle::from_csv(&name, &body)
+        .map(|c| (c, None))
+        .map_err(|source| HostError::Cycle { path, source })
 }
 
 /// Whether `path` is a vehicle log by its name (`.log`, `.asc`, `.blf`) rather than a CSV.
@@ -361,6 +384,8 @@ pub struct SimPlan {
     pub mf4: Option<PathBuf>,
     /// The run's own fields of its log's `/run/params` document.
     pub log_fields: serde_json::Value,
+    /// A vehicle log's measured body acceleration, compared in the summary.
+    pub measured_body_accel: Option<recd_vehicle::cycle::Measured>,
 }
 
 /// How a real-time run is paced.
@@ -388,6 +413,8 @@ impl SimSpec {
             ("dbc", self.dbc.is_some()),
             ("speed-signal", self.speed_signal.is_some()),
             ("max-gap", self.max_gap.is_some()),
+            ("road-class-signal", self.road_class_signal.is_some()),
+            ("body-accel-signal", self.body_accel_signal.is_some()),
         ];
         if let Some((name, _)) = vehicle_fields.iter().find(|(_, set)| *set) {
             if self.cycle.is_none() {
@@ -425,7 +452,7 @@ impl SimSpec {
     /// `recd sweep` builds each case's parameters in memory). The drive cycle is read here.
     pub fn plan_with(&self, run_params: RunParams) -> Result<SimPlan, HostError> {
         self.check()?;
-        let config = self.config(&run_params.models)?;
+        let (config, measured_body_accel) = self.config(&run_params.models)?;
         let is_rec = matches!(config.damper, DamperModel::Rec(_));
         let rec_only = |field, why: &str| {
             Err(SpecError::new(field, format!("{why}: use `--damper rec`")).into())
@@ -463,14 +490,20 @@ impl SimSpec {
             candump: self.candump.clone(),
             mf4: self.mf4.clone(),
             log_fields,
+            measured_body_accel,
             bus,
             config,
             run_params,
         })
     }
 
-    /// The simulation the spec asks for, with the parameters given.
-    fn config(&self, params: &Params) -> Result<SimConfig, HostError> {
+    /// The simulation the spec asks for, with the parameters given, and a vehicle log's
+    /// measured body acceleration.
+    fn config(
+        &self,
+        params: &Params,
+    ) -> Result<(SimConfig, Option<recd_vehicle::cycle::Measured>), HostError> {
+        let mut measured = None;
         let (speed, default_duration) = match &self.cycle {
             Some(c) => {
                 let vehicle = match (&self.dbc, &self.speed_signal) {
@@ -480,10 +513,13 @@ impl SimSpec {
                         max_gap_s: self
                             .max_gap
                             .unwrap_or(recd_vehicle::cycle::DEFAULT_MAX_GAP_S),
+                        road_class_signal: self.road_class_signal.as_deref(),
+                        body_accel_signal: self.body_accel_signal.as_deref(),
                     }),
                     _ => None,
                 };
-                let cycle = load_cycle(c, vehicle)?;
+                let (cycle, body_accel) = load_cycle_measured(c, vehicle)?;
+                measured = body_accel;
                 let d = cycle.duration_s();
                 (SpeedProfile::Cycle(cycle), d)
             }
@@ -492,14 +528,15 @@ impl SimSpec {
                 (SpeedProfile::Constant { speed_kmh }, 60.0)
             }
         };
-        Ok(SimConfig {
+        let config = SimConfig {
             params: *params,
             road_class: self.road,
             speed,
             duration_s: self.duration.unwrap_or(default_duration),
             seed: self.seed,
             damper: self.damper.model(params),
-        })
+        };
+        Ok((config, measured))
     }
 
     /// The closed loop's bus.
@@ -525,6 +562,8 @@ impl SimSpec {
             "cycle": self.cycle,
             "dbc": self.dbc,
             "speed_signal": self.speed_signal,
+            "road_class_signal": self.road_class_signal,
+            "body_accel_signal": self.body_accel_signal,
             "duration_s": self.duration,
             "damper": self.damper.to_string(),
             "controller": self.controller.name(),
