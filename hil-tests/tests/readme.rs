@@ -19,6 +19,7 @@ const PLANS: &[Plan] = &[
     plan("recd sim --inject crc@10 --inject host-silent@20", 0),
     plan("recd sim --damper hydraulic --cycle nedc --json", 0),
     plan("recd sim --cycle wltc --json", 0),
+    plan("recd sim --cycle ftp75 --json", 0),
     plan("recd sim --cycle nedc --log run.mcap --candump run.log", 0),
     plan("recd replay run.mcap --verify", 0),
     // Another firmware configuration (new.toml below): the re-run differs, exit 1.

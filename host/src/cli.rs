@@ -506,7 +506,8 @@ pub struct SimArgs {
     /// Constant vehicle speed, km/h (conflicts with --cycle).
     #[arg(long, conflicts_with = "cycle", value_parser = value::speed_kmh)]
     pub speed: Option<f64>,
-    /// Drive cycle: `nedc`, `wltc` (class 3b; also `wltc3a`, `wltc2`, `wltc1`), a CSV file
+    /// Drive cycle: `nedc`, `wltc` (class 3b; also `wltc3a`, `wltc2`, `wltc1`), the EPA's
+    /// `udds`, `ftp75`, `hwfet`, a CSV file
     /// with `time_s,speed_kmh[,road_class]`, or a vehicle log (candump `.log`, Vector `.asc` or
     /// `.blf`, MF4 bus logging) with --dbc and --speed-signal.
     #[arg(long)]

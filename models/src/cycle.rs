@@ -1,6 +1,7 @@
 //! Drive cycles: the NEDC (UN ECE R83/R101), the WLTC classes 1, 2, 3a and 3b (UN GTR No. 15,
-//! the tables of `models/data/wltc-class*.csv`, from the `wltp` package), and user speed traces
-//! from CSV.
+//! the tables of `models/data/wltc-class*.csv`, from the `wltp` package), the EPA's UDDS,
+//! FTP-75 and HWFET (40 CFR 86 and 600, `models/data/epa-*.csv`, from the `fastsim` package),
+//! and user speed traces from CSV.
 //!
 //! A cycle is a piecewise-linear speed trace `v(t)` with an optional road class per segment.
 //! Lookup is by a forward cursor, so the 1 kHz path is O(1) and allocation-free.
@@ -176,8 +177,22 @@ const WLTC: [(&str, &str); 4] = [
     ("wltc1", include_str!("../data/wltc-class1.csv")),
 ];
 
+/// The EPA tables (1 Hz), by name.
+const EPA: [(&str, &str); 2] = [
+    ("udds", include_str!("../data/epa-udds.csv")),
+    ("hwfet", include_str!("../data/epa-hwfet.csv")),
+];
+
+/// FTP-75's soak between the cold-start UDDS and the hot start, s (40 CFR 86.137: 10 min,
+/// engine off: the car stands).
+pub const FTP75_SOAK_S: f64 = 600.0;
+/// FTP-75's hot-start phase: the UDDS's first 505 s (its first "bag").
+pub const FTP75_HOT_START_S: f64 = 505.0;
+
 /// The names [`DriveCycle::built_in`] knows.
-pub const BUILT_IN: [&str; 6] = ["nedc", "wltc", "wltc3b", "wltc3a", "wltc2", "wltc1"];
+pub const BUILT_IN: [&str; 9] = [
+    "nedc", "wltc", "wltc3b", "wltc3a", "wltc2", "wltc1", "udds", "ftp75", "hwfet",
+];
 
 /// Whether `name` is a built-in cycle rather than a file (case-insensitive).
 pub fn is_built_in(name: &str) -> bool {
@@ -218,19 +233,49 @@ impl DriveCycle {
 
     /// A built-in cycle by name (case-insensitive): `nedc`; `wltc` (class 3b, the cycle of
     /// cars with more than 34 W/kg and a top speed of 120 km/h or more: most cars), `wltc3b`,
-    /// `wltc3a`, `wltc2`, `wltc1`.
+    /// `wltc3a`, `wltc2`, `wltc1`; `udds`, `ftp75` (the UDDS cold start, the 600 s soak
+    /// standing, the UDDS's first 505 s hot: 2474 s), `hwfet`.
     pub fn built_in(name: &str) -> Option<Self> {
         let lower = name.to_ascii_lowercase();
         if lower == "nedc" {
             return Some(Self::nedc());
         }
+        if lower == "ftp75" {
+            return Some(Self::ftp75());
+        }
         let (canonical, table) = WLTC
             .iter()
+            .chain(&EPA)
             .find(|(n, _)| *n == lower || (lower == "wltc" && *n == "wltc3b"))?;
         // The shipped tables are part of the build and checked by the tests below.
         let mut c = Self::from_csv(canonical, table).ok()?;
         c.name = (*canonical).to_string();
         Some(c)
+    }
+
+    /// FTP-75 (40 CFR 86.130): the UDDS from a cold start (1369 s), a soak of
+    /// [`FTP75_SOAK_S`] standing, and the UDDS's first [`FTP75_HOT_START_S`] again.
+    fn ftp75() -> Self {
+        let (_, table) = EPA[0];
+        // The shipped table is part of the build and checked by the tests below.
+        let udds = Self::from_csv("udds", table)
+            .map(|c| c.points)
+            .unwrap_or_default();
+        let cold_end = udds.last().map_or(0.0, |p| p.time_s);
+        let mut points = udds.clone();
+        let hot_start = cold_end + FTP75_SOAK_S;
+        points.extend(
+            udds.iter()
+                .filter(|p| p.time_s <= FTP75_HOT_START_S)
+                .map(|p| CyclePoint {
+                    time_s: hot_start + p.time_s,
+                    ..*p
+                }),
+        );
+        Self {
+            name: "ftp75".to_string(),
+            points,
+        }
     }
 
     /// Parses a `time_s, speed_kmh[, road_class]` CSV (header required, `#` comments and blank
@@ -473,6 +518,44 @@ mod tests {
         assert!(BUILT_IN
             .iter()
             .all(|n| DriveCycle::built_in(n).is_some() && is_built_in(n)));
+    }
+
+    /// The EPA's published figures for its schedules (EPA, "Dynamometer Drive Schedules"):
+    /// UDDS 1369 s, 7.45 mi, top 56.7 mph; FTP-75 1874 s driven (plus the 10 min soak),
+    /// 11.04 mi; HWFET 765 s, 10.26 mi, top 59.9 mph. The tables are 0.1 mph steps, so the top
+    /// speeds are exact; distances to the published 0.01 mi.
+    #[test]
+    fn epa_schedules_match_the_published_figures() {
+        const MI_M: f64 = 1609.344;
+        const MPH_KMH: f64 = 1.609_344;
+        for (name, seconds, miles, top_mph) in [
+            ("udds", 1369.0, 7.45, 56.7),
+            ("ftp75", 1874.0 + 600.0, 11.04, 56.7),
+            ("hwfet", 765.0, 10.26, 59.9),
+        ] {
+            let c = DriveCycle::built_in(name).expect(name);
+            assert_eq!(c.duration_s(), seconds, "{name}");
+            let mi = c.distance_m() / MI_M;
+            assert!((mi - miles).abs() < 0.006, "{name}: {mi} mi");
+            assert!(
+                (c.max_speed_kmh() / MPH_KMH - top_mph).abs() < 1e-3,
+                "{name}"
+            );
+        }
+        // The soak stands still and the hot start is the cold start's first 505 s.
+        let (ftp, udds) = (
+            DriveCycle::built_in("FTP75").expect("ftp75"),
+            DriveCycle::built_in("udds").expect("udds"),
+        );
+        let mut a = CycleCursor::new(&ftp);
+        let mut b = CycleCursor::new(&udds);
+        for k in 0..=5050 {
+            let t = f64::from(k) * 0.1;
+            let (hot, cold) = (a.at(&ftp, 1369.0 + 600.0 + t).0, b.at(&udds, t).0);
+            assert!((hot - cold).abs() < 1e-9, "{t}: {hot} vs {cold}");
+        }
+        let mut a = CycleCursor::new(&ftp);
+        assert!((1369..=1969).all(|t| a.at(&ftp, f64::from(t)).0 == 0.0));
     }
 
     #[test]
