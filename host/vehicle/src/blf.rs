@@ -71,7 +71,8 @@ fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
 }
 
 /// A `SYSTEMTIME` (year, month, weekday, day, hour, minute, second, ms) as ns since the Unix
-/// epoch; 0 where it is not a date from 1970 on (python-can leaves it zero when unset).
+/// epoch; 0 where it is not a date from 1970 on (python-can leaves it zero when unset) or lies
+/// past what ns since 1970 hold in 63 bits (the year 2262).
 fn systemtime_ns(b: &[u8]) -> u64 {
     let w: Vec<i64> = (0..8)
         .map(|i| u16_at(b, 2 * i).map_or(0, i64::from))
@@ -84,7 +85,10 @@ fn systemtime_ns(b: &[u8]) -> u64 {
         return 0;
     }
     let secs = days_from_civil(y, mo, d) * 86_400 + h * 3600 + mi * 60 + s;
-    u64::try_from(secs * 1_000_000_000 + ms * 1_000_000).unwrap_or(0)
+    secs.checked_mul(1_000_000_000)
+        .and_then(|ns| ns.checked_add(ms * 1_000_000))
+        .and_then(|ns| u64::try_from(ns).ok())
+        .unwrap_or(0)
 }
 
 /// One object's frame (`None`: not a data frame, or a type not read). `obj` is the whole
@@ -354,6 +358,12 @@ mod tests {
             .collect();
         assert_eq!(systemtime_ns(&st), 1_797_936_627_125_000_000);
         assert_eq!(systemtime_ns(&[0; 16]), 0);
+        // 9999-12-31: a valid SYSTEMTIME past 2262 (the fuzz target found it overflowing).
+        let mut late = [0u8; 16];
+        for (i, v) in [9999u16, 12, 0, 31, 23, 59, 59, 999].iter().enumerate() {
+            late[2 * i..2 * i + 2].copy_from_slice(&v.to_le_bytes());
+        }
+        assert_eq!(systemtime_ns(&late), 0);
     }
 
     #[test]
