@@ -19,7 +19,7 @@ fn report() -> &'static (PathBuf, PathBuf) {
         let plan = dir.join("plan.toml");
         std::fs::write(
             &plan,
-            "[plan]\nname = \"report test\"\n[[step]]\nname = \"crc at 1 s\"\nrun = \"sim\"\nduration = 2\ninject = [\"crc@1\"]\nchecks = [\"failsafe e2e <= 10 ms\", \"rms_road_holding < 1\"]\n",
+            "[plan]\nname = \"report test\"\n[[step]]\nname = \"crc at 1 s\"\nrun = \"sim\"\nduration = 2\ninject = [\"crc@1\"]\nchecks = [\"failsafe e2e <= 10 ms\", \"rms_road_holding < 1\", \"rms_piston_speed_mps <= 0.5\"]\n",
         )
         .expect("plan");
         let results = dir.join("results");
@@ -235,6 +235,67 @@ fn the_page_renders_in_chromium_without_errors() {
         shot.display(),
         png.len()
     );
+}
+
+/// The verdict table's cells: (check, measured, limit) of each row.
+fn verdict_rows(html: &str) -> Vec<(String, String, String)> {
+    html.split("<tr class=\"")
+        .skip(1)
+        .filter(|r| r.starts_with("pass") || r.starts_with("fail"))
+        .map(|r| {
+            let cells: Vec<String> = r
+                .split("<td>")
+                .skip(1)
+                .map(|c| {
+                    let c = c.split("</td>").next().unwrap_or_default();
+                    c.replace("<code>", "")
+                        .replace("</code>", "")
+                        .replace("&lt;", "<")
+                        .replace("&gt;", ">")
+                        .replace("&amp;", "&")
+                })
+                .collect();
+            (cells[1].clone(), cells[2].clone(), cells[3].clone())
+        })
+        .collect()
+}
+
+/// The verdict table shows each measured value with its unit and the digits its limit needs
+/// (issue 27: `0.1368756372366497` without a unit): the piston speed checked against 0.5 m/s
+/// reads `0.NN m/s`, the road holding against 1 `0.NN`, each within half its last digit of
+/// what `results.json` holds.
+#[test]
+fn the_verdict_table_gives_units_and_the_digits_the_limits_need() {
+    let (page, _) = report();
+    let html = std::fs::read_to_string(page).expect("page");
+    let results = page.with_file_name("results").join("results.json");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(results).expect("results")).expect("json");
+    let measured_of = |check: &str| -> f64 {
+        json["steps"][0]["checks"]
+            .as_array()
+            .expect("checks")
+            .iter()
+            .find(|c| c["check"] == check)
+            .and_then(|c| c["measured"].as_str()?.parse().ok())
+            .unwrap_or_else(|| panic!("{check} in {json}"))
+    };
+    let rows = verdict_rows(&html);
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    for (check, unit, limit) in [
+        ("rms_piston_speed_mps <= 0.5", " m/s", "<= 0.5 m/s"),
+        ("rms_road_holding < 1", "", "< 1"),
+    ] {
+        let (_, shown, shown_limit) = rows.iter().find(|r| r.0 == check).expect(check);
+        let number = shown
+            .strip_suffix(unit)
+            .unwrap_or_else(|| panic!("{shown}: no `{unit}`"));
+        let (int, frac) = number.split_once('.').expect("a decimal");
+        assert!(int == "0" && frac.len() == 2, "{check}: {shown}");
+        let v: f64 = number.parse().expect("number");
+        assert!((v - measured_of(check)).abs() <= 0.005, "{check}: {shown}");
+        assert_eq!(shown_limit, limit);
+    }
 }
 
 /// The figure of docs/campaigns.md is the one this build draws (regenerate it with

@@ -161,13 +161,16 @@ fn verdicts(p: &PlanVerdicts) -> String {
         p.rows.len()
     );
     for (step, check, measured, limit, passed) in &p.rows {
+        let key = super::numbers::key_of(check);
+        let measured = super::numbers::measured(key, measured, limit);
+        let limit = super::numbers::limit(key, limit);
         s.push_str(&format!(
             "<tr class=\"{}\"><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             if *passed { "pass" } else { "fail" },
             esc(step),
             esc(check),
-            esc(measured),
-            esc(limit),
+            esc(&measured),
+            esc(&limit),
             if *passed { "pass" } else { "FAIL" }
         ));
     }

@@ -16,6 +16,7 @@
 
 pub mod figures;
 mod html;
+mod numbers;
 mod runs;
 
 use crate::error::CampaignError;
