@@ -9,11 +9,12 @@
 //! A sweep folder (`recd sweep --out DIR`, with road, speed and setup axes) given as an input
 //! supplies Figs. 11–12 instead of the report's own 60 s runs.
 //!
-//! Choices: a folder's `*.mcap` logs are all plotted; a time series keeps at most 1,500 points
-//! (every k-th tick); an open phase (R_L = ∞) is drawn at 1,000 Ω; the loop lateness of a
+//! Choices: a folder's `*.mcap` logs are all plotted; a time series is drawn as its min/max
+//! envelope over at most 750 runs of ticks (one per pixel column, [`envelope`]); an open phase (R_L = ∞) is drawn at 1,000 Ω; the loop lateness of a
 //! real-time run is the histogram its summary carries (`loop_lateness_histogram_us`: the log
 //! has no per-tick lateness), drawn bin by bin.
 
+mod envelope;
 pub mod figures;
 mod html;
 mod numbers;

@@ -2,8 +2,8 @@
 //! verdict rows and time series.
 //!
 //! A log may come from anywhere: it is streamed through `recd_log`'s bounded reader (never held
-//! whole), and what is kept of it is bounded whatever its length: at most 2 × [`MAX_POINTS`]
-//! plant ticks (decimated as they come), [`MAX_STATE_CHANGES`] changes of the firmware state,
+//! whole), and what is kept of it is bounded whatever its length: the plant series' min/max
+//! envelopes (`super::envelope`, at most 2 × 750 points each), [`MAX_STATE_CHANGES`] changes of the firmware state,
 //! a summary of at most [`MAX_SUMMARY_BYTES`]. A malformed log is bad input (exit 2, the reason
 //! named); a log cut short (a crash) is plotted as far as it goes.
 
@@ -201,9 +201,6 @@ pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, CampaignErro
         .collect())
 }
 
-/// Points kept per series.
-const MAX_POINTS: usize = 1500;
-
 /// An open phase, drawn at this resistance.
 const OPEN_DRAWN_OHM: f64 = 1000.0;
 
@@ -229,50 +226,8 @@ enum Carries {
     Other,
 }
 
-/// Plant ticks kept for plotting as they are read: every `stride`-th, the stride doubled (every
-/// other point kept dropped) whenever 2 × [`MAX_POINTS`] are kept, so at most that many are
-/// held however long the log.
-#[derive(Debug)]
-struct Decimated {
-    kept: Vec<Tick>,
-    stride: usize,
-    seen: usize,
-}
-
-impl Default for Decimated {
-    fn default() -> Self {
-        Decimated {
-            kept: Vec::new(),
-            stride: 1,
-            seen: 0,
-        }
-    }
-}
-
-impl Decimated {
-    fn push(&mut self, tick: Tick) {
-        if self.seen.is_multiple_of(self.stride) {
-            self.kept.push(tick);
-            if self.kept.len() == 2 * MAX_POINTS {
-                let mut k = 0;
-                self.kept.retain(|_| {
-                    k += 1;
-                    k % 2 == 1
-                });
-                self.stride *= 2;
-            }
-        }
-        self.seen += 1;
-    }
-
-    /// At most [`MAX_POINTS`] evenly spaced ticks, the step between them (in ticks), and how
-    /// many ticks the log has.
-    fn finish(self) -> (Vec<Tick>, usize, usize) {
-        let every = self.kept.len().div_ceil(MAX_POINTS).max(1);
-        let points = self.kept.into_iter().step_by(every).collect();
-        (points, self.stride * every, self.seen)
-    }
-}
+/// The plant series drawn: piston speed, R_L of phases a/b/c, load power.
+type Plant = super::envelope::Envelope<5>;
 
 /// The firmware state as a step line, built status by status: the first status, one point on
 /// each side of every change, the last status (a 100 Hz status stream of a long run, without
@@ -325,7 +280,7 @@ impl StateLine {
 
 /// A log's plant ticks (decimated), firmware state, summary JSON, and where it was cut, if it
 /// was.
-type LogData = (Decimated, StateLine, String, Option<String>);
+type LogData = (Plant, StateLine, String, Option<String>);
 
 fn read_log(path: &Path) -> Result<LogData, CampaignError> {
     let file = std::fs::File::open(path).map_err(|source| CampaignError::Io {
@@ -333,7 +288,7 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
         source,
     })?;
     let mut carries: Vec<Carries> = Vec::new();
-    let mut plant = Decimated::default();
+    let mut plant = Plant::default();
     let mut states = StateLine::default();
     let mut summary = String::new();
     let mut malformed: Option<String> = None;
@@ -357,12 +312,16 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
             Event::Message(m) => {
                 let t = m.log_time_ns as f64 * 1e-9;
                 match carries.get(usize::from(m.channel_id)) {
-                    Some(Carries::Plant) => plant.push((
+                    Some(Carries::Plant) => plant.push(
                         t,
-                        f32_at(m.data, 6),
-                        [f32_at(m.data, 10), f32_at(m.data, 11), f32_at(m.data, 12)],
-                        f32_at(m.data, 22),
-                    )),
+                        [
+                            f32_at(m.data, 6),
+                            drawn_ohm(f32_at(m.data, 10)),
+                            drawn_ohm(f32_at(m.data, 11)),
+                            drawn_ohm(f32_at(m.data, 12)),
+                            f32_at(m.data, 22),
+                        ],
+                    ),
                     Some(Carries::FwStatus) if m.data.len() >= 3 => states.push((
                         t,
                         f64::from(m.data[0]),
@@ -398,7 +357,7 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
 /// The text beside a run's charts: what was plotted, real-time lateness, fail-safe events.
 fn notes(ticks: usize, step: usize, summary: &str) -> String {
     let mut paper = format!(
-        "{} ticks, plotted every {step}; firmware states 0 Boot, 1 Standby, 2 Active, 3 Fault.",
+        "{} ticks, each series drawn as its minimum and maximum over every {step} (no tick left out); firmware states 0 Boot, 1 Standby, 2 Active, 3 Fault.",
         ticks
     );
     if let Ok(v) = serde_json::from_str::<serde_json::Value>(summary) {
@@ -440,13 +399,20 @@ fn lateness_histogram(summary: &str) -> Option<Vec<(f64, f64)>> {
     (!bins.is_empty()).then_some(bins)
 }
 
-/// One logged tick: (t, piston speed, R_L of phases a/b/c, load power).
-type Tick = (f64, f64, [f64; 3], f64);
+/// `R_L` as drawn: an open phase at [`OPEN_DRAWN_OHM`].
+fn drawn_ohm(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        OPEN_DRAWN_OHM
+    }
+}
 
 /// A logged run's time series.
 pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
     let (plant, states, summary, truncated) = read_log(path)?;
-    let (plant, step, ticks) = plant.finish();
+    let ticks = plant.ticks();
+    let (plant, step) = plant.finish();
     let name = path
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
@@ -469,7 +435,7 @@ pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
         ));
     }
     // A bench log holds frames, not the plant: only what a log has is drawn.
-    let mut charts = plant_charts(&plant);
+    let mut charts = plant_charts(plant);
     charts.extend(state_chart(states));
     charts.extend(lateness_chart(&summary));
     Ok(Figure {
@@ -490,36 +456,36 @@ fn time_chart(title: &str, y: &str, series: Vec<Series>) -> Chart {
     }
 }
 
-/// Piston speed, R_L per phase, harvested power, at the ticks kept.
-fn plant_charts(kept: &[Tick]) -> Vec<Chart> {
-    if kept.is_empty() {
+/// Piston speed, R_L per phase, harvested power: each series' min/max envelope.
+fn plant_charts(envelopes: [Vec<(f64, f64)>; 5]) -> Vec<Chart> {
+    if envelopes[0].is_empty() {
         return Vec::new();
     }
-    let series = |name: &str, f: &dyn Fn(&Tick) -> f64| Series {
+    let [piston, a, b, c, power] = envelopes;
+    let series = |name: &str, points| Series {
         name: name.into(),
-        points: kept.iter().map(|p| (p.0, f(p))).collect(),
+        points,
         style: Style::Line,
     };
-    let ohm = |x: f64| if x.is_finite() { x } else { OPEN_DRAWN_OHM };
     vec![
         time_chart(
             "Piston speed",
             "piston velocity (m/s)",
-            vec![series("piston velocity", &|p| p.1)],
+            vec![series("piston velocity", piston)],
         ),
         time_chart(
             "Load resistance per phase (open drawn at 1000 Ω)",
             "R_L (Ω)",
             vec![
-                series("phase a", &|p| ohm(p.2[0])),
-                series("phase b", &|p| ohm(p.2[1])),
-                series("phase c", &|p| ohm(p.2[2])),
+                series("phase a", a),
+                series("phase b", b),
+                series("phase c", c),
             ],
         ),
         time_chart(
             "Harvested power",
             "load power (W)",
-            vec![series("load power", &|p| p.3)],
+            vec![series("load power", power)],
         ),
     ]
 }
