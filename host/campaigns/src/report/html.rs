@@ -58,12 +58,49 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> CampaignError {
     CampaignError::Chart(format!("{e:?}"))
 }
 
+/// A chart's SVG size, px, and the legend strip's width within it.
+const SVG_W: u32 = 700;
+const SVG_H: u32 = 360;
+const LEGEND_W: u32 = 140;
+
+/// The series' names and marks, one per line, in the strip `key` beside the plot.
+fn legend<DB: DrawingBackend>(
+    key: &DrawingArea<DB, plotters::coord::Shift>,
+    chart: &Chart,
+) -> Result<(), CampaignError> {
+    for (i, s) in chart.series.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let y = 48 + 18 * i as i32;
+        match s.style {
+            Style::Line => key
+                .draw(&PathElement::new(
+                    vec![(4, y), (22, y)],
+                    color.stroke_width(2),
+                ))
+                .map_err(draw_err)?,
+            Style::Points => key
+                .draw(&Circle::new((13, y), 4, color.filled()))
+                .map_err(draw_err)?,
+        }
+        key.draw(&Text::new(
+            s.name.clone(),
+            (28, y - 6),
+            ("sans-serif", 11).into_font().color(&BLACK),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
 /// One chart as an SVG document.
 pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
     let mut out = String::new();
     {
-        let root = SVGBackend::with_string(&mut out, (560, 360)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut out, (SVG_W, SVG_H)).into_drawing_area();
         root.fill(&WHITE).map_err(draw_err)?;
+        // The legend has a strip of its own right of the plot: it never covers a point.
+        let (plot, key) = root.split_horizontally(SVG_W - LEGEND_W);
+        legend(&key, chart)?;
         let xs = chart
             .series
             .iter()
@@ -74,7 +111,7 @@ pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
             .flat_map(|s| s.points.iter().map(|p| p.1));
         let (x0, x1) = range(xs, chart.log_x);
         let (y0, y1) = range(ys, false);
-        let mut b = ChartBuilder::on(&root);
+        let mut b = ChartBuilder::on(&plot);
         b.caption(&chart.title, ("sans-serif", 16))
             .margin(12)
             .x_label_area_size(40)
@@ -98,25 +135,12 @@ pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
                     match s.style {
                         Style::Line => c
                             .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                            .map_err(draw_err)?
-                            .label(s.name.as_str())
-                            .legend(move |(x, y)| {
-                                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                            }),
+                            .map_err(draw_err)?,
                         Style::Points => c
                             .draw_series(pts.map(|p| Circle::new(p, 4, color.filled())))
-                            .map_err(draw_err)?
-                            .label(s.name.as_str())
-                            .legend(move |(x, y)| Circle::new((x + 9, y), 4, color.filled())),
+                            .map_err(draw_err)?,
                     };
                 }
-                c.configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .label_font(("sans-serif", 11))
-                    .draw()
-                    .map_err(draw_err)?;
             }};
         }
         if chart.log_x {
@@ -178,7 +202,7 @@ fn verdicts(p: &PlanVerdicts) -> String {
     s
 }
 
-const STYLE: &str = "body{font-family:sans-serif;margin:2em;max-width:1200px;color:#222}\
+const STYLE: &str = "body{font-family:sans-serif;margin:2em;max-width:1480px;color:#222}\
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em}\
 .charts{display:flex;flex-wrap:wrap;gap:1em}.charts svg{border:1px solid #ddd}\
 .paper{background:#f6f6f0;padding:.6em;border-left:4px solid #bba}\
