@@ -298,6 +298,30 @@ fn the_verdict_table_gives_units_and_the_digits_the_limits_need() {
     }
 }
 
+/// The firmware state is drawn against its named states (issue 27: it was a float line on an
+/// axis from 1.0 to 3.0): the state chart's Y labels are the four states, no number between.
+#[test]
+fn the_firmware_state_is_drawn_as_named_states() {
+    let (page, _) = report();
+    let html = std::fs::read_to_string(page).expect("page");
+    let svg = html
+        .split("<svg")
+        .find(|s| s.contains("Firmware state (faults marked)"))
+        .expect("the state chart");
+    let labels: Vec<&str> = svg
+        .split("</text>")
+        .filter_map(|t| t.rsplit('>').next())
+        .map(str::trim)
+        .collect();
+    for state in ["Boot", "Standby", "Active", "Fault"] {
+        assert!(labels.contains(&state), "{state} not among {labels:?}");
+    }
+    assert!(
+        !labels.iter().any(|l| ["2.5", "1.5", "2.9"].contains(l)),
+        "{labels:?}"
+    );
+}
+
 /// The figure of docs/campaigns.md is the one this build draws (regenerate it with
 /// `recd report --out r.html && cp r-data/fig10b-damping-power-vs-load-3.svg docs/fig10b-load-power.svg`).
 #[test]

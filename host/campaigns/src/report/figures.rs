@@ -55,6 +55,9 @@ pub struct Chart {
     pub y_label: String,
     /// Logarithmic X axis.
     pub log_x: bool,
+    /// Names of the Y values 0, 1, 2, … (a chart of states: the axis shows the names, not
+    /// numbers); empty for a numeric axis.
+    pub y_names: &'static [&'static str],
     /// The data.
     pub series: Vec<Series>,
 }
@@ -156,6 +159,7 @@ pub fn force_velocity(p: &RunParams) -> Figure {
             x_label: "piston velocity (m/s)".into(),
             y_label: "damper force (N)".into(),
             log_x: false,
+            y_names: &[],
             series: vec![
                 line("hydraulic reference", hydraulic),
                 line("REC short circuit", rig_loop(rec, &PhaseLoads::SHORT, 10.0, amplitude)),
@@ -209,6 +213,7 @@ pub fn phase_voltages(p: &RunParams) -> Figure {
             x_label: "time (ms)".into(),
             y_label: "phase voltage (V)".into(),
             log_x: false,
+            y_names: &[],
             series: vec![phase(0, "phase a"), phase(1, "phase b"), phase(2, "phase c")],
         }],
     }
@@ -313,6 +318,7 @@ pub fn damping_and_power(p: &RunParams) -> Result<Figure, CampaignError> {
                 x_label: "load resistance R_L (Ω)".into(),
                 y_label: "normalised damping".into(),
                 log_x: false,
+                y_names: &[],
                 series: vec![line("model", damping), points("FE table", fe_damping)],
             },
             Chart {
@@ -320,6 +326,7 @@ pub fn damping_and_power(p: &RunParams) -> Result<Figure, CampaignError> {
                 x_label: "load resistance R_L (Ω)".into(),
                 y_label: "damping (N·s/m)".into(),
                 log_x: false,
+                y_names: &[],
                 series: vec![line("model", absolute)],
             },
             Chart {
@@ -327,6 +334,7 @@ pub fn damping_and_power(p: &RunParams) -> Result<Figure, CampaignError> {
                 x_label: "load resistance R_L (Ω)".into(),
                 y_label: "load power (W)".into(),
                 log_x: false,
+                y_names: &[],
                 series: vec![line("model", power), points("FE table", fe_power)],
             },
         ],
@@ -420,6 +428,7 @@ pub fn comfort_and_road_holding(ride: &Ride, source: &str) -> Figure {
                 x_label: "speed (km/h)".into(),
                 y_label: "rms weighted acceleration (m/s²)".into(),
                 log_x: false,
+                y_names: &[],
                 series: ride_series(ride, |m| m.0),
             },
             Chart {
@@ -427,6 +436,7 @@ pub fn comfort_and_road_holding(ride: &Ride, source: &str) -> Figure {
                 x_label: "speed (km/h)".into(),
                 y_label: "rms road-holding index".into(),
                 log_x: false,
+                y_names: &[],
                 series: ride_series(ride, |m| m.1),
             },
         ],
@@ -452,6 +462,7 @@ pub fn piston_speed(ride: &Ride) -> Figure {
             x_label: "speed (km/h)".into(),
             y_label: "rms piston speed (m/s)".into(),
             log_x: false,
+            y_names: &[],
             series,
         }],
     }
@@ -487,6 +498,7 @@ pub fn body_transfer_function(p: &RunParams) -> Figure {
             x_label: "frequency (Hz)".into(),
             y_label: "body displacement / road displacement".into(),
             log_x: true,
+            y_names: &[],
             series,
         }],
     }

@@ -110,7 +110,20 @@ pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
             .iter()
             .flat_map(|s| s.points.iter().map(|p| p.1));
         let (x0, x1) = range(xs, chart.log_x);
-        let (y0, y1) = range(ys, false);
+        let (y0, y1) = if chart.y_names.is_empty() {
+            range(ys, false)
+        } else {
+            (-0.5, chart.y_names.len() as f64 - 0.5)
+        };
+        let names = chart.y_names;
+        // A chart of states labels its integers by name, nothing between them.
+        let y_text = |y: &f64| {
+            let k = y.round();
+            let name = names
+                .get(k as usize)
+                .filter(|_| (y - k).abs() < 1e-6 && k >= 0.0);
+            name.map_or_else(String::new, |n| (*n).to_string())
+        };
         let mut b = ChartBuilder::on(&plot);
         b.caption(&chart.title, ("sans-serif", 16))
             .margin(12)
@@ -119,8 +132,11 @@ pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
         macro_rules! body {
             ($c:expr) => {{
                 let mut c = $c;
-                c.configure_mesh()
-                    .x_desc(chart.x_label.as_str())
+                let mut mesh = c.configure_mesh();
+                if !names.is_empty() {
+                    mesh.y_labels(names.len()).y_label_formatter(&y_text);
+                }
+                mesh.x_desc(chart.x_label.as_str())
                     .y_desc(chart.y_label.as_str())
                     .label_style(("sans-serif", 12))
                     .draw()

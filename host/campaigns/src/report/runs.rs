@@ -452,6 +452,7 @@ fn time_chart(title: &str, y: &str, series: Vec<Series>) -> Chart {
         x_label: "time (s)".into(),
         y_label: y.into(),
         log_x: false,
+        y_names: &[],
         series,
     }
 }
@@ -497,9 +498,9 @@ fn state_chart(states: StateLine) -> Option<Chart> {
         return None;
     }
     let StateLine { points, faults, .. } = states;
-    Some(time_chart(
+    let mut chart = time_chart(
         "Firmware state (faults marked)",
-        "state",
+        "firmware state",
         vec![
             Series {
                 name: "state".into(),
@@ -512,8 +513,13 @@ fn state_chart(states: StateLine) -> Option<Chart> {
                 style: Style::Points,
             },
         ],
-    ))
+    );
+    chart.y_names = &STATE_NAMES;
+    Some(chart)
 }
+
+/// The firmware states by their FW_STATUS code (docs/contract.md §3).
+const STATE_NAMES: [&str; 4] = ["Boot", "Standby", "Active", "Fault"];
 
 /// A real-time run's tick lateness histogram, from the summary at the end of the log.
 fn lateness_chart(summary: &str) -> Option<Chart> {
@@ -523,6 +529,7 @@ fn lateness_chart(summary: &str) -> Option<Chart> {
         x_label: "tick start after its deadline (µs)".into(),
         y_label: "ticks".into(),
         log_x: false,
+        y_names: &[],
         series: vec![Series {
             name: "ticks per 1 µs bin".into(),
             points: bins,
