@@ -322,6 +322,52 @@ fn the_firmware_state_is_drawn_as_named_states() {
     );
 }
 
+/// Beside the run's envelopes, the 2 s around its largest piston speed are drawn at every tick
+/// (issue 27): the chart's points are the log's own plant messages within 1 s of the largest
+/// |piston speed| the log holds (read here with `recd_log::messages`), one for one.
+#[test]
+fn the_largest_piston_speed_is_drawn_at_full_resolution() {
+    let (page, _) = report();
+    let log = page.with_file_name("results").join("01-crc-at-1-s.mcap");
+    let mut speeds: Vec<(f64, f64)> = Vec::new();
+    recd_log::messages::for_each(std::fs::File::open(&log).expect("log"), |m| {
+        if let recd_log::messages::Message::Plant { t_us, state } = m {
+            speeds.push((t_us as f64 * 1e-6, f64::from(state.piston_velocity_mps)));
+        }
+    })
+    .expect("reads");
+    speeds.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let peak = speeds.iter().copied().fold((0.0, 0.0), |m, p| {
+        if p.1.abs() > m.1 {
+            (p.0, p.1.abs())
+        } else {
+            m
+        }
+    });
+    let want: Vec<(f64, f64)> = speeds
+        .iter()
+        .copied()
+        .filter(|p| (p.0 - peak.0).abs() <= 1.0005)
+        .collect();
+    let figure = figure("run-01-crc-at-1-s");
+    let got = &chart(&figure, "Around the largest piston speed")["piston velocity"];
+    assert_eq!(got.len(), want.len(), "every tick within 1 s of {peak:?}");
+    for (g, w) in got.iter().zip(&want) {
+        assert!(
+            (g.0 - w.0).abs() < 1e-6 && (g.1 - w.1).abs() < 1e-6,
+            "{g:?} vs {w:?}"
+        );
+    }
+    let title = figure
+        .keys()
+        .find(|k| k.starts_with("Around"))
+        .expect("title");
+    assert!(
+        title.contains(&format!("{:.3} m/s", peak.1)),
+        "{title} vs {peak:?}"
+    );
+}
+
 /// The figure of docs/campaigns.md is the one this build draws (regenerate it with
 /// `recd report --out r.html && cp r-data/fig10b-damping-power-vs-load-3.svg docs/fig10b-load-power.svg`).
 #[test]

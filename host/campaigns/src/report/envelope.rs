@@ -142,6 +142,69 @@ impl<const N: usize> Envelope<N> {
     }
 }
 
+/// The ticks around a series' largest magnitude at full resolution: the `half` ticks before it,
+/// it, and the `half` after (fewer at the log's ends), all series alike; a bounded ring of the
+/// last `2 × half + 1` ticks, copied out only when a peak has stood for `half` ticks (so at most
+/// once per `half` ticks however the series runs).
+#[derive(Debug)]
+pub struct PeakWindow<const N: usize> {
+    half: usize,
+    /// Which series' magnitude picks the peak.
+    key: usize,
+    ring: std::collections::VecDeque<(f64, [f64; N])>,
+    /// The largest magnitude so far, and ticks since it (`None` once its window is copied).
+    peak: f64,
+    since_peak: Option<usize>,
+    window: Vec<(f64, [f64; N])>,
+}
+
+impl<const N: usize> PeakWindow<N> {
+    /// A window of `half` ticks each side of series `key`'s largest magnitude.
+    pub fn new(half: usize, key: usize) -> Self {
+        Self {
+            half,
+            key,
+            ring: std::collections::VecDeque::with_capacity(2 * half + 1),
+            peak: f64::NEG_INFINITY,
+            since_peak: None,
+            window: Vec::new(),
+        }
+    }
+
+    /// Adds one tick.
+    pub fn push(&mut self, t: f64, values: [f64; N]) {
+        if self.ring.len() == 2 * self.half + 1 {
+            self.ring.pop_front();
+        }
+        self.ring.push_back((t, values));
+        let a = values.get(self.key).map_or(f64::NAN, |v| v.abs());
+        if a > self.peak {
+            self.peak = a;
+            self.since_peak = Some(0);
+        } else if let Some(n) = self.since_peak.as_mut() {
+            *n += 1;
+        }
+        if self.since_peak == Some(self.half) {
+            self.copy_out();
+        }
+    }
+
+    /// Copies the ring from `half` ticks before the pending peak on.
+    fn copy_out(&mut self) {
+        if let Some(n) = self.since_peak.take() {
+            let from = self.ring.len().saturating_sub(n + 1 + self.half);
+            self.window.clear();
+            self.window.extend(self.ring.iter().skip(from).copied());
+        }
+    }
+
+    /// The window (time order), and the peak's magnitude; empty for no ticks.
+    pub fn finish(mut self) -> (Vec<(f64, [f64; N])>, f64) {
+        self.copy_out();
+        (self.window, self.peak)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,5 +254,34 @@ mod tests {
         assert_eq!(step, 1);
         assert_eq!(s.len(), 100);
         assert_eq!(s[99], (99.0, 9801.0));
+    }
+
+    /// The window holds the ticks within `half` of the largest magnitude, at full resolution,
+    /// wherever it falls: in the middle, a larger one after a smaller, in the last ticks.
+    #[test]
+    fn the_peak_window_is_the_ticks_around_the_largest_magnitude() {
+        let run = |peaks: &[(u32, f64)], n: u32| {
+            let mut w = PeakWindow::<2>::new(1000, 0);
+            for k in 0..n {
+                let v = peaks.iter().find(|p| p.0 == k).map_or(0.1, |p| p.1);
+                w.push(f64::from(k) * 1e-3, [v, f64::from(k)]);
+            }
+            w.finish()
+        };
+        let (w, peak) = run(&[(300_000, -4.0)], 600_000);
+        assert_eq!(peak, 4.0);
+        assert_eq!(w.len(), 2001);
+        assert_eq!((w[0].1[1], w[2000].1[1]), (299_000.0, 301_000.0));
+        assert!(
+            w.windows(2).all(|p| p[1].1[1] == p[0].1[1] + 1.0),
+            "every tick"
+        );
+        let (w, peak) = run(&[(1000, 2.0), (1500, 3.0), (9000, 2.5)], 20_000);
+        assert_eq!((peak, w[0].1[1], w.len()), (3.0, 500.0, 2001));
+        let (w, _) = run(&[(19_999, 7.0)], 20_000);
+        assert_eq!((w[0].1[1], w.len()), (18_999.0, 1001));
+        let (w, _) = run(&[(10, 7.0)], 20_000);
+        assert_eq!((w[0].1[1], w.len()), (0.0, 1011));
+        assert_eq!(PeakWindow::<1>::new(10, 0).finish().0, Vec::new());
     }
 }

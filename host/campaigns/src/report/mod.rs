@@ -10,9 +10,11 @@
 //! supplies Figs. 11–12 instead of the report's own 60 s runs.
 //!
 //! Choices: a folder's `*.mcap` logs are all plotted; a time series is drawn as its min/max
-//! envelope over at most 750 runs of ticks (one per pixel column, [`envelope`]); an open phase (R_L = ∞) is drawn at 1,000 Ω; the loop lateness of a
-//! real-time run is the histogram its summary carries (`loop_lateness_histogram_us`: the log
-//! has no per-tick lateness), drawn bin by bin.
+//! envelope over at most 750 runs of ticks (one per pixel column, `envelope.rs`), and the 2 s
+//! around the largest piston speed at every tick; an open phase (R_L = ∞) is drawn at
+//! 1,000 Ω; the firmware state against its named states; legends beside the plot, not on it;
+//! the loop lateness of a real-time run is the histogram its summary carries
+//! (`loop_lateness_histogram_us`: the log has no per-tick lateness), drawn bin by bin.
 
 mod envelope;
 pub mod figures;

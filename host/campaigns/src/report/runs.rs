@@ -226,8 +226,31 @@ enum Carries {
     Other,
 }
 
-/// The plant series drawn: piston speed, R_L of phases a/b/c, load power.
-type Plant = super::envelope::Envelope<5>;
+/// Plant ticks each side of the largest piston speed drawn at full resolution (1 s at 1 kHz).
+const PEAK_HALF_TICKS: usize = 1000;
+
+/// The plant series drawn (piston speed, R_L of phases a/b/c, load power): their envelopes
+/// over the whole run, and every tick around the largest piston speed.
+struct Plant {
+    envelope: super::envelope::Envelope<5>,
+    peak: super::envelope::PeakWindow<5>,
+}
+
+impl Default for Plant {
+    fn default() -> Self {
+        Self {
+            envelope: Default::default(),
+            peak: super::envelope::PeakWindow::new(PEAK_HALF_TICKS, 0),
+        }
+    }
+}
+
+impl Plant {
+    fn push(&mut self, t: f64, values: [f64; 5]) {
+        self.envelope.push(t, values);
+        self.peak.push(t, values);
+    }
+}
 
 /// The firmware state as a step line, built status by status: the first status, one point on
 /// each side of every change, the last status (a 100 Hz status stream of a long run, without
@@ -411,8 +434,9 @@ fn drawn_ohm(x: f64) -> f64 {
 /// A logged run's time series.
 pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
     let (plant, states, summary, truncated) = read_log(path)?;
-    let ticks = plant.ticks();
-    let (plant, step) = plant.finish();
+    let ticks = plant.envelope.ticks();
+    let (window, peak) = plant.peak.finish();
+    let (plant, step) = plant.envelope.finish();
     let name = path
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
@@ -436,6 +460,7 @@ pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
     }
     // A bench log holds frames, not the plant: only what a log has is drawn.
     let mut charts = plant_charts(plant);
+    charts.extend(peak_charts(&window, peak));
     charts.extend(state_chart(states));
     charts.extend(lateness_chart(&summary));
     Ok(Figure {
@@ -487,6 +512,36 @@ fn plant_charts(envelopes: [Vec<(f64, f64)>; 5]) -> Vec<Chart> {
             "Harvested power",
             "load power (W)",
             vec![series("load power", power)],
+        ),
+    ]
+}
+
+/// Piston speed and R_L per phase at every tick around the largest piston speed.
+fn peak_charts(window: &[(f64, [f64; 5])], peak_mps: f64) -> Vec<Chart> {
+    if window.len() < 2 {
+        return Vec::new();
+    }
+    let series = |name: &str, k: usize| Series {
+        name: name.into(),
+        points: window.iter().map(|(t, v)| (*t, v[k])).collect(),
+        style: Style::Line,
+    };
+    let (t0, t1) = (window[0].0, window[window.len() - 1].0);
+    let span = format!("{t0:.3}–{t1:.3} s, every tick");
+    vec![
+        time_chart(
+            &format!("Around the largest piston speed, {peak_mps:.3} m/s ({span})"),
+            "piston velocity (m/s)",
+            vec![series("piston velocity", 0)],
+        ),
+        time_chart(
+            &format!("Load resistance per phase, {span}"),
+            "R_L (Ω)",
+            vec![
+                series("phase a", 1),
+                series("phase b", 2),
+                series("phase c", 3),
+            ],
         ),
     ]
 }
