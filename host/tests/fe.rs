@@ -31,6 +31,41 @@ fn f(v: &Value, path: &str) -> f64 {
         .unwrap_or_else(|| panic!("{path} in the summary"))
 }
 
+/// `Σ_p ⟨ψ_p'(z)²·v²⟩ / (R·⟨v²⟩)` over one cycle of the summary's sine test, each phase's
+/// `ψ_p'` from its Fourier coefficients `(n, a_n, b_n)` of `ψ = Σ a_n cos(nπz/τ) + b_n sin(nπz/τ)`.
+fn resistive_damping(v: &Value, r_ohm: f64) -> f64 {
+    let pitch = f(v, "/layout/pitch_m");
+    let amplitude = f(v, "/test_condition/amplitude_m");
+    let phases: Vec<Vec<(f64, f64, f64)>> = (0..3)
+        .map(|p| {
+            v["phases"][p]["coefficients"]
+                .as_array()
+                .expect("coefficients")
+                .iter()
+                .map(|c| (f(c, "/0"), f(c, "/1"), f(c, "/2")))
+                .collect()
+        })
+        .collect();
+    let (mut power, mut v2) = (0.0, 0.0);
+    let steps = 4000;
+    for k in 0..steps {
+        let th = 2.0 * PI * k as f64 / steps as f64;
+        let (z, speed) = (amplitude * th.sin(), amplitude * th.cos());
+        for c in &phases {
+            let dpsi: f64 = c
+                .iter()
+                .map(|&(n, a, b)| {
+                    let w = n * PI / pitch;
+                    w * (b * (w * z).cos() - a * (w * z).sin())
+                })
+                .sum();
+            power += (dpsi * speed).powi(2) / r_ohm;
+        }
+        v2 += speed * speed;
+    }
+    power / v2
+}
+
 #[test]
 fn the_coarse_fe_run_obeys_the_circuit_and_field_laws() {
     hil_tests::tools::require_for("fe");
@@ -64,12 +99,18 @@ fn the_coarse_fe_run_obeys_the_circuit_and_field_laws() {
     );
 
     // Short circuit: the iron's damping (what is left in open circuit) plus the three phases'
-    // 1.5·K_e²/R_i; the EMF's harmonics and the travel over a quarter pitch add a little.
-    let want = open + 1.5 * k_e * k_e / r_i;
+    // 1.5·K_e²/R_i for a sinusoidal EMF. The FE's EMF has harmonics, and the piston travels only
+    // a quarter pitch, so the exact electrical part is the energy balance of three resistive
+    // circuits, Σ_p ⟨ψ_p'(z)²·v²⟩ / (R_i·⟨v²⟩) over the sine, worked out here from the Fourier
+    // series the FE reports (ωL is under 2% of R_i even for the 7th harmonic).
+    let fundamental = open + 1.5 * k_e * k_e / r_i;
+    let want = open + resistive_damping(&v, r_i);
+    println!("short circuit: sinusoidal EMF {fundamental:.1}, with harmonics {want:.1} N·s/m");
     assert!(
-        (short / want - 1.0).abs() < 0.03,
+        (short / want - 1.0).abs() < 0.01,
         "short circuit {short} vs {want}"
     );
+    assert!((short / fundamental - 1.0).abs() < 0.06);
 
     // The winding A, −C, B over a pitch (60° apart, the middle one reversed): three phases
     // 120° apart.

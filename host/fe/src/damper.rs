@@ -39,6 +39,9 @@ pub struct Piston {
     pub recoil_mu_r: f64,
     /// The iron poles' B–H curve.
     pub pole_material: String,
+    /// Modules in the damper: this piston and its stator, repeated along the axis with
+    /// non-magnetic spacers between them, each phase's coils of all modules in series.
+    pub modules: u32,
 }
 
 /// The stator's section of the geometry file.
@@ -61,6 +64,10 @@ pub struct Stator {
     pub wire_diameter_mm: f64,
     /// Copper area / winding area.
     pub packing_factor: f64,
+    /// Wires wound together in parallel ("in hand"): each turn is this many strands, so at the
+    /// same phase resistance the coil has this many times the turns (and the square of it in
+    /// copper area).
+    pub strands_in_hand: u32,
     /// Phase resistance the winding is designed for.
     pub phase_resistance_ohm: f64,
     /// Copper resistivity.
@@ -185,31 +192,40 @@ pub struct Layout {
     pub coils_per_phase: usize,
     /// Turns per coil.
     pub turns_per_coil: u32,
-    /// The phase resistance of that winding at 20 °C.
+    /// Strands in hand per turn.
+    pub strands_in_hand: u32,
+    /// Modules in series.
+    pub modules: usize,
+    /// The phase resistance of that winding at 20 °C, all modules in series.
     pub phase_resistance_ohm: f64,
     /// Each coil's phase and winding sense (+1 or −1), bottom to top.
     pub coils: Vec<(Phase, f64)>,
 }
 
 /// The winding that realises the phase resistance: turns per coil (whole), the radial build they
-/// need at the packing factor, and the resistance they give. The phase's coils are in series:
-/// `R = n_coils·N·2π·r_mean·ρ/A_wire`, the mean radius depending on the build (a few passes).
+/// need at the packing factor, and the resistance they give. The phase's coils are in series,
+/// each turn `k` strands in parallel: `R = n_coils·N·2π·r_mean·ρ/(k·A_wire)`, the mean radius
+/// depending on the build (a few passes); the build holds `N·k` wires. `share`: the part of the
+/// phase resistance one module's coils take.
 fn winding(
     s: &Stator,
+    share: f64,
     coil_outer: f64,
     coil_height: f64,
     coils_per_phase: usize,
 ) -> (f64, f64, f64) {
     let mm = 1e-3;
     let wire_area = PI / 4.0 * (s.wire_diameter_mm * mm).powi(2);
-    let ohm_per_turn =
-        |build: f64| 2.0 * PI * (coil_outer - build / 2.0) * s.copper_resistivity_ohm_m / wire_area;
+    let strands = s.strands_in_hand as f64;
+    let ohm_per_turn = |build: f64| {
+        2.0 * PI * (coil_outer - build / 2.0) * s.copper_resistivity_ohm_m / (strands * wire_area)
+    };
     let (mut build, mut turns) = (0.0, 1.0);
     for _ in 0..5 {
-        turns = (s.phase_resistance_ohm / (coils_per_phase as f64 * ohm_per_turn(build)))
+        turns = (share * s.phase_resistance_ohm / (coils_per_phase as f64 * ohm_per_turn(build)))
             .round()
             .max(1.0);
-        build = turns * wire_area / (s.packing_factor * coil_height);
+        build = turns * strands * wire_area / (s.packing_factor * coil_height);
     }
     (
         turns,
@@ -300,6 +316,18 @@ impl Geometry {
                 return Err(format!("`{k}` = {v} is above {max}"));
             }
         }
+        if !(1..=8).contains(&p.modules) {
+            return Err(format!(
+                "`piston.modules` must be 1 to 8, got {}",
+                p.modules
+            ));
+        }
+        if !(1..=64).contains(&s.strands_in_hand) {
+            return Err(format!(
+                "`stator.strands_in_hand` must be 1 to 64, got {}",
+                s.strands_in_hand
+            ));
+        }
         if s.wire_diameter_mm < 0.05 {
             return Err("`stator.wire_diameter_mm` must be at least 0.05 mm".into());
         }
@@ -351,8 +379,9 @@ impl Geometry {
         let coil_outer = back_iron_outer - s.back_iron_thickness_mm * mm;
         let coil_height = pitch / 3.0;
         let coils_per_phase = magnets + s.extra_pitches as usize;
-        let (turns, build, phase_resistance_ohm) =
-            winding(s, coil_outer, coil_height, coils_per_phase);
+        let modules = p.modules as f64;
+        let (turns, build, module_resistance_ohm) =
+            winding(s, 1.0 / modules, coil_outer, coil_height, coils_per_phase);
         let coil_inner = coil_outer - build;
         let ring_outer = coil_inner - p.air_gap_mm * mm;
         let ring_inner = p.inner_radius_mm * mm;
@@ -386,7 +415,9 @@ impl Geometry {
             coil_height_m: coil_height,
             coils_per_phase,
             turns_per_coil: turns as u32,
-            phase_resistance_ohm,
+            strands_in_hand: s.strands_in_hand,
+            modules: p.modules as usize,
+            phase_resistance_ohm: modules * module_resistance_ohm,
             coils,
         })
     }

@@ -325,3 +325,30 @@ pub fn eddy_sweep(
         })
         .collect())
 }
+
+/// The whole damper from one module's results: `modules` identical modules, magnetically apart
+/// (the spacers between them are not modelled, so the field leaking past a module's end poles
+/// into the next is neglected), each phase's coils of all modules in series. Flux linkage,
+/// cogging force, inductance and eddy damping all add up module by module.
+pub fn in_series(
+    modules: usize,
+    flux: &mut [FluxPoint],
+    inductance: &mut Inductance,
+    iron: &mut [EddyPoint],
+) {
+    let m = modules as f64;
+    for f in flux {
+        f.phase_flux_wb = f.phase_flux_wb.map(|psi| m * psi);
+        f.force_n *= m;
+    }
+    for row in &mut inductance.matrix_h {
+        *row = row.map(|l| m * l);
+    }
+    inductance.self_h *= m;
+    inductance.mutual_h *= m;
+    inductance.phase_h *= m;
+    for e in iron {
+        e.damping_ns_per_m *= m;
+        e.force_damping_ns_per_m *= m;
+    }
+}

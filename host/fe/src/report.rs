@@ -19,7 +19,8 @@ impl recd_engine::render::Report for FeReport {
         );
         let _ = writeln!(
             s,
-            "geometry: pitch {:.1} mm; {} magnets of {:.2} mm between iron poles of {:.2} mm, rings {:.1}–{:.2} mm;\n  {} coils per phase of {} turns ({:.2} mm build) against the back iron at {:.1} mm, tube to {:.1} mm; R_i {:.3} Ω",
+            "geometry: {} module(s) in series, each: pitch {:.1} mm; {} magnets of {:.2} mm between iron poles of {:.2} mm, rings {:.1}–{:.2} mm;\n  {} coils per phase of {} turns, {} strands in hand ({:.2} mm build) against the back iron at {:.1} mm, tube to {:.1} mm; R_i {:.3} Ω",
+            l.modules,
             l.pitch_m * 1e3,
             l.magnets,
             l.magnet_height_m * 1e3,
@@ -28,6 +29,7 @@ impl recd_engine::render::Report for FeReport {
             l.ring_outer_m * 1e3,
             l.coils_per_phase,
             l.turns_per_coil,
+            l.strands_in_hand,
             (l.coil_outer_m - l.coil_inner_m) * 1e3,
             l.coil_outer_m * 1e3,
             l.outer_m * 1e3,

@@ -270,21 +270,22 @@ fn solve_problems(
         problem,
     };
     let c1 = counter("flux linkage", positions);
-    let flux = timed(
+    let mut flux = timed(
         &mut timings,
         "flux linkage over position",
         positions,
         || problems::flux_sweep(setup, positions, &|| c1.tick()),
     )?;
     let c2 = counter("inductance", 4);
-    let inductance = timed(&mut timings, "inductance matrix", 4, || {
+    let mut inductance = timed(&mut timings, "inductance matrix", 4, || {
         problems::inductance(setup, 0.5, &|| c2.tick())
     })?;
     let n = IRON_SPEEDS_MPS.len() + 1;
     let c3 = counter("iron eddy currents", n);
-    let iron = timed(&mut timings, "iron eddy currents over speed", n, || {
+    let mut iron = timed(&mut timings, "iron eddy currents over speed", n, || {
         problems::eddy_sweep(setup, &IRON_SPEEDS_MPS, &|| c3.tick())
     })?;
+    problems::in_series(setup.layout.modules, &mut flux, &mut inductance, &mut iron);
     Ok((flux, inductance, iron, timings))
 }
 
@@ -323,11 +324,13 @@ fn header(tools: &Tools, level: MeshLevel, layout: &Layout, cond: TestCondition)
         "nonlinear iron); flux linkage over position, inductance matrix and iron eddy damping over speed".into(),
         "from FE, reduced by the time-domain three-phase circuit model of host/fe/src/table.rs.".into(),
         format!(
-            "Geometry host/fe/data/rec-damper.toml: pitch {:.1} mm, {} magnets, {} coils of {} turns per phase, R_i {:.3} ohm.",
+            "Geometry host/fe/data/rec-damper.toml: pitch {:.1} mm, {} magnets, {} module(s) of {} coils of {} turns ({} in hand) per phase, R_i {:.3} ohm.",
             layout.pitch_m * 1e3,
             layout.magnets,
+            layout.modules,
             layout.coils_per_phase,
             layout.turns_per_coil,
+            layout.strands_in_hand,
             layout.phase_resistance_ohm
         ),
         "The 1e9 ohm row is open circuit.".into(),
