@@ -121,8 +121,9 @@ pub struct Config {
 }
 
 impl Config {
-    /// A complete configuration with the values of the shipped FE stand-in table's header
-    /// (K_e 180.67 V·s/m, R_i 16.667 Ω, c_iron 559.6 N·s/m, L 7.5 mH), docs/contract.md §2.4's
+    /// A complete configuration with the values of the FE stand-in table's header
+    /// (models/tests/fixtures/rec-damper-stand-in-10hz.csv: K_e 180.67 V·s/m, R_i 16.667 Ω, c_iron
+    /// 559.6 N·s/m, L 7.5 mH), docs/contract.md §2.4's
     /// reference curve and the default limits, for corner 0. For tests, benches and examples: a
     /// real firmware is configured from the host's calibration (`recd params`).
     pub fn example() -> Self {

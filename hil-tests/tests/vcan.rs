@@ -614,7 +614,8 @@ fn start_rig_sim() -> Server {
 /// stage, damper on vcan0, rig on vcan1), `firmware`, `bench --lockstep`. The paper's thermal
 /// test (4.5 mm at 15 Hz) gives an rms piston speed of 4.5 mm·2π·15/√2 = 0.300 m/s; with the
 /// firmware dead the stage shorts the phases and the measured damping is the short-circuit
-/// damping C1' = 0.853·C1 = 3497 N·s/m (paper); a rig that dies is held and the bench exits 1.
+/// damping of the default (FE) damper at 15 Hz, `c_iron + 1.5·K_e²·R_i/(R_i² + (ωL)²)`, about
+/// 3780 N·s/m (the paper's C1' is 3497); a rig that dies is held and the bench exits 1.
 /// The same run twice gives the same report.
 fn bench_over_vcan() {
     let rig = start_rig_sim();
@@ -679,9 +680,13 @@ fn bench_over_vcan() {
         "rms piston speed {rms} vs {expected_rms}"
     );
     let c = v["equivalent_damping_ns_per_m"].as_f64().expect("damping");
+    let p = models::RecParams::default();
+    let x = 2.0 * std::f64::consts::PI * 15.0 * p.inductance_h;
+    let want =
+        p.c_iron_ns_per_m + 1.5 * p.k_e_vs_per_m.powi(2) * p.r_i_ohm / (p.r_i_ohm.powi(2) + x * x);
     assert!(
-        (c / (0.853 * 4100.0) - 1.0).abs() < 0.02,
-        "short-circuit damping measured {c} N·s/m"
+        (c / want - 1.0).abs() < 0.02,
+        "short-circuit damping measured {c} N·s/m, expected {want}"
     );
     // The rig simulator dies mid-run: the bench holds the rig and exits 1.
     let fw = start_firmware(BUS, 0);
@@ -708,7 +713,7 @@ fn bench_over_vcan() {
 /// The shipped bench acceptance plan (`plans/bench-acceptance.toml`) as a user runs it:
 /// `recd test` starts `rig-sim` and `firmware` itself for each step, kills the firmware for the
 /// second, and passes every check (rms piston speed 0.300 m/s ± 3% both times; short-circuit
-/// damping 3497 N·s/m ± 2% with the firmware dead); its JUnit has one test case per check.
+/// damping 3780 N·s/m ± 2% with the firmware dead); its JUnit has one test case per check.
 fn bench_acceptance_plan() {
     let plan = concat!(
         env!("CARGO_MANIFEST_DIR"),

@@ -162,9 +162,11 @@ fn calibrate_shipped_table_json_and_round_trip_into_sim() {
                 && p.get("fitted_damping_ns_per_m").is_some()
         );
     }
-    // Header values of the table: K_e = 180.67, R_i = 16.667, c_iron = 559.6.
-    let k = v["k_e_vs_per_m"].as_f64().expect("number");
-    assert!((k / 180.67 - 1.0).abs() < 0.01, "{k}");
+    // The FE damper's winding realises the paper's R_i = 16.667 Ω to a whole turn per coil, and
+    // the reduced model fits the FE table within 1% (docs/contract.md §2.6).
+    let r_i = v["r_i_ohm"].as_f64().expect("number");
+    assert!((r_i / 16.667 - 1.0).abs() < 0.01, "{r_i}");
+    assert!(v["rms_rel_error"].as_f64().expect("number") < 0.01);
     let toml_text = std::fs::read_to_string(&out).expect("written");
     assert!(toml_text.contains("[rec]") && toml_text.contains("k_e_vs_per_m"));
     let o = recd(&[

@@ -84,8 +84,11 @@ pub struct RecParams {
     pub pole_pitch_m: f64,
 }
 
-/// Default inductance when the FE data do not resolve it, H (docs/contract.md §2.5).
-pub const DEFAULT_INDUCTANCE_H: f64 = 7.5e-3;
+/// Default inductance when the FE data do not resolve it, H (docs/contract.md §2.5): the phase
+/// inductance `L_s − M` of the shipped FE model (`recd fe --mesh medium`, its
+/// `inductance.csv`), which the shipped table, one frequency at which `ωL` changes the damping
+/// by under 0.1%, does not resolve.
+pub const DEFAULT_INDUCTANCE_H: f64 = 8.52e-3;
 /// Default pole pitch, m (docs/contract.md §2.5).
 pub const DEFAULT_POLE_PITCH_M: f64 = 0.018;
 

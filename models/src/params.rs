@@ -168,13 +168,14 @@ mod tests {
     #[test]
     fn default_rec_is_the_spec_calibration() {
         let r = RecParams::default();
-        // docs/contract.md §2.5: K_e ≈ 180.7, R_i = 16.667, c_iron ≈ 560, L ≈ 7.5 mH, τ_p = 18 mm.
-        assert!((r.k_e_vs_per_m / 180.7 - 1.0).abs() < 0.01);
+        // docs/contract.md §2.5: the shipped FE table's calibration. R_i = 16.667 Ω (paper) to
+        // the winding's whole turns, τ_p = 18 mm, L from the FE.
         assert!((r.r_i_ohm / 16.667 - 1.0).abs() < 0.01);
-        assert!((r.c_iron_ns_per_m / 560.0 - 1.0).abs() < 0.01);
-        assert_eq!(r.inductance_h, 7.5e-3);
+        assert_eq!(r.inductance_h, crate::damper::DEFAULT_INDUCTANCE_H);
         assert_eq!(r.pole_pitch_m, 0.018);
-        // Short circuit C1' = 0.853·C1 ≈ 3497 N·s/m (paper).
-        assert!((r.equivalent_damping_ns_per_m(0.0) / (0.853 * 4100.0) - 1.0).abs() < 0.01);
+        // Short circuit near C1' = 0.853·C1 ≈ 3497 N·s/m (paper), the iron a fifth of it.
+        let short = r.equivalent_damping_ns_per_m(0.0);
+        assert!((short / (0.853 * 4100.0) - 1.0).abs() < 0.1, "{short}");
+        assert!((0.1..0.3).contains(&(r.c_iron_ns_per_m / short)));
     }
 }

@@ -247,12 +247,15 @@ mod tests {
 #[cfg(test)]
 mod fe_table_tests {
     use super::*;
-    use crate::calibrate::SHIPPED_FE_TABLE;
+
+    /// The FE stand-in the project shipped before `recd fe` computed its table: made by this
+    /// very model from the paper's ratios (its header says how), kept as a fixture.
+    const STAND_IN: &str = include_str!("../tests/fixtures/rec-damper-stand-in-10hz.csv");
 
     /// The time-domain model with the table header's generating values reproduces every row of
-    /// the shipped FE stand-in (to its printed precision, plus 0.02%).
+    /// the stand-in (to its printed precision, plus 0.02%).
     #[test]
-    fn rig_reproduces_the_shipped_table() {
+    fn rig_reproduces_the_stand_in_table() {
         let p = RecParams {
             k_e_vs_per_m: 180.67,
             r_i_ohm: 16.667,
@@ -260,7 +263,7 @@ mod fe_table_tests {
             inductance_h: 7.5e-3,
             pole_pitch_m: 0.018,
         };
-        let rows = SHIPPED_FE_TABLE
+        let rows = STAND_IN
             .lines()
             .filter(|l| !l.starts_with('#') && !l.starts_with("load"))
             .map(|l| {

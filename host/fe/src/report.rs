@@ -1,4 +1,5 @@
-//! The text form of `recd fe`'s summary: the FE's constants beside the shipped stand-in's, the
+//! The text form of `recd fe`'s summary: the FE's constants beside the shipped table's (the
+//! project's defaults, made by `recd fe --mesh medium`), the
 //! calibration table, the reduced model's fit to it, and the wall time per problem.
 
 use crate::run::FeReport;
@@ -8,7 +9,7 @@ impl recd_engine::render::Report for FeReport {
     fn to_text(&self) -> String {
         let mut s = String::new();
         let l = &self.layout;
-        let stand_in = models::calibrate::shipped_rec_params();
+        let shipped = models::calibrate::shipped_rec_params();
         let _ = writeln!(
             s,
             "recd fe: mesh {}, gmsh {}, GetDP {} (commit {})",
@@ -35,7 +36,7 @@ impl recd_engine::render::Report for FeReport {
             l.outer_m * 1e3,
             l.phase_resistance_ohm
         );
-        constants(&mut s, self, &stand_in);
+        constants(&mut s, self, &shipped);
         fit(&mut s, self);
         for t in &self.timings {
             let _ = writeln!(s, "{}: {} solves, {:.1} s", t.problem, t.solves, t.wall_s);
@@ -45,14 +46,14 @@ impl recd_engine::render::Report for FeReport {
     }
 }
 
-/// The FE's constants beside the stand-in's.
-fn constants(s: &mut String, r: &FeReport, stand_in: &models::RecParams) {
+/// The FE's constants beside the shipped table's calibration (its L: the FE's, by default).
+fn constants(s: &mut String, r: &FeReport, shipped: &models::RecParams) {
     let h = &r.phases[0].harmonics_rel;
-    let _ = writeln!(s, "                                   FE          stand-in");
+    let _ = writeln!(s, "                                   FE           shipped");
     let _ = writeln!(
         s,
         "K_e, peak per phase [V·s/m]   {:>10.2}  {:>10.2}",
-        r.k_e_vs_per_m, stand_in.k_e_vs_per_m
+        r.k_e_vs_per_m, shipped.k_e_vs_per_m
     );
     let _ = writeln!(
         s,
@@ -66,7 +67,7 @@ fn constants(s: &mut String, r: &FeReport, stand_in: &models::RecParams) {
         s,
         "L, per phase [mH]             {:>10.3}  {:>10.3}   (self {:.3}, mutual {:.3})",
         ind.phase_h * 1e3,
-        stand_in.inductance_h * 1e3,
+        shipped.inductance_h * 1e3,
         ind.self_h * 1e3,
         ind.mutual_h * 1e3
     );
@@ -75,12 +76,12 @@ fn constants(s: &mut String, r: &FeReport, stand_in: &models::RecParams) {
     let _ = writeln!(
         s,
         "short-circuit damping [N·s/m] {sc:>10.1}  {:>10.1}",
-        stand_in.equivalent_damping_ns_per_m(0.0)
+        shipped.equivalent_damping_ns_per_m(0.0)
     );
     let _ = writeln!(
         s,
         "open-circuit damping [N·s/m]  {oc:>10.1}  {:>10.1}",
-        stand_in.c_iron_ns_per_m
+        shipped.c_iron_ns_per_m
     );
     let _ = writeln!(
         s,
