@@ -3,6 +3,8 @@
 //! numbers (independent of the code that drew them).
 
 mod common;
+#[path = "report/plans.rs"]
+mod plans;
 
 use common::{recd, s, text};
 use std::collections::BTreeMap;

@@ -31,6 +31,9 @@ pub enum Style {
     Line,
     /// Markers only.
     Points,
+    /// Bars from 0 up to each point, each as wide as the spacing of the points (a histogram:
+    /// the points are its bins' lower edges, evenly spaced).
+    Bars,
 }
 
 /// One series of a chart.

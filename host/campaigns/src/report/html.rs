@@ -58,6 +58,29 @@ fn draw_err<E: std::fmt::Debug>(e: E) -> CampaignError {
     CampaignError::Chart(format!("{e:?}"))
 }
 
+/// A line's points without the inner points of each run of equal values: the same line drawn
+/// (a held R_L or state over 2,000 ticks is two points, not 2,000).
+fn without_flat_interiors(points: impl Iterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for p in points {
+        if let [.., a, b] = out[..] {
+            if a.1 == b.1 && b.1 == p.1 {
+                out.pop();
+            }
+        }
+        out.push(p);
+    }
+    out
+}
+
+/// The width of a histogram's bars: the spacing of their edges (1 for a single bar).
+fn bar_width(points: &[(f64, f64)]) -> f64 {
+    match points {
+        [a, b, ..] if b.0 > a.0 => b.0 - a.0,
+        _ => 1.0,
+    }
+}
+
 /// A chart's SVG size, px, and the legend strip's width within it.
 const SVG_W: u32 = 700;
 const SVG_H: u32 = 360;
@@ -81,6 +104,9 @@ fn legend<DB: DrawingBackend>(
             Style::Points => key
                 .draw(&Circle::new((13, y), 4, color.filled()))
                 .map_err(draw_err)?,
+            Style::Bars => key
+                .draw(&Rectangle::new([(6, y - 5), (20, y + 5)], color.filled()))
+                .map_err(draw_err)?,
         }
         key.draw(&Text::new(
             s.name.clone(),
@@ -92,6 +118,33 @@ fn legend<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The X and Y ranges a chart's axes span: its data's, padded (a bar reaches from 0 to its
+/// value and from its edge to the next); a chart of named states, all of them.
+fn axis_ranges(chart: &Chart) -> ((f64, f64), (f64, f64)) {
+    let xs = chart.series.iter().flat_map(|s| {
+        let w = if s.style == Style::Bars {
+            bar_width(&s.points)
+        } else {
+            0.0
+        };
+        s.points.iter().flat_map(move |p| [p.0, p.0 + w])
+    });
+    let ys = chart.series.iter().flat_map(|s| {
+        let base = if s.style == Style::Bars {
+            0.0
+        } else {
+            f64::NAN
+        };
+        s.points.iter().flat_map(move |p| [p.1, base])
+    });
+    let y = if chart.y_names.is_empty() {
+        range(ys, false)
+    } else {
+        (-0.5, chart.y_names.len() as f64 - 0.5)
+    };
+    (range(xs, chart.log_x), y)
+}
+
 /// One chart as an SVG document.
 pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
     let mut out = String::new();
@@ -101,20 +154,7 @@ pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
         // The legend has a strip of its own right of the plot: it never covers a point.
         let (plot, key) = root.split_horizontally(SVG_W - LEGEND_W);
         legend(&key, chart)?;
-        let xs = chart
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.0));
-        let ys = chart
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1));
-        let (x0, x1) = range(xs, chart.log_x);
-        let (y0, y1) = if chart.y_names.is_empty() {
-            range(ys, false)
-        } else {
-            (-0.5, chart.y_names.len() as f64 - 0.5)
-        };
+        let ((x0, x1), (y0, y1)) = axis_ranges(chart);
         let names = chart.y_names;
         // A chart of states labels its integers by name, nothing between them.
         let y_text = |y: &f64| {
@@ -150,11 +190,21 @@ pub fn svg(chart: &Chart) -> Result<String, CampaignError> {
                         .filter(|p| p.0.is_finite() && p.1.is_finite());
                     match s.style {
                         Style::Line => c
-                            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                            .draw_series(LineSeries::new(
+                                without_flat_interiors(pts),
+                                color.stroke_width(2),
+                            ))
                             .map_err(draw_err)?,
                         Style::Points => c
                             .draw_series(pts.map(|p| Circle::new(p, 4, color.filled())))
                             .map_err(draw_err)?,
+                        Style::Bars => {
+                            let w = bar_width(&s.points);
+                            c.draw_series(pts.filter(|p| p.1 != 0.0).map(|p| {
+                                Rectangle::new([(p.0, 0.0), (p.0 + w, p.1)], color.filled())
+                            }))
+                            .map_err(draw_err)?
+                        }
                     };
                 }
             }};

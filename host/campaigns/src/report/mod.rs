@@ -1,7 +1,9 @@
 //! `recd report [DIR|LOG.mcap]… --out report.html`: one self-contained HTML page a person opens
 //! in a browser: the verdict table of each plan folder (`recd test`'s `results.json`), time
 //! series of each logged run (piston speed, R_L per phase, harvested power, the firmware state
-//! with its faults, and a real-time run's loop-lateness histogram), and the paper's figures reproduced from this code beside the paper's values
+//! with its faults, every tick around each fail-safe event, the distributions of R_L per phase,
+//! load power and piston speed, and a real-time run's loop-lateness histogram), and the paper's
+//! figures reproduced from this code beside the paper's values
 //! ([`figures`]). Every chart is inline SVG drawn with `plotters`: no script, no font and nothing
 //! else is fetched. Each figure's data goes out as CSV in `<out stem>-data/` beside the page,
 //! with each chart as an SVG file of its own (`<figure>-<n>.svg`).
@@ -11,12 +13,18 @@
 //!
 //! Choices: a folder's `*.mcap` logs are all plotted; a time series is drawn as its min/max
 //! envelope over at most 750 runs of ticks (one per pixel column, `envelope.rs`), and the 2 s
-//! around the largest piston speed at every tick; an open phase (R_L = ∞) is drawn at
-//! 1,000 Ω; the firmware state against its named states; legends beside the plot, not on it;
+//! around the largest piston speed at every tick, and the 2 s around each of the first 8
+//! fail-safe events of a run (`events.rs`); the distributions counted in constant memory
+//! (`distributions.rs`: fixed R_L classes, histograms whose bins widen by doubling); an open
+//! phase (R_L = ∞) is drawn at 1,000 Ω; the firmware state against its named states; legends
+//! beside the plot, not on it;
 //! the loop lateness of a real-time run is the histogram its summary carries
 //! (`loop_lateness_histogram_us`: the log has no per-tick lateness), drawn bin by bin.
 
+mod detail;
+mod distributions;
 mod envelope;
+mod events;
 pub mod figures;
 mod html;
 mod numbers;

@@ -4,7 +4,9 @@
 //! A log may come from anywhere: it is streamed through `recd_log`'s bounded reader (never held
 //! whole), and what is kept of it is bounded whatever its length: the plant series' min/max
 //! envelopes (`super::envelope`, at most 2 × 750 points each), [`MAX_STATE_CHANGES`] changes of the firmware state,
-//! a summary of at most [`MAX_SUMMARY_BYTES`]. A malformed log is bad input (exit 2, the reason
+//! the windows around the first fail-safe events and the distributions (`super::detail`), a
+//! summary of at most [`MAX_SUMMARY_BYTES`]. A log is read twice: its statuses first, for the
+//! fail-safe events (`super::events` says why), then everything. A malformed log is bad input (exit 2, the reason
 //! named); a log cut short (a crash) is plotted as far as it goes.
 
 use super::figures::{Chart, Figure, Series, Style};
@@ -230,25 +232,35 @@ enum Carries {
 const PEAK_HALF_TICKS: usize = 1000;
 
 /// The plant series drawn (piston speed, R_L of phases a/b/c, load power): their envelopes
-/// over the whole run, and every tick around the largest piston speed.
+/// over the whole run, every tick around the largest piston speed, and the run's detail (the
+/// ticks around each fail-safe event, the distributions).
 struct Plant {
     envelope: super::envelope::Envelope<5>,
     peak: super::envelope::PeakWindow<5>,
-}
-
-impl Default for Plant {
-    fn default() -> Self {
-        Self {
-            envelope: Default::default(),
-            peak: super::envelope::PeakWindow::new(PEAK_HALF_TICKS, 0),
-        }
-    }
+    detail: super::detail::Detail,
 }
 
 impl Plant {
-    fn push(&mut self, t: f64, values: [f64; 5]) {
+    /// The series of a run whose fail-safe events are `events`.
+    fn new(events: super::events::Events) -> Self {
+        Self {
+            envelope: Default::default(),
+            peak: super::envelope::PeakWindow::new(PEAK_HALF_TICKS, 0),
+            detail: super::detail::Detail::new(events),
+        }
+    }
+
+    /// One `/plant` message at `t_ns`.
+    fn push(&mut self, t_ns: u64, data: &[u8]) {
+        let t = t_ns as f64 * 1e-9;
+        let speed_mps = f32_at(data, 6);
+        let ohm = [f32_at(data, 10), f32_at(data, 11), f32_at(data, 12)];
+        let drawn = ohm.map(drawn_ohm);
+        let power_w = f32_at(data, 22);
+        let values = [speed_mps, drawn[0], drawn[1], drawn[2], power_w];
         self.envelope.push(t, values);
         self.peak.push(t, values);
+        self.detail.plant(t_ns, speed_mps, ohm, drawn, power_w);
     }
 }
 
@@ -305,19 +317,52 @@ impl StateLine {
 /// was.
 type LogData = (Plant, StateLine, String, Option<String>);
 
-fn read_log(path: &Path) -> Result<LogData, CampaignError> {
+fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, CampaignError> {
     let file = std::fs::File::open(path).map_err(|source| CampaignError::Io {
         path: path.to_path_buf(),
         source,
     })?;
+    Ok(std::io::BufReader::with_capacity(64 << 10, file))
+}
+
+/// The first reading of a log: its fail-safe events, from the firmware statuses alone (the
+/// plant's chunks skipped undecoded; see `super::events` for why the log is read twice).
+fn read_events(path: &Path) -> Result<super::events::Events, CampaignError> {
+    let mut events = super::events::Events::default();
+    // Whether each channel (by id) carries the statuses.
+    let mut status: Vec<bool> = Vec::new();
+    read_messages_from(
+        open(path)?,
+        |topic| topic == table::PLANT.name,
+        |e| match e {
+            Event::Channel { id, topic } => {
+                let id = usize::from(id);
+                if status.len() <= id {
+                    status.resize(id + 1, false);
+                }
+                status[id] = topic == table::FW_STATUS.name;
+            }
+            Event::Message(m)
+                if m.data.len() >= 3 && status.get(usize::from(m.channel_id)) == Some(&true) =>
+            {
+                let faults = u16::from_le_bytes([m.data[1], m.data[2]]);
+                events.status(m.log_time_ns, m.data[0], faults);
+            }
+            _ => {}
+        },
+    )
+    .map_err(|e| bad(path, &format!("not a readable MCAP log: {e}")))?;
+    Ok(events)
+}
+
+fn read_log(path: &Path) -> Result<LogData, CampaignError> {
+    let mut plant = Plant::new(read_events(path)?);
     let mut carries: Vec<Carries> = Vec::new();
-    let mut plant = Plant::default();
     let mut states = StateLine::default();
     let mut summary = String::new();
     let mut malformed: Option<String> = None;
-    let src = std::io::BufReader::with_capacity(64 << 10, file);
     let end = read_messages_from(
-        src,
+        open(path)?,
         |_| false,
         |e| match e {
             Event::Channel { id, topic } => {
@@ -335,16 +380,7 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
             Event::Message(m) => {
                 let t = m.log_time_ns as f64 * 1e-9;
                 match carries.get(usize::from(m.channel_id)) {
-                    Some(Carries::Plant) => plant.push(
-                        t,
-                        [
-                            f32_at(m.data, 6),
-                            drawn_ohm(f32_at(m.data, 10)),
-                            drawn_ohm(f32_at(m.data, 11)),
-                            drawn_ohm(f32_at(m.data, 12)),
-                            f32_at(m.data, 22),
-                        ],
-                    ),
+                    Some(Carries::Plant) => plant.push(m.log_time_ns, m.data),
                     Some(Carries::FwStatus) if m.data.len() >= 3 => states.push((
                         t,
                         f64::from(m.data[0]),
@@ -436,6 +472,7 @@ pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
     let (plant, states, summary, truncated) = read_log(path)?;
     let ticks = plant.envelope.ticks();
     let (window, peak) = plant.peak.finish();
+    let (detail, detail_note) = plant.detail.finish();
     let (plant, step) = plant.envelope.finish();
     let name = path
         .file_name()
@@ -458,10 +495,12 @@ pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
             states.not_drawn
         ));
     }
+    paper.push_str(&detail_note);
     // A bench log holds frames, not the plant: only what a log has is drawn.
     let mut charts = plant_charts(plant);
     charts.extend(peak_charts(&window, peak));
     charts.extend(state_chart(states));
+    charts.extend(detail);
     charts.extend(lateness_chart(&summary));
     Ok(Figure {
         id: format!("run-{}", name.trim_end_matches(".mcap")),
@@ -574,7 +613,7 @@ fn state_chart(states: StateLine) -> Option<Chart> {
 }
 
 /// The firmware states by their FW_STATUS code (docs/contract.md §3).
-const STATE_NAMES: [&str; 4] = ["Boot", "Standby", "Active", "Fault"];
+pub(super) const STATE_NAMES: [&str; 4] = ["Boot", "Standby", "Active", "Fault"];
 
 /// A real-time run's tick lateness histogram, from the summary at the end of the log.
 fn lateness_chart(summary: &str) -> Option<Chart> {

@@ -1,0 +1,199 @@
+//! What a run's envelopes cannot show, streamed beside them: the ticks around each firmware
+//! fail-safe event (`super::events`), and the distributions of R_L per phase, load power and
+//! piston speed (`super::distributions`), each drawn as charts with units on their axes.
+
+use super::distributions::{Histogram, Occupancy, RL_CLASSES};
+use super::events::{Events, FaultWindows, Window, MAX_EVENTS};
+use super::figures::{Chart, Series, Style};
+
+/// The first bin width of the piston-speed histogram, 2^-10 m/s (about 1 mm/s).
+const SPEED_BIN_LOG2: i32 = -10;
+/// The first bin width of the load-power histogram, 2^-7 W (about 8 mW).
+const POWER_BIN_LOG2: i32 = -7;
+
+/// The detail of one run, built message by message in constant memory.
+#[derive(Debug)]
+pub struct Detail {
+    events: FaultWindows,
+    occupancy: Occupancy,
+    power_w: Histogram,
+    speed_mps: Histogram,
+}
+
+impl Detail {
+    /// The detail of a run whose fail-safe events are `events` (read from its statuses first).
+    pub fn new(events: Events) -> Self {
+        Self {
+            events: FaultWindows::new(events),
+            occupancy: Occupancy::default(),
+            power_w: Histogram::new(POWER_BIN_LOG2, false),
+            speed_mps: Histogram::new(SPEED_BIN_LOG2, true),
+        }
+    }
+
+    /// Takes in a plant tick: time, piston speed (m/s), R_L of phases a, b, c as logged (∞ for
+    /// an open phase) and as drawn, load power (W).
+    pub fn plant(
+        &mut self,
+        t_ns: u64,
+        speed_mps: f64,
+        ohm: [f64; 3],
+        drawn_ohm: [f64; 3],
+        power_w: f64,
+    ) {
+        let [a, b, c] = drawn_ohm;
+        self.events.plant(t_ns, [speed_mps, a, b, c]);
+        self.occupancy.push(ohm);
+        self.power_w.push(power_w);
+        self.speed_mps.push(speed_mps);
+    }
+
+    /// The charts (fault windows first, then the distributions; none for a log without plant
+    /// ticks) and the sentence saying what they show.
+    pub fn finish(self) -> (Vec<Chart>, String) {
+        let (windows, more) = self.events.finish();
+        let mut charts = Vec::new();
+        for (k, w) in windows.iter().enumerate() {
+            charts.extend(window_charts(k + 1, w));
+        }
+        let mut note = match windows.len() {
+            0 => " No fail-safe event in the firmware's status (no transition into Fault).".to_string(),
+            n => format!(
+                " {n} fail-safe event{} (a firmware status turning to Fault) drawn at every tick from 1 s before to 1 s after{}.",
+                if n == 1 { "" } else { "s" },
+                if more > 0 {
+                    format!("; {more} more not drawn (the first {MAX_EVENTS} are)")
+                } else {
+                    String::new()
+                }
+            ),
+        };
+        if windows.iter().any(|w| w.cut) {
+            note.push_str(" A window's ticks were cut at its bound.");
+        }
+        if self.speed_mps.total() == 0 {
+            return (charts, note);
+        }
+        let left_out =
+            self.occupancy.left_out() + self.power_w.left_out() + self.speed_mps.left_out();
+        if left_out > 0 {
+            note.push_str(&format!(
+                " {left_out} values (NaN, infinite, negative power or R_L) are in no distribution."
+            ));
+        }
+        charts.push(occupancy_chart(&self.occupancy));
+        charts.push(histogram_chart(
+            "Load power distribution",
+            "load power (W)",
+            &self.power_w,
+            "W",
+        ));
+        charts.push(histogram_chart(
+            "Piston speed distribution",
+            "piston velocity (m/s)",
+            &self.speed_mps,
+            "m/s",
+        ));
+        (charts, note)
+    }
+}
+
+fn line(name: &str, points: Vec<(f64, f64)>) -> Series {
+    Series {
+        name: name.into(),
+        points,
+        style: Style::Line,
+    }
+}
+
+fn chart(title: String, x: &str, y: &str, series: Vec<Series>) -> Chart {
+    Chart {
+        title,
+        x_label: x.into(),
+        y_label: y.into(),
+        log_x: false,
+        y_names: &[],
+        series,
+    }
+}
+
+/// Piston speed, R_L per phase and the firmware state at every tick around event `n`.
+fn window_charts(n: usize, w: &Window) -> Vec<Chart> {
+    let t_s = w.t_ns as f64 * 1e-9;
+    let faults = firmware::safety::Faults::from_bits(w.faults);
+    let head = format!("Fail-safe {n} at {t_s:.3} s: {faults} (0x{:04x})", w.faults);
+    let at = |k: usize| -> Vec<(f64, f64)> {
+        w.ticks
+            .iter()
+            .map(|(t, v)| (*t as f64 * 1e-9, v[k]))
+            .collect()
+    };
+    let mut state = chart(
+        format!("{head}, firmware state"),
+        "time (s)",
+        "firmware state",
+        vec![line("state", at(4))],
+    );
+    state.y_names = &super::runs::STATE_NAMES;
+    vec![
+        chart(
+            format!("{head}, piston speed at every tick"),
+            "time (s)",
+            "piston velocity (m/s)",
+            vec![line("piston velocity", at(0))],
+        ),
+        chart(
+            format!("{head}, R_L per phase (open at 1000 Ω)"),
+            "time (s)",
+            "R_L (Ω)",
+            vec![
+                line("phase a", at(1)),
+                line("phase b", at(2)),
+                line("phase c", at(3)),
+            ],
+        ),
+        state,
+    ]
+}
+
+/// Each phase's share of the run in each R_L class, as dots on the named classes (phases side
+/// by side, a fifth of a class apart).
+fn occupancy_chart(o: &Occupancy) -> Chart {
+    let shares = o.shares_percent();
+    let series = ["phase a", "phase b", "phase c"]
+        .iter()
+        .zip(shares)
+        .zip([-0.2, 0.0, 0.2])
+        .map(|((name, s), offset)| Series {
+            name: (*name).into(),
+            points: s
+                .iter()
+                .enumerate()
+                .map(|(k, share)| (*share, k as f64 + offset))
+                .collect(),
+            style: Style::Points,
+        })
+        .collect();
+    let mut c = chart(
+        "R_L occupancy per phase".into(),
+        "share of time (%)",
+        "R_L class (Ω)",
+        series,
+    );
+    c.y_names = &RL_CLASSES;
+    c
+}
+
+/// A histogram as bars of its share of the run per bin.
+fn histogram_chart(title: &str, x: &str, h: &Histogram, unit: &str) -> Chart {
+    chart(
+        title.into(),
+        x,
+        "share of time (%)",
+        vec![Series {
+            name: format!("{} {unit} bins", h.width()),
+            points: h.shares_percent(),
+            style: Style::Bars,
+        }],
+    )
+}

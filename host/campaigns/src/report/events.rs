@@ -1,0 +1,218 @@
+//! The ticks around each firmware fail-safe event at full resolution: an event is a status
+//! (FW_STATUS, as logged on `/firmware/status`) in the Fault state after one that was not (or
+//! as the first status); its window is every plant tick within [`HALF_WINDOW_NS`] of it, each
+//! with the firmware state of the last status at or before it.
+//!
+//! A log holds the plant ticks in chunks of their own (`recd_log`'s bulk channels), so in the
+//! file the statuses and the ticks of the same second may lie seconds apart. Each stream is in
+//! time order by itself, so the log is read twice: first the statuses alone ([`Events`]: the
+//! plant chunks skipped undecoded), then the ticks go to the windows whose times are then known
+//! ([`FaultWindows`]). Memory is bounded whatever the log: the first [`MAX_EVENTS`] events of a
+//! run (later ones are counted), each window at most [`MAX_WINDOW_TICKS`] ticks and as many
+//! statuses, a ring of the last [`RING_STATUSES`] statuses for the second before an event.
+
+use std::collections::VecDeque;
+
+/// Statuses kept before an event (1.1 s at 1 kHz: more than the 1 s before it at 100 Hz).
+pub const RING_STATUSES: usize = 1100;
+
+/// Plant ticks (and statuses) a window holds at most (2.2 s at 1 kHz).
+pub const MAX_WINDOW_TICKS: usize = 2200;
+
+/// A window reaches this far each side of its event, ns (1 s).
+pub const HALF_WINDOW_NS: u64 = 1_000_000_000;
+
+/// Events drawn per run.
+pub const MAX_EVENTS: usize = 8;
+
+/// The FW_STATUS code of the Fault state.
+const FAULT_STATE: u8 = 3;
+
+/// One plant tick as drawn: its time (ns), piston speed (m/s), R_L of phases a, b, c (Ω, an
+/// open phase as drawn), and the firmware state (NaN where no status came before it).
+pub type Tick = (u64, [f64; 5]);
+
+/// The ticks around one event.
+#[derive(Debug, Clone)]
+pub struct Window {
+    /// The event's status time, ns.
+    pub t_ns: u64,
+    /// The faults it reported (FW_STATUS bytes 1–2).
+    pub faults: u16,
+    /// The statuses (time, state) from the last one before the window to its end.
+    states: Vec<(u64, u8)>,
+    /// Every plant tick within [`HALF_WINDOW_NS`] of it, in time order.
+    pub ticks: Vec<Tick>,
+    /// Whether ticks or statuses past [`MAX_WINDOW_TICKS`] were left out.
+    pub cut: bool,
+}
+
+impl Window {
+    fn reaches(&self, t_ns: u64) -> bool {
+        t_ns.abs_diff(self.t_ns) <= HALF_WINDOW_NS
+    }
+
+    /// The state of the last status at or before `t_ns`.
+    fn state_at(&self, t_ns: u64) -> f64 {
+        let k = self.states.partition_point(|s| s.0 <= t_ns);
+        k.checked_sub(1)
+            .and_then(|k| self.states.get(k))
+            .map_or(f64::NAN, |s| f64::from(s.1))
+    }
+}
+
+/// A run's fail-safe events, from its statuses (the first reading).
+#[derive(Debug, Default)]
+pub struct Events {
+    ring: VecDeque<(u64, u8)>,
+    windows: Vec<Window>,
+    /// Events past [`MAX_EVENTS`].
+    more: usize,
+}
+
+impl Events {
+    /// Takes in a firmware status: its time, state and faults.
+    pub fn status(&mut self, t_ns: u64, state: u8, faults: u16) {
+        let before = self.ring.back().map(|s| s.1);
+        if self.ring.len() == RING_STATUSES {
+            self.ring.pop_front();
+        }
+        self.ring.push_back((t_ns, state));
+        for w in &mut self.windows {
+            if t_ns > w.t_ns && w.reaches(t_ns) {
+                if w.states.len() < MAX_WINDOW_TICKS {
+                    w.states.push((t_ns, state));
+                } else {
+                    w.cut = true;
+                }
+            }
+        }
+        if state != FAULT_STATE || before == Some(FAULT_STATE) {
+            return;
+        }
+        if self.windows.len() == MAX_EVENTS {
+            self.more += 1;
+            return;
+        }
+        // The ring from the last status before the window on (the event's own is its last).
+        let from = t_ns.saturating_sub(HALF_WINDOW_NS);
+        let first = self.ring.partition_point(|s| s.0 < from).saturating_sub(1);
+        self.windows.push(Window {
+            t_ns,
+            faults,
+            states: self.ring.iter().skip(first).copied().collect(),
+            ticks: Vec::new(),
+            cut: false,
+        });
+    }
+
+    /// Events seen.
+    #[cfg(test)]
+    fn count(&self) -> usize {
+        self.windows.len() + self.more
+    }
+}
+
+/// The windows of a run's events, taking the plant ticks (the second reading).
+#[derive(Debug, Default)]
+pub struct FaultWindows {
+    windows: Vec<Window>,
+    more: usize,
+}
+
+impl FaultWindows {
+    /// Windows for the events found in the first reading.
+    pub fn new(events: Events) -> Self {
+        Self {
+            windows: events.windows,
+            more: events.more,
+        }
+    }
+
+    /// Takes in a plant tick: its time and piston speed and R_L per phase (as drawn).
+    pub fn plant(&mut self, t_ns: u64, values: [f64; 4]) {
+        for w in self.windows.iter_mut().filter(|w| w.reaches(t_ns)) {
+            if w.ticks.len() < MAX_WINDOW_TICKS {
+                let [v, a, b, c] = values;
+                w.ticks.push((t_ns, [v, a, b, c, w.state_at(t_ns)]));
+            } else {
+                w.cut = true;
+            }
+        }
+    }
+
+    /// The windows (the first [`MAX_EVENTS`] events, in the order they came) and the count of
+    /// events not drawn.
+    pub fn finish(self) -> (Vec<Window>, usize) {
+        (self.windows, self.more)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Statuses every 10 ms, plant ticks every 1 ms; the firmware faults at 2.5 s, recovers at
+    /// 3 s and faults again at 3.2 s (two windows that overlap in time), and then ten more times:
+    /// every window holds exactly the ticks within 1 s of its event, each with the state of the
+    /// last status at or before it, and the events past eight are counted.
+    #[test]
+    fn each_event_gets_the_ticks_within_a_second() {
+        let mut e = Events::default();
+        let ms = 1_000_000u64;
+        let faulty = |k: u64| {
+            (2500..3000).contains(&k) || (3200..3300).contains(&k) || (k >= 4000 && k % 200 < 100)
+        };
+        for k in (0..8000u64).step_by(10) {
+            let s = if faulty(k) { 3 } else { 2 };
+            e.status(k * ms, s, if s == 3 { 4 } else { 0 });
+        }
+        // Events at 2.5 s, 3.2 s, then every 0.2 s from 4 s: 2 + 20 in all.
+        assert_eq!(e.count(), 22);
+        let mut w = FaultWindows::new(e);
+        for k in 0..8000u64 {
+            w.plant(k * ms, [k as f64, 0.0, 1.0, 2.0]);
+        }
+        let (windows, more) = w.finish();
+        assert_eq!((windows.len(), more), (MAX_EVENTS, 22 - MAX_EVENTS));
+        assert_eq!((windows[0].t_ns, windows[1].t_ns), (2500 * ms, 3200 * ms));
+        for win in &windows {
+            let want: Vec<u64> = (0..8000u64)
+                .map(|k| k * ms)
+                .filter(|t| t.abs_diff(win.t_ns) <= HALF_WINDOW_NS)
+                .collect();
+            let got: Vec<u64> = win.ticks.iter().map(|t| t.0).collect();
+            assert_eq!(got, want, "the window at {} ns", win.t_ns);
+            assert_eq!(win.faults, 4);
+            assert!(!win.cut);
+            for (t, v) in &win.ticks {
+                let k = t / ms;
+                let want = if faulty(k - k % 10) { 3.0 } else { 2.0 };
+                assert_eq!(v[4], want, "state at {k} ms");
+                assert_eq!(v[0], k as f64);
+            }
+        }
+    }
+
+    /// A first status in Fault is an event, and ticks before any status have no state; a run
+    /// that never faults has no window; ticks far denser than 1 kHz are bounded per window.
+    #[test]
+    fn windows_are_bounded() {
+        let mut e = Events::default();
+        e.status(5_000_000, 3, 1);
+        let mut w = FaultWindows::new(e);
+        for k in 0..20_000u64 {
+            w.plant(k * 1000, [0.0; 4]);
+        }
+        let (windows, more) = w.finish();
+        assert_eq!((windows.len(), more), (1, 0));
+        assert_eq!(windows[0].ticks.len(), MAX_WINDOW_TICKS);
+        assert!(windows[0].cut);
+        assert!(windows[0].ticks[0].1[4].is_nan());
+        let mut quiet = Events::default();
+        quiet.status(0, 2, 0);
+        let mut w = FaultWindows::new(quiet);
+        w.plant(1, [0.0; 4]);
+        assert!(w.finish().0.is_empty());
+    }
+}
