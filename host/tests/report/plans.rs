@@ -1,8 +1,10 @@
 //! The reports of the shipped plans (`plans/paper.toml`, `plans/faults.toml`), checked against
-//! the logs' own messages (read here with `recd_log::messages`) and the plans' `results.json`.
+//! the logs' own messages (read here with `recd_log::messages`) and the plans' `results.json`,
+//! and looked at in headless Chromium: every chart's data inside its axes and clear of its
+//! legend, screenshots kept in `target/report-screenshots/`.
 
 use super::common::{recd, s, temp_dir, text};
-use super::Charts;
+use super::{browse, verdict_rows, Charts};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -278,6 +280,218 @@ fn the_distributions_are_the_logs_own_counts() {
             "R_L class (Ω)",
         ] {
             assert!(html.contains(axis), "no axis `{axis}`");
+        }
+    }
+}
+
+/// What the in-page checker (`probe.js`) measured of one chart: its caption, its data elements
+/// and their points, its legend's elements (marks and names), how many points lie outside the
+/// axes' frame or inside a legend element's box, and the frame (x0, y0, x1, y1, px).
+#[derive(serde::Deserialize, Debug)]
+struct Measured {
+    title: String,
+    data: usize,
+    points: usize,
+    legend: usize,
+    marks: usize,
+    outside: usize,
+    overlap: usize,
+    frame: [f64; 4],
+}
+
+/// A chart the checker must flag: the page's first chart with a point drawn after its data,
+/// right of the axes and on its legend's first name.
+fn planted(html: &str) -> String {
+    let first = html
+        .split("<svg")
+        .nth(1)
+        .and_then(|s| s.split("</svg>").next())
+        .expect("a chart");
+    format!("<svg{first}<circle cx=\"600\" cy=\"48\" r=\"4\" fill=\"#D62728\"/></svg>")
+}
+
+/// Each chart of the page `page` as Chromium lays it out (`probe.js`, run in the page, writes
+/// its findings into the DOM; `--dump-dom` returns them), the planted chart last.
+fn measure(page: &Path) -> Vec<Measured> {
+    let html = std::fs::read_to_string(page).expect("page");
+    let probe = page.with_file_name("probe.html");
+    let script = include_str!("probe.js");
+    let planted = planted(&html);
+    std::fs::write(
+        &probe,
+        html.replace(
+            "</body>",
+            &format!("{planted}<script>{script}</script></body>"),
+        ),
+    )
+    .expect("probe");
+    let o = browse(&["--dump-dom"], &probe);
+    let dom = String::from_utf8_lossy(&o.stdout);
+    let found = dom
+        .rsplit_once("<pre id=\"probe\">")
+        .and_then(|(_, r)| r.split("</pre>").next())
+        .unwrap_or_else(|| panic!("the checker did not run: {}", text(&o)));
+    let found = found
+        .replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&amp;", "&");
+    serde_json::from_str(&found).unwrap_or_else(|e| panic!("{e}: {found}"))
+}
+
+/// Chromium's picture of the page, kept in
+/// `target/report-screenshots/NAME.png`; the browser logs no error.
+fn screenshot(name: &str, page: &Path) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/report-screenshots");
+    std::fs::create_dir_all(&dir).expect("screenshot dir");
+    let shot = dir.join(format!("{name}.png"));
+    let o = browse(&[&format!("--screenshot={}", shot.display())], page);
+    let log = String::from_utf8_lossy(&o.stderr);
+    for bad in ["CONSOLE", "Uncaught", "Failed to load resource", "ERR_"] {
+        assert!(!log.contains(bad), "the browser logged `{bad}`:\n{log}");
+    }
+    let png = std::fs::read(&shot).expect("screenshot");
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 50_000,
+        "{name}: {} bytes",
+        png.len()
+    );
+    eprintln!(
+        "report: screenshot {} ({} bytes)",
+        shot.display(),
+        png.len()
+    );
+}
+
+/// In the reports of both shipped plans, as Chromium lays them out (issue 27): every chart has
+/// data, a legend (a mark and a name per series at least), every plotted point (a line's
+/// vertices, a marker's centre, a bar's corners) lies inside the frame its axes draw, within
+/// 1.5 px, and none lies on a legend's mark or name. The checker is shown to catch both on a
+/// chart planted with a point on its legend. Screenshots: each page's top, and the fault
+/// plan's first run with a fail-safe window on a page of its own.
+#[test]
+fn every_chart_keeps_its_data_inside_its_axes_and_off_its_legend() {
+    for plan in ["paper", "faults"] {
+        let r = shipped(plan);
+        let html = std::fs::read_to_string(&r.page).expect("page");
+        let charts = html.matches("<svg").count();
+        let found = measure(&r.page);
+        assert_eq!(found.len(), charts + 1, "{plan}");
+        let (planted, real) = found.split_last().expect("charts");
+        assert!(
+            planted.outside >= 1 && planted.overlap >= 1,
+            "the checker missed {planted:?}"
+        );
+        for m in real {
+            let [x0, y0, x1, y1] = m.frame;
+            assert!(x1 - x0 > 300.0 && y1 - y0 > 200.0, "{plan}: no axes: {m:?}");
+            assert!(m.data >= 1 && m.points >= 1, "{plan}: no data: {m:?}");
+            assert!(
+                m.marks >= 1 && m.legend >= 2 * m.marks,
+                "{plan}: legend: {m:?}"
+            );
+            assert_eq!((m.outside, m.overlap), (0, 0), "{plan}: {m:?}");
+        }
+        assert!(real.iter().any(|m| m.title.starts_with("Fail-safe 1 at")) == (plan == "faults"));
+        screenshot(plan, &r.page);
+    }
+    // The first run's fail-safe window and distributions, alone on a page (the whole report is
+    // too long for one picture): its heading, then its charts from the window's first on.
+    let html = std::fs::read_to_string(&shipped("faults").page).expect("page");
+    let at = html.find("Fail-safe 1 at").expect("a fail-safe window");
+    let section = html[..at]
+        .rfind("<section class=\"figure\"")
+        .expect("its section");
+    let charts = html[section..at].find("<svg").expect("its charts") + section;
+    let window = html[..at].rfind("<svg").expect("the window's chart");
+    let end = at + html[at..].find("</section>").expect("its end");
+    let head = &html[..html.find("<body>").expect("body") + 6];
+    let part = shipped("faults")
+        .page
+        .with_file_name("first-fail-safe.html");
+    std::fs::write(
+        &part,
+        format!(
+            "{head}{}{}</section></body></html>",
+            &html[section..charts],
+            &html[window..end]
+        ),
+    )
+    .expect("part");
+    screenshot("faults-first-fail-safe", &part);
+}
+
+/// The unit each shipped check's measured value carries (`None`: a count or a ratio, a bare
+/// number), or the text a fail-safe check shows; a check not listed fails the test, to be added.
+fn unit_of_check(check: &str) -> Option<&'static str> {
+    for (prefix, unit) in [
+        ("rms_piston_speed_mps", Some("m/s")),
+        ("mean_load_power_w", Some("W")),
+        ("failsafe none", None),
+        ("failsafe ", Some("ms")),
+        ("rms_road_holding", None),
+        ("mismatches", None),
+        ("frames_compared", None),
+    ] {
+        if check.starts_with(prefix) {
+            return unit;
+        }
+    }
+    panic!("a check this test does not know: `{check}` (add its unit)")
+}
+
+/// Every verdict of the shipped plans carries its unit (issue 27): a speed in m/s, a power in
+/// W, a fail-safe latency as `FAULT after N ms`, a count or ratio as a bare number; each shown
+/// number within half its last digit of what `results.json` holds; `failsafe none` as `no
+/// event`.
+#[test]
+fn every_verdict_of_the_shipped_plans_carries_its_unit() {
+    for plan in ["paper", "faults"] {
+        let r = shipped(plan);
+        let rows = verdict_rows(&std::fs::read_to_string(&r.page).expect("page"));
+        let json: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(r.results.join("results.json")).expect("results.json"),
+        )
+        .expect("json");
+        let checks: Vec<&serde_json::Value> = json["steps"]
+            .as_array()
+            .expect("steps")
+            .iter()
+            .flat_map(|s| s["checks"].as_array().expect("checks"))
+            .collect();
+        assert_eq!(rows.len(), checks.len(), "{plan}");
+        for ((check, shown, _), c) in rows.iter().zip(checks) {
+            assert_eq!(check, c["check"].as_str().expect("check"));
+            let measured = c["measured"].as_str().expect("measured");
+            let number = match unit_of_check(check) {
+                None if check == "failsafe none" => {
+                    assert_eq!(shown, "no event");
+                    continue;
+                }
+                None => shown.as_str(),
+                Some("ms") => {
+                    assert_eq!(shown, measured, "{plan}: {check}");
+                    let latency = shown.rsplit_once(" after ").expect("after").1;
+                    latency
+                        .strip_suffix(" ms")
+                        .unwrap_or_else(|| panic!("{shown}: no ms"))
+                }
+                Some(unit) => shown
+                    .strip_suffix(&format!(" {unit}"))
+                    .unwrap_or_else(|| panic!("{plan}: {check}: `{shown}` has no `{unit}`")),
+            };
+            let v: f64 = number
+                .parse()
+                .unwrap_or_else(|_| panic!("{plan}: {check}: `{shown}`"));
+            let digits = number.split_once('.').map_or(0, |(_, f)| f.len());
+            let want: f64 = if check.starts_with("failsafe") {
+                v
+            } else {
+                measured.parse().expect("a number")
+            };
+            assert!(
+                (v - want).abs() <= 0.5 * 10f64.powi(-(digits as i32)) + 1e-12,
+                "{plan}: {check}: {shown} vs {measured}"
+            );
         }
     }
 }
