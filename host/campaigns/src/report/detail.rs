@@ -53,8 +53,14 @@ impl Detail {
     pub fn finish(self) -> (Vec<Chart>, String) {
         let (windows, more) = self.events.finish();
         let mut charts = Vec::new();
+        // A window without ticks to draw (a log of frames only) is said, not drawn empty.
+        let mut empty = 0;
         for (k, w) in windows.iter().enumerate() {
-            charts.extend(window_charts(k + 1, w));
+            if w.ticks.len() >= 2 {
+                charts.extend(window_charts(k + 1, w));
+            } else {
+                empty += 1;
+            }
         }
         let mut note = match windows.len() {
             0 => " No fail-safe event in the firmware's status (no transition into Fault).".to_string(),
@@ -68,6 +74,11 @@ impl Detail {
                 }
             ),
         };
+        if empty > 0 {
+            note.push_str(&format!(
+                " {empty} of them without plant ticks around it, not drawn."
+            ));
+        }
         if windows.iter().any(|w| w.cut) {
             note.push_str(" A window's ticks were cut at its bound.");
         }
@@ -196,4 +207,47 @@ fn histogram_chart(title: &str, x: &str, h: &Histogram, unit: &str) -> Chart {
             style: Style::Bars,
         }],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A log of statuses without plant ticks: its events are counted in the note, no chart is
+    /// drawn empty; with ticks, each event has its three charts and the distributions follow.
+    #[test]
+    fn events_without_ticks_are_said_not_drawn() {
+        let mut events = Events::default();
+        events.status(0, 2, 0);
+        events.status(10_000_000, 3, 4);
+        let (charts, note) = Detail::new(events).finish();
+        assert!(charts.is_empty(), "{charts:?}");
+        assert!(
+            note.contains("1 fail-safe event") && note.contains("1 of them without plant ticks"),
+            "{note}"
+        );
+        let mut events = Events::default();
+        events.status(0, 2, 0);
+        events.status(10_000_000, 3, 4);
+        let mut d = Detail::new(events);
+        for k in 0..100u64 {
+            d.plant(k * 1_000_000, 0.1, [16.667; 3], [16.667; 3], 1.0);
+        }
+        let (charts, note) = d.finish();
+        let titles: Vec<&str> = charts.iter().map(|c| c.title.as_str()).collect();
+        assert_eq!(titles.len(), 6, "{titles:?}");
+        assert!(
+            titles[0].starts_with("Fail-safe 1 at 0.010 s: e2e (0x0004)"),
+            "{titles:?}"
+        );
+        assert_eq!(
+            titles[3..],
+            [
+                "R_L occupancy per phase",
+                "Load power distribution",
+                "Piston speed distribution"
+            ]
+        );
+        assert!(!note.contains("without plant ticks"), "{note}");
+    }
 }
