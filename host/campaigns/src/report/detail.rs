@@ -14,44 +14,51 @@ const POWER_BIN_LOG2: i32 = -7;
 /// The detail of one run, built message by message in constant memory.
 #[derive(Debug)]
 pub struct Detail {
-    events: FaultWindows,
+    events: Events,
     occupancy: Occupancy,
     power_w: Histogram,
     speed_mps: Histogram,
 }
 
-impl Detail {
-    /// The detail of a run whose fail-safe events are `events` (read from its statuses first).
-    pub fn new(events: Events) -> Self {
+impl Default for Detail {
+    fn default() -> Self {
         Self {
-            events: FaultWindows::new(events),
+            events: Events::default(),
             occupancy: Occupancy::default(),
             power_w: Histogram::new(POWER_BIN_LOG2, false),
             speed_mps: Histogram::new(SPEED_BIN_LOG2, true),
         }
     }
+}
 
-    /// Takes in a plant tick: time, piston speed (m/s), R_L of phases a, b, c as logged (∞ for
-    /// an open phase) and as drawn, load power (W).
-    pub fn plant(
-        &mut self,
-        t_ns: u64,
-        speed_mps: f64,
-        ohm: [f64; 3],
-        drawn_ohm: [f64; 3],
-        power_w: f64,
-    ) {
-        let [a, b, c] = drawn_ohm;
-        self.events.plant(t_ns, [speed_mps, a, b, c]);
+impl Detail {
+    /// Takes in a plant tick: piston speed (m/s), R_L of phases a, b, c as logged (∞ for an
+    /// open phase), load power (W).
+    pub fn plant(&mut self, speed_mps: f64, ohm: [f64; 3], power_w: f64) {
         self.occupancy.push(ohm);
         self.power_w.push(power_w);
         self.speed_mps.push(speed_mps);
     }
 
+    /// Takes in a firmware status.
+    pub fn status(&mut self, t_ns: u64, state: u8, faults: u16) {
+        self.events.status(t_ns, state, faults);
+    }
+
     /// The charts (fault windows first, then the distributions; none for a log without plant
-    /// ticks) and the sentence saying what they show.
-    pub fn finish(self) -> (Vec<Chart>, String) {
-        let (windows, more) = self.events.finish();
+    /// ticks) and the sentence saying what they show. The windows' ticks come from `ticks`, a
+    /// second reading of the log's plant ticks, asked for only where the run had an event.
+    pub fn finish<E>(
+        self,
+        ticks: impl FnOnce(FaultWindows) -> Result<FaultWindows, E>,
+    ) -> Result<(Vec<Chart>, String), E> {
+        let windows = FaultWindows::new(self.events);
+        let windows = if windows.is_empty() {
+            windows
+        } else {
+            ticks(windows)?
+        };
+        let (windows, more) = windows.finish();
         let mut charts = Vec::new();
         // A window without ticks to draw (a log of frames only) is said, not drawn empty.
         let mut empty = 0;
@@ -83,7 +90,7 @@ impl Detail {
             note.push_str(" A window's ticks were cut at its bound.");
         }
         if self.speed_mps.total() == 0 {
-            return (charts, note);
+            return Ok((charts, note));
         }
         let left_out =
             self.occupancy.left_out() + self.power_w.left_out() + self.speed_mps.left_out();
@@ -105,7 +112,7 @@ impl Detail {
             &self.speed_mps,
             "m/s",
         ));
-        (charts, note)
+        Ok((charts, note))
     }
 }
 
@@ -217,23 +224,29 @@ mod tests {
     /// drawn empty; with ticks, each event has its three charts and the distributions follow.
     #[test]
     fn events_without_ticks_are_said_not_drawn() {
-        let mut events = Events::default();
-        events.status(0, 2, 0);
-        events.status(10_000_000, 3, 4);
-        let (charts, note) = Detail::new(events).finish();
+        let no_ticks = |w: FaultWindows| Ok::<_, ()>(w);
+        let mut d = Detail::default();
+        d.status(0, 2, 0);
+        d.status(10_000_000, 3, 4);
+        let (charts, note) = d.finish(no_ticks).expect("no error");
         assert!(charts.is_empty(), "{charts:?}");
         assert!(
             note.contains("1 fail-safe event") && note.contains("1 of them without plant ticks"),
             "{note}"
         );
-        let mut events = Events::default();
-        events.status(0, 2, 0);
-        events.status(10_000_000, 3, 4);
-        let mut d = Detail::new(events);
-        for k in 0..100u64 {
-            d.plant(k * 1_000_000, 0.1, [16.667; 3], [16.667; 3], 1.0);
+        let mut d = Detail::default();
+        d.status(0, 2, 0);
+        d.status(10_000_000, 3, 4);
+        for _ in 0..100 {
+            d.plant(0.1, [16.667; 3], 1.0);
         }
-        let (charts, note) = d.finish();
+        let ticks = |mut w: FaultWindows| {
+            for k in 0..100u64 {
+                w.plant(k * 1_000_000, [0.1, 16.667, 16.667, 16.667]);
+            }
+            Ok::<_, ()>(w)
+        };
+        let (charts, note) = d.finish(ticks).expect("no error");
         let titles: Vec<&str> = charts.iter().map(|c| c.title.as_str()).collect();
         assert_eq!(titles.len(), 6, "{titles:?}");
         assert!(
@@ -249,5 +262,10 @@ mod tests {
             ]
         );
         assert!(!note.contains("without plant ticks"), "{note}");
+        // A run without events reads no ticks a second time.
+        let mut d = Detail::default();
+        d.status(0, 2, 0);
+        let (charts, _) = d.finish(|_| Err("read again")).expect("not read again");
+        assert!(charts.is_empty());
     }
 }

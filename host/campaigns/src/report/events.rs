@@ -5,9 +5,10 @@
 //!
 //! A log holds the plant ticks in chunks of their own (`recd_log`'s bulk channels), so in the
 //! file the statuses and the ticks of the same second may lie seconds apart. Each stream is in
-//! time order by itself, so the log is read twice: first the statuses alone ([`Events`]: the
-//! plant chunks skipped undecoded), then the ticks go to the windows whose times are then known
-//! ([`FaultWindows`]). Memory is bounded whatever the log: the first [`MAX_EVENTS`] events of a
+//! time order by itself, so the events are found in the report's reading of the log
+//! ([`Events`], from the statuses), and where there are any the log is read again for its plant
+//! ticks, which go to the windows whose times are then known ([`FaultWindows`]); a run without
+//! an event (the usual case) is read once. Memory is bounded whatever the log: the first [`MAX_EVENTS`] events of a
 //! run (later ones are counted), each window at most [`MAX_WINDOW_TICKS`] ticks and as many
 //! statuses, a ring of the last [`RING_STATUSES`] statuses for the second before an event.
 
@@ -61,7 +62,7 @@ impl Window {
     }
 }
 
-/// A run's fail-safe events, from its statuses (the first reading).
+/// A run's fail-safe events, from its statuses (the report's reading of the log).
 #[derive(Debug, Default)]
 pub struct Events {
     ring: VecDeque<(u64, u8)>,
@@ -139,6 +140,11 @@ impl FaultWindows {
                 w.cut = true;
             }
         }
+    }
+
+    /// Whether the run had no event (its ticks need not be read).
+    pub fn is_empty(&self) -> bool {
+        self.windows.is_empty() && self.more == 0
     }
 
     /// The windows (the first [`MAX_EVENTS`] events, in the order they came) and the count of

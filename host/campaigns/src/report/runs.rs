@@ -5,8 +5,8 @@
 //! whole), and what is kept of it is bounded whatever its length: the plant series' min/max
 //! envelopes (`super::envelope`, at most 2 × 750 points each), [`MAX_STATE_CHANGES`] changes of the firmware state,
 //! the windows around the first fail-safe events and the distributions (`super::detail`), a
-//! summary of at most [`MAX_SUMMARY_BYTES`]. A log is read twice: its statuses first, for the
-//! fail-safe events (`super::events` says why), then everything. A malformed log is bad input (exit 2, the reason
+//! summary of at most [`MAX_SUMMARY_BYTES`]. A log whose firmware faulted is read twice: the
+//! second time for the plant ticks around its fail-safe events (`super::events` says why). A malformed log is bad input (exit 2, the reason
 //! named); a log cut short (a crash) is plotted as far as it goes.
 
 use super::figures::{Chart, Figure, Series, Style};
@@ -240,16 +240,17 @@ struct Plant {
     detail: super::detail::Detail,
 }
 
-impl Plant {
-    /// The series of a run whose fail-safe events are `events`.
-    fn new(events: super::events::Events) -> Self {
+impl Default for Plant {
+    fn default() -> Self {
         Self {
             envelope: Default::default(),
             peak: super::envelope::PeakWindow::new(PEAK_HALF_TICKS, 0),
-            detail: super::detail::Detail::new(events),
+            detail: Default::default(),
         }
     }
+}
 
+impl Plant {
     /// One `/plant` message at `t_ns`.
     fn push(&mut self, t_ns: u64, data: &[u8]) {
         let t = t_ns as f64 * 1e-9;
@@ -260,7 +261,7 @@ impl Plant {
         let values = [speed_mps, drawn[0], drawn[1], drawn[2], power_w];
         self.envelope.push(t, values);
         self.peak.push(t, values);
-        self.detail.plant(t_ns, speed_mps, ohm, drawn, power_w);
+        self.detail.plant(speed_mps, ohm, power_w);
     }
 }
 
@@ -325,39 +326,39 @@ fn open(path: &Path) -> Result<std::io::BufReader<std::fs::File>, CampaignError>
     Ok(std::io::BufReader::with_capacity(64 << 10, file))
 }
 
-/// The first reading of a log: its fail-safe events, from the firmware statuses alone (the
-/// plant's chunks skipped undecoded; see `super::events` for why the log is read twice).
-fn read_events(path: &Path) -> Result<super::events::Events, CampaignError> {
-    let mut events = super::events::Events::default();
-    // Whether each channel (by id) carries the statuses.
-    let mut status: Vec<bool> = Vec::new();
+/// The second reading of a log whose statuses had fail-safe events: the plant ticks, for the
+/// windows around them (see `super::events` for why the log is read twice).
+fn read_windows(
+    path: &Path,
+    mut windows: super::events::FaultWindows,
+) -> Result<super::events::FaultWindows, CampaignError> {
+    // Whether each channel (by id) carries the plant.
+    let mut plant: Vec<bool> = Vec::new();
     read_messages_from(
         open(path)?,
-        |topic| topic == table::PLANT.name,
+        |topic| topic != table::PLANT.name,
         |e| match e {
             Event::Channel { id, topic } => {
                 let id = usize::from(id);
-                if status.len() <= id {
-                    status.resize(id + 1, false);
+                if plant.len() <= id {
+                    plant.resize(id + 1, false);
                 }
-                status[id] = topic == table::FW_STATUS.name;
+                plant[id] = topic == table::PLANT.name;
             }
-            Event::Message(m)
-                if m.data.len() >= 3 && status.get(usize::from(m.channel_id)) == Some(&true) =>
-            {
-                let faults = u16::from_le_bytes([m.data[1], m.data[2]]);
-                events.status(m.log_time_ns, m.data[0], faults);
+            Event::Message(m) if plant.get(usize::from(m.channel_id)) == Some(&true) => {
+                let [a, b, c] = [10, 11, 12].map(|k| drawn_ohm(f32_at(m.data, k)));
+                windows.plant(m.log_time_ns, [f32_at(m.data, 6), a, b, c]);
             }
             _ => {}
         },
     )
     .map_err(|e| bad(path, &format!("not a readable MCAP log: {e}")))?;
-    Ok(events)
+    Ok(windows)
 }
 
 fn read_log(path: &Path) -> Result<LogData, CampaignError> {
-    let mut plant = Plant::new(read_events(path)?);
     let mut carries: Vec<Carries> = Vec::new();
+    let mut plant = Plant::default();
     let mut states = StateLine::default();
     let mut summary = String::new();
     let mut malformed: Option<String> = None;
@@ -381,11 +382,11 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
                 let t = m.log_time_ns as f64 * 1e-9;
                 match carries.get(usize::from(m.channel_id)) {
                     Some(Carries::Plant) => plant.push(m.log_time_ns, m.data),
-                    Some(Carries::FwStatus) if m.data.len() >= 3 => states.push((
-                        t,
-                        f64::from(m.data[0]),
-                        u16::from_le_bytes([m.data[1], m.data[2]]),
-                    )),
+                    Some(Carries::FwStatus) if m.data.len() >= 3 => {
+                        let faults = u16::from_le_bytes([m.data[1], m.data[2]]);
+                        plant.detail.status(m.log_time_ns, m.data[0], faults);
+                        states.push((t, f64::from(m.data[0]), faults));
+                    }
                     Some(Carries::Summary) if m.data.len() > MAX_SUMMARY_BYTES => {
                         malformed.get_or_insert_with(|| {
                             format!(
@@ -472,7 +473,7 @@ pub fn time_series(path: &Path) -> Result<Figure, CampaignError> {
     let (plant, states, summary, truncated) = read_log(path)?;
     let ticks = plant.envelope.ticks();
     let (window, peak) = plant.peak.finish();
-    let (detail, detail_note) = plant.detail.finish();
+    let (detail, detail_note) = plant.detail.finish(|w| read_windows(path, w))?;
     let (plant, step) = plant.envelope.finish();
     let name = path
         .file_name()
