@@ -284,6 +284,7 @@ pub const DOCUMENTS: &[&str] = &[
     "docs/fmu.md",
     "docs/fe.md",
     "docs/vehicle-logs.md",
+    "docs/live.md",
     "docs/campaigns.md",
     "docs/bench.md",
     "docs/benchmarks.md",

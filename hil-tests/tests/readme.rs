@@ -65,6 +65,7 @@ const PLANS: &[Plan] = &[
         0,
     ),
     plan("recd sim --cycle nedc --mf4 run.mf4", 0),
+    plan("recd sim --realtime --duration 10 --live", 0),
     plan("recd test plans/paper.toml --out paper-results", 0),
     plan("recd test plans/faults.toml --out fault-results", 0),
     plan("recd report fault-results --out report.html", 0),

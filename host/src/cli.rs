@@ -59,6 +59,23 @@ pub struct CandumpArg {
     pub candump: Option<PathBuf>,
 }
 
+/// `--live [ADDR:PORT]`, the run served while it runs over the Foxglove WebSocket protocol, as
+/// `recd sim`, `bench` and `replay --bus` take it (docs/live.md).
+#[derive(Debug, Args)]
+pub struct LiveArg {
+    /// Serve the run live to Foxglove, Lichtblick or PlotJuggler (Foxglove WebSocket protocol)
+    /// on ADDR:PORT; without a value 127.0.0.1:8765 (this machine only). Port 0 picks a free
+    /// one; `recd live: serving ws://…` on stderr says which. Messages carry simulated time.
+    #[arg(
+        long,
+        value_name = "ADDR:PORT",
+        num_args = 0..=1,
+        default_missing_value = recd_engine::live::DEFAULT_ADDR,
+        require_equals = false
+    )]
+    pub live: Option<std::net::SocketAddr>,
+}
+
 /// A command's own help for a shared option (`#[command(mut_arg(ID, help(TEXT)))]`), where it
 /// says more than the option's group does; as clap makes help of a doc comment, without the
 /// final period.
@@ -344,6 +361,9 @@ pub struct BenchArgs {
     /// `--log`, with this command's help (`mut_arg` above).
     #[command(flatten)]
     pub log: LogArg,
+    /// `--live`.
+    #[command(flatten)]
+    pub live: LiveArg,
     /// `--json`.
     #[command(flatten)]
     pub output: JsonArg,
@@ -367,6 +387,7 @@ impl BenchArgs {
             lockstep: self.lockstep,
             rig_lost_ms: self.rig_lost_ms,
             log: self.log.log.clone(),
+            live: self.live.live,
         }
     }
 }
@@ -585,6 +606,9 @@ pub struct SimArgs {
     /// plant's signals with units (docs/vehicle-logs.md); written when the run ends.
     #[arg(long, value_name = "FILE.mf4")]
     pub mf4: Option<PathBuf>,
+    /// `--live`.
+    #[command(flatten)]
+    pub live: LiveArg,
     /// `--json`, with this command's help (`mut_arg` above).
     #[command(flatten)]
     pub output: JsonArg,
@@ -617,6 +641,7 @@ impl SimArgs {
             log: self.log.log.clone(),
             candump: self.candump.candump.clone(),
             mf4: self.mf4.clone(),
+            live: self.live.live,
         }
     }
 }
@@ -666,6 +691,9 @@ pub struct ReplayArgs {
     /// Mismatches to print.
     #[arg(long, default_value_t = 10)]
     pub show: usize,
+    /// `--live` (with --bus: the re-run's frames, parameters and report).
+    #[command(flatten)]
+    pub live: LiveArg,
     /// `--json`.
     #[command(flatten)]
     pub output: JsonArg,
@@ -686,6 +714,7 @@ impl ReplayArgs {
             corner: self.corner,
             out_log: self.out_log.clone(),
             show: self.show,
+            live: self.live.live,
         }
     }
 }

@@ -102,6 +102,7 @@ fn options(profile: &str, duration_s: f64) -> BenchOptions {
         corner: Corner::default(),
         feedback_timeout_ms: 10.0,
         log: None,
+        live: None,
         rt_priority: false,
         params: RunParams::default(),
         seed: 7,

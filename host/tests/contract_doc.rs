@@ -428,6 +428,7 @@ fn full_summary() -> recd_engine::summary::SimSummary {
         realtime_setup: vec!["mlockall".into()],
         log_dropped_records: 0,
         measured_body_accel: Some(Default::default()),
+        live: Some(Default::default()),
     }
 }
 

@@ -341,7 +341,9 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("base", &["error", "files", "progress", "render", "log"]),
     (
         "parts",
-        &["devices", "bus", "params", "summary", "realtime", "run_log"],
+        &[
+            "devices", "bus", "params", "summary", "realtime", "run_log", "live",
+        ],
     ),
     ("loop", &["closed_loop"]),
     ("spec", &["spec"]),

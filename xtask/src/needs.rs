@@ -159,13 +159,16 @@ pub const PYTHON_ENVS: &[PythonEnv] = &[
 ];
 
 /// Foxglove's MCAP readers (npm, at the major versions checked), in [`JS_READERS_DIR`]:
-/// `hil-tests/readers/indexed.cjs` reads the logs with them.
+/// `hil-tests/readers/indexed.cjs` reads the logs with them; and Foxglove's WebSocket protocol
+/// client over `ws`, the live view's test client (`host/tests/live/client.cjs`).
 pub const JS_PACKAGES: &[&str] = &[
     "@mcap/core@2",
     "@mcap/nodejs@1",
     "@mcap/support@1",
     "@foxglove/rosmsg@5",
     "@foxglove/rosmsg-serialization@2",
+    "@foxglove/ws-protocol@0.8",
+    "ws@8",
 ];
 
 /// Where the npm packages live, under the workspace root (not cargo's target directory: the vcan

@@ -59,6 +59,7 @@ pub mod closed_loop;
 pub mod devices;
 pub mod error;
 pub mod files;
+pub mod live;
 /// The run-log format (its own crate, `recd-log`: a contract the simulator, firmware process,
 /// bench, replay and outside readers share).
 pub use recd_log as log;

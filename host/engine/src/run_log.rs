@@ -30,20 +30,24 @@ pub struct RunLog<'a> {
     /// Wait for the writer (lockstep: a complete log) or drop and count (real time: the loop
     /// never blocks).
     pub backpressure: Backpressure,
+    /// The `--live` server the log also feeds (a log without files is then kept for it alone).
+    pub live: Option<&'a crate::live::Live>,
 }
 
 impl RunLog<'_> {
     /// Opens the files (a bad path is refused now, before the run), starts the writer with the
-    /// wall clock now as simulated t = 0 and writes `/run/params` first; `None` when neither
-    /// file is asked for.
+    /// wall clock now as simulated t = 0 and writes `/run/params` first; `None` when no file is
+    /// asked for and no live server fed.
     pub fn start(self) -> Result<Option<LogSink>, HostError> {
         let files = crate::log::LogFiles {
             mcap: self.mcap,
             candump: self.candump,
             mf4: self.mf4,
         };
-        let mut log = LogSink::start_files(
+        let tap = self.live.map(crate::live::Live::tap).transpose()?;
+        let mut log = LogSink::start_tapped(
             files,
+            tap,
             self.iface,
             std::time::SystemTime::now(),
             self.backpressure,

@@ -294,6 +294,8 @@ pub struct SimSummary {
     /// A vehicle log's measured body acceleration (`--body-accel-signal`) beside the
     /// simulated one, or null.
     pub measured_body_accel: Option<MeasuredBodyAccel>,
+    /// What `--live` served (address, clients, messages), or null without it.
+    pub live: Option<crate::live::LiveSummary>,
 }
 
 /// A measured body acceleration of a vehicle log against the run's (docs/vehicle-logs.md).

@@ -242,6 +242,17 @@ fn io_err(path: &Path, source: std::io::Error) -> LogError {
     }
 }
 
+/// A live consumer of the log (the engine's `--live` Foxglove server): the writer thread hands
+/// it every record and document after writing them to the files, in the same order. It runs on
+/// the writer thread, never on the loop's, and must not block (a slow viewer drops, it does not
+/// hold the writer back). It is dropped when the log finishes, after the summary document.
+pub trait Tap: Send {
+    /// A record, at its simulated time.
+    fn record(&mut self, r: &Record);
+    /// A JSON document (`/run/params`, `/run/summary`).
+    fn document(&mut self, topic: &str, json: &str);
+}
+
 /// The files of a log: any of the MCAP log, the candump and the MF4.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct LogFiles {
@@ -280,12 +291,24 @@ impl LogSink {
         epoch: SystemTime,
         mode: Backpressure,
     ) -> Result<Option<Self>, LogError> {
+        Self::start_tapped(files, None, iface, epoch, mode)
+    }
+
+    /// [`LogSink::start_files`] with a [`Tap`] beside the files; `None` when there is neither a
+    /// file nor a tap.
+    pub fn start_tapped(
+        files: LogFiles,
+        tap: Option<Box<dyn Tap>>,
+        iface: &str,
+        epoch: SystemTime,
+        mode: Backpressure,
+    ) -> Result<Option<Self>, LogError> {
         let LogFiles {
             mcap: mcap_path,
             candump: candump_path,
             mf4: mf4_path,
         } = files;
-        if mcap_path.is_none() && candump_path.is_none() && mf4_path.is_none() {
+        if mcap_path.is_none() && candump_path.is_none() && mf4_path.is_none() && tap.is_none() {
             return Ok(None);
         }
         let mcap_file = match &mcap_path {
@@ -331,6 +354,7 @@ impl LogSink {
                         mcap: mcap_file,
                         candump: candump_file,
                         mf4,
+                        tap,
                     },
                     iface,
                     epoch_ns,

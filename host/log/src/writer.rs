@@ -101,12 +101,14 @@ pub(crate) struct Files {
     pub mcap: Option<(PathBuf, File)>,
     pub candump: Option<(PathBuf, File)>,
     pub mf4: Option<(PathBuf, Mf4Writer)>,
+    pub tap: Option<Box<dyn Tap>>,
 }
 
 struct Sinks {
     mcap: Option<Mcap>,
     candump: Option<(PathBuf, BufWriter<File>)>,
     mf4: Option<(PathBuf, Mf4Writer)>,
+    tap: Option<Box<dyn Tap>>,
     /// A plant message's bytes, reused.
     plant_bytes: Vec<u8>,
     stats: LogStats,
@@ -140,6 +142,14 @@ impl Sinks {
     }
 
     fn record(&mut self, r: &Record, wall_ns: u64) -> Result<(), LogError> {
+        self.write_record(r, wall_ns)?;
+        if let Some(tap) = self.tap.as_mut() {
+            tap.record(r);
+        }
+        Ok(())
+    }
+
+    fn write_record(&mut self, r: &Record, wall_ns: u64) -> Result<(), LogError> {
         let (mcap, candump, stats, line, last_state, iface, epoch_ns) = (
             &mut self.mcap,
             &mut self.candump,
@@ -225,6 +235,9 @@ impl Sinks {
             m.write(id, 0, wall_ns, |b| b.extend_from_slice(json.as_bytes()))?;
             stats.mcap_messages += 1;
         }
+        if let Some(tap) = self.tap.as_mut() {
+            tap.document(topic, json);
+        }
         Ok(())
     }
 }
@@ -253,6 +266,7 @@ pub(crate) fn writer_thread(
             .candump
             .map(|(p, f)| (p, BufWriter::with_capacity(1 << 20, f))),
         mf4: files.mf4,
+        tap: files.tap,
         plant_bytes: Vec::with_capacity(128),
         stats: LogStats::default(),
         line: String::with_capacity(64),

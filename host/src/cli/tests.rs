@@ -138,6 +138,8 @@ fn replay_flags_fill_their_fields() {
         "out.mcap",
         "--show",
         "2",
+        "--live",
+        "127.0.0.1:0",
     ])
     .expect("parses")
     .command
@@ -157,6 +159,7 @@ fn replay_flags_fill_their_fields() {
             corner: Corner::new(1),
             out_log: Some("out.mcap".into()),
             show: 2,
+            live: Some("127.0.0.1:0".parse().expect("address")),
         }
     );
     assert_eq!(flag_of("out-log"), "log");
@@ -270,6 +273,8 @@ fn bench_flags_fill_their_fields() {
         "900",
         "--log",
         "b.mcap",
+        "--live",
+        "0.0.0.0:9000",
     ])
     .expect("parses")
     .command
@@ -293,6 +298,7 @@ fn bench_flags_fill_their_fields() {
             lockstep: true,
             rig_lost_ms: 900.0,
             log: Some("b.mcap".into()),
+            live: Some("0.0.0.0:9000".parse().expect("address")),
         }
     );
 }
@@ -397,5 +403,26 @@ fn vehicle_log_and_convert_flags_fill_their_fields() {
             output: "b.asc".into(),
             iface: "vcan1".into(),
         }
+    );
+}
+
+/// `--live` without a value serves this machine only, on the protocol's usual port, and does not
+/// take the next flag for its value; with one it is that address.
+#[test]
+fn live_without_a_value_is_localhost_8765() {
+    let sim = |argv: &[&str]| {
+        let Command::Sim(args) = Cli::try_parse_from(argv).expect("parses").command else {
+            panic!("not sim")
+        };
+        args.spec()
+    };
+    let spec = sim(&["recd", "sim", "--live", "--duration", "5"]);
+    assert_eq!(spec.live, Some("127.0.0.1:8765".parse().expect("address")));
+    assert_eq!(spec.duration, Some(5.0));
+    let spec = sim(&["recd", "sim", "--live", "[::1]:9001"]);
+    assert_eq!(spec.live, Some("[::1]:9001".parse().expect("address")));
+    assert_eq!(
+        sim(&["recd", "sim", "--live"]).duration,
+        SimSpec::default().duration
     );
 }

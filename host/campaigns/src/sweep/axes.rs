@@ -28,6 +28,11 @@ pub(super) const REFUSED: &[(&str, &str)] = &[
     ("command_wait_ms", "cases run on the loopback bus"),
     ("log", "a sweep writes its table, not one log per case"),
     ("candump", "a sweep writes its table, not one log per case"),
+    ("mf4", "a sweep writes its table, not one log per case"),
+    (
+        "live",
+        "cases run lockstep on threads of one process: watch a single run with `recd sim --live`",
+    ),
     ("json", "a sweep writes its table"),
     (
         "params",

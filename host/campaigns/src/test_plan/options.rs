@@ -52,7 +52,8 @@ pub const OPTIONS: &[Options] = &[
             "seed",
             "params",
         ],
-        owned: &["log", "candump", "mf4", "json"],
+        // `live`: a viewer watches a run by hand, not a plan's step (nor its port).
+        owned: &["log", "candump", "mf4", "live", "json"],
     },
     Options {
         command: "replay",
@@ -61,7 +62,7 @@ pub const OPTIONS: &[Options] = &[
         ],
         // The step's `log` key is the log replayed (the positional `LOG`); `--log` is the
         // re-run's own.
-        owned: &["log", "verify", "json"],
+        owned: &["log", "verify", "live", "json"],
     },
     Options {
         command: "bench",
@@ -80,7 +81,7 @@ pub const OPTIONS: &[Options] = &[
             "lockstep",
             "rig-lost-ms",
         ],
-        owned: &["log", "json"],
+        owned: &["log", "live", "json"],
     },
     Options {
         command: "firmware",

@@ -105,6 +105,7 @@ pub const REPLAY_KEYS: &[&str] = &[
     "wall_time_s",
     "read_time_s",
     "throughput",
+    "live",
     "exit_status",
 ];
 
@@ -128,6 +129,7 @@ pub const BENCH_KEYS: &[&str] = &[
     "arming_ms",
     "firmware_at_start",
     "quarter_car",
+    "live",
     "exit_status",
 ];
 

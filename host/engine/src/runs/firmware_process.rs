@@ -166,6 +166,7 @@ fn start_log(args: &FirmwareArgs, params: &RunParams) -> Result<Option<LogSink>,
             "once": args.once,
         }),
         backpressure: Backpressure::Drop,
+        live: None,
     }
     .start()
 }

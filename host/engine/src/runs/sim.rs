@@ -57,9 +57,12 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         log,
         candump,
         mf4,
+        live,
         log_fields,
         measured_body_accel,
     } = plan;
+    // Bound before anything runs: a busy port is refused input.
+    let live = live.map(crate::live::Live::bind).transpose()?;
     let bus_name = bus.name().to_string();
     let stopped = || stop.load(Ordering::Relaxed);
     let mut log = crate::run_log::RunLog {
@@ -72,6 +75,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         fields: log_fields,
         // Real time drops and counts; lockstep waits for the writer (a complete log).
         backpressure: realtime.map_or(Backpressure::Block, |_| Backpressure::Drop),
+        live: live.as_ref(),
     }
     .start()?;
     let (mut realtime_setup, mut cpu_steal_pct) = (Vec::new(), None);
@@ -98,7 +102,7 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
     } else {
         (run_passive(config, &mut log, quiet, &stopped), None, None)
     };
-    let mut summary = summarize(
+    let summary = summarize(
         Ran {
             sim,
             stats: stats.unwrap_or_default(),
@@ -113,10 +117,21 @@ pub fn run(plan: SimPlan, options: &RunOptions<'_>) -> Result<SimSummary, HostEr
         is_rec,
         measured_body_accel.as_ref(),
     )?;
+    finish_logs(summary, log, live)
+}
+
+/// The summary into the log (the live view's last document), then the live view ended; the
+/// summary with what both did.
+fn finish_logs(
+    mut summary: SimSummary,
+    log: Option<LogSink>,
+    live: Option<crate::live::Live>,
+) -> Result<SimSummary, HostError> {
     if let Some(log) = log {
         let stats = log.finish_with_summary(&summary)?;
         summary.log_dropped_records = stats.dropped;
     }
+    summary.live = live.map(crate::live::Live::finish);
     Ok(summary)
 }
 
@@ -257,6 +272,7 @@ fn summarize(
         log_dropped_records: 0,
         realtime_setup,
         measured_body_accel: None,
+        live: None,
     };
     summary.measured_body_accel = measured.and_then(|m| compare_body_accel(m, &summary, tick_s));
     Ok(summary)

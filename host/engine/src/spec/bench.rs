@@ -89,6 +89,10 @@ pub struct BenchSpec {
     /// The MCAP log of the bench frames and the summary.
     #[serde(default)]
     pub log: Option<PathBuf>,
+    /// Serve the run live over the Foxglove WebSocket protocol on this address
+    /// ([`crate::live`]).
+    #[serde(default)]
+    pub live: Option<std::net::SocketAddr>,
 }
 
 fn seed() -> u64 {
@@ -144,6 +148,7 @@ impl BenchSpec {
             lockstep: false,
             rig_lost_ms: LOCKSTEP_PEER_LOST_MS,
             log: None,
+            live: None,
         }
     }
 

@@ -74,6 +74,9 @@ pub struct ReplaySpec {
     /// Mismatches kept in the report.
     #[serde(deserialize_with = "text::number")]
     pub show: usize,
+    /// With `bus`: serve the re-run live over the Foxglove WebSocket protocol on this address
+    /// ([`crate::live`]).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl Default for ReplaySpec {
@@ -91,6 +94,7 @@ impl Default for ReplaySpec {
             corner: None,
             out_log: None,
             show: 10,
+            live: None,
         }
     }
 }
@@ -124,6 +128,8 @@ pub struct ReplayPlan {
     pub show: usize,
     /// The re-run's own MCAP log.
     pub out_log: Option<PathBuf>,
+    /// The live server's address (with a bus only).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl ReplayPlan {
@@ -191,6 +197,12 @@ impl ReplaySpec {
                 "the Cortex-M4 build in qemu and a firmware on a bus (`bus`) exclude each other",
             ));
         }
+        if self.live.is_some() && self.bus.is_none() {
+            return Err(SpecError::new(
+                "live",
+                "the live view serves a replay played onto a bus (`bus`)",
+            ));
+        }
         Ok(())
     }
 
@@ -227,6 +239,7 @@ impl ReplaySpec {
             corner: self.corner,
             show: self.show,
             out_log: self.out_log.clone(),
+            live: self.live,
         })
     }
 

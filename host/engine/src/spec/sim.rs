@@ -101,6 +101,9 @@ pub struct SimSpec {
     pub candump: Option<PathBuf>,
     /// Log the frames (CAN bus logging) and the plant's signals to this ASAM MDF 4 file.
     pub mf4: Option<PathBuf>,
+    /// Serve the run live over the Foxglove WebSocket protocol on this address
+    /// ([`crate::live`]).
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl Default for SimSpec {
@@ -131,6 +134,7 @@ impl Default for SimSpec {
             log: None,
             candump: None,
             mf4: None,
+            live: None,
         }
     }
 }
@@ -382,6 +386,8 @@ pub struct SimPlan {
     pub candump: Option<PathBuf>,
     /// The MF4 log to write.
     pub mf4: Option<PathBuf>,
+    /// The live server's address.
+    pub live: Option<std::net::SocketAddr>,
     /// The run's own fields of its log's `/run/params` document.
     pub log_fields: serde_json::Value,
     /// A vehicle log's measured body acceleration, compared in the summary.
@@ -489,6 +495,7 @@ impl SimSpec {
             log: self.log.clone(),
             candump: self.candump.clone(),
             mf4: self.mf4.clone(),
+            live: self.live,
             log_fields,
             measured_body_accel,
             bus,

@@ -54,6 +54,8 @@ pub struct BenchOptions {
     pub feedback_timeout_ms: f64,
     /// MCAP log.
     pub log: Option<std::path::PathBuf>,
+    /// `--live`'s address.
+    pub live: Option<std::net::SocketAddr>,
     /// Ask for SCHED_FIFO.
     pub rt_priority: bool,
     /// Quarter car and road (profile `quarter-car`).
@@ -112,6 +114,7 @@ impl BenchOptions {
             corner: spec.corner,
             feedback_timeout_ms: spec.feedback_timeout_ms,
             log: spec.log.clone(),
+            live: spec.live,
             rt_priority: !spec.no_rt_priority,
             params,
             seed: spec.seed,
@@ -153,6 +156,8 @@ pub fn bench_on<'a>(
 ) -> Result<BenchSummary, HostError> {
     check(o)?;
     let stop = crate::realtime::runner::stop_on_signals()?;
+    // Bound before anything moves: a busy port is refused input.
+    let live = o.live.map(crate::live::Live::bind).transpose()?;
     // A real-time loop: the log drops (and counts) rather than block.
     let log = crate::run_log::RunLog {
         mcap: o.log.clone(),
@@ -170,6 +175,7 @@ pub fn bench_on<'a>(
             "seed": o.seed,
         }),
         backpressure: Backpressure::Drop,
+        live: live.as_ref(),
     }
     .start()?;
     let mut lp = run::BenchLoop::new(o, damper, rig, log, quarter_car(o));
@@ -189,6 +195,7 @@ pub fn bench_on<'a>(
     if let Some(log) = log {
         log.finish_with_summary(&summary)?;
     }
+    summary.live = live.map(crate::live::Live::finish);
     Ok(summary)
 }
 

@@ -48,6 +48,8 @@ pub struct BenchSummary {
     pub firmware_at_start: Option<String>,
     /// The quarter car's ride (profile `quarter-car`), from the HIL integration.
     pub quarter_car: Option<QuarterCarReport>,
+    /// What `--live` served, or null without it.
+    pub live: Option<crate::live::LiveSummary>,
 }
 
 /// The ride of a `quarter-car` bench run (the quarter car integrated with the measured force).

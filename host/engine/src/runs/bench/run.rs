@@ -653,6 +653,7 @@ impl<'o, 'b> BenchLoop<'o, 'b> {
             arming_ms: self.arm_ms,
             firmware_at_start: acc.state_at_start.map(|s| format!("{s:?}")),
             quarter_car,
+            live: None,
         };
         (summary, self.log)
     }

@@ -418,6 +418,8 @@ pub struct ReplaySummary {
     /// With `--m4`: the Cortex-M4 build's memory, stack and instructions per tick.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub m4: Option<crate::devices::cortex_m4::M4Report>,
+    /// What `--live` served (with `--bus`), or null without it.
+    pub live: Option<crate::live::LiveSummary>,
 }
 
 /// How a caller runs a replay plan.
@@ -461,7 +463,9 @@ pub fn run(plan: &ReplayPlan, options: &ReplayOptions) -> Result<ReplaySummary, 
     }
     summary.read_time_s = started.elapsed().as_secs_f64();
     let _verify = tracing::info_span!("replay phase", phase = "verify").entered();
-    let mut log = start_out_log(plan, &params, corner)?;
+    // Bound before the re-run starts: a busy port is refused input.
+    let live = plan.live.map(crate::live::Live::bind).transpose()?;
+    let mut log = start_out_log(plan, &params, corner, live.as_ref())?;
     let run = Rerunning {
         plan,
         rerun,
@@ -471,7 +475,9 @@ pub fn run(plan: &ReplayPlan, options: &ReplayOptions) -> Result<ReplaySummary, 
     };
     let verdict = run.ticks(&ticks, &mut summary, &mut log)?;
     verdict.write_into(&mut summary);
-    finish(summary, log, started)
+    let mut summary = finish(summary, log, started)?;
+    summary.live = live.map(crate::live::Live::finish);
+    Ok(summary)
 }
 
 /// Whether the log is MCAP (by its magic); an empty file, or one named `.mcap` without the
@@ -622,6 +628,7 @@ fn new_summary(plan: &ReplayPlan, contents: &LogContents, params_source: String)
         read_time_s: 0.0,
         throughput: 0.0,
         m4: None,
+        live: None,
     }
 }
 
@@ -679,6 +686,7 @@ fn start_out_log(
     plan: &ReplayPlan,
     params: &RunParams,
     corner: Corner,
+    live: Option<&crate::live::Live>,
 ) -> Result<Option<LogSink>, HostError> {
     crate::run_log::RunLog {
         mcap: plan.out_log.clone(),
@@ -693,6 +701,7 @@ fn start_out_log(
             "bus": plan.bus(),
         }),
         backpressure: Backpressure::Block,
+        live,
     }
     .start()
 }

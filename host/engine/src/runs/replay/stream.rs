@@ -62,7 +62,7 @@ fn rerun_batches(
         return Ok(None);
     };
     let mut fw = Firmware::new(start.params.firmware_config(start.corner));
-    let mut log = start_out_log(plan, &start.params, start.corner)?;
+    let mut log = start_out_log(plan, &start.params, start.corner, None)?;
     let mut verdict = Verdict::new(start.corner);
     for batch in batch_rx.iter() {
         for (t_us, inbound, logged) in batch.iter() {
