@@ -4,22 +4,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use recd_vehicle::{is_fd_length, mf4_read, BusFrame};
+use recd_fuzz::check_bus_frame as check;
+use recd_vehicle::mf4_read;
 use std::io::{Seek, Write};
-
-fn check(f: &BusFrame) {
-    let max = if f.extended { 0x1FFF_FFFF } else { 0x7FF };
-    assert!(f.id <= max, "{f:?}");
-    assert!(
-        usize::from(f.len) <= 64 && is_fd_length(usize::from(f.len)),
-        "{f:?}"
-    );
-    assert!(f.fd || f.len <= 8, "{f:?}");
-    assert!(
-        f.data[usize::from(f.len)..].iter().all(|&b| b == 0),
-        "{f:?}"
-    );
-}
 
 fuzz_target!(|bytes: &[u8]| {
     // The reader takes a file (it seeks by the blocks' links): the input as an unnamed

@@ -5,24 +5,11 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
+use recd_fuzz::check_bus_frame as check;
 use recd_vehicle::dbc::{Bits, SignalDecoder};
 use recd_vehicle::write::candump_line;
-use recd_vehicle::{asc, blf, candump, is_fd_length, BusFrame};
+use recd_vehicle::{asc, blf, candump, BusFrame};
 use std::path::Path;
-
-fn check(f: &BusFrame) {
-    let max = if f.extended { 0x1FFF_FFFF } else { 0x7FF };
-    assert!(f.id <= max, "{f:?}");
-    assert!(
-        usize::from(f.len) <= 64 && is_fd_length(usize::from(f.len)),
-        "{f:?}"
-    );
-    assert!(f.fd || f.len <= 8, "{f:?}");
-    assert!(
-        f.data[usize::from(f.len)..].iter().all(|&b| b == 0),
-        "{f:?}"
-    );
-}
 
 fuzz_target!(|bytes: &[u8]| {
     let decoder = SignalDecoder {

@@ -1,8 +1,26 @@
 //! What the fuzz targets share (`fuzz_targets/`): the sandbox of the file targets. What it must
 //! never do: let a fuzz input read a file that blocks or never ends.
 
+use recd_vehicle::{is_fd_length, BusFrame};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+/// What every frame a vehicle-log reader hands over must be (the `mf4_read` and
+/// `vehicle_logs` targets): an identifier in its range (11 or 29 bits), 0–8 bytes or a CAN FD
+/// length (FD frames only past 8), and nothing in its buffer past that length.
+pub fn check_bus_frame(f: &BusFrame) {
+    let max = if f.extended { 0x1FFF_FFFF } else { 0x7FF };
+    assert!(f.id <= max, "{f:?}");
+    assert!(
+        usize::from(f.len) <= 64 && is_fd_length(usize::from(f.len)),
+        "{f:?}"
+    );
+    assert!(f.fd || f.len <= 8, "{f:?}");
+    assert!(
+        f.data[usize::from(f.len)..].iter().all(|&b| b == 0),
+        "{f:?}"
+    );
+}
 
 /// A path in an empty temporary folder (made once per process, removed at its exit), as the
 /// fuzzed file's own path: what a sweep or plan names relative to its folder is not there.

@@ -43,7 +43,7 @@ pub const PLANT_PERIOD_US: u64 = 10_000;
 /// `/firmware/status`'s period on the live view, µs of simulated time (100 Hz).
 pub const STATUS_PERIOD_US: u64 = 10_000;
 /// Messages a client's queue holds before its oldest is dropped: 10 s of the decimated topics,
-/// about 0.4 s of the raw frames.
+/// about 0.6 s of the raw frames.
 pub const CLIENT_BACKLOG: usize = 2048;
 /// Viewers served at once; more are closed after the handshake.
 pub const MAX_CLIENTS: usize = 8;
