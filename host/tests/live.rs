@@ -76,17 +76,18 @@ fn ns(v: &Value) -> u64 {
     v.as_str().expect("a time").parse().expect("ns")
 }
 
-/// A viewer connected to `recd sim --realtime --live` for its 3 s gets what the log has, as
+/// A viewer connected to `recd sim --realtime --live` for its 5 s (from when node is up: the
+/// viewer must connect within 3 s) gets what the log has, as
 /// the MCAP log has it: every topic of the log advertised under its log schema, the server's
 /// clock (capability `time`) on simulated time; `/plant` and `/firmware/status` at 100 Hz of
 /// simulated time with none missing (each message 10 ms after the one before), decoded as the
 /// log schema says (the piston speed's rms over the samples within 15% of the run's own over
 /// every tick; the firmware Active without faults); `/run/params`, published before the viewer
-/// came, latched; the run's summary as the last document, at the run's end; then the
+/// came, latched; the run's summary as the last document, at the run's end (t = 5 s); then the
 /// connection closes, and the client, which reads until then, ends by itself.
 #[test]
 fn a_viewer_sees_the_run_in_simulated_time() {
-    let run = start(&["sim", "--duration", "3", "--realtime", "--no-rt-priority"]);
+    let run = start(&["sim", "--duration", "5", "--realtime", "--no-rt-priority"]);
     let topics = [
         "/plant",
         "/firmware/status",
@@ -122,7 +123,7 @@ fn a_viewer_sees_the_run_in_simulated_time() {
         let count = t["count"].as_u64().expect("count");
         let span_ns = ns(&t["last_ns"]) - ns(&t["first_ns"]);
         eprintln!("{topic}: {count} messages over {span_ns} ns of simulated time");
-        assert!(count >= 150, "{topic}: {count} messages in 3 s");
+        assert!(count >= 200, "{topic}: {count} messages in 5 s");
         assert_eq!(span_ns % 10_000_000, 0, "{topic}: a 10 ms grid");
         assert_eq!(span_ns / 10_000_000 + 1, count, "{topic}: none missing");
     }
@@ -151,9 +152,9 @@ fn a_viewer_sees_the_run_in_simulated_time() {
     assert_eq!(params["first"]["command"], "sim");
     let end = &seen["topics"]["/run/summary"];
     assert_eq!(end["count"], 1);
-    assert_eq!(ns(&end["first_ns"]), 3_000_000_000);
-    assert_eq!(end["first"]["sim_time_s"].as_f64(), Some(3.0));
-    assert_eq!(summary["sim_time_s"].as_f64(), Some(3.0));
+    assert_eq!(ns(&end["first_ns"]), 5_000_000_000);
+    assert_eq!(end["first"]["sim_time_s"].as_f64(), Some(5.0));
+    assert_eq!(summary["sim_time_s"].as_f64(), Some(5.0));
 
     let live = &summary["live"];
     assert_eq!(live["clients"], 1, "{live}");
