@@ -81,7 +81,7 @@ pub mod topics;
 mod writer;
 
 pub use durable::SYNC_INTERVAL;
-pub use topics::{ros1, schema, Schema, Topic, TOPICS};
+pub use topics::{ros1, schema, Schema, StateChanges, Topic, TOPICS};
 
 use firmware::protocol::FwStatus;
 use firmware::Frame;

@@ -357,6 +357,32 @@ pub mod ros1 {
             ],
         );
     }
+
+    /// `recd/StateChange`: the state left, the state entered, the fault flags (LE).
+    pub fn state_change(out: &mut Vec<u8>, from: u8, to: u8, faults: u16) {
+        out.extend_from_slice(&[from, to]);
+        out.extend_from_slice(&faults.to_le_bytes());
+    }
+}
+
+/// The filter in front of `/firmware/state`: a state change is kept only when it enters a
+/// state other than the last one kept, so that a change recorded twice (the host's view of the
+/// stage and the firmware's own trace can both report it) is one message. The log and the live
+/// view apply this same filter, so a viewer sees the log's messages.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StateChanges {
+    last: Option<u8>,
+}
+
+impl StateChanges {
+    /// Whether a change into `to` is a change (and, if so, remembers it).
+    pub fn admit(&mut self, to: u8) -> bool {
+        if self.last == Some(to) {
+            return false;
+        }
+        self.last = Some(to);
+        true
+    }
 }
 
 #[cfg(test)]

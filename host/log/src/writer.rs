@@ -113,7 +113,7 @@ struct Sinks {
     plant_bytes: Vec<u8>,
     stats: LogStats,
     line: String,
-    last_state: Option<u8>,
+    last_state: StateChanges,
     iface: String,
     epoch_ns: u64,
 }
@@ -203,14 +203,12 @@ impl Sinks {
                 to,
                 faults,
             } => {
-                if *last_state == Some(*to) {
+                if !last_state.admit(*to) {
                     return Ok(());
                 }
-                *last_state = Some(*to);
                 if let Some(m) = mcap.as_mut() {
                     m.write(m.ch_state, *t_us, wall_ns, |b| {
-                        b.extend_from_slice(&[*from, *to]);
-                        b.extend_from_slice(&faults.to_le_bytes());
+                        ros1::state_change(b, *from, *to, *faults);
                     })?;
                     stats.mcap_messages += 1;
                 }
@@ -270,7 +268,7 @@ pub(crate) fn writer_thread(
         plant_bytes: Vec::with_capacity(128),
         stats: LogStats::default(),
         line: String::with_capacity(64),
-        last_state: None,
+        last_state: StateChanges::default(),
         iface,
         epoch_ns,
     };
