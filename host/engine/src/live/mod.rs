@@ -18,7 +18,9 @@
 //! files, and never waits for a socket: each client has a queue of at most [`CLIENT_BACKLOG`]
 //! messages, whose oldest is dropped (and counted, [`LiveSummary::client_drops`]) when a
 //! viewer reads slower than the stream. Each client is served by a thread of its own
-//! (`recd-live-client`), at most [`MAX_CLIENTS`] at once; requests are bounded to 64 KiB.
+//! (`recd-live-client`), at most [`MAX_CLIENTS`] at once, counted from the TCP connection (one
+//! still in its handshake, bounded to 5 s, counts; one more is answered 503 and closed);
+//! requests are bounded to 64 KiB.
 //!
 //! Why not the `foxglove` crate: its server (0.8 to 0.30) negotiates only the subprotocols
 //! `foxglove.sdk.v1` and `foxglove.sdk.v1.1` and answers `foxglove.websocket.v1`, which
@@ -29,7 +31,7 @@ mod client;
 mod hub;
 
 use crate::error::HostError;
-use crate::log::{ros1, topics, Dir, Record, Tap, Topic};
+use crate::log::{ros1, topics, Dir, Record, StateChanges, Tap, Topic};
 use hub::Hub;
 use serde::Serialize;
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -45,7 +47,8 @@ pub const STATUS_PERIOD_US: u64 = 10_000;
 /// Messages a client's queue holds before its oldest is dropped: 10 s of the decimated topics,
 /// about 0.6 s of the raw frames.
 pub const CLIENT_BACKLOG: usize = 2048;
-/// Viewers served at once; more are closed after the handshake.
+/// Connections served at once (viewers, and connections still in their handshake); one more
+/// is answered HTTP 503 and closed.
 pub const MAX_CLIENTS: usize = 8;
 /// The address `--live` binds without a value: this machine only, the protocol's usual port.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
@@ -153,9 +156,9 @@ impl Live {
     pub fn tap(&self) -> Result<Box<dyn Tap>, HostError> {
         Ok(Box::new(LiveTap {
             hub: Arc::clone(&self.hub),
-            next_plant_us: 0,
-            next_status_us: 0,
-            last_state: None,
+            plant: Every::new(PLANT_PERIOD_US),
+            status: Every::new(STATUS_PERIOD_US),
+            last_state: StateChanges::default(),
             last_t_us: 0,
             bytes: Vec::with_capacity(128),
         }))
@@ -198,6 +201,16 @@ fn accept_loop(listener: &TcpListener, hub: &Arc<Hub>, served: &Served, session:
     while !hub.closing.load(Ordering::Acquire) {
         match listener.accept() {
             Ok((stream, _)) => {
+                let mut s = served
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                s.retain(|(_, t)| !t.is_finished());
+                // The limit holds for connections, not only for viewers that finished their
+                // handshake: a flood of silent connections costs no thread past the limit.
+                if s.len() >= MAX_CLIENTS {
+                    refuse_busy(stream);
+                    continue;
+                }
                 let _ = stream.set_nonblocking(false);
                 let Ok(handle) = stream.try_clone() else {
                     continue;
@@ -206,8 +219,7 @@ fn accept_loop(listener: &TcpListener, hub: &Arc<Hub>, served: &Served, session:
                 let thread = std::thread::Builder::new()
                     .name("recd-live-client".into())
                     .spawn(move || client::serve(stream, &hub, &session, MAX_CLIENTS));
-                if let (Ok(thread), Ok(mut s)) = (thread, served.lock()) {
-                    s.retain(|(_, t)| !t.is_finished());
+                if let Ok(thread) = thread {
                     s.push((handle, thread));
                 }
             }
@@ -219,12 +231,49 @@ fn accept_loop(listener: &TcpListener, hub: &Arc<Hub>, served: &Served, session:
     }
 }
 
+/// A connection past [`MAX_CLIENTS`]: told so in one HTTP line (a fresh socket's buffer takes
+/// it without waiting) and closed.
+fn refuse_busy(stream: TcpStream) {
+    use std::io::Write;
+    let _ = stream.set_nonblocking(true);
+    let _ = (&stream).write(
+        b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
+    );
+    let _ = stream.shutdown(std::net::Shutdown::Both);
+}
+
+/// A decimator on simulated time: one message per `period_us`, the first record at or after
+/// the end of the previous period (a gap in the records does not bunch messages after it).
+#[derive(Debug, Clone, Copy)]
+struct Every {
+    period_us: u64,
+    next_us: u64,
+}
+
+impl Every {
+    const fn new(period_us: u64) -> Self {
+        Self {
+            period_us,
+            next_us: 0,
+        }
+    }
+
+    /// Whether a record at `t_us` is published.
+    fn due(&mut self, t_us: u64) -> bool {
+        if t_us < self.next_us {
+            return false;
+        }
+        self.next_us = t_us.saturating_add(self.period_us);
+        true
+    }
+}
+
 /// The writer thread's end: records to channels, decimated (module docs).
 struct LiveTap {
     hub: Arc<Hub>,
-    next_plant_us: u64,
-    next_status_us: u64,
-    last_state: Option<u8>,
+    plant: Every,
+    status: Every,
+    last_state: StateChanges,
     /// The latest record's time: the documents' message time.
     last_t_us: u64,
     bytes: Vec<u8>,
@@ -253,8 +302,7 @@ impl Tap for LiveTap {
             }
             Record::Plant { t_us, plant } => {
                 self.last_t_us = *t_us;
-                if *t_us >= self.next_plant_us {
-                    self.next_plant_us = t_us + PLANT_PERIOD_US;
+                if self.plant.due(*t_us) {
                     self.hub.time(t_us.saturating_mul(1000));
                     ros1::plant(&mut self.bytes, plant);
                     self.publish(PLANT, *t_us);
@@ -262,8 +310,7 @@ impl Tap for LiveTap {
             }
             Record::Status { t_us, status } => {
                 self.last_t_us = *t_us;
-                if *t_us >= self.next_status_us {
-                    self.next_status_us = t_us + STATUS_PERIOD_US;
+                if self.status.due(*t_us) {
                     ros1::status(&mut self.bytes, status);
                     self.publish(STATUS, *t_us);
                 }
@@ -275,10 +322,8 @@ impl Tap for LiveTap {
                 faults,
             } => {
                 self.last_t_us = *t_us;
-                if self.last_state != Some(*to) {
-                    self.last_state = Some(*to);
-                    self.bytes.extend_from_slice(&[*from, *to]);
-                    self.bytes.extend_from_slice(&faults.to_le_bytes());
+                if self.last_state.admit(*to) {
+                    ros1::state_change(&mut self.bytes, *from, *to, *faults);
                     self.publish(STATE, *t_us);
                 }
             }
@@ -290,5 +335,54 @@ impl Tap for LiveTap {
             self.hub
                 .publish(c, self.last_t_us.saturating_mul(1000), json.as_bytes());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Every, Live, MAX_CLIENTS};
+    use std::io::Read;
+    use std::net::TcpStream;
+    use std::time::Duration;
+
+    /// Connections that never speak hold at most [`MAX_CLIENTS`] threads: the next one is
+    /// answered 503 at once (it is not kept waiting for the 5 s handshake bound), and none of
+    /// them counts as a viewer.
+    #[test]
+    fn silent_connections_past_the_limit_are_refused_at_accept() {
+        let live = Live::bind("127.0.0.1:0".parse().expect("address")).expect("bind");
+        let silent: Vec<TcpStream> = (0..MAX_CLIENTS)
+            .map(|_| TcpStream::connect(live.address()).expect("connect"))
+            .collect();
+        let mut extra = TcpStream::connect(live.address()).expect("connect");
+        extra
+            .set_read_timeout(Some(Duration::from_secs(3)))
+            .expect("timeout");
+        let mut answer = String::new();
+        extra
+            .read_to_string(&mut answer)
+            .expect("the server answers and closes within 3 s");
+        assert!(
+            answer.starts_with("HTTP/1.1 503"),
+            "the connection past the limit got {answer:?}"
+        );
+        let summary = live.finish();
+        assert_eq!(summary.clients, 0);
+        drop(silent);
+    }
+
+    /// 1 kHz records thinned to 100 Hz: one in ten, on the 10 ms grid; after a gap of 35 ms
+    /// the next record is published at once and the grid restarts from it.
+    #[test]
+    fn every_keeps_one_record_per_period() {
+        let mut every = Every::new(10_000);
+        let kept: Vec<u64> = (0..50u64)
+            .map(|k| k * 1000)
+            .filter(|&t| every.due(t))
+            .collect();
+        assert_eq!(kept, [0, 10_000, 20_000, 30_000, 40_000]);
+        assert!(every.due(85_000));
+        assert!(!every.due(94_000));
+        assert!(every.due(95_000));
     }
 }
