@@ -178,7 +178,7 @@ fn browse(extra: &[&str], page: &Path) -> Output {
 
 /// The page loads in a real browser from disk with the network off: no console message or
 /// failed load, nothing fetched, every figure's SVG drawn with a non-empty bounding box; one
-/// screenshot is kept as a CI artifact (`target/report-screenshot.png`).
+/// screenshot is kept as a CI artifact (`target/report-screenshots/short-fault-plan.png`).
 #[test]
 fn the_page_renders_in_chromium_without_errors() {
     let (page, _) = report();
@@ -220,23 +220,7 @@ fn the_page_renders_in_chromium_without_errors() {
         line.contains("FETCHED 0"),
         "the page fetched something: {line}"
     );
-    let shot = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/report-screenshot.png");
-    let o = browse(&[&format!("--screenshot={}", shot.display())], page);
-    let log = String::from_utf8_lossy(&o.stderr);
-    for bad in ["CONSOLE", "Uncaught", "Failed to load resource", "ERR_"] {
-        assert!(!log.contains(bad), "the browser logged `{bad}`:\n{log}");
-    }
-    let png = std::fs::read(&shot).expect("screenshot");
-    assert!(
-        png.starts_with(b"\x89PNG") && png.len() > 50_000,
-        "{} bytes",
-        png.len()
-    );
-    eprintln!(
-        "report: screenshot {} ({} bytes)",
-        shot.display(),
-        png.len()
-    );
+    plans::screenshot("short-fault-plan", page);
 }
 
 /// The verdict table's cells: (check, measured, limit) of each row.

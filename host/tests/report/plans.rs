@@ -340,7 +340,7 @@ fn measure(page: &Path) -> Vec<Measured> {
 
 /// Chromium's picture of the page, kept in
 /// `target/report-screenshots/NAME.png`; the browser logs no error.
-fn screenshot(name: &str, page: &Path) {
+pub fn screenshot(name: &str, page: &Path) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/report-screenshots");
     std::fs::create_dir_all(&dir).expect("screenshot dir");
     let shot = dir.join(format!("{name}.png"));
