@@ -755,6 +755,31 @@ mod tests {
         );
     }
 
+    /// The paper's C2' (§3, Fig. 10b): with the iron's initial magnetisation curve and no
+    /// hysteresis, as here, the REC damper gives the reference's rebound slope above the blow-off,
+    /// C2, at the vertical line at 33 Ω (hysteresis then moves it to 21 Ω). The shipped table
+    /// falls through C2 between its 21 Ω and 33 Ω rows, at a load (interpolated linearly in
+    /// 1/(R_i + R_L), the electrical term's shape) within 15% of 33 Ω.
+    #[test]
+    fn the_shipped_table_reaches_c2_near_the_papers_33_ohm() {
+        let c2 = crate::damper::HydraulicParams::default().c2_ns_per_m;
+        let r = shipped();
+        let row = |ohm: f64| {
+            r.points
+                .iter()
+                .find(|p| p.load_resistance_ohm == ohm)
+                .map(|p| p.measured_damping_ns_per_m)
+                .unwrap_or_else(|| panic!("a row at {ohm} Ω"))
+        };
+        let (d21, d33) = (row(21.0), row(33.0));
+        assert!(d21 > c2 && c2 >= d33, "21 Ω {d21}, 33 Ω {d33}, C2 {c2}");
+        let x = |ohm: f64| 1.0 / (r.r_i_ohm + ohm);
+        let x_c2 = x(33.0) + (c2 - d33) / (d21 - d33) * (x(21.0) - x(33.0));
+        let at_c2_ohm = 1.0 / x_c2 - r.r_i_ohm;
+        eprintln!("C2 = {c2} N·s/m at R_L = {at_c2_ohm:.1} Ω (paper: 33 Ω)");
+        assert!((at_c2_ohm / 33.0 - 1.0).abs() < 0.15, "C2 at {at_c2_ohm} Ω");
+    }
+
     #[test]
     fn reproduces_every_row_within_1_percent() {
         let r = shipped();
