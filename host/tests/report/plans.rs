@@ -77,6 +77,8 @@ fn csv_of(path: &Path) -> Charts {
 struct Log {
     ticks: Vec<(u64, f64, [f64; 3], f64)>,
     statuses: Vec<(u64, u8, u16)>,
+    /// Each STAGE_STATUS the host sent: (time, `hardware_short`).
+    stage: Vec<(u64, bool)>,
 }
 
 fn read(log: &Path) -> Log {
@@ -89,6 +91,18 @@ fn read(log: &Path) -> Log {
             state.load_ohm.map(f64::from),
             f64::from(state.load_power_w),
         )),
+        Message::Frame {
+            t_us,
+            dir: recd_log::Dir::HostToFirmware,
+            frame,
+        } => {
+            let corner = firmware::protocol::Corner::new(0).expect("corner 0");
+            if let Ok(d) = firmware::protocol::decode(&frame, corner) {
+                if let firmware::protocol::Message::StageStatus(st) = d.message {
+                    out.stage.push((t_us, st.hardware_short));
+                }
+            }
+        }
         Message::Other { t_us, topic, data } if topic == "/firmware/status" && data.len() >= 3 => {
             out.statuses
                 .push((t_us, data[0], u16::from_le_bytes([data[1], data[2]])))
@@ -98,7 +112,19 @@ fn read(log: &Path) -> Log {
     .expect("reads");
     out.ticks.sort_by_key(|t| t.0);
     out.statuses.sort_by_key(|t| t.0);
+    out.stage.sort_by_key(|t| t.0);
     out
+}
+
+/// The stage's own shorts: a STAGE_STATUS with `hardware_short` after one without, more than
+/// 1 s from every firmware fault event (those are the same event).
+fn stage_events(stage: &[(u64, bool)], faults: &[(u64, u16)]) -> Vec<u64> {
+    stage
+        .windows(2)
+        .filter(|w| w[1].1 && !w[0].1)
+        .map(|w| w[1].0)
+        .filter(|t| faults.iter().all(|f| f.0.abs_diff(*t) > 1_000_000))
+        .collect()
 }
 
 /// The statuses that turn to Fault (state 3) from another state, or start in it.
@@ -122,9 +148,10 @@ fn series<'a>(f: &'a Charts, title: &str, name: &str) -> &'a [(f64, f64)] {
         .unwrap_or_else(|| panic!("no `{name}` in `{title}…` among {:?}", f.keys()))
 }
 
-/// The fault plan's report draws each firmware fail-safe event at every tick (issue 27): for
-/// every run, as many windows as its log's statuses turn to Fault, each titled with the
-/// status's time, the fault the run's summary names and the status's bits; its piston speed
+/// The fault plan's report draws each fail-safe event at every tick (issue 27): for every run,
+/// as many windows as its log's statuses turn to Fault, each titled with the status's time, the
+/// fault the run's summary names and the status's bits, and as many again as the stage's own
+/// shorts far from those (the dead firmware's runs, which send no Fault status); its piston speed
 /// and R_L are the log's plant ticks within 1 s of that status, one for one, and its state at
 /// each tick the state of the last status at or before it.
 #[test]
@@ -138,8 +165,13 @@ fn each_fail_safe_event_is_drawn_at_every_tick_around_its_status() {
     let mut with_windows = 0;
     for step in json["steps"].as_array().expect("steps") {
         let log = PathBuf::from(step["log"].as_str().expect("log"));
-        let Log { ticks, statuses } = read(&log);
+        let Log {
+            ticks,
+            statuses,
+            stage,
+        } = read(&log);
         let events = fault_events(&statuses);
+        let shorts = stage_events(&stage, &events);
         let stem = log
             .file_stem()
             .expect("stem")
@@ -147,18 +179,26 @@ fn each_fail_safe_event_is_drawn_at_every_tick_around_its_status() {
             .into_owned();
         let f = csv_of(&r.data.join(format!("run-{stem}.csv")));
         let drawn = f.keys().filter(|k| k.starts_with("Fail-safe ")).count();
-        assert_eq!(drawn, 3 * events.len().min(8), "{stem}: {events:?}");
-        with_windows += usize::from(!events.is_empty());
-        for (k, (t_us, bits)) in events.iter().enumerate() {
+        let all = events.len() + shorts.len();
+        assert_eq!(drawn, 3 * all.min(8), "{stem}: {events:?} {shorts:?}");
+        with_windows += usize::from(all > 0);
+        // In time order, as the report finds them (no run here has more than 8).
+        let mut each: Vec<(u64, Option<u16>)> = events.iter().map(|e| (e.0, Some(e.1))).collect();
+        each.extend(shorts.iter().map(|t| (*t, None)));
+        each.sort_by_key(|e| e.0);
+        for (k, (t_us, bits)) in each.iter().enumerate() {
             let head = format!("Fail-safe {} at {:.3} s: ", k + 1, *t_us as f64 * 1e-6);
             let title = f.keys().find(|t| t.starts_with(&head)).expect(&head);
-            let named = step["summary"]["failsafe_events"][0]["fault"]
-                .as_str()
-                .expect("the summary's fault");
-            assert!(
-                title.contains(&format!("{named} (0x{bits:04x})")),
-                "{title}"
-            );
+            let named = match bits {
+                Some(bits) => {
+                    let fault = step["summary"]["failsafe_events"][0]["fault"]
+                        .as_str()
+                        .expect("the summary's fault");
+                    format!("{fault} (0x{bits:04x})")
+                }
+                None => "stage short".to_string(),
+            };
+            assert!(title.contains(&named), "{title}");
             assert!(html.contains(&head), "{head} not on the page");
             let near: Vec<_> = ticks
                 .iter()
@@ -193,9 +233,8 @@ fn each_fail_safe_event_is_drawn_at_every_tick_around_its_status() {
             }
         }
     }
-    // Every fault kind but the dead firmware's (the stage, not the firmware, faults) at two
-    // onsets.
-    assert_eq!(with_windows, 16);
+    // Every fault kind at two onsets; the dead firmware's by the stage's own short.
+    assert_eq!(with_windows, 18);
 }
 
 /// The R_L classes of the report's occupancy chart, by their lower edges (Ω): short circuit is

@@ -45,6 +45,11 @@ impl Detail {
         self.events.status(t_ns, state, faults);
     }
 
+    /// Takes in a STAGE_STATUS's `hardware_short`.
+    pub fn stage(&mut self, t_ns: u64, hardware_short: bool) {
+        self.events.stage(t_ns, hardware_short);
+    }
+
     /// The charts (fault windows first, then the distributions; none for a log without plant
     /// ticks) and the sentence saying what they show. The windows' ticks come from `ticks`, a
     /// second reading of the log's plant ticks, asked for only where the run had an event.
@@ -70,9 +75,9 @@ impl Detail {
             }
         }
         let mut note = match windows.len() {
-            0 => " No fail-safe event in the firmware's status (no transition into Fault).".to_string(),
+            0 => " No fail-safe event (no firmware status turning to Fault, no short by the stage itself).".to_string(),
             n => format!(
-                " {n} fail-safe event{} (a firmware status turning to Fault) drawn at every tick from 1 s before to 1 s after{}.",
+                " {n} fail-safe event{} (a firmware status turning to Fault, or the stage shorting by itself) drawn at every tick from 1 s before to 1 s after{}.",
                 if n == 1 { "" } else { "s" },
                 if more > 0 {
                     format!("; {more} more not drawn (the first {MAX_EVENTS} are)")
@@ -138,8 +143,12 @@ fn chart(title: String, x: &str, y: &str, series: Vec<Series>) -> Chart {
 /// Piston speed, R_L per phase and the firmware state at every tick around event `n`.
 fn window_charts(n: usize, w: &Window) -> Vec<Chart> {
     let t_s = w.t_ns as f64 * 1e-9;
-    let faults = firmware::safety::Faults::from_bits(w.faults);
-    let head = format!("Fail-safe {n} at {t_s:.3} s: {faults} (0x{:04x})", w.faults);
+    let head = if w.stage_short {
+        format!("Fail-safe {n} at {t_s:.3} s: stage short")
+    } else {
+        let faults = firmware::safety::Faults::from_bits(w.faults);
+        format!("Fail-safe {n} at {t_s:.3} s: {faults} (0x{:04x})", w.faults)
+    };
     let at = |k: usize| -> Vec<(f64, f64)> {
         w.ticks
             .iter()

@@ -1,6 +1,9 @@
-//! The ticks around each firmware fail-safe event at full resolution: an event is a status
-//! (FW_STATUS, as logged on `/firmware/status`) in the Fault state after one that was not (or
-//! as the first status); its window is every plant tick within [`HALF_WINDOW_NS`] of it, each
+//! The ticks around each fail-safe event at full resolution. An event is a status (FW_STATUS,
+//! as logged on `/firmware/status`) in the Fault state after one that was not (or as the first
+//! status), or the power stage's own short engaging (a STAGE_STATUS on `/can/host_to_firmware`
+//! with `hardware_short` set after one without it: no valid LOAD_COMMAND for the stage's command
+//! timeout, as when the firmware goes silent and sends no Fault status at all) outside every
+//! window found so far. Its window is every plant tick within [`HALF_WINDOW_NS`] of it, each
 //! with the firmware state of the last status at or before it.
 //!
 //! A log holds the plant ticks in chunks of their own (`recd_log`'s bulk channels), so in the
@@ -38,8 +41,10 @@ pub type Tick = (u64, [f64; 5]);
 pub struct Window {
     /// The event's status time, ns.
     pub t_ns: u64,
-    /// The faults it reported (FW_STATUS bytes 1–2).
+    /// The faults it reported (FW_STATUS bytes 1–2; none for the stage's own short).
     pub faults: u16,
+    /// Whether the event is the stage's own short (not a firmware status).
+    pub stage_short: bool,
     /// The statuses (time, state) from the last one before the window to its end.
     states: Vec<(u64, u8)>,
     /// Every plant tick within [`HALF_WINDOW_NS`] of it, in time order.
@@ -66,6 +71,8 @@ impl Window {
 #[derive(Debug, Default)]
 pub struct Events {
     ring: VecDeque<(u64, u8)>,
+    /// The last STAGE_STATUS's `hardware_short`.
+    stage_short: Option<bool>,
     windows: Vec<Window>,
     /// Events past [`MAX_EVENTS`].
     more: usize,
@@ -95,12 +102,35 @@ impl Events {
             self.more += 1;
             return;
         }
-        // The ring from the last status before the window on (the event's own is its last).
+        self.open(t_ns, faults, false);
+    }
+
+    /// Takes in a STAGE_STATUS: its time and whether the stage's own short is engaged. The
+    /// short at power-up (before the first valid command) is no event: only an engagement after
+    /// a report without it is, and only outside the windows found so far (a firmware fault that
+    /// the stage also saw is one event).
+    pub fn stage(&mut self, t_ns: u64, hardware_short: bool) {
+        let engaged = hardware_short && self.stage_short == Some(false);
+        self.stage_short = Some(hardware_short);
+        if !engaged || self.windows.iter().any(|w| w.reaches(t_ns)) {
+            return;
+        }
+        if self.windows.len() == MAX_EVENTS {
+            self.more += 1;
+            return;
+        }
+        self.open(t_ns, 0, true);
+    }
+
+    /// A window for an event at `t_ns`, with the statuses from the last one before it on (a
+    /// status event's own is the last of them).
+    fn open(&mut self, t_ns: u64, faults: u16, stage_short: bool) {
         let from = t_ns.saturating_sub(HALF_WINDOW_NS);
         let first = self.ring.partition_point(|s| s.0 < from).saturating_sub(1);
         self.windows.push(Window {
             t_ns,
             faults,
+            stage_short,
             states: self.ring.iter().skip(first).copied().collect(),
             ticks: Vec::new(),
             cut: false,
@@ -198,6 +228,52 @@ mod tests {
                 assert_eq!(v[0], k as f64);
             }
         }
+    }
+
+    /// A silent firmware: Active statuses every 10 ms until 2 s, then none; the stage reports no
+    /// short from 0.1 s (after its power-up short) and its own short at 2.005 s. That is one
+    /// event, with no faults, whose window holds the ticks within 1 s of 2.005 s, Active up to
+    /// the last status. A stage short within a firmware fault's window is not another event.
+    #[test]
+    fn the_stages_own_short_is_an_event_when_no_fault_status_came() {
+        let ms = 1_000_000u64;
+        let mut e = Events::default();
+        e.stage(0, true);
+        for k in (0..2000u64).step_by(10) {
+            e.status(k * ms, 2, 0);
+            e.stage(k * ms, k < 100);
+        }
+        e.stage(2005 * ms, true);
+        e.stage(2100 * ms, true);
+        assert_eq!(
+            e.count(),
+            1,
+            "the power-up short is no event, a held short is one"
+        );
+        let mut w = FaultWindows::new(e);
+        for k in 0..4000u64 {
+            w.plant(k * ms, [0.0; 4]);
+        }
+        let (windows, _) = w.finish();
+        let win = &windows[0];
+        assert!(win.stage_short);
+        assert_eq!((win.t_ns, win.faults), (2005 * ms, 0));
+        assert_eq!(win.ticks.len(), 2001);
+        assert_eq!(win.ticks[0].0, 1005 * ms);
+        assert!(win.ticks.iter().all(|t| t.1[4] == 2.0));
+
+        let mut both = Events::default();
+        both.stage(0, false);
+        both.status(1000 * ms, 3, 4);
+        both.stage(1003 * ms, true);
+        both.stage(1500 * ms, false);
+        both.stage(2500 * ms, true);
+        assert_eq!(
+            both.count(),
+            2,
+            "the short 3 ms after the fault is the same event"
+        );
+        assert!(!both.windows[0].stage_short && both.windows[1].stage_short);
     }
 
     /// A first status in Fault is an event, and ticks before any status have no state; a run

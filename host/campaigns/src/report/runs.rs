@@ -224,6 +224,8 @@ const MAX_STATE_CHANGES: usize = 10_000;
 enum Carries {
     Plant,
     FwStatus,
+    /// The frames the host sent: STAGE_STATUS among them.
+    HostToFirmware,
     Summary,
     Other,
 }
@@ -356,6 +358,18 @@ fn read_windows(
     Ok(windows)
 }
 
+/// A logged frame's `hardware_short`, where it is a valid STAGE_STATUS (of any corner).
+fn stage_short(data: &[u8]) -> Option<bool> {
+    use firmware::protocol::{decode, Corner, Message};
+    let frame = recd_engine::log::ros1::parse_can_frame(data)?;
+    (0..=3)
+        .filter_map(Corner::new)
+        .find_map(|corner| match decode(&frame, corner).ok()?.message {
+            Message::StageStatus(s) => Some(s.hardware_short),
+            _ => None,
+        })
+}
+
 fn read_log(path: &Path) -> Result<LogData, CampaignError> {
     let mut carries: Vec<Carries> = Vec::new();
     let mut plant = Plant::default();
@@ -374,6 +388,7 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
                 carries[id] = match topic {
                     t if t == table::PLANT.name => Carries::Plant,
                     t if t == table::FW_STATUS.name => Carries::FwStatus,
+                    t if t == table::HOST_TO_FIRMWARE.name => Carries::HostToFirmware,
                     t if t == table::RUN_SUMMARY.name => Carries::Summary,
                     _ => Carries::Other,
                 };
@@ -386,6 +401,11 @@ fn read_log(path: &Path) -> Result<LogData, CampaignError> {
                         let faults = u16::from_le_bytes([m.data[1], m.data[2]]);
                         plant.detail.status(m.log_time_ns, m.data[0], faults);
                         states.push((t, f64::from(m.data[0]), faults));
+                    }
+                    Some(Carries::HostToFirmware) => {
+                        if let Some(short) = stage_short(m.data) {
+                            plant.detail.stage(m.log_time_ns, short);
+                        }
                     }
                     Some(Carries::Summary) if m.data.len() > MAX_SUMMARY_BYTES => {
                         malformed.get_or_insert_with(|| {
