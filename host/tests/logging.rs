@@ -159,6 +159,25 @@ fn ten_minute_nedc_log_replays_and_is_readable_by_others() {
     assert!(err.contains("id 100"), "{err}");
 }
 
+/// A log's `/firmware/status` and `/firmware/state` messages: (time µs, bytes) each.
+type Messages = Vec<(u64, Vec<u8>)>;
+
+fn firmware_topics(log: &Path) -> (Messages, Messages) {
+    use recd_log::messages::Message;
+    let (mut status, mut state) = (Vec::new(), Vec::new());
+    recd_log::messages::for_each(std::fs::File::open(log).expect("log"), |m| {
+        if let Message::Other { t_us, topic, data } = m {
+            match topic {
+                "/firmware/status" => status.push((t_us, data.to_vec())),
+                "/firmware/state" => state.push((t_us, data.to_vec())),
+                _ => {}
+            }
+        }
+    })
+    .expect("reads");
+    (status, state)
+}
+
 /// The log carries its configuration: replaying with another voltage limit or status period
 /// reports the mismatches it causes; the logged one reports none.
 #[test]
@@ -184,6 +203,24 @@ fn replay_with_changed_parameters_reports_mismatches() {
     let o = recd(&["replay", s(&mcap), "--verify", "--json", "--log", s(&again)]);
     assert!(o.status.success());
     assert_eq!(json(&o)["mismatches"], 0);
+    // The re-run's log decodes the firmware's statuses as the run's log did: the same
+    // messages at the same times, and the same state changes.
+    let (ran, rerun) = (firmware_topics(&mcap), firmware_topics(&again));
+    eprintln!(
+        "statuses {} / {}, state changes {} / {}",
+        ran.0.len(),
+        rerun.0.len(),
+        ran.1.len(),
+        rerun.1.len()
+    );
+    assert!(ran.0.len() >= 1900, "{} statuses in 20 s", ran.0.len());
+    assert_eq!(rerun.0.len(), ran.0.len());
+    assert!(
+        rerun.0 == ran.0,
+        "the re-run's /firmware/status differs from the run's"
+    );
+    assert!(!ran.1.is_empty());
+    assert_eq!(rerun.1, ran.1, "/firmware/state");
     // The re-run's own log replays too, with the same frames.
     let o = recd(&["replay", s(&again), "--verify", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -558,12 +558,13 @@ impl Rerunning<'_> {
         let (params, corner, show) = (self.params, self.corner, self.plan.show);
         let mut progress = Progress::new(ticks.spans.len() as u64, "ticks", self.quiet);
         let mut verdict = Verdict::new(corner);
+        let mut state = firmware::protocol::WireState::Boot as u8;
         let mut compare = |verdict: &mut Verdict,
                            t_us: u64,
                            inbound: &[Frame],
                            logged: &[Frame],
                            got: &[Frame]| {
-            log_tick(log, t_us, inbound, got);
+            log_tick(log, corner, &mut state, t_us, inbound, got);
             verdict.tick(show, t_us, logged, got);
             if verdict.ticks & CHECK_MASK == 0 {
                 progress.update(verdict.ticks);
@@ -707,12 +708,41 @@ fn start_out_log(
 }
 
 /// One re-run tick into the replay's own log.
-fn log_tick(log: &mut Option<LogSink>, t_us: u64, inbound: &[Frame], got: &[Frame]) {
+/// One re-run tick into the replay's own log: the frames both ways, and each FW_STATUS the
+/// firmware sent decoded onto `/firmware/status` (with a change of its state onto
+/// `/firmware/state`), as a closed-loop run logs them, so that the re-run's log and its live
+/// view show the firmware's state, faults, speed estimate and power, not only frames. `state`
+/// is the last state logged (Boot before the first status).
+fn log_tick(
+    log: &mut Option<LogSink>,
+    corner: Corner,
+    state: &mut u8,
+    t_us: u64,
+    inbound: &[Frame],
+    got: &[Frame],
+) {
+    use firmware::protocol::{decode, Message};
     let Some(log) = log else {
         return;
     };
     log.frames_sent(t_us, Dir::HostToFirmware, inbound);
     log.frames_sent(t_us, Dir::FirmwareToHost, got);
+    for frame in got {
+        let Ok(Message::FwStatus(status)) = decode(frame, corner).map(|d| d.message) else {
+            continue;
+        };
+        log.push(crate::log::Record::Status { t_us, status });
+        let to = status.state as u8;
+        if to != *state {
+            log.push(crate::log::Record::StateChange {
+                t_us,
+                from: *state,
+                to,
+                faults: status.faults,
+            });
+            *state = to;
+        }
+    }
 }
 
 #[cfg(test)]

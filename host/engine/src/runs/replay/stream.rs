@@ -64,10 +64,11 @@ fn rerun_batches(
     let mut fw = Firmware::new(start.params.firmware_config(start.corner));
     let mut log = start_out_log(plan, &start.params, start.corner, None)?;
     let mut verdict = Verdict::new(start.corner);
+    let mut state = firmware::protocol::WireState::Boot as u8;
     for batch in batch_rx.iter() {
         for (t_us, inbound, logged) in batch.iter() {
             let got = fw.step(t_us, inbound);
-            log_tick(&mut log, t_us, inbound, &got);
+            log_tick(&mut log, start.corner, &mut state, t_us, inbound, &got);
             verdict.tick(plan.show, t_us, logged, &got);
         }
         let _ = spent_tx.send(batch);
