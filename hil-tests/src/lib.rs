@@ -1,14 +1,15 @@
 //! Helpers for the whole-system tests over vcan: locating the `recd` binary, running it as a
 //! process (waiting for its `ready` line, not for a guess of time), reading its JSON, and a raw
 //! socket to watch and put frames on the bus; and for all the workspace's tests, the machine's
-//! tools found through the set-up list ([`tools`]) and the one retry of real-time runs
-//! ([`retry`]).
+//! tools found through the set-up list ([`tools`]), the one retry of real-time runs
+//! ([`retry`]), and a viewer of `recd --live` ([`live_viewer`]).
 //!
 //! What it must never do: pass a test that did not run, or install anything. Without vcan the
 //! tests re-run themselves inside the qemu guest (`hil-tests/guest-run`); if that cannot boot,
 //! they fail; a missing tool fails a test with one line naming `cargo xtask setup`.
 
 pub mod cortex_m4;
+pub mod live_viewer;
 pub mod log_read;
 pub mod retry;
 pub mod tools;

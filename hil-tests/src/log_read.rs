@@ -17,6 +17,13 @@ fn messages(path: &Path, topic: &str, mut each: impl FnMut(u64, &[u8], &[u8])) {
     }
 }
 
+/// Every message of `topic`, as `(t_us, payload)`, in the file's order.
+pub fn topic_messages(path: &Path, topic: &str) -> Vec<(u64, Vec<u8>)> {
+    let mut out = Vec::new();
+    messages(path, topic, |t_us, _, data| out.push((t_us, data.to_vec())));
+    out
+}
+
 /// `(t_us, HOST_CONTROL)` for each HOST_CONTROL of `corner` on `/can/host_to_firmware`
 /// (`recd/CanFrame`: id u16 LE, length, 8 data bytes).
 pub fn host_controls(path: &Path, corner: Corner) -> Vec<(u64, HostControl)> {

@@ -866,7 +866,7 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with('-'))
         .collect();
-    let tests: [(&str, fn()); 17] = [
+    let tests: [(&str, fn()); 18] = [
         (
             "lockstep_over_vcan_matches_loopback",
             lockstep_over_vcan_matches_loopback,
@@ -916,6 +916,10 @@ fn main() {
         ("bench_over_vcan", bench_over_vcan),
         ("bench_acceptance_plan", bench_acceptance_plan),
         ("quarter_car_hil_over_vcan", quarter_car_hil_over_vcan),
+        (
+            "replay_onto_the_bus_is_watched_live",
+            live::replay_onto_the_bus_is_watched_live,
+        ),
         ("readme_examples_over_vcan", readme::examples_over_vcan),
     ];
     let (mut passed, mut failed) = (0, 0);
@@ -940,5 +944,7 @@ fn main() {
     std::process::exit(i32::from(failed > 0));
 }
 
+#[path = "vcan/live.rs"]
+mod live;
 #[path = "vcan/readme.rs"]
 mod readme;

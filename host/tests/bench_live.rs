@@ -1,19 +1,18 @@
 //! `recd bench --live` in process: the lockstep quarter-car bench of tests/bench_native.rs
 //! (`bench_on` against a rig on a channel bus) served live, watched by a viewer written here
-//! from the Foxglove WebSocket protocol's specification (ws-protocol v1: `serverInfo`,
-//! `advertise`, `subscribe`, binary message data and time), over `tungstenite`'s client.
+//! from the Foxglove WebSocket protocol's specification (`hil_tests::live_viewer`: ws-protocol
+//! v1 over `tungstenite`'s client).
 
 use firmware::protocol::{decode, encode, Message, RigFeedback};
 use firmware::Corner;
+use hil_tests::live_viewer::{free_port, viewer};
 use recd_engine::bus::{ChannelBus, FrameBus};
 use recd_engine::devices::host_node::Controller;
 use recd_engine::log::ros1;
 use recd_engine::params::RunParams;
 use recd_engine::runs::bench::{bench_on, BenchOptions};
 use serde_json::Value;
-use std::net::TcpStream;
-use std::time::{Duration, Instant};
-use tungstenite::client::IntoClientRequest;
+use std::time::Duration;
 
 /// A rig that answers every setpoint with a linear damper's force (1500 N·s/m) until the bench
 /// drops its end.
@@ -33,86 +32,6 @@ fn rig(end: ChannelBus) -> std::thread::JoinHandle<()> {
             counter = (counter + 1) & 0x0F;
         }
     })
-}
-
-/// What the viewer saw: the server's capabilities and each message as (topic, time ns, bytes).
-#[derive(Debug, Default)]
-struct Seen {
-    capabilities: Value,
-    messages: Vec<(String, u64, Vec<u8>)>,
-}
-
-/// A viewer of `port` subscribing to `topics`: it connects as soon as the server listens (the
-/// accepted connection is its readiness) and reads until the server closes.
-fn viewer(port: u16, topics: &'static [&'static str]) -> std::thread::JoinHandle<Seen> {
-    std::thread::spawn(move || {
-        let started = Instant::now();
-        let stream = loop {
-            match TcpStream::connect(("127.0.0.1", port)) {
-                Ok(s) => break s,
-                Err(e) => {
-                    assert!(
-                        started.elapsed() < Duration::from_secs(30),
-                        "no server: {e}"
-                    );
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-            }
-        };
-        let mut request = format!("ws://127.0.0.1:{port}/")
-            .into_client_request()
-            .expect("request");
-        request.headers_mut().insert(
-            "Sec-WebSocket-Protocol",
-            "foxglove.websocket.v1".parse().expect("header"),
-        );
-        let (mut ws, response) = tungstenite::client(request, stream).expect("handshake");
-        assert_eq!(
-            response.headers()["sec-websocket-protocol"],
-            "foxglove.websocket.v1"
-        );
-        let mut seen = Seen::default();
-        let mut subscribed: Vec<(u64, String)> = Vec::new();
-        while let Ok(m) = ws.read() {
-            match m {
-                tungstenite::Message::Text(t) => {
-                    let v: Value = serde_json::from_str(t.as_str()).expect("JSON");
-                    match v["op"].as_str() {
-                        Some("serverInfo") => seen.capabilities = v["capabilities"].clone(),
-                        Some("advertise") => {
-                            for c in v["channels"].as_array().expect("channels") {
-                                let topic = c["topic"].as_str().expect("topic");
-                                if topics.contains(&topic) {
-                                    let id = subscribed.len() as u64;
-                                    subscribed.push((id, topic.to_string()));
-                                    let sub = serde_json::json!({"op": "subscribe",
-                                        "subscriptions": [{"id": id, "channelId": c["id"]}]});
-                                    ws.send(tungstenite::Message::text(sub.to_string()))
-                                        .expect("subscribe");
-                                }
-                            }
-                        }
-                        _ => {}
-                    }
-                }
-                tungstenite::Message::Binary(b) if b.first() == Some(&1) && b.len() >= 13 => {
-                    let id = u64::from(u32::from_le_bytes(b[1..5].try_into().expect("4")));
-                    let t = u64::from_le_bytes(b[5..13].try_into().expect("8"));
-                    let topic = &subscribed.iter().find(|(k, _)| *k == id).expect("a sub").1;
-                    seen.messages.push((topic.clone(), t, b[13..].to_vec()));
-                }
-                tungstenite::Message::Close(_) => break,
-                _ => {}
-            }
-        }
-        seen
-    })
-}
-
-/// A free port of this machine (bound and let go: the bench binds it next).
-fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
-    l.local_addr().expect("address").port()
 }
 
 /// The viewer of a lockstep quarter-car bench gets the clock capability; `/plant` from the
@@ -149,9 +68,7 @@ fn a_viewer_watches_a_lockstep_bench() {
     let seen = watching.join().expect("viewer");
 
     assert_eq!(seen.capabilities, serde_json::json!(["time"]));
-    let of = |topic: &str| -> Vec<&(String, u64, Vec<u8>)> {
-        seen.messages.iter().filter(|m| m.0 == topic).collect()
-    };
+    let of = |topic: &str| seen.of(topic);
     let plant = of("/plant");
     eprintln!("/plant: {} messages", plant.len());
     // Lockstep runs at ~30x real time here: the viewer subscribes some ms of the run in.
