@@ -3,8 +3,11 @@
 //! This crate is the plant and its yardsticks: the paper's 2-DoF quarter car (Table 1), ISO 8608
 //! roads, the ISO 2631 comfort filter of eq. 10, the road-holding index, the hydraulic reference
 //! damper, a passive linear damper, the reduced-order 3-phase REC damper with inductance and
-//! its power split, the NEDC and CSV drive cycles, and the calibration of the REC model from
-//! FE result tables by least squares (nalgebra).
+//! its power split, the NEDC and CSV drive cycles, the calibration of the REC model from
+//! FE result tables by least squares (nalgebra), the reduction of FE results (flux linkage,
+//! inductance, iron damping, computed by `recd-fe`) to such a table through the time-domain
+//! three-phase circuit ([`fe_reduction`]), and the closed-form electromagnetic references the FE
+//! is checked against ([`em_analytic`]).
 //!
 //! What it must never do: read a clock, touch a socket or file (the shipped FE table is compiled
 //! in), or allocate in the per-tick path ([`plant::Plant::step`], [`sim::Simulation::tick`],
@@ -15,6 +18,8 @@ pub mod calibrate;
 pub mod comfort;
 pub mod cycle;
 pub mod damper;
+pub mod em_analytic;
+pub mod fe_reduction;
 pub mod metrics;
 pub mod params;
 pub mod plant;

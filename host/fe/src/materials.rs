@@ -14,7 +14,7 @@
 use serde::Serialize;
 
 /// Vacuum permeability (H/m).
-pub const MU0: f64 = 4e-7 * std::f64::consts::PI;
+pub const MU0: f64 = models::em_analytic::MU0;
 
 /// A monotonic B–H curve: `(H [A/m], B [T])` from `(0, 0)`.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -12,8 +12,8 @@ use crate::damper::{Geometry, Layout, MeshLevel, Phase};
 use crate::error::FeError;
 use crate::getdp::Drive;
 use crate::solver::{self, Tools};
+pub use models::fe_reduction::{harmonics, EmfHarmonics};
 use serde::Serialize;
-use std::f64::consts::PI;
 use std::path::Path;
 
 /// The flux linkages at one piston position.
@@ -143,57 +143,6 @@ pub fn flux_sweep(
             nodes: sol.nodes,
         })
     })
-}
-
-/// The Fourier analysis of one phase's flux linkage over an electrical period.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct EmfHarmonics {
-    /// The EMF constant's fundamental, peak: (π/τ_p)·|Ψ₁| (V·s/m).
-    pub k_e_vs_per_m: f64,
-    /// The EMF constant's harmonics 3, 5, 7 relative to the fundamental (n·|Ψ_n|/|Ψ₁|).
-    pub harmonics_rel: [f64; 3],
-    /// The phase of the fundamental (rad) at z = 0.
-    pub phase_rad: f64,
-    /// Complex Fourier coefficients (cos, sin) of ψ for n = 1, 3, 5, 7, … up to the samples'
-    /// Nyquist order: ψ(z) = ψ₀ + Σ a_n cos(nπz/τ_p) + b_n sin(nπz/τ_p).
-    pub coefficients: Vec<(usize, f64, f64)>,
-    /// The mean flux linkage ψ₀.
-    pub mean_wb: f64,
-}
-
-/// Fourier analysis of `samples` (uniform over `[-τ_p, τ_p)`).
-pub fn harmonics(pitch_m: f64, samples: &[(f64, f64)]) -> EmfHarmonics {
-    let n = samples.len() as f64;
-    let mean = samples.iter().map(|s| s.1).sum::<f64>() / n;
-    let coef = |order: usize| {
-        let w = order as f64 * PI / pitch_m;
-        let a = 2.0 / n * samples.iter().map(|&(x, y)| y * (w * x).cos()).sum::<f64>();
-        let b = 2.0 / n * samples.iter().map(|&(x, y)| y * (w * x).sin()).sum::<f64>();
-        (order, a, b)
-    };
-    let coefficients: Vec<(usize, f64, f64)> = (1..=samples.len().saturating_sub(1) / 2)
-        .step_by(2)
-        .map(coef)
-        .collect();
-    let mag = |k: usize| {
-        let (_, a, b) = coef(k);
-        a.hypot(b)
-    };
-    let m1 = mag(1);
-    let (_, a1, b1) = coef(1);
-    EmfHarmonics {
-        k_e_vs_per_m: PI / pitch_m * m1,
-        harmonics_rel: [3, 5, 7].map(|k| {
-            if m1 > 0.0 {
-                k as f64 * mag(k) / m1
-            } else {
-                0.0
-            }
-        }),
-        phase_rad: a1.atan2(b1),
-        coefficients,
-        mean_wb: mean,
-    }
 }
 
 /// The inductance matrix at the magnets' operating point.

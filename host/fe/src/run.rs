@@ -196,12 +196,16 @@ pub fn run(spec: &FeSpec) -> Result<FeReport, FeError> {
             .collect();
         problems::harmonics(layout.pitch_m, &samples)
     });
+    let iron_points: Vec<(f64, f64)> = iron
+        .iter()
+        .map(|e| (e.speed_mps, e.damping_ns_per_m))
+        .collect();
     let d = FeDamper::new(
         phases.clone(),
         layout.pitch_m,
-        &inductance,
+        inductance.matrix_h,
         layout.phase_resistance_ohm,
-        &iron,
+        &iron_points,
     );
     let cond = TestCondition {
         frequency_hz: spec.frequency_hz,
@@ -322,7 +326,7 @@ fn header(tools: &Tools, level: MeshLevel, layout: &Layout, cond: TestCondition)
             tools.getdp_version
         ),
         "nonlinear iron); flux linkage over position, inductance matrix and iron eddy damping over speed".into(),
-        "from FE, reduced by the time-domain three-phase circuit model of host/fe/src/table.rs.".into(),
+        "from FE, reduced by the time-domain three-phase circuit model of models/src/fe_reduction.rs.".into(),
         format!(
             "Geometry host/fe/data/rec-damper.toml: pitch {:.1} mm, {} magnets, {} module(s) of {} coils of {} turns ({} in hand) per phase, R_i {:.3} ohm.",
             layout.pitch_m * 1e3,

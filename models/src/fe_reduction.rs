@@ -1,4 +1,5 @@
-//! Problem 4: from the FE results to what the paper draws in Fig. 10b. The piston moves
+//! From the FE results (computed by `recd-fe`: gmsh + GetDP) to what the paper draws in
+//! Fig. 10b, `recd fe`'s problem 4: the reduced-order three-phase damper on FE data. The piston moves
 //! sinusoidally (10 Hz, a quarter pitch); each phase's EMF is `dψ_p/dz · v` from the FE flux
 //! linkage (its Fourier series: the harmonics included); the three phase circuits are
 //! `L·di/dt = e − (R_i + R_L)·i` with the FE inductance matrix (mutual coupling included), each
@@ -10,7 +11,6 @@
 //! `∫F·v dt / ∫v² dt` and the mean load power, over the third cycle (the first two settle the
 //! currents).
 
-use crate::problems::{EddyPoint, EmfHarmonics, Inductance};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -21,6 +21,57 @@ pub const OPEN_CIRCUIT_OHM: f64 = 1e6;
 pub const LOADS_OHM: [f64; 12] = [
     0.0, 2.0, 5.0, 10.0, 16.667, 21.0, 33.0, 50.0, 100.0, 300.0, 1000.0, 1e9,
 ];
+
+/// The Fourier analysis of one phase's flux linkage over an electrical period.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EmfHarmonics {
+    /// The EMF constant's fundamental, peak: (π/τ_p)·|Ψ₁| (V·s/m).
+    pub k_e_vs_per_m: f64,
+    /// The EMF constant's harmonics 3, 5, 7 relative to the fundamental (n·|Ψ_n|/|Ψ₁|).
+    pub harmonics_rel: [f64; 3],
+    /// The phase of the fundamental (rad) at z = 0.
+    pub phase_rad: f64,
+    /// Complex Fourier coefficients (cos, sin) of ψ for n = 1, 3, 5, 7, … up to the samples'
+    /// Nyquist order: ψ(z) = ψ₀ + Σ a_n cos(nπz/τ_p) + b_n sin(nπz/τ_p).
+    pub coefficients: Vec<(usize, f64, f64)>,
+    /// The mean flux linkage ψ₀.
+    pub mean_wb: f64,
+}
+
+/// Fourier analysis of `samples` (uniform over `[-τ_p, τ_p)`).
+pub fn harmonics(pitch_m: f64, samples: &[(f64, f64)]) -> EmfHarmonics {
+    let n = samples.len() as f64;
+    let mean = samples.iter().map(|s| s.1).sum::<f64>() / n;
+    let coef = |order: usize| {
+        let w = order as f64 * PI / pitch_m;
+        let a = 2.0 / n * samples.iter().map(|&(x, y)| y * (w * x).cos()).sum::<f64>();
+        let b = 2.0 / n * samples.iter().map(|&(x, y)| y * (w * x).sin()).sum::<f64>();
+        (order, a, b)
+    };
+    let coefficients: Vec<(usize, f64, f64)> = (1..=samples.len().saturating_sub(1) / 2)
+        .step_by(2)
+        .map(coef)
+        .collect();
+    let mag = |k: usize| {
+        let (_, a, b) = coef(k);
+        a.hypot(b)
+    };
+    let m1 = mag(1);
+    let (_, a1, b1) = coef(1);
+    EmfHarmonics {
+        k_e_vs_per_m: PI / pitch_m * m1,
+        harmonics_rel: [3, 5, 7].map(|k| {
+            if m1 > 0.0 {
+                k as f64 * mag(k) / m1
+            } else {
+                0.0
+            }
+        }),
+        phase_rad: a1.atan2(b1),
+        coefficients,
+        mean_wb: mean,
+    }
+}
 
 /// The reduced FE results the time-domain model runs on.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,23 +89,22 @@ pub struct FeDamper {
 }
 
 impl FeDamper {
-    /// From the problems' results.
+    /// From the FE problems' results: each phase's flux-linkage series, the pitch, the
+    /// inductance matrix, the phase resistance and c_iron at each speed solved, `(speed m/s,
+    /// N·s/m)` in any order.
     pub fn new(
         phases: [EmfHarmonics; 3],
         pitch_m: f64,
-        l: &Inductance,
+        inductance_h: [[f64; 3]; 3],
         r_i_ohm: f64,
-        eddy: &[EddyPoint],
+        iron: &[(f64, f64)],
     ) -> Self {
-        let mut iron: Vec<(f64, f64)> = eddy
-            .iter()
-            .map(|e| (e.speed_mps, e.damping_ns_per_m))
-            .collect();
+        let mut iron = iron.to_vec();
         iron.sort_by(|a, b| a.0.total_cmp(&b.0));
         FeDamper {
             phases,
             pitch_m,
-            inductance_h: l.matrix_h,
+            inductance_h,
             r_i_ohm,
             iron,
         }
@@ -229,7 +279,6 @@ pub fn csv(header: &[String], rows: &[TableRow]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::problems::harmonics;
 
     /// A sinusoidal three-phase damper of known constants, written as FE results.
     fn ideal(k_e: f64, r_i: f64, l_h: f64, c_iron: f64) -> FeDamper {

@@ -2,10 +2,12 @@
 //! the field and mutual inductance of coaxial circular loops (complete elliptic integrals, by
 //! the arithmetic–geometric mean), the axially magnetised ring as two current sheets, Wheeler's
 //! formula for a multilayer coil, and the quasi-static eddy damping of a magnet moving in a
-//! conducting tube. Used by the tests to check the FE, and by `recd fe`'s report beside it.
+//! conducting tube. Used by `recd-fe`'s tests to check the FE, and by `recd fe`'s report beside it.
 
-use crate::materials::MU0;
 use std::f64::consts::PI;
+
+/// The permeability of vacuum, H/m.
+pub const MU0: f64 = 4e-7 * PI;
 
 /// The complete elliptic integrals `(K(m), E(m))` of parameter `m = k²`, `0 ≤ m < 1`, by the
 /// arithmetic–geometric mean (Abramowitz & Stegun 17.6).
