@@ -266,6 +266,42 @@ pub mod ros1 {
         })
     }
 
+    impl PlantState {
+        /// The message's 26 values in their wire order, which is [`PLANT_CHANNELS`]' order
+        /// (the inverse of [`parse_plant`]).
+        pub fn values(&self) -> [f32; 26] {
+            let mut v = [0f32; 26];
+            v[..10].copy_from_slice(&[
+                self.road_m,
+                self.sprung_position_m,
+                self.sprung_velocity_mps,
+                self.unsprung_position_m,
+                self.unsprung_velocity_mps,
+                self.piston_position_m,
+                self.piston_velocity_mps,
+                self.body_accel_mps2,
+                self.damper_force_n,
+                self.road_holding,
+            ]);
+            let threes = [
+                self.load_ohm,
+                self.emf_v,
+                self.terminal_voltage_v,
+                self.current_a,
+            ];
+            for (k, three) in threes.iter().enumerate() {
+                v[10 + 3 * k..13 + 3 * k].copy_from_slice(three);
+            }
+            v[22..].copy_from_slice(&[
+                self.load_power_w,
+                self.coil_loss_w,
+                self.iron_loss_w,
+                self.damper_power_w,
+            ]);
+            v
+        }
+    }
+
     fn f64s(out: &mut Vec<u8>, xs: &[f64]) {
         for x in xs {
             out.extend_from_slice(&x.to_le_bytes());
@@ -416,6 +452,18 @@ mod tests {
         assert_eq!(state.current_a, [1.0f32, -2.0, 3.0]);
         assert_eq!(state.damper_power_w, 12.5f32);
         assert_eq!(state.iron_loss_w, 0.0);
+        // values() is the wire order: the message's floats, one for one.
+        let wire: Vec<f32> = buf
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        assert_eq!(state.values().to_vec(), wire);
+        assert_eq!(
+            state.values()[6],
+            -0.3f32,
+            "piston_velocity_mps is PLANT_CHANNELS[6]"
+        );
+        assert_eq!(ros1::PLANT_CHANNELS[6].0, "piston_velocity_mps");
         assert_eq!(ros1::parse_plant(&buf[1..]), None);
         buf.push(0);
         assert_eq!(ros1::parse_plant(&buf), None);

@@ -76,36 +76,6 @@ fn output_format(path: &Path) -> Result<OutFormat, HostError> {
     }
 }
 
-/// A plant state as the values of `recd_log::topics::ros1::PLANT_CHANNELS`.
-fn plant_values(p: &recd_log::topics::ros1::PlantState) -> [f32; 26] {
-    let mut v = [0f32; 26];
-    v[..10].copy_from_slice(&[
-        p.road_m,
-        p.sprung_position_m,
-        p.sprung_velocity_mps,
-        p.unsprung_position_m,
-        p.unsprung_velocity_mps,
-        p.piston_position_m,
-        p.piston_velocity_mps,
-        p.body_accel_mps2,
-        p.damper_force_n,
-        p.road_holding,
-    ]);
-    for (k, three) in [p.load_ohm, p.emf_v, p.terminal_voltage_v, p.current_a]
-        .iter()
-        .enumerate()
-    {
-        v[10 + 3 * k..13 + 3 * k].copy_from_slice(three);
-    }
-    v[22..].copy_from_slice(&[
-        p.load_power_w,
-        p.coil_loss_w,
-        p.iron_loss_w,
-        p.damper_power_w,
-    ]);
-    v
-}
-
 /// One item of a log handed to the output.
 enum Item<'a> {
     /// A frame, and whether the logging node sent it.
@@ -151,9 +121,7 @@ fn read_items(input: &Path, each: &mut Each<'_>) -> Result<&'static str, HostErr
                 each(Item::Frame(&f, dir == recd_log::Dir::HostToFirmware)).err()
             }
             Message::Bus(f) => each(Item::Frame(&f, false)).err(),
-            Message::Plant { t_us, state } => {
-                each(Item::Plant(t_us * 1000, plant_values(&state))).err()
-            }
+            Message::Plant { t_us, state } => each(Item::Plant(t_us * 1000, state.values())).err(),
             _ => None,
         };
     })
