@@ -153,7 +153,8 @@ fn series<'a>(f: &'a Charts, title: &str, name: &str) -> &'a [(f64, f64)] {
 /// fault the run's summary names and the status's bits, and as many again as the stage's own
 /// shorts far from those (the dead firmware's runs, which send no Fault status); its piston speed
 /// and R_L are the log's plant ticks within 1 s of that status, one for one, and its state at
-/// each tick the state of the last status at or before it.
+/// each tick the state of the last status at or before it, unknown (NaN) where that is over
+/// 50 ms old.
 #[test]
 fn each_fail_safe_event_is_drawn_at_every_tick_around_its_status() {
     let r = shipped("faults");
@@ -229,7 +230,12 @@ fn each_fail_safe_event_is_drawn_at_every_tick_around_its_status() {
                     .rev()
                     .find(|s| s.0 <= want.0)
                     .expect("a status");
-                assert_eq!(st.1, f64::from(last.1), "state at {t} s");
+                // A status over 50 ms old (5 status periods) leaves the state unknown.
+                if want.0 - last.0 > 50_000 {
+                    assert!(st.1.is_nan(), "state at {t} s: {}", st.1);
+                } else {
+                    assert_eq!(st.1, f64::from(last.1), "state at {t} s");
+                }
             }
         }
     }

@@ -4,7 +4,8 @@
 //! with `hardware_short` set after one without it: no valid LOAD_COMMAND for the stage's command
 //! timeout, as when the firmware goes silent and sends no Fault status at all) outside every
 //! window found so far. Its window is every plant tick within [`HALF_WINDOW_NS`] of it, each
-//! with the firmware state of the last status at or before it.
+//! with the firmware state of the last status at or before it (unknown where that is older than
+//! [`STATUS_STALE_NS`]).
 //!
 //! A log holds the plant ticks in chunks of their own (`recd_log`'s bulk channels), so in the
 //! file the statuses and the ticks of the same second may lie seconds apart. Each stream is in
@@ -29,11 +30,17 @@ pub const HALF_WINDOW_NS: u64 = 1_000_000_000;
 /// Events drawn per run.
 pub const MAX_EVENTS: usize = 8;
 
+/// A status older than this says nothing of the state at a tick (5 periods of the default 10 ms
+/// status): past it the state is drawn as unknown, as after a firmware went silent, not as the
+/// last state it reported.
+pub const STATUS_STALE_NS: u64 = 50_000_000;
+
 /// The FW_STATUS code of the Fault state.
 const FAULT_STATE: u8 = 3;
 
 /// One plant tick as drawn: its time (ns), piston speed (m/s), R_L of phases a, b, c (Ω, an
-/// open phase as drawn), and the firmware state (NaN where no status came before it).
+/// open phase as drawn), and the firmware state (NaN where no status came within
+/// [`STATUS_STALE_NS`] before it).
 pub type Tick = (u64, [f64; 5]);
 
 /// The ticks around one event.
@@ -58,11 +65,13 @@ impl Window {
         t_ns.abs_diff(self.t_ns) <= HALF_WINDOW_NS
     }
 
-    /// The state of the last status at or before `t_ns`.
+    /// The state of the last status at or before `t_ns`, if it is at most [`STATUS_STALE_NS`]
+    /// old (NaN otherwise).
     fn state_at(&self, t_ns: u64) -> f64 {
         let k = self.states.partition_point(|s| s.0 <= t_ns);
         k.checked_sub(1)
             .and_then(|k| self.states.get(k))
+            .filter(|s| t_ns - s.0 <= STATUS_STALE_NS)
             .map_or(f64::NAN, |s| f64::from(s.1))
     }
 }
@@ -232,8 +241,9 @@ mod tests {
 
     /// A silent firmware: Active statuses every 10 ms until 2 s, then none; the stage reports no
     /// short from 0.1 s (after its power-up short) and its own short at 2.005 s. That is one
-    /// event, with no faults, whose window holds the ticks within 1 s of 2.005 s, Active up to
-    /// the last status. A stage short within a firmware fault's window is not another event.
+    /// event, with no faults, whose window holds the ticks within 1 s of 2.005 s, Active until
+    /// 50 ms after the last status (1.99 s) and unknown after. A stage short within a firmware
+    /// fault's window is not another event.
     #[test]
     fn the_stages_own_short_is_an_event_when_no_fault_status_came() {
         let ms = 1_000_000u64;
@@ -260,7 +270,13 @@ mod tests {
         assert_eq!((win.t_ns, win.faults), (2005 * ms, 0));
         assert_eq!(win.ticks.len(), 2001);
         assert_eq!(win.ticks[0].0, 1005 * ms);
-        assert!(win.ticks.iter().all(|t| t.1[4] == 2.0));
+        for (t, v) in &win.ticks {
+            if *t <= (1990 + 50) * ms {
+                assert_eq!(v[4], 2.0, "Active at {t} ns");
+            } else {
+                assert!(v[4].is_nan(), "unknown at {t} ns");
+            }
+        }
 
         let mut both = Events::default();
         both.stage(0, false);
