@@ -358,16 +358,18 @@ fn read_windows(
     Ok(windows)
 }
 
-/// A logged frame's `hardware_short`, where it is a valid STAGE_STATUS (of any corner).
+/// A logged frame's `hardware_short`, where it is a valid STAGE_STATUS (of any corner). Only
+/// a STAGE_STATUS identifier is decoded: the phase frames, a thousand a second, are not.
 fn stage_short(data: &[u8]) -> Option<bool> {
-    use firmware::protocol::{decode, Corner, Message};
+    use firmware::protocol::{decode, Corner, Kind, Message};
     let frame = recd_engine::log::ros1::parse_can_frame(data)?;
-    (0..=3)
+    let corner = (0..=3)
         .filter_map(Corner::new)
-        .find_map(|corner| match decode(&frame, corner).ok()?.message {
-            Message::StageStatus(s) => Some(s.hardware_short),
-            _ => None,
-        })
+        .find(|c| Kind::from_id(frame.id, *c) == Some(Kind::StageStatus))?;
+    match decode(&frame, corner).ok()?.message {
+        Message::StageStatus(s) => Some(s.hardware_short),
+        _ => None,
+    }
 }
 
 fn read_log(path: &Path) -> Result<LogData, CampaignError> {

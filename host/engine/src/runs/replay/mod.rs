@@ -707,7 +707,6 @@ fn start_out_log(
     .start()
 }
 
-/// One re-run tick into the replay's own log.
 /// One re-run tick into the replay's own log: the frames both ways, and each FW_STATUS the
 /// firmware sent decoded onto `/firmware/status` (with a change of its state onto
 /// `/firmware/state`), as a closed-loop run logs them, so that the re-run's log and its live
