@@ -108,8 +108,9 @@ pub enum Command {
     Bench(BenchArgs),
     /// A simulated rig, REC damper and power stage on the buses (to test the bench over vcan).
     RigSim(RigSimArgs),
-    /// Run a grid of `recd sim` cases on all cores into one table; `--shard I/N` (or a Slurm
-    /// array / Kubernetes Indexed Job) runs a part of it; `recd sweep merge DIR` joins the parts.
+    /// Run a grid of `recd sim` cases (or, with `case = "fe"`, of `recd fe` runs over geometry
+    /// keys) on all cores into one table; `--shard I/N` (or a Slurm array / Kubernetes Indexed
+    /// Job) runs a part of it; `recd sweep merge DIR` joins the parts.
     Sweep(SweepArgs),
     /// Run a test plan: steps (`recd` runs with faults inserted) and checks on their summaries;
     /// writes DIR/junit.xml, DIR/results.json and each step's log (exit 1 when a check fails).
@@ -231,7 +232,8 @@ pub struct SweepArgs {
     /// The sweep file (TOML: `[sweep]`, `[fixed]`, `[axes]`; see docs/campaigns.md).
     #[arg(required = true, value_name = "SWEEP.toml")]
     pub file: Option<PathBuf>,
-    /// The folder for the table (`results.csv`, or `shard-I-of-N.csv` for a shard).
+    /// The folder for the table (`results.csv`, or `shard-I-of-N.csv` for a shard; an FE
+    /// sweep's cases write their tables into `fe/<case id>/` there).
     #[arg(long, required = true, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Run only the cases whose index is I modulo N and write `shard-I-of-N.csv` (default: from

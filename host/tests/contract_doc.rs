@@ -454,6 +454,15 @@ fn summary_keys_are_the_summarys() {
 }
 
 #[test]
+fn fe_sweep_columns_are_the_sweeps() {
+    let doc: Vec<String> = table("s5-3-1")
+        .into_iter()
+        .map(|(_, c)| c[0].clone())
+        .collect();
+    assert_eq!(doc, recd_campaigns::sweep::fe_case::FE_COLUMNS);
+}
+
+#[test]
 fn replay_and_bench_keys_are_the_plans() {
     use recd_campaigns::test_plan::plan::{BENCH_KEYS, REPLAY_KEYS};
     let mut problems = Vec::new();

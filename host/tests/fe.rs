@@ -224,3 +224,86 @@ fn bad_input_exits_2_naming_it() {
     );
     assert!(!dir.path().join("o2").exists(), "nothing written");
 }
+
+/// The shipped table's short-circuit damping (its `0` ohm row), made by `recd fe --mesh medium`
+/// at an earlier commit.
+fn shipped_short_circuit() -> f64 {
+    include_str!("../../models/data/rec-damper-fe-10hz.csv")
+        .lines()
+        .find_map(|l| l.strip_prefix("0,"))
+        .and_then(|rest| rest.split(',').next())
+        .and_then(|c| c.parse().ok())
+        .expect("the shipped table's short-circuit row")
+}
+
+#[test]
+fn an_fe_sweep_over_the_pole_ratio_runs_recd_fe_per_case() {
+    hil_tests::tools::require_for("fe");
+    let dir = scratch("fe-sweep");
+    std::fs::write(
+        dir.path().join("poles.toml"),
+        "[sweep]\ncase = \"fe\"\n[fixed]\nmesh = \"coarse\"\npositions = 8\n[axes]\n\"piston.pole_ratio\" = [0.21, 0.27]\n",
+    )
+    .expect("sweep file");
+    let out = recd(
+        &[
+            "sweep",
+            "poles.toml",
+            "--out",
+            "sw",
+            "--jobs",
+            "2",
+            "--json",
+        ],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "recd sweep: {stderr}");
+    let v: Value = serde_json::from_slice(&out.stdout).expect("JSON report");
+    assert_eq!(
+        (v["cases"].as_u64(), v["failed"].as_u64()),
+        (Some(2), Some(0))
+    );
+    let table = std::fs::read_to_string(dir.path().join("sw/results.csv")).expect("table");
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let cell = |row: &[&str], name: &str| -> f64 {
+        let i = header.iter().position(|h| *h == name).expect(name);
+        row[i]
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}: `{}`", row[i]))
+    };
+    assert_eq!(rows.len(), 2);
+    let (low, base) = (&rows[0], &rows[1]);
+    assert_eq!(cell(low, "pole_ratio"), 0.21);
+    assert_eq!(cell(base, "pole_ratio"), 0.27);
+    let (c_low, c_base) = (
+        cell(low, "short_circuit_damping_ns_per_m"),
+        cell(base, "short_circuit_damping_ns_per_m"),
+    );
+    println!("short circuit: {c_low:.1} N·s/m at pole ratio 0.21, {c_base:.1} at 0.27");
+    // The paper: the damping rises with the pole ratio up to its maximum at 0.27.
+    assert!(c_low < c_base, "{c_low} vs {c_base}");
+    // The case with no key changed is the shipped damper: its short circuit is the shipped
+    // table's (a medium-mesh run: coarse to medium moved it 0.3%).
+    let shipped = shipped_short_circuit();
+    assert!(
+        (c_base / shipped - 1.0).abs() < 0.02,
+        "{c_base} vs the shipped {shipped}"
+    );
+    // The pole ratio moves the poles, not the winding.
+    assert_eq!(cell(low, "turns_per_coil"), cell(base, "turns_per_coil"));
+    // Each case keeps its `recd fe` tables, and no scratch.
+    for row in &rows {
+        let case = dir
+            .path()
+            .join("sw/fe")
+            .join(row[header.iter().position(|h| *h == "case_id").expect("id")]);
+        let calibration = std::fs::read_to_string(case.join("rec-damper-fe-10hz.csv"))
+            .expect("the case's calibration table");
+        assert!(calibration.contains("--mesh coarse"), "{calibration}");
+        assert!(case.join("fe-summary.json").is_file());
+        assert!(!case.join("work").exists(), "the scratch is removed");
+    }
+}

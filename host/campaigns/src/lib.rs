@@ -6,8 +6,9 @@
 //! Each takes its typed spec and returns its report as a value ([`recd_engine::render::Report`]).
 //!
 //! A sweep in process: [`sweep::file::parse`] makes a sweep file's cases (each a checked
-//! `recd sim` plan), [`sweep::run_cases`] runs them on threads and returns each case's outcome
-//! (its [`recd_engine::summary::SimSummary`], or why it failed), and [`sweep::table::row`] makes
+//! `recd sim` plan, or a `recd fe` run on a geometry for `case = "fe"`), [`sweep::run_cases`]
+//! runs them on threads and returns each case's outcome (its
+//! [`recd_engine::summary::SimSummary`] or its FE report, or why it failed), and [`sweep::table::row`] makes
 //! a case's row of the table, the cells `recd sweep` writes to `results.csv` under
 //! [`sweep::table::header`] ([`sweep::run`] does all of it from a [`recd_engine::spec::SweepSpec`]
 //! and writes the file):
@@ -33,7 +34,8 @@
 //! let header = table::header(&study);
 //! let column = |name: &str| header.iter().position(|h| h == name).expect("a column");
 //! for (case, outcome) in cases.iter().zip(&outcomes) {
-//!     let summary = outcome.as_ref().map_err(String::clone)?;
+//!     let result = outcome.as_ref().map_err(String::clone)?;
+//!     let summary = result.sim().expect("a sim case's summary");
 //!     assert!((summary.sim_time_s - 0.2).abs() < 1e-9);
 //!     let row = table::row(&study, case, outcome);
 //!     assert_eq!(row.len(), header.len());

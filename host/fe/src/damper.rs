@@ -249,6 +249,16 @@ impl Geometry {
         toml::from_str(SHIPPED_GEOMETRY).unwrap_or_else(|e| panic!("data/rec-damper.toml: {e}"))
     }
 
+    /// A geometry from a parsed TOML table (a sweep's base file with its keys set), checked as
+    /// [`Geometry::read`] checks a file; the error names the key.
+    pub fn from_table(table: toml::Table) -> Result<Geometry, String> {
+        let g: Geometry = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| e.to_string())?;
+        g.layout()?;
+        Ok(g)
+    }
+
     /// Reads and checks a geometry file.
     pub fn read(path: &Path) -> Result<Geometry, FeError> {
         let bad = |message: String| FeError::Geometry {

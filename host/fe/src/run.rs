@@ -173,6 +173,21 @@ fn timed<T>(
 pub fn run(spec: &FeSpec) -> Result<FeReport, FeError> {
     spec.check()?;
     let (geometry, layout) = load_geometry(spec)?;
+    run_geometry(spec, &geometry, layout)
+}
+
+/// [`run`] on a geometry already read and checked (a sweep case's: its base file with the
+/// case's keys set); `spec.geometry` is not read.
+pub fn run_with(spec: &FeSpec, geometry: &Geometry) -> Result<FeReport, FeError> {
+    spec.check()?;
+    let layout = geometry.layout().map_err(|message| FeError::Geometry {
+        path: "the sweep case's geometry".into(),
+        message,
+    })?;
+    run_geometry(spec, geometry, layout)
+}
+
+fn run_geometry(spec: &FeSpec, geometry: &Geometry, layout: Layout) -> Result<FeReport, FeError> {
     let tools = Tools::find()?;
     let work = spec.out.join("work");
     std::fs::create_dir_all(&work).map_err(|e| FeError::io(&work, e))?;
@@ -182,7 +197,7 @@ pub fn run(spec: &FeSpec) -> Result<FeReport, FeError> {
     let level = spec.mesh;
     let setup = problems::Setup {
         tools: &tools,
-        geometry: &geometry,
+        geometry,
         layout: &layout,
         level,
         jobs,

@@ -98,7 +98,7 @@ impl Figure {
     }
 }
 
-fn line(name: &str, points: Vec<(f64, f64)>) -> Series {
+pub(super) fn line(name: &str, points: Vec<(f64, f64)>) -> Series {
     Series {
         name: name.into(),
         points,
@@ -370,16 +370,19 @@ pub fn ride_sweep() -> Result<Ride, CampaignError> {
     type Sums = std::collections::BTreeMap<(String, String, i64), (f64, f64, f64, f64)>;
     let mut sums: Sums = Default::default();
     for (case, outcome) in cases.iter().zip(outcomes) {
-        let s = outcome.map_err(CampaignError::FigureRun)?;
-        let setup = if matches!(case.plan.config.damper, models::DamperModel::Hydraulic(_)) {
+        let result = outcome.map_err(CampaignError::FigureRun)?;
+        let (Some(plan), Some(s)) = (case.sim(), result.sim()) else {
+            continue;
+        };
+        let setup = if matches!(plan.config.damper, models::DamperModel::Hydraulic(_)) {
             "hydraulic reference"
         } else {
             "REC comfort"
         };
         let key = (
             setup.to_string(),
-            case.plan.config.road_class.letter().to_string(),
-            match case.plan.config.speed {
+            plan.config.road_class.letter().to_string(),
+            match plan.config.speed {
                 models::SpeedProfile::Constant { speed_kmh } => speed_kmh as i64,
                 models::SpeedProfile::Cycle(_) => 0,
             },

@@ -9,7 +9,9 @@
 //! with each chart as an SVG file of its own (`<figure>-<n>.svg`).
 //!
 //! A sweep folder (`recd sweep --out DIR`, with road, speed and setup axes) given as an input
-//! supplies Figs. 11–12 instead of the report's own 60 s runs.
+//! supplies Figs. 11–12 instead of the report's own 60 s runs; an FE sweep folder (`case =
+//! "fe"`, over `piston.zeta` and `piston.pole_ratio`) supplies the design curves of Fig. 7a,
+//! which the report does not compute itself (each FE case takes minutes).
 //!
 //! Choices: a folder's `*.mcap` logs are all plotted; a time series is drawn as its min/max
 //! envelope over at most 750 runs of ticks (one per pixel column, `envelope.rs`), and the 2 s
@@ -21,6 +23,7 @@
 //! the loop lateness of a real-time run is the histogram its summary carries
 //! (`loop_lateness_histogram_us`: the log has no per-tick lateness), drawn bin by bin.
 
+mod design;
 mod detail;
 mod distributions;
 mod envelope;
@@ -111,6 +114,13 @@ pub fn run(spec: &ReportSpec) -> Result<ReportSummary, CampaignError> {
     paper.push(figures::comfort_and_road_holding(&ride, &source));
     paper.push(figures::piston_speed(&ride));
     paper.push(figures::body_transfer_function(&params));
+    if let Some(table) = &inputs.fe_sweep {
+        let points = design::design_from_sweep(table)?;
+        paper.push(design::design_curves(
+            &points,
+            &format!("the FE sweep table {}", table.display()),
+        )?);
+    }
     let stem = spec
         .out
         .file_stem()

@@ -37,6 +37,8 @@ pub struct Inputs {
     pub logs: Vec<PathBuf>,
     /// A sweep's table (`recd sweep --out DIR`'s `results.csv`) for Figs. 11–12.
     pub sweep: Option<PathBuf>,
+    /// An FE sweep's table (`case = "fe"`) for the design curves of Fig. 7a.
+    pub fe_sweep: Option<PathBuf>,
 }
 
 fn bad(path: &Path, why: &str) -> HostError {
@@ -67,13 +69,18 @@ pub fn gather(inputs: &[PathBuf]) -> Result<Inputs, CampaignError> {
             logs.sort();
             let table = p.join("results.csv");
             if table.is_file() {
-                if out.sweep.is_some() {
+                let (slot, what) = if super::design::is_fe_table(&table)? {
+                    (&mut out.fe_sweep, "FE sweep")
+                } else {
+                    (&mut out.sweep, "sweep")
+                };
+                if slot.is_some() {
                     return Err(CampaignError::from(bad(
                         p,
-                        "a second sweep table (give one sweep folder)",
+                        &format!("a second {what} table (give one {what} folder)"),
                     )));
                 }
-                out.sweep = Some(table.clone());
+                *slot = Some(table.clone());
             }
             if logs.is_empty() && !results.is_file() && !table.is_file() {
                 return Err(CampaignError::from(bad(
@@ -106,7 +113,13 @@ pub fn refuse_to_overwrite(inputs: &Inputs, out: &Path) -> Result<(), CampaignEr
         .iter()
         .map(|p| p.dir.join("results.json"))
         .collect();
-    for input in inputs.logs.iter().chain(&results).chain(&inputs.sweep) {
+    for input in inputs
+        .logs
+        .iter()
+        .chain(&results)
+        .chain(&inputs.sweep)
+        .chain(&inputs.fe_sweep)
+    {
         if std::fs::metadata(input).is_ok_and(|m| (m.dev(), m.ino()) == (page.dev(), page.ino())) {
             return Err(CampaignError::from(HostError::BadValue {
                 option: "--out",
@@ -145,30 +158,43 @@ fn verdicts(path: &Path) -> Result<PlanVerdicts, CampaignError> {
     })
 }
 
+/// A sweep table's reader and the positions of `names` in its header; a missing column is bad
+/// input, `why` saying what needs it.
+pub(super) fn sweep_table<const N: usize>(
+    path: &Path,
+    names: [&str; N],
+    why: &str,
+) -> Result<(csv::Reader<std::fs::File>, [usize; N]), CampaignError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| bad(path, &e.to_string()))?;
+    let header = r.headers().map_err(|e| bad(path, &e.to_string()))?.clone();
+    let mut cols = [0; N];
+    for (c, name) in cols.iter_mut().zip(names) {
+        *c = header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(path, &format!("no `{name}` column ({why})")))?;
+    }
+    Ok((r, cols))
+}
+
 /// Figs. 11–12 from a sweep's table: the mean over its rows (replicates) of the weighted body
 /// acceleration, road holding and piston speed per (setup, road, speed). The table needs the
 /// columns `road`, `speed` and `setup` (a zipped axis of the dampers, as in
 /// `cluster/sweeps/paper-fig11-12.toml`); rows whose case failed are left out.
 pub fn ride_from_sweep(path: &Path) -> Result<super::figures::Ride, CampaignError> {
-    let mut r = csv::Reader::from_path(path).map_err(|e| bad(path, &e.to_string()))?;
-    let header = r.headers().map_err(|e| bad(path, &e.to_string()))?.clone();
-    let col = |name: &str| {
-        header.iter().position(|h| h == name).ok_or_else(|| {
-            bad(
-                path,
-                &format!("no `{name}` column (Figs. 11-12 need road, speed, setup)"),
-            )
-        })
-    };
-    let cols = [
-        col("setup")?,
-        col("road")?,
-        col("speed")?,
-        col("rms_weighted_body_accel_mps2")?,
-        col("rms_road_holding")?,
-        col("rms_piston_speed_mps")?,
-        col("error")?,
-    ];
+    let (mut r, cols) = sweep_table(
+        path,
+        [
+            "setup",
+            "road",
+            "speed",
+            "rms_weighted_body_accel_mps2",
+            "rms_road_holding",
+            "rms_piston_speed_mps",
+            "error",
+        ],
+        "Figs. 11-12 need road, speed, setup",
+    )?;
     let mut sums: BTreeMap<(String, String, i64), [f64; 4]> = BTreeMap::new();
     for (i, row) in r.records().enumerate() {
         let row = row.map_err(|e| bad(path, &e.to_string()))?;

@@ -2,6 +2,8 @@
 //! set), their values, ranges and zipped values, and the product that makes the cases. See
 //! [`super::file`] for the format.
 
+use super::fe_case::{FE_OPTIONS, FE_REFUSED};
+use super::file::{Base, CaseKind};
 use crate::error::CampaignError;
 use std::path::Path;
 use toml::Spanned;
@@ -123,7 +125,7 @@ pub(super) fn setting(
     at: &At<'_>,
     key: &Spanned<String>,
     value: &Spanned<toml::Value>,
-    base: &toml::Table,
+    base: &Base,
     dir: &Path,
 ) -> Result<Setting, CampaignError> {
     let line = at.line(key.span().start);
@@ -132,10 +134,24 @@ pub(super) fn setting(
     if let Some((section, field)) = name.split_once('.') {
         return param_setting(at, line, (name, section, field), value, base);
     }
-    if let Some((_, why)) = REFUSED.iter().find(|(k, _)| *k == name.replace('-', "_")) {
+    if base.kind == CaseKind::Fe {
+        if let Some((_, why)) = FE_REFUSED.iter().find(|(k, _)| *k == name) {
+            return Err(at.err(line, name, format!("not in a sweep: {why}")));
+        }
+        if !FE_OPTIONS.contains(&name) {
+            return Err(at.err(
+                line,
+                name,
+                format!(
+                    "neither a `recd fe` option a sweep sets ({}) nor a geometry key (section.key, e.g. piston.zeta)",
+                    FE_OPTIONS.join(", ")
+                ),
+            ));
+        }
+    } else if let Some((_, why)) = REFUSED.iter().find(|(k, _)| *k == name.replace('-', "_")) {
         return Err(at.err(line, name, format!("not in a sweep: {why}")));
     }
-    if !SIM_OPTIONS.contains(&name) {
+    if base.kind == CaseKind::Sim && !SIM_OPTIONS.contains(&name) {
         return Err(at.err(
             line,
             name,
@@ -176,9 +192,10 @@ fn param_setting(
     line: usize,
     (name, section, field): (&str, &str, &str),
     mut value: toml::Value,
-    base: &toml::Table,
+    base: &Base,
 ) -> Result<Setting, CampaignError> {
     let Some(default) = base
+        .table
         .get(section)
         .and_then(toml::Value::as_table)
         .and_then(|t| t.get(field))
@@ -186,7 +203,10 @@ fn param_setting(
         return Err(at.err(
             line,
             name,
-            "not a key of `recd params` (section.key, e.g. rec.r_i_ohm)",
+            match base.kind {
+                CaseKind::Sim => "not a key of `recd params` (section.key, e.g. rec.r_i_ohm)",
+                CaseKind::Fe => "not a key of the geometry file (section.key, e.g. piston.zeta)",
+            },
         ));
     };
     // An integer where the parameter is a float (`r_i_ohm = 16`) means that number.
@@ -217,7 +237,7 @@ pub(super) fn axis_levels(
     at: &At<'_>,
     key: &Spanned<String>,
     value: &Spanned<toml::Value>,
-    base: &toml::Table,
+    base: &Base,
     dir: &Path,
 ) -> Result<Vec<Level>, CampaignError> {
     let line = at.line(key.span().start);
@@ -263,7 +283,7 @@ pub(super) fn zipped_level(
     name: &str,
     i: usize,
     item: &toml::Value,
-    base: &toml::Table,
+    base: &Base,
     dir: &Path,
 ) -> Result<Level, CampaignError> {
     let table = item.as_table().cloned().unwrap_or_default();

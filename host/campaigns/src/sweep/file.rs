@@ -44,6 +44,10 @@
 use super::axes::{
     axis_columns, axis_levels, cell, for_each_combination, setting, At, Level, Setting,
 };
+pub(crate) use super::base::Base;
+pub use super::base::CaseKind;
+use super::base::{base_of, kind_of, Fnv};
+use super::fe_case::FeCase;
 use crate::error::CampaignError;
 use recd_engine::params::RunParams;
 use recd_engine::spec::{SimPlan, SimSpec};
@@ -67,6 +71,17 @@ pub struct Sweep {
     pub axis_columns: Vec<String>,
     /// The sweep hash (16 hex digits).
     pub hash: String,
+    /// What its cases run.
+    pub kind: CaseKind,
+}
+
+/// What one case runs.
+#[derive(Debug, Clone)]
+pub enum CasePlan {
+    /// A `recd sim` run, checked and resolved.
+    Sim(Box<SimPlan>),
+    /// A `recd fe` run on its geometry.
+    Fe(Box<FeCase>),
 }
 
 /// One run of the sweep.
@@ -82,8 +97,19 @@ pub struct Case {
     pub seed: u64,
     /// The value of each of [`Sweep::axis_columns`] ("" where the case does not set it).
     pub axis_cells: Vec<String>,
-    /// The case's run, checked and resolved (its parameters with the sweep's overrides).
-    pub plan: SimPlan,
+    /// The case's run, checked and resolved (its parameters, or its geometry, with the sweep's
+    /// overrides).
+    pub plan: CasePlan,
+}
+
+impl Case {
+    /// The `recd sim` run of a sim case (`None` for an FE case).
+    pub fn sim(&self) -> Option<&SimPlan> {
+        match &self.plan {
+            CasePlan::Sim(p) => Some(p),
+            CasePlan::Fe(_) => None,
+        }
+    }
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -98,11 +124,13 @@ struct RawFile {
 
 #[derive(Debug, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Header {
-    name: Option<String>,
-    params: Option<Spanned<PathBuf>>,
-    replicates: Option<Spanned<u32>>,
-    seed: Option<u64>,
+pub(super) struct Header {
+    pub(super) name: Option<String>,
+    pub(super) case: Option<Spanned<String>>,
+    pub(super) geometry: Option<Spanned<PathBuf>>,
+    pub(super) params: Option<Spanned<PathBuf>>,
+    pub(super) replicates: Option<Spanned<u32>>,
+    pub(super) seed: Option<u64>,
 }
 
 /// Reads and checks a sweep file: every case is built and checked as `recd sim` would check it,
@@ -118,14 +146,12 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, Campaig
     let at = At::new(path, text, crate::toml_file::Kind::Sweep);
     let raw: RawFile = at.parse()?;
     let dir = path.parent().unwrap_or(Path::new("."));
-    let base = match &raw.sweep.params {
-        Some(p) => RunParams::load(Some(&dir.join(p.get_ref())))?,
-        None => RunParams::default(),
+    let kind = kind_of(&at, &raw.sweep)?;
+    let (base_text, base_table) = base_of(&raw.sweep, kind, dir)?;
+    let base_table = Base {
+        table: base_table,
+        kind,
     };
-    let base_table: toml::Table = base
-        .to_toml()
-        .parse()
-        .map_err(|e: toml::de::Error| CampaignError::Parameters(e.to_string()))?;
     let fixed: Vec<Setting> = raw
         .fixed
         .iter()
@@ -145,7 +171,10 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, Campaig
     let mut cases = Vec::new();
     let mut hasher = Fnv::new();
     hasher.write(concat!("recd ", env!("CARGO_PKG_VERSION"), "\n").as_bytes());
-    hasher.write(base.to_toml().as_bytes());
+    if kind == CaseKind::Fe {
+        hasher.write(b"fe\n");
+    }
+    hasher.write(base_text.as_bytes());
     hash_cycle_files(&fixed, &levels, &mut hasher);
     for_each_combination(
         &levels,
@@ -181,6 +210,7 @@ pub fn parse(path: &Path, text: &str, max_cases: usize) -> Result<Sweep, Campaig
         cases,
         axis_columns,
         hash: format!("{:016x}", hasher.finish()),
+        kind,
     })
 }
 
@@ -257,7 +287,7 @@ fn refuse_repeated_cases(
 fn levels_of(
     at: &At<'_>,
     raw: &RawFile,
-    base_table: &toml::Table,
+    base_table: &Base,
     dir: &Path,
 ) -> Result<Vec<(String, Vec<Level>)>, CampaignError> {
     let Some(axes) = &raw.axes else {
@@ -315,7 +345,7 @@ struct CaseSpec<'a> {
     chosen: &'a [&'a Level],
     axis_columns: &'a [String],
     axis_names: &'a [String],
-    base_table: &'a toml::Table,
+    base_table: &'a Base,
 }
 
 /// Builds a case's command line and parameters and checks them as `recd sim` does.
@@ -329,6 +359,21 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, CampaignError> {
     {
         settings.insert(&s.key, s);
     }
+    if spec.base_table.kind == CaseKind::Fe {
+        let fe = super::fe_case::build(at, &settings, &spec.base_table.table, spec.index)?;
+        let mut id = Fnv::new();
+        for (k, s) in &settings {
+            id.write(format!("{k}={}\n", s.cell).as_bytes());
+        }
+        return Ok(Case {
+            index: spec.index,
+            id: format!("{:016x}", id.finish()),
+            replicate: 0,
+            seed: 0,
+            axis_cells: axis_cells(&spec),
+            plan: CasePlan::Fe(Box::new(fe)),
+        });
+    }
     let seed = match settings.get("seed").map(|s| (&s.value, s.line)) {
         Some((toml::Value::Integer(i), _)) if *i >= 0 => *i as u64,
         Some((v, line)) => {
@@ -336,7 +381,7 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, CampaignError> {
         }
         None => spec.base_seed.wrapping_add(u64::from(spec.replicate)),
     };
-    let (sim_spec, overrides) = case_spec(at, &settings, seed, spec.base_table, spec.index)?;
+    let (sim_spec, overrides) = case_spec(at, &settings, seed, &spec.base_table.table, spec.index)?;
     let params_text =
         toml::to_string(&overrides).map_err(|e| CampaignError::Parameters(e.to_string()))?;
     let params = RunParams::from_toml(at.path, &params_text).map_err(|e| {
@@ -368,7 +413,7 @@ fn build_case(at: &At<'_>, spec: CaseSpec<'_>) -> Result<Case, CampaignError> {
         replicate: spec.replicate,
         seed,
         axis_cells: axis_cells(&spec),
-        plan,
+        plan: CasePlan::Sim(Box::new(plan)),
     })
 }
 
@@ -440,35 +485,16 @@ fn case_key(case: &Case, chosen: &[&Level]) -> String {
     format!("{} {} {}\n", case.index, case.id, labels.join("|"))
 }
 
-/// FNV-1a, 64 bit, with splitmix64's finaliser so that settings that differ in their last byte
-/// (replicates 0 and 1) get ids that differ everywhere: a stable hash for ids, not for security.
-struct Fnv(u64);
-
-impl Fnv {
-    fn new() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 ^= u64::from(*b);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-
-    fn finish(&self) -> u64 {
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-}
-
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
-    fn sweep(text: &str) -> Sweep {
+    fn plan(c: &Case) -> &SimPlan {
+        c.sim().expect("a sim case")
+    }
+
+    /// A sweep file's text parsed (as `test.toml`), panicking with the error.
+    pub(in crate::sweep) fn sweep(text: &str) -> Sweep {
         parse(
             Path::new("test.toml"),
             text,
@@ -477,7 +503,8 @@ mod tests {
         .unwrap_or_else(|e| panic!("{e}"))
     }
 
-    fn error(text: &str) -> (usize, String, String) {
+    /// The line, key and reason of a sweep file's error.
+    pub(in crate::sweep) fn error(text: &str) -> (usize, String, String) {
         match parse(
             Path::new("test.toml"),
             text,
@@ -506,9 +533,9 @@ mod tests {
         let indexes: Vec<usize> = s.cases.iter().map(|c| c.index).collect();
         assert_eq!(indexes, [0, 1, 2, 3, 4, 5]);
         // The options reach `recd sim` as given.
-        assert_eq!(s.cases[4].plan.config.road_class, models::RoadClass::C);
+        assert_eq!(plan(&s.cases[4]).config.road_class, models::RoadClass::C);
         assert_eq!(
-            s.cases[4].plan.config.speed,
+            plan(&s.cases[4]).config.speed,
             models::SpeedProfile::Constant { speed_kmh: 20.0 }
         );
     }
@@ -519,7 +546,7 @@ mod tests {
         let v: Vec<f64> = s
             .cases
             .iter()
-            .map(|c| match c.plan.config.speed {
+            .map(|c| match plan(c).config.speed {
                 models::SpeedProfile::Constant { speed_kmh } => speed_kmh,
                 models::SpeedProfile::Cycle(_) => panic!("a constant speed"),
             })
@@ -536,7 +563,7 @@ mod tests {
         let s = sweep("[sweep]\nreplicates = 3\nseed = 7\n[axes]\nroad = [\"B\", \"C\"]\n");
         let seeds: Vec<u64> = s.cases.iter().map(|c| c.seed).collect();
         assert_eq!(seeds, [7, 8, 9, 7, 8, 9]);
-        let args: Vec<u64> = s.cases.iter().map(|c| c.plan.config.seed).collect();
+        let args: Vec<u64> = s.cases.iter().map(|c| plan(c).config.seed).collect();
         assert_eq!(args, seeds);
         assert_eq!(s.cases[5].replicate, 2);
         // Without `seed`, the first replicate is `recd sim`'s default seed.
@@ -556,8 +583,8 @@ mod tests {
             s.cases
                 .iter()
                 .find(|c| {
-                    c.plan.config.road_class.letter().to_string() == road
-                        && c.plan.damper_name == damper
+                    plan(c).config.road_class.letter().to_string() == road
+                        && plan(c).damper_name == damper
                 })
                 .map(|c| c.id.clone())
                 .expect("case")
@@ -599,8 +626,8 @@ mod tests {
         assert_eq!(a.hash, b.hash);
         assert_eq!(values(&a, "cycle"), ["trace.csv", "nedc"]);
         // The case ran the file's cycle (its name is the file's), the other NEDC.
-        assert_eq!(a.cases[0].plan.cycle_name.as_deref(), Some("trace.csv"));
-        assert_eq!(a.cases[0].plan.config.duration_s, 20.0);
+        assert_eq!(plan(&a.cases[0]).cycle_name.as_deref(), Some("trace.csv"));
+        assert_eq!(plan(&a.cases[0]).config.duration_s, 20.0);
         std::fs::write(&trace, "time_s,speed_kmh\n0,0\n10,60\n20,0\n").expect("trace");
         let c = parse(&sweep, text, 99).expect("sweep");
         assert_ne!(a.hash, c.hash);
@@ -616,20 +643,20 @@ mod tests {
             ["hyd", "controller=harvest damper=rec"]
         );
         assert_eq!(values(&s, "controller"), ["", "harvest"]);
-        assert_eq!(s.cases[1].plan.controller.name(), "harvest");
+        assert_eq!(plan(&s.cases[1]).controller.name(), "harvest");
     }
 
     #[test]
     fn parameter_overrides_reach_the_case_and_nothing_else() {
         let s = sweep("[axes]\n\"rec.r_i_ohm\" = [12, 21.5]\n");
-        assert_eq!(s.cases[0].plan.run_params.models.rec.r_i_ohm, 12.0);
-        assert_eq!(s.cases[1].plan.run_params.models.rec.r_i_ohm, 21.5);
+        assert_eq!(plan(&s.cases[0]).run_params.models.rec.r_i_ohm, 12.0);
+        assert_eq!(plan(&s.cases[1]).run_params.models.rec.r_i_ohm, 21.5);
         let d = RunParams::default();
         assert_eq!(
-            s.cases[1].plan.run_params.models.rec.k_e_vs_per_m,
+            plan(&s.cases[1]).run_params.models.rec.k_e_vs_per_m,
             d.models.rec.k_e_vs_per_m
         );
-        assert_eq!(s.cases[1].plan.run_params.firmware, d.firmware);
+        assert_eq!(plan(&s.cases[1]).run_params.firmware, d.firmware);
     }
 
     #[test]

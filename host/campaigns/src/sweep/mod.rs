@@ -24,6 +24,8 @@
 //!   cases, and a shard's file is either the old one or the new one.
 
 mod axes;
+mod base;
+pub mod fe_case;
 pub mod file;
 pub mod table;
 
@@ -37,7 +39,7 @@ use crate::error::CampaignError;
 use recd_engine::error::HostError;
 use recd_engine::progress::Progress;
 use recd_engine::spec::{SweepMergeSpec, SweepSpec};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 use table::{Outcome, Shard};
@@ -119,7 +121,7 @@ pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, CampaignError> {
     })?;
     let stop = recd_engine::realtime::runner::stop_on_signals()?;
     let started = Instant::now();
-    let outcomes = run_cases(&mine, jobs, &stop, json);
+    let outcomes = run_cases_in(&mine, jobs, &stop, json, Some(out));
     let wall_time_s = started.elapsed().as_secs_f64();
     if stop.load(Ordering::Relaxed) {
         return Err(CampaignError::SweepInterrupted);
@@ -155,7 +157,12 @@ pub fn run(spec: &SweepSpec, json: bool) -> Result<SweepReport, CampaignError> {
         jobs,
         wall_time_s,
         cases_per_s: mine.len() as f64 / wall_time_s.max(1e-9),
-        sim_time_s: outcomes.iter().flatten().map(|s| s.sim_time_s).sum(),
+        sim_time_s: outcomes
+            .iter()
+            .flatten()
+            .filter_map(table::CaseResult::sim)
+            // A fold from +0: an FE sweep simulates no time (an empty f64 sum is −0).
+            .fold(0.0, |t, s| t + s.sim_time_s),
         table: table_path,
         first_failure: failed.first().map(|(i, why)| (*i, (*why).clone())),
     };
@@ -192,12 +199,47 @@ pub fn merge(spec: &SweepMergeSpec) -> Result<table::MergeReport, CampaignError>
     table::merge(&spec.dir, expect.as_deref())
 }
 
-/// Runs the cases on `jobs` threads; outcomes in the cases' order (also the report's sweep).
+/// Runs the cases on `jobs` threads; outcomes in the cases' order (also the report's sweep). An
+/// FE case fails here: it writes its tables, so it runs only with a folder ([`run_cases_in`]).
 pub fn run_cases(
     cases: &[&file::Case],
     jobs: usize,
     stop: &AtomicBool,
     quiet: bool,
+) -> Vec<Outcome> {
+    run_cases_in(cases, jobs, stop, quiet, None)
+}
+
+/// One case: a sim case's closed loop, or an FE case's `recd fe` into `fe/<case id>/` under
+/// `out`.
+fn run_case(case: &file::Case, stop: &AtomicBool, out: Option<&Path>) -> Outcome {
+    match &case.plan {
+        file::CasePlan::Sim(plan) => {
+            let options = recd_engine::runs::sim::RunOptions {
+                progress: false,
+                stop: Some(stop),
+            };
+            recd_engine::runs::sim::run((**plan).clone(), &options)
+                .map(|s| table::CaseResult::Sim(Box::new(s)))
+                .map_err(|e| e.to_string())
+        }
+        file::CasePlan::Fe(fe) => match out {
+            Some(out) => fe_case::run(fe, &out.join("fe").join(&case.id))
+                .map(|r| table::CaseResult::Fe(Box::new(r))),
+            None => {
+                Err("an FE case writes its tables: run it with run_cases_in and a folder".into())
+            }
+        },
+    }
+}
+
+/// [`run_cases`], an FE case's files kept in `fe/<case id>/` under `out`.
+pub fn run_cases_in(
+    cases: &[&file::Case],
+    jobs: usize,
+    stop: &AtomicBool,
+    quiet: bool,
+    out: Option<&Path>,
 ) -> Vec<Outcome> {
     let next = AtomicUsize::new(0);
     let mut outcomes: Vec<Option<Outcome>> = vec![None; cases.len()];
@@ -213,12 +255,7 @@ pub fn run_cases(
                     break;
                 }
                 let case = cases[k];
-                let options = recd_engine::runs::sim::RunOptions {
-                    progress: false,
-                    stop: Some(stop),
-                };
-                let outcome = recd_engine::runs::sim::run(case.plan.clone(), &options)
-                    .map_err(|e| e.to_string());
+                let outcome = run_case(case, stop, out);
                 tracing::debug!(case = case.index, id = %case.id, ok = outcome.is_ok(), "case done");
                 if tx.send((k, outcome)).is_err() {
                     break;

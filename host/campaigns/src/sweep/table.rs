@@ -16,7 +16,7 @@
 //! folder and renamed over the old one, so a run killed midway leaves the old file (or none),
 //! never half of one.
 
-use super::file::{Case, Sweep};
+use super::file::{Case, CaseKind, CasePlan, Sweep};
 use crate::error::CampaignError;
 use recd_engine::summary::SimSummary;
 use std::collections::BTreeMap;
@@ -28,12 +28,41 @@ pub use recd_engine::summary::{summary_columns, WALL_CLOCK_KEYS};
 /// The leading columns of every row.
 const CASE_COLUMNS: &[&str] = &["case", "case_id", "replicate", "seed"];
 
-/// A case's outcome: its summary, or why it failed.
-pub type Outcome = Result<SimSummary, String>;
+/// The leading columns of an FE sweep's rows (no road, so no seed and no replicates).
+const FE_CASE_COLUMNS: &[&str] = &["case", "case_id"];
+
+/// What a case that ran gives.
+#[derive(Debug, Clone)]
+pub enum CaseResult {
+    /// A `recd sim` case: its summary.
+    Sim(Box<SimSummary>),
+    /// An FE case: `recd fe`'s report.
+    Fe(Box<recd_fe::run::FeReport>),
+}
+
+impl CaseResult {
+    /// The summary of a sim case.
+    pub fn sim(&self) -> Option<&SimSummary> {
+        match self {
+            CaseResult::Sim(s) => Some(s),
+            CaseResult::Fe(_) => None,
+        }
+    }
+}
+
+/// A case's outcome: what it gave, or why it failed.
+pub type Outcome = Result<CaseResult, String>;
+
+fn case_columns(sweep: &Sweep) -> &'static [&'static str] {
+    match sweep.kind {
+        CaseKind::Sim => CASE_COLUMNS,
+        CaseKind::Fe => FE_CASE_COLUMNS,
+    }
+}
 
 /// The header of the sweep's table.
 pub fn header(sweep: &Sweep) -> Vec<String> {
-    let mut h: Vec<String> = CASE_COLUMNS.iter().map(|c| c.to_string()).collect();
+    let mut h: Vec<String> = case_columns(sweep).iter().map(|c| c.to_string()).collect();
     h.extend(sweep.axis_columns.iter().cloned());
     h.push("error".into());
     h.extend(result_columns(sweep).into_iter().map(|c| c.to_string()));
@@ -43,8 +72,11 @@ pub fn header(sweep: &Sweep) -> Vec<String> {
 /// The summary's columns ([`summary_columns`]) that the case columns and the axes do not
 /// already hold.
 fn result_columns(sweep: &Sweep) -> Vec<&'static str> {
-    summary_columns()
-        .iter()
+    let all = match sweep.kind {
+        CaseKind::Sim => summary_columns(),
+        CaseKind::Fe => super::fe_case::FE_COLUMNS,
+    };
+    all.iter()
         .copied()
         .filter(|c| !sweep.axis_columns.iter().any(|a| a == c) && !CASE_COLUMNS.contains(c))
         .collect()
@@ -61,16 +93,29 @@ fn json_cell(v: &serde_json::Value) -> String {
 
 /// A case's row.
 pub fn row(sweep: &Sweep, case: &Case, outcome: &Outcome) -> Vec<String> {
-    let mut r = vec![
-        case.index.to_string(),
-        case.id.clone(),
-        case.replicate.to_string(),
-        case.seed.to_string(),
-    ];
+    let mut r = vec![case.index.to_string(), case.id.clone()];
+    if sweep.kind == CaseKind::Sim {
+        r.extend([case.replicate.to_string(), case.seed.to_string()]);
+    }
     r.extend(case.axis_cells.iter().cloned());
     let columns = result_columns(sweep);
-    match outcome {
-        Ok(summary) => {
+    match (outcome, &case.plan) {
+        (Ok(CaseResult::Fe(report)), CasePlan::Fe(fe)) => {
+            r.push(String::new());
+            let all = super::fe_case::cells(fe, report);
+            r.extend(
+                super::fe_case::FE_COLUMNS
+                    .iter()
+                    .zip(all)
+                    .filter(|(c, _)| columns.contains(c))
+                    .map(|(_, v)| v),
+            );
+        }
+        (Ok(CaseResult::Fe(_)), CasePlan::Sim(_)) => {
+            r.push("an FE result for a sim case".into());
+            r.extend(columns.iter().map(|_| String::new()));
+        }
+        (Ok(CaseResult::Sim(summary)), _) => {
             let value = serde_json::to_value(summary).unwrap_or_default();
             r.push(String::new());
             r.extend(
@@ -79,7 +124,7 @@ pub fn row(sweep: &Sweep, case: &Case, outcome: &Outcome) -> Vec<String> {
                     .map(|c| value.get(*c).map(json_cell).unwrap_or_default()),
             );
         }
-        Err(why) => {
+        (Err(why), _) => {
             r.push(why.clone());
             r.extend(columns.iter().map(|_| String::new()));
         }
@@ -434,8 +479,11 @@ mod tests {
             super::super::DEFAULT_MAX_CASES,
         )
         .expect("sweep");
-        let summary =
-            recd_engine::runs::sim::run(s.cases[0].plan.clone(), &Default::default()).expect("run");
+        let summary = recd_engine::runs::sim::run(
+            s.cases[0].sim().expect("a sim case").clone(),
+            &Default::default(),
+        )
+        .expect("run");
         let value = serde_json::to_value(&summary).expect("json");
         let keys: Vec<&str> = value
             .as_object()
@@ -453,7 +501,11 @@ mod tests {
             assert!(keys.contains(c), "column `{c}` is not a summary key");
         }
         let h = header(&s);
-        let r = row(&s, &s.cases[0], &Ok(summary.clone()));
+        let r = row(
+            &s,
+            &s.cases[0],
+            &Ok(CaseResult::Sim(Box::new(summary.clone()))),
+        );
         assert_eq!(h.len(), r.len());
         let cell = |name: &str| r[h.iter().position(|c| c == name).expect(name)].clone();
         assert_eq!(cell("road"), "B");
