@@ -19,6 +19,10 @@ pub struct Drive {
     pub coil_currents_a: Vec<f64>,
     /// The axial velocity of the moving regions relative to the frame (m/s).
     pub velocity_mps: f64,
+    /// Newton from the field at rest: the nonlinear loop runs first without the motional term,
+    /// then again with it from that field (a continuation in speed; what a moving solve falls
+    /// back on where Newton from the linear field does not converge).
+    pub from_rest: bool,
 }
 
 impl Drive {
@@ -28,6 +32,7 @@ impl Drive {
             magnets: true,
             coil_currents_a: Vec::new(),
             velocity_mps: 0.0,
+            from_rest: false,
         }
     }
 }
@@ -41,6 +46,9 @@ pub const POWER_FILE: &str = "eddy_power.txt";
 /// What starts the line GetDP prints for each Newton iteration (its number, the relative
 /// residual).
 pub const ITER_MARK: &str = "recd-newton";
+/// The same for the loop at rest of a [`Drive::from_rest`] solve (not the solve's convergence:
+/// the moving loop after it is).
+pub const REST_MARK: &str = "recd-rest";
 
 fn group(names: &[String]) -> String {
     format!("Region[{{{}}}]", names.join(", "))
@@ -160,7 +168,12 @@ pub fn pro(model: &Model, drive: &Drive, nl_tol: f64, nl_iter_max: usize) -> Str
     functions(&mut s, &g, drive);
     s.push_str(BODY_HEAD);
     formulation(&mut s, &g, drive);
-    resolution(&mut s, !g.iron.is_empty(), nl_tol, nl_iter_max);
+    resolution(
+        &mut s,
+        !g.iron.is_empty(),
+        from_rest(&g, drive),
+        (nl_tol, nl_iter_max),
+    );
     post(&mut s, &g, model);
     s
 }
@@ -222,35 +235,60 @@ fn formulation(s: &mut String, g: &Regions<'_>, drive: &Drive) {
         term("-js0[], {a}", "Coils");
     }
     if !g.moving.is_empty() && drive.velocity_mps != 0.0 {
-        term("-sigma[] * (vel[] /\\ Dof{d a}), {a}", "Moving");
+        if from_rest(g, drive) {
+            // $vfac: 0 for the loop at rest, 1 once the motion is on.
+            term("-sigma[] * $vfac * (vel[] /\\ Dof{d a}), {a}", "Moving");
+        } else {
+            term("-sigma[] * (vel[] /\\ Dof{d a}), {a}", "Moving");
+        }
     }
     let _ = writeln!(s, "  }} }} }}");
 }
 
-fn resolution(s: &mut String, nonlinear: bool, nl_tol: f64, nl_iter_max: usize) {
+/// The Newton loop: from the solution in hand, until the residual relative to the one after
+/// its first solve is under `nl_tol`, or `nl_iter_max` iterations; each iteration printed
+/// after `mark`.
+fn newton_loop(s: &mut String, mark: &str, (nl_tol, nl_iter_max): (f64, usize)) {
+    let report = format!("Print[{{$iter, $res / $res0}}, Format \"{mark} %g %e\"];");
+    let _ = writeln!(
+        s,
+        "    Generate[S]; GetResidual[S, $res0]; Evaluate[$res = $res0, $iter = 0];"
+    );
+    let _ = writeln!(s, "    {report}");
+    let _ = writeln!(
+        s,
+        "    While[$res0 > 0 && $res / $res0 > {nl_tol:e} && $iter < {nl_iter_max}] {{"
+    );
+    let _ = writeln!(
+        s,
+        "      Solve[S]; Generate[S]; GetResidual[S, $res]; Evaluate[$iter = $iter + 1];"
+    );
+    let _ = writeln!(s, "      {report}");
+    let _ = writeln!(s, "    }}");
+}
+
+/// Whether the solve runs its Newton loop at rest first: asked for, and a nonlinear problem with
+/// something moving (otherwise it is the plain solve).
+fn from_rest(g: &Regions<'_>, drive: &Drive) -> bool {
+    drive.from_rest && !g.iron.is_empty() && !g.moving.is_empty() && drive.velocity_mps != 0.0
+}
+
+fn resolution(s: &mut String, nonlinear: bool, from_rest: bool, newton: (f64, usize)) {
     let _ = writeln!(
         s,
         "Resolution {{ {{ Name R; System {{ {{ Name S; NameOfFormulation MS; }} }}"
     );
     let _ = writeln!(s, "  Operation {{");
+    if from_rest {
+        let _ = writeln!(s, "    Evaluate[$vfac = 0];");
+    }
     let _ = writeln!(s, "    InitSolution[S]; Generate[S]; Solve[S];");
+    if nonlinear && from_rest {
+        newton_loop(s, REST_MARK, newton);
+        let _ = writeln!(s, "    Evaluate[$vfac = 1]; Generate[S]; Solve[S];");
+    }
     if nonlinear {
-        let report = format!("Print[{{$iter, $res / $res0}}, Format \"{ITER_MARK} %g %e\"];");
-        let _ = writeln!(
-            s,
-            "    Generate[S]; GetResidual[S, $res0]; Evaluate[$res = $res0, $iter = 0];"
-        );
-        let _ = writeln!(s, "    {report}");
-        let _ = writeln!(
-            s,
-            "    While[$res0 > 0 && $res / $res0 > {nl_tol:e} && $iter < {nl_iter_max}] {{"
-        );
-        let _ = writeln!(
-            s,
-            "      Solve[S]; Generate[S]; GetResidual[S, $res]; Evaluate[$iter = $iter + 1];"
-        );
-        let _ = writeln!(s, "      {report}");
-        let _ = writeln!(s, "    }}");
+        newton_loop(s, ITER_MARK, newton);
     }
     let _ = writeln!(s, "    SaveSolution[S];");
     let _ = writeln!(s, "  }} }} }}");

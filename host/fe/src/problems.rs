@@ -190,6 +190,7 @@ pub fn inductance(
             magnets: true,
             coil_currents_a: currents,
             velocity_mps: 0.0,
+            from_rest: false,
         };
         let dir = folder(&mesh_dir, &format!("case-{k}"))?;
         let sol = solver::solve_on(tools, &model, &drive, &dir, &msh)?;
@@ -227,11 +228,16 @@ pub struct EddyPoint {
     pub damping_ns_per_m: f64,
     /// −F / v from the axial force on the piston (N·s/m): the same number by another route.
     pub force_damping_ns_per_m: f64,
-    /// Newton iterations.
+    /// Newton iterations (of the moving loop, for a solve from rest).
     pub iterations: usize,
+    /// Solved from the field at rest, after Newton from the linear field did not converge.
+    pub from_rest: bool,
 }
 
 /// Problem 3 at the centre position for each speed of `speeds_mps` (on one mesh, `jobs` threads).
+/// A moving solve whose Newton loop does not converge is solved again from the field at rest
+/// ([`Drive::from_rest`], in `speed-NN-from-rest/` beside the failed one, whose folder stays);
+/// only a solve that converged is reported.
 pub fn eddy_sweep(
     setup: Setup<'_>,
     speeds_mps: &[f64],
@@ -258,9 +264,27 @@ pub fn eddy_sweep(
             magnets: true,
             coil_currents_a: Vec::new(),
             velocity_mps: -v,
+            from_rest: false,
         };
         let dir = folder(&mesh_dir, &format!("speed-{k:02}"))?;
-        solver::solve_on(tools, &model, &drive, &dir, &msh)
+        match solver::solve_on(tools, &model, &drive, &dir, &msh) {
+            // Newton from the linear field can wander off with the motional term (the fine
+            // mesh at 0.05 m/s: 60 iterations, 1.1e-2); from the field at rest it converges.
+            // The failed attempt's folder stays beside the one that replaces it.
+            Err(FeError::NoConvergence {
+                folder: failed,
+                residual,
+            }) if v != 0.0 => {
+                tracing::warn!(folder = %failed.display(), residual, "Newton did not converge: solving again from the field at rest");
+                let drive = Drive {
+                    from_rest: true,
+                    ..drive
+                };
+                let dir = folder(&mesh_dir, &format!("speed-{k:02}-from-rest"))?;
+                solver::solve_on(tools, &model, &drive, &dir, &msh)
+            }
+            other => other,
+        }
     })?;
     let f0 = sols[0].force_n.unwrap_or(0.0);
     Ok(speeds[1..]
@@ -271,6 +295,7 @@ pub fn eddy_sweep(
             damping_ns_per_m: sol.eddy_power_w.unwrap_or(0.0) / (v * v),
             force_damping_ns_per_m: -(sol.force_n.unwrap_or(0.0) - f0) / v,
             iterations: sol.iterations,
+            from_rest: sol.from_rest,
         })
         .collect())
 }

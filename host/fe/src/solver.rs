@@ -72,6 +72,8 @@ pub struct Solution {
     pub iterations: usize,
     /// The mesh's node count.
     pub nodes: usize,
+    /// Solved by Newton from the field at rest ([`getdp::Drive::from_rest`]).
+    pub from_rest: bool,
 }
 
 /// The Newton loop's relative residual and iteration limit.
@@ -207,6 +209,7 @@ pub fn solve_on(
         eddy_power_w,
         iterations,
         nodes,
+        from_rest: drive.from_rest && drive.velocity_mps != 0.0,
     })
 }
 

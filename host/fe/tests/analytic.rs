@@ -54,6 +54,7 @@ fn a_coils_self_inductance_is_wheelers() {
         magnets: false,
         coil_currents_a: vec![1.0],
         velocity_mps: 0.0,
+        from_rest: false,
     };
     let sol = solver::solve(&tools(), &m, &drive, dir.path()).expect("solve");
     let fe = sol.flux_linkage_wb[0];
@@ -180,6 +181,7 @@ fn a_magnet_moving_slowly_in_a_tube_is_braked_as_the_quasi_static_integral_says(
         magnets: true,
         coil_currents_a: vec![],
         velocity_mps: v,
+        from_rest: false,
     };
     let sol = solver::solve(&tools(), &m, &drive, dir.path()).expect("solve");
     let fe = sol.eddy_power_w.expect("eddy power") / (v * v);
