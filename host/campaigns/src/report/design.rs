@@ -120,11 +120,11 @@ fn design_series(
             maxima.push((h, x(p), best));
         }
         series.push(line(
-            &format!("FE short circuit ({held_name} {h})"),
+            &format!("short circuit, {held_name} {h}"),
             g.iter().map(|p| (x(p), p.short_ns_per_m / best)).collect(),
         ));
         series.push(line(
-            &format!("FE electromagnetic part, short − open circuit ({held_name} {h})"),
+            &format!("short − open, {held_name} {h}"),
             g.iter()
                 .map(|p| (x(p), (p.short_ns_per_m - p.open_ns_per_m) / best_em))
                 .collect(),
@@ -142,7 +142,7 @@ pub fn design_curves(points: &[DesignPoint], source: &str) -> Result<Figure, Cam
         points: pts,
         style: Style::Points,
     };
-    let (mut by_zeta, zeta_max) = design_series(points, |p| p.zeta, |p| p.pole_ratio, "pole ratio");
+    let (mut by_zeta, zeta_max) = design_series(points, |p| p.zeta, |p| p.pole_ratio, "pole");
     let (mut by_pole, pole_max) = design_series(points, |p| p.pole_ratio, |p| p.zeta, "ζ");
     if by_zeta.is_empty() && by_pole.is_empty() {
         return Err(CampaignError::from(HostError::BadValue {
@@ -162,11 +162,11 @@ pub fn design_curves(points: &[DesignPoint], source: &str) -> Result<Figure, Cam
     let mut charts = Vec::new();
     if !by_zeta.is_empty() {
         by_zeta.push(marker(
-            "paper: the maximum, ζ = 0.18",
+            "paper: maximum, ζ 0.18",
             vec![(PAPER_BEST_ZETA, 1.0)],
         ));
         charts.push(Chart {
-            title: "Damping against the pitch / piston length".into(),
+            title: "FE damping against the pitch / piston length".into(),
             x_label: "ζ = pitch / piston length".into(),
             y_label: "damping / the curve's maximum".into(),
             log_x: false,
@@ -176,13 +176,13 @@ pub fn design_curves(points: &[DesignPoint], source: &str) -> Result<Figure, Cam
     }
     if !by_pole.is_empty() {
         let (best, range) = PAPER_BEST_POLE_RATIO;
-        by_pole.push(marker("paper: the maximum, 0.27", vec![(best, 1.0)]));
+        by_pole.push(marker("paper: maximum, 0.27", vec![(best, 1.0)]));
         by_pole.push(marker(
-            "paper's ref. [24]: the maximum's range, 0.21–0.29",
+            "paper [24]: 0.21–0.29",
             range.iter().map(|&x| (x, 1.0)).collect(),
         ));
         charts.push(Chart {
-            title: "Damping against the iron-pole height / pitch".into(),
+            title: "FE damping against the iron-pole height / pitch".into(),
             x_label: "iron-pole height / pitch".into(),
             y_label: "damping / the curve's maximum".into(),
             log_x: false,
@@ -262,7 +262,7 @@ mod tests {
             f.charts[chart]
                 .series
                 .iter()
-                .find(|s| s.name.starts_with("FE short circuit"))
+                .find(|s| s.name.starts_with("short circuit"))
                 .expect("series")
                 .points
                 .clone()
@@ -281,6 +281,11 @@ mod tests {
         );
         let paper: Vec<&str> = f.charts[1].series.iter().map(|s| s.name.as_str()).collect();
         assert!(paper.iter().any(|n| n.contains("0.21–0.29")), "{paper:?}");
+        // Each chart draws (as the page and its SVG files do).
+        for c in &f.charts {
+            let svg = super::super::html::svg(c).expect("svg");
+            assert!(svg.contains("paper"), "{}", c.title);
+        }
         // The electromagnetic part (short − open circuit), normalised by its own maximum too.
         let em = &f.charts[0].series[1];
         assert_eq!(em.points[1], (0.18, 1.0));
